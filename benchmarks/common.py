@@ -1,0 +1,62 @@
+"""Timing helpers and machine description shared by the benchmarks."""
+
+from __future__ import annotations
+
+import datetime as _dt
+import os
+import platform
+import statistics
+import time
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import torch
+
+__all__ = ["Row", "machine", "time_call"]
+
+
+@dataclass(frozen=True)
+class Row:
+    """One line of BENCHMARKS.md."""
+
+    figure: str
+    ours_ms: float
+    peer: str = "-"
+    peer_ms: float | None = None
+    target: str = "-"
+    note: str = ""
+
+    @property
+    def ratio(self) -> str:
+        """Our time over the peer's (below 1 means we are faster)."""
+        return "-" if self.peer_ms is None else f"{self.ours_ms / self.peer_ms:.2f}x"
+
+
+def machine() -> str:
+    """CPU model, cores, torch version and date, in one line."""
+    cpu = platform.processor() or platform.machine()
+    try:
+        with open("/proc/cpuinfo") as fh:
+            for line in fh:
+                if line.startswith("model name"):
+                    cpu = line.split(":", 1)[1].strip()
+                    break
+    except OSError:
+        pass
+    return (
+        f"{cpu}, {os.cpu_count()} cores, torch {torch.__version__} "
+        f"({torch.get_num_threads()} threads), Python {platform.python_version()}, "
+        f"{_dt.date.today().isoformat()}"
+    )
+
+
+def time_call(fn: Callable[[], object], repeats: int = 20, warmup: int = 3) -> float:
+    """Median wall time of ``fn()`` in milliseconds."""
+    for _ in range(warmup):
+        fn()
+    times = []
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        fn()
+        times.append(time.perf_counter() - t0)
+    return statistics.median(times) * 1e3

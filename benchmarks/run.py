@@ -1,0 +1,44 @@
+"""Run every benchmark and rewrite benchmarks/BENCHMARKS.md (``make bench``)."""
+
+from __future__ import annotations
+
+import sys
+from pathlib import Path
+
+HERE = Path(__file__).resolve().parent
+sys.path.insert(0, str(HERE))
+
+import bench_raycast  # noqa: E402
+from common import machine  # noqa: E402
+
+MODULES = [bench_raycast]
+
+
+def main() -> None:
+    rows = [row for mod in MODULES for row in mod.run()]
+    lines = [
+        "# Benchmarks",
+        "",
+        "Written by `make bench` (`benchmarks/run.py`); every figure below was measured in that",
+        "run, on this machine:",
+        "",
+        f"**Machine:** {machine()}",
+        "",
+        "| figure | ours (ms) | peer | peer (ms) | ratio | target | note |",
+        "|---|---:|---|---:|---:|---|---|",
+    ]
+    for r in rows:
+        peer_ms = "-" if r.peer_ms is None else f"{r.peer_ms:.2f}"
+        lines.append(
+            f"| {r.figure} | {r.ours_ms:.2f} | {r.peer} | {peer_ms} | {r.ratio} | {r.target} "
+            f"| {r.note} |"
+        )
+    notes = HERE / "NOTES.md"
+    if notes.exists():
+        lines += ["", notes.read_text().strip()]
+    (HERE / "BENCHMARKS.md").write_text("\n".join(lines) + "\n")
+    print("\n".join(lines))
+
+
+if __name__ == "__main__":
+    main()

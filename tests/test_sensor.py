@@ -1,0 +1,224 @@
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+import torch
+from conftest import random_map, random_poses
+from hypothesis import given
+from hypothesis import strategies as st
+from reference import ref_cast, ref_traverse
+
+import torch_explore as te
+from torch_explore.sensor import traverse_beams
+
+
+class TestRangeSensor:
+    def test_defaults_are_octomap_and_paper(self):
+        s = te.RangeSensor()
+        assert (s.num_beams, s.max_range) == (360, 1.0)
+        assert (s.prob_hit, s.prob_miss, s.clamp_min, s.clamp_max) == (0.7, 0.4, 0.12, 0.97)
+        assert s.occupied_threshold == 0.5
+        assert s.logodds_hit == pytest.approx(math.log(0.7 / 0.3))
+        assert s.logodds_threshold == 0.0
+
+    def test_beam_angles(self):
+        a = te.RangeSensor(num_beams=8).beam_angles()
+        assert torch.allclose(a, torch.arange(8, dtype=torch.float64) * math.pi / 4)
+
+    @pytest.mark.parametrize(
+        "kwargs",
+        [
+            {"num_beams": 0},
+            {"num_beams": 2.5},
+            {"max_range": -1.0},
+            {"max_range": math.inf},
+            {"prob_hit": 0.4},
+            {"prob_miss": 0.6},
+            {"clamp_min": 0.45, "prob_miss": 0.4},
+            {"clamp_max": 0.6},
+            {"occupied_threshold": 1.0},
+        ],
+    )
+    def test_bad_config_raises(self, kwargs):
+        with pytest.raises(te.ConfigurationError):
+            te.RangeSensor(**kwargs)
+
+    def test_frozen(self):
+        with pytest.raises(AttributeError):
+            te.RangeSensor().max_range = 2.0  # type: ignore[misc]
+
+
+class TestTraversal:
+    def test_matches_amanatides_woo_cell_sets(self):
+        sensor = te.RangeSensor(num_beams=90, max_range=1.3)
+        poses = random_poses(12, 30, 40, 0.05, seed=3, origin=(-0.4, 0.7))
+        tr = traverse_beams(poses, sensor, 0.05, (-0.4, 0.7), (30, 40))
+        idx, entry = tr.entries()
+        rows, cols = tr.unravel(idx)
+        for n in range(poses.shape[0]):
+            for j in range(sensor.num_beams):
+                a = 2 * math.pi * j / sensor.num_beams
+                ref = ref_traverse(
+                    *poses[n].tolist(), math.cos(a), math.sin(a), 1.3, 0.05, (-0.4, 0.7)
+                )
+                keep = entry[n, j] < 1.3
+                got = sorted(
+                    zip(
+                        rows[n, j][keep].tolist(),
+                        cols[n, j][keep].tolist(),
+                        entry[n, j][keep].tolist(),
+                        strict=True,
+                    ),
+                    key=lambda c: c[2],
+                )
+                assert [(r, c) for r, c, _ in got] == [c for c, _ in ref]
+                np.testing.assert_allclose([c[2] for c in got], [t for _, t in ref], atol=1e-9)
+
+    def test_axis_aligned_beam_never_steps_sideways(self):
+        sensor = te.RangeSensor(num_beams=4, max_range=0.5)
+        pose = torch.tensor([[0.52, 0.53]], dtype=torch.float64)
+        tr = traverse_beams(pose, sensor, 0.1, (0.0, 0.0), (12, 12))
+        idx, entry = tr.entries()
+        rows, cols = tr.unravel(idx)
+        keep = entry[0, 0] < 0.5  # beam 0 points at +x
+        assert set(rows[0, 0][keep].tolist()) == {5}
+        # x = 0.52 crosses x = 0.6, 0.7, ..., 1.0 at 0.08, 0.18, ..., 0.48 < 0.5
+        assert sorted(cols[0, 0][keep].tolist()) == [5, 6, 7, 8, 9, 10]
+
+    def test_padded_indices_stay_in_the_padded_grid(self):
+        sensor = te.RangeSensor(max_range=0.37)
+        poses = torch.tensor([[0.0, 0.0], [0.449, 0.299], [0.2, 0.0]], dtype=torch.float64)
+        tr = traverse_beams(poses, sensor, 0.05, (0.0, 0.0), (6, 9))
+        hp, wp = tr.padded_shape
+        idx, _ = tr.entries()
+        assert int(idx.min()) >= 0 and int(idx.max()) < hp * wp
+
+
+class TestCastRays:
+    @pytest.mark.parametrize("seed", [0, 1, 2])
+    def test_matches_reference_on_random_maps(self, seed):
+        h, w, res, origin = 36, 44, 0.05, (0.3, -0.2)
+        occ = random_map(h, w, 0.08, seed)
+        poses = random_poses(8, h, w, res, seed + 10, origin)
+        sensor = te.RangeSensor()
+        got = te.cast_rays(occ, poses, sensor, res, origin)
+        assert got.shape == (8, 360) and got.dtype == torch.float64
+        ref = np.array([ref_cast(occ.numpy(), p.tolist(), sensor, res, origin) for p in poses])
+        np.testing.assert_allclose(got.numpy(), ref, atol=1e-9, rtol=0)
+
+    def test_float32_agrees_with_reference(self):
+        occ = random_map(40, 40, 0.1, 7)
+        poses = random_poses(6, 40, 40, 0.05, 8)
+        sensor = te.RangeSensor()
+        got = te.cast_rays(occ, poses.float(), sensor, 0.05)
+        assert got.dtype == torch.float32
+        ref = np.array([ref_cast(occ.numpy(), p.tolist(), sensor, 0.05, (0, 0)) for p in poses])
+        close = np.isclose(got.numpy(), ref, atol=1e-5)
+        assert close.mean() > 0.999  # float32 may flip a cell only within ~1e-7 of a corner
+
+    def test_wall_distance(self):
+        occ = torch.zeros(40, 40, dtype=torch.bool)
+        occ[:, 30] = True  # x in [1.5, 1.55)
+        r = te.cast_rays(
+            occ, torch.tensor([[1.0, 1.0]], dtype=torch.float64), te.RangeSensor(), 0.05
+        )
+        assert r[0, 0] == pytest.approx(0.5, abs=1e-12)
+        assert r[0, 30] == pytest.approx(0.5 / math.cos(math.radians(30)), abs=1e-9)
+        assert r[0, 180] == 1.0  # the beam leaves the map at x = 0 before reaching 1 m
+
+    def test_pose_in_obstacle_is_zero(self):
+        occ = torch.zeros(10, 10, dtype=torch.bool)
+        occ[4, 4] = True
+        r = te.cast_rays(occ, torch.tensor([[0.225, 0.225]]), te.RangeSensor(), 0.05)
+        assert torch.all(r == 0)
+
+    def test_batched_equals_stacked(self):
+        maps = torch.stack([random_map(30, 30, 0.1, s) for s in range(3)])
+        poses = torch.stack([random_poses(5, 30, 30, 0.05, 20 + s) for s in range(3)])
+        sensor = te.RangeSensor(num_beams=120)
+        batched = te.cast_rays(maps, poses, sensor, 0.05)
+        stacked = torch.stack([te.cast_rays(maps[i], poses[i], sensor, 0.05) for i in range(3)])
+        assert torch.equal(batched, stacked)
+        # one map broadcast over a batch of pose sets, and a 2-D batch
+        bcast = te.cast_rays(maps[0], poses, sensor, 0.05)
+        assert torch.equal(bcast[1], te.cast_rays(maps[0], poses[1], sensor, 0.05))
+        two = te.cast_rays(
+            maps.view(3, 1, 30, 30).expand(3, 2, 30, 30),
+            poses.view(3, 1, 5, 2).expand(3, 2, 5, 2),
+            sensor,
+            0.05,
+        )
+        assert torch.equal(two[:, 1], batched)
+
+    def test_chunking_does_not_change_results(self, monkeypatch):
+        occ = random_map(30, 30, 0.1, 4)
+        poses = random_poses(9, 30, 30, 0.05, 5)
+        sensor = te.RangeSensor()
+        full = te.cast_rays(occ, poses, sensor, 0.05)
+        monkeypatch.setattr("torch_explore.sensor.RAY_CHUNK_ELEMENTS", 1)
+        assert torch.equal(te.cast_rays(occ, poses, sensor, 0.05), full)
+
+    def test_empty_pose_set(self):
+        occ = torch.zeros(10, 10, dtype=torch.bool)
+        r = te.cast_rays(occ, torch.zeros(0, 2), te.RangeSensor(), 0.05)
+        assert r.shape == (0, 360)
+
+    @given(
+        seed=st.integers(0, 10_000),
+        density=st.floats(0.0, 0.5),
+        max_range=st.floats(0.05, 2.0),
+        res=st.sampled_from([0.03, 0.05, 0.1]),
+    )
+    def test_ranges_within_bounds(self, seed, density, max_range, res):
+        occ = random_map(20, 25, density, seed)
+        poses = random_poses(4, 20, 25, res, seed)
+        sensor = te.RangeSensor(num_beams=72, max_range=max_range)
+        r = te.cast_rays(occ, poses, sensor, res)
+        assert bool(((r >= 0) & (r <= max_range)).all())
+        # an empty map: every beam returns max_range
+        free = te.cast_rays(torch.zeros_like(occ), poses, sensor, res)
+        assert bool((free == max_range).all())
+
+    @pytest.mark.parametrize(
+        ("occ", "poses", "err"),
+        [
+            (torch.zeros(10, 10), torch.zeros(1, 2), te.InvalidDtypeError),
+            (torch.zeros(10, dtype=torch.bool), torch.zeros(1, 2), te.InvalidShapeError),
+            (torch.zeros(10, 10, dtype=torch.bool), torch.zeros(1, 3), te.InvalidShapeError),
+            (torch.zeros(10, 10, dtype=torch.bool), torch.zeros(2), te.InvalidShapeError),
+            (
+                torch.zeros(10, 10, dtype=torch.bool),
+                torch.zeros(1, 2, dtype=torch.long),
+                te.InvalidDtypeError,
+            ),
+            (
+                torch.zeros(10, 10, dtype=torch.bool),
+                torch.tensor([[float("nan"), 0.1]]),
+                te.InvalidValueError,
+            ),
+            (
+                torch.zeros(10, 10, dtype=torch.bool),
+                torch.tensor([[0.1, math.inf]]),
+                te.InvalidValueError,
+            ),
+            (torch.zeros(10, 10, dtype=torch.bool), torch.tensor([[0.6, 0.1]]), te.OutOfMapError),
+            (torch.zeros(10, 10, dtype=torch.bool), torch.tensor([[-0.01, 0.1]]), te.OutOfMapError),
+            (torch.zeros(2, 10, 10, dtype=torch.bool), torch.zeros(3, 1, 2), te.InvalidShapeError),
+        ],
+    )
+    def test_bad_input_raises(self, occ, poses, err):
+        with pytest.raises(err) as info:
+            te.cast_rays(occ, poses, te.RangeSensor(), 0.05)
+        assert isinstance(info.value, te.TorchExploreError)
+
+    def test_messages_name_the_argument(self):
+        with pytest.raises(te.InvalidShapeError, match=r"poses must be \*B x N x 2, got 3 x 7"):
+            te.cast_rays(
+                torch.zeros(4, 4, dtype=torch.bool), torch.zeros(3, 7), te.RangeSensor(), 0.05
+            )
+        with pytest.raises(te.InvalidValueError, match="resolution"):
+            te.cast_rays(
+                torch.zeros(4, 4, dtype=torch.bool), torch.zeros(1, 2), te.RangeSensor(), 0.0
+            )

@@ -1,0 +1,61 @@
+"""torch_explore: information-theoretic exploration of 2-D occupancy grids in PyTorch.
+
+Implements and extends Bai, Wang, Doherty and Englot, "Inference-Enabled Information-Theoretic
+Exploration of Continuous Action Spaces" (ISRR 2015). Everything that is a grid, a set of poses
+or a bundle of beams is a batched torch tensor; see DESIGN.md's shape letters (``*B`` batch,
+``N`` poses, ``R`` beams, ``H x W`` grid).
+
+Example:
+    >>> import torch, torch_explore as te
+    >>> world = te.maze(seed=0)
+    >>> sensor = te.RangeSensor()
+    >>> start = world.random_free_position(seed=0)
+    >>> ranges = te.cast_rays(world.occupied, start.view(1, 2), sensor, 0.05)   # 1 x 360
+    >>> belief = world.unknown_grid().integrate_scan(start, ranges[0], sensor)
+    >>> bool(belief.entropy() < world.unknown_grid().entropy())
+    True
+"""
+
+from torch_explore.exceptions import (
+    ConfigurationError,
+    InvalidDtypeError,
+    InvalidShapeError,
+    InvalidValueError,
+    MapFileError,
+    OutOfMapError,
+    TorchExploreError,
+)
+from torch_explore.grid import OccupancyGrid, binary_entropy, cell_to_world, world_to_cell
+from torch_explore.maps import GridMap, load_image_map, load_map, load_ros_map, maze, unstructured
+from torch_explore.sensor import BeamTraversal, RangeSensor, cast_rays, traverse_beams
+
+__version__ = "0.1.0"
+
+__all__ = [
+    "__version__",
+    # grid
+    "OccupancyGrid",
+    "binary_entropy",
+    "cell_to_world",
+    "world_to_cell",
+    # sensor
+    "RangeSensor",
+    "BeamTraversal",
+    "cast_rays",
+    "traverse_beams",
+    # maps
+    "GridMap",
+    "maze",
+    "unstructured",
+    "load_image_map",
+    "load_ros_map",
+    "load_map",
+    # errors
+    "TorchExploreError",
+    "InvalidShapeError",
+    "InvalidDtypeError",
+    "InvalidValueError",
+    "OutOfMapError",
+    "MapFileError",
+    "ConfigurationError",
+]

@@ -1,0 +1,118 @@
+"""Argument checks shared by the public functions (private module).
+
+Checks run once at the public boundary; the tensor programs behind them assume valid input.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+
+import torch
+
+from torch_explore.exceptions import (
+    InvalidDtypeError,
+    InvalidShapeError,
+    InvalidValueError,
+)
+
+__all__ = [
+    "shape_str",
+    "check_tensor",
+    "check_finite",
+    "check_positive",
+    "check_origin",
+    "check_batch_shape",
+]
+
+
+def shape_str(shape: Sequence[int]) -> str:
+    """Format a shape the way the docstrings do: ``3 x 7``; ``scalar`` for ``()``."""
+    return " x ".join(str(int(s)) for s in shape) if len(shape) else "scalar"
+
+
+def check_tensor(
+    name: str,
+    value: object,
+    *,
+    trailing: Sequence[int | None] = (),
+    min_ndim: int | None = None,
+    expected: str = "",
+    kind: str | None = None,
+) -> torch.Tensor:
+    """Check that ``value`` is a tensor with the given trailing sizes and dtype kind.
+
+    Args:
+        name: the argument's name, used in the message.
+        value: the object to check.
+        trailing: the required sizes of the last dimensions; ``None`` accepts any size.
+        min_ndim: the minimum number of dimensions (default ``len(trailing)``).
+        expected: the shape as the docstring writes it, e.g. ``"*B x N x 2"``.
+        kind: ``"bool"``, ``"float"`` or ``None`` (any dtype).
+
+    Returns:
+        The tensor itself.
+
+    Raises:
+        InvalidDtypeError: ``value`` is not a tensor or has the wrong dtype kind.
+        InvalidShapeError: the dimensions do not match.
+    """
+    if not isinstance(value, torch.Tensor):
+        raise InvalidDtypeError(f"{name} must be a torch.Tensor, got {type(value).__name__}")
+    if kind == "bool" and value.dtype != torch.bool:
+        raise InvalidDtypeError(f"{name} must have dtype torch.bool, got {value.dtype}")
+    if kind == "float" and not value.is_floating_point():
+        raise InvalidDtypeError(f"{name} must have a floating-point dtype, got {value.dtype}")
+    need = len(trailing) if min_ndim is None else min_ndim
+    ok = value.ndim >= need and all(
+        t is None or value.shape[value.ndim - len(trailing) + i] == t
+        for i, t in enumerate(trailing)
+    )
+    if not ok:
+        exp = expected or shape_str([t if t is not None else -1 for t in trailing])
+        raise InvalidShapeError(f"{name} must be {exp}, got {shape_str(value.shape)}")
+    return value
+
+
+def check_finite(name: str, value: torch.Tensor) -> torch.Tensor:
+    """Raise :class:`InvalidValueError` when ``value`` holds NaN or inf."""
+    if value.is_floating_point() and not bool(torch.isfinite(value).all()):
+        bad = "NaN" if bool(torch.isnan(value).any()) else "inf"
+        raise InvalidValueError(f"{name} must be finite, got a tensor containing {bad}")
+    return value
+
+
+def check_positive(name: str, value: float) -> float:
+    """Return ``float(value)``; raise :class:`InvalidValueError` unless it is finite and > 0."""
+    try:
+        v = float(value)
+    except (TypeError, ValueError):
+        raise InvalidValueError(f"{name} must be a positive number, got {value!r}") from None
+    if not math.isfinite(v) or v <= 0.0:
+        raise InvalidValueError(f"{name} must be a positive finite number, got {value!r}")
+    return v
+
+
+def check_origin(name: str, value: object) -> tuple[float, float]:
+    """Return ``value`` as a pair of finite floats ``(x, y)`` in metres."""
+    try:
+        x, y = (float(v) for v in value)  # type: ignore[union-attr]
+    except (TypeError, ValueError):
+        raise InvalidValueError(
+            f"{name} must be a pair (x, y) of finite numbers in metres, got {value!r}"
+        ) from None
+    if not (math.isfinite(x) and math.isfinite(y)):
+        raise InvalidValueError(f"{name} must be finite, got {value!r}")
+    return (x, y)
+
+
+def check_batch_shape(
+    name: str, value: torch.Tensor, batch: Sequence[int], batch_dims: int, expected: str
+) -> None:
+    """Raise unless the leading ``value.ndim - batch_dims`` sizes equal ``batch``."""
+    lead = value.shape[: value.ndim - batch_dims]
+    if tuple(lead) != tuple(batch):
+        raise InvalidShapeError(
+            f"{name} must be {expected} with batch shape {shape_str(batch) or 'scalar'}, "
+            f"got {shape_str(value.shape)}"
+        )

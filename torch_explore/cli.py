@@ -1,0 +1,112 @@
+"""The ``torch-explore`` command line.
+
+Sub-commands:
+
+* ``demo --out DIR``: render the built-in maze and unstructured maps, take one simulated scan in
+  each from a seeded random free start, integrate it into an unknown belief, and write
+  ``demo.png`` and ``summary.json``. (The exploration issue turns ``make demo`` into a real
+  exploration run.)
+
+Errors in the arguments end with a one-line message on stderr and exit code 2.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import time
+from collections.abc import Sequence
+from pathlib import Path
+from typing import NoReturn
+
+import torch
+
+from torch_explore import __version__
+from torch_explore.exceptions import TorchExploreError
+from torch_explore.maps import BUILTIN_MAPS, load_map
+from torch_explore.sensor import RangeSensor, cast_rays
+
+__all__ = ["main", "build_parser"]
+
+
+def _cmd_demo(args: argparse.Namespace) -> int:
+    from torch_explore.plotting import plot_belief, plot_map, plot_scan, plt
+
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    sensor = RangeSensor()
+    names = args.maps or sorted(BUILTIN_MAPS)
+    fig, axes = plt.subplots(len(names), 2, figsize=(11, 4.2 * len(names)), squeeze=False)
+    summary: dict[str, object] = {"sensor": sensor.__dict__, "maps": {}}
+    for row, name in enumerate(names):
+        gmap = load_map(name, resolution=args.resolution, seed=args.seed)
+        start = gmap.random_free_position(seed=args.seed, dtype=torch.float64)
+        t0 = time.perf_counter()
+        ranges = cast_rays(gmap.occupied, start.view(1, 2), sensor, gmap.resolution, gmap.origin)
+        cast_s = time.perf_counter() - t0
+        belief = gmap.unknown_grid(torch.float64)
+        after = belief.integrate_scan(start, ranges[0], sensor)
+        plot_map(axes[row, 0], gmap, f"{gmap.name}: ground truth and one scan")
+        plot_scan(axes[row, 0], start, ranges[0], sensor)
+        plot_belief(axes[row, 1], after, f"{gmap.name}: belief after the scan")
+        h0, h1 = float(belief.entropy()), float(after.entropy())
+        summary["maps"][gmap.name] = {  # type: ignore[index]
+            "shape_cells": list(gmap.shape),
+            "size_m": [gmap.extent[1] - gmap.extent[0], gmap.extent[3] - gmap.extent[2]],
+            "resolution": gmap.resolution,
+            "occupied_fraction": float(gmap.occupied.float().mean()),
+            "start": start.tolist(),
+            "beams_hit": int((ranges < sensor.max_range).sum()),
+            "entropy_before_bits": h0,
+            "entropy_after_bits": h1,
+            "information_gained_bits": h0 - h1,
+            "cast_seconds": cast_s,
+        }
+    fig.tight_layout()
+    fig.savefig(out / "demo.png", dpi=110)
+    plt.close(fig)
+    (out / "summary.json").write_text(json.dumps(summary, indent=2))
+    if not args.quiet:
+        print(f"wrote {out / 'demo.png'} and {out / 'summary.json'}")
+    return 0
+
+
+class _Parser(argparse.ArgumentParser):
+    """An argument parser whose errors are one line (``torch-explore: error: ...``), exit 2."""
+
+    def error(self, message: str) -> NoReturn:
+        self.exit(2, f"{self.prog}: error: {message} (see --help)\n")
+
+
+def build_parser() -> argparse.ArgumentParser:
+    """The argument parser of ``torch-explore``."""
+    parser = _Parser(
+        prog="torch-explore",
+        description="Information-theoretic exploration of 2-D occupancy grids (Bai et al. 2015).",
+    )
+    parser.add_argument("--version", action="version", version=f"%(prog)s {__version__}")
+    sub = parser.add_subparsers(dest="command", required=True)
+    demo = sub.add_parser("demo", help="render the built-in maps with one simulated scan")
+    demo.add_argument("--out", required=True, help="output folder")
+    demo.add_argument("--seed", type=int, default=0, help="map and start seed (default 0)")
+    demo.add_argument("--resolution", type=float, default=0.05, help="cell size in metres")
+    demo.add_argument("--maps", nargs="*", choices=sorted(BUILTIN_MAPS), help="maps to draw")
+    demo.add_argument("--quiet", action="store_true", help="print nothing on success")
+    demo.set_defaults(func=_cmd_demo)
+    return parser
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Run the command line; return the exit code (2 on bad arguments or input)."""
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    try:
+        return int(args.func(args))
+    except TorchExploreError as err:
+        print(f"torch-explore: error: {type(err).__name__}: {err}", file=sys.stderr)
+        return 2
+
+
+if __name__ == "__main__":  # pragma: no cover
+    sys.exit(main())

@@ -1,0 +1,327 @@
+"""Batched occupancy grids in log-odds: probability, entropy (eq. 1), transforms, MapUpdate.
+
+Coordinates follow DESIGN.md: a grid has ``resolution`` (metres per cell) and ``origin`` (world
+``x, y`` of the outer corner of cell row 0, column 0). Cell ``(row i, col j)`` covers
+``x in [ox + j res, ox + (j+1) res)`` and ``y in [oy + i res, oy + (i+1) res)``. Points are
+``(x, y)``; cell indices are ``(row, col)``.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import torch
+import torch.nn.functional as F
+
+from torch_explore._checks import (
+    check_batch_shape,
+    check_finite,
+    check_origin,
+    check_positive,
+    check_tensor,
+)
+from torch_explore.exceptions import InvalidValueError
+from torch_explore.sensor import RangeSensor, check_poses_in_map, traverse_beams
+
+__all__ = [
+    "OccupancyGrid",
+    "world_to_cell",
+    "cell_to_world",
+    "binary_entropy",
+    "CELL_FREE",
+    "CELL_OCCUPIED",
+]
+
+#: Observation code of a cell observed free in one scan (see :meth:`OccupancyGrid.observe`).
+CELL_FREE = 1
+#: Observation code of a cell observed occupied in one scan; it wins over :data:`CELL_FREE`.
+CELL_OCCUPIED = 2
+
+_LN2 = math.log(2.0)
+
+
+def world_to_cell(
+    points: torch.Tensor, resolution: float, origin: tuple[float, float] = (0.0, 0.0)
+) -> torch.Tensor:
+    """Cell indices of world points.
+
+    Args:
+        points: `... x 2` tensor of ``(x, y)`` in metres.
+        resolution: cell size in metres.
+        origin: world ``(x, y)`` of the outer corner of cell ``(0, 0)``.
+
+    Returns:
+        `... x 2` int64 tensor of ``(row, col)``; not clipped to any map.
+    """
+    col = torch.floor((points[..., 0] - origin[0]) / resolution)
+    row = torch.floor((points[..., 1] - origin[1]) / resolution)
+    return torch.stack((row, col), dim=-1).to(torch.int64)
+
+
+def cell_to_world(
+    cells: torch.Tensor,
+    resolution: float,
+    origin: tuple[float, float] = (0.0, 0.0),
+    dtype: torch.dtype = torch.float32,
+) -> torch.Tensor:
+    """World coordinates of cell centres.
+
+    Args:
+        cells: `... x 2` integer tensor of ``(row, col)``.
+        resolution: cell size in metres.
+        origin: world ``(x, y)`` of the outer corner of cell ``(0, 0)``.
+        dtype: floating dtype of the result.
+
+    Returns:
+        `... x 2` tensor of ``(x, y)`` cell centres in metres.
+    """
+    c = cells.to(torch.float64)
+    x = origin[0] + (c[..., 1] + 0.5) * resolution
+    y = origin[1] + (c[..., 0] + 0.5) * resolution
+    return torch.stack((x, y), dim=-1).to(dtype)
+
+
+def binary_entropy(logodds: torch.Tensor) -> torch.Tensor:
+    """Entropy in bits of Bernoulli cells given by their log-odds, elementwise.
+
+    With ``a = |l|`` the entropy is ``(softplus(-a) + a sigmoid(-a)) / ln 2``, stable for any
+    log-odds: a cell at log-odds 0 has exactly 1 bit, one at ``±inf`` (certain) has 0.
+    """
+    a = logodds.abs()
+    h = (F.softplus(-a) + a * torch.sigmoid(-a)) / _LN2
+    return torch.where(torch.isinf(a), torch.zeros_like(h), h)
+
+
+@dataclass(frozen=True, eq=False)
+class OccupancyGrid:
+    """A batch of occupancy grids stored as log-odds; operations return new grids.
+
+    Args:
+        logodds: `*B x H x W` floating tensor of log-odds ``log(p / (1 - p))``; 0 is unknown.
+        resolution: cell size in metres (> 0).
+        origin: world ``(x, y)`` in metres of the outer corner of cell ``(0, 0)``, shared by
+            the whole batch.
+
+    Raises:
+        InvalidDtypeError: ``logodds`` is not a floating tensor.
+        InvalidShapeError: ``logodds`` has fewer than 2 dimensions.
+        InvalidValueError: ``logodds`` holds NaN (``±inf`` are allowed: certain cells), or the
+            resolution is not positive.
+
+    Example:
+        >>> grid = OccupancyGrid.unknown((120, 180), resolution=0.05)
+        >>> float(grid.entropy())  # an unknown H x W grid holds H * W bits
+        21600.0
+    """
+
+    logodds: torch.Tensor
+    resolution: float = 0.05
+    origin: tuple[float, float] = (0.0, 0.0)
+
+    def __post_init__(self) -> None:
+        check_tensor(
+            "logodds", self.logodds, trailing=(None, None), expected="*B x H x W", kind="float"
+        )
+        if bool(torch.isnan(self.logodds).any()):
+            raise InvalidValueError("logodds must not contain NaN")
+        object.__setattr__(self, "resolution", check_positive("resolution", self.resolution))
+        object.__setattr__(self, "origin", check_origin("origin", self.origin))
+
+    # ------------------------------------------------------------------ construction
+    @classmethod
+    def unknown(
+        cls,
+        shape: tuple[int, ...],
+        resolution: float = 0.05,
+        origin: tuple[float, float] = (0.0, 0.0),
+        dtype: torch.dtype = torch.float32,
+        device: torch.device | str | None = None,
+    ) -> OccupancyGrid:
+        """A grid of unknown cells (log-odds 0, probability 0.5).
+
+        Args:
+            shape: ``(*B, H, W)``.
+            resolution: cell size in metres.
+            origin: world ``(x, y)`` of the outer corner of cell ``(0, 0)``.
+            dtype: floating dtype of the log-odds.
+            device: device of the log-odds.
+        """
+        return cls(torch.zeros(shape, dtype=dtype, device=device), resolution, origin)
+
+    @classmethod
+    def from_probability(
+        cls,
+        probability: torch.Tensor,
+        resolution: float = 0.05,
+        origin: tuple[float, float] = (0.0, 0.0),
+    ) -> OccupancyGrid:
+        """A grid from occupancy probabilities `*B x H x W` in ``[0, 1]`` (0 and 1 map to ∓inf)."""
+        check_tensor(
+            "probability", probability, trailing=(None, None), expected="*B x H x W", kind="float"
+        )
+        check_finite("probability", probability)
+        if bool(((probability < 0) | (probability > 1)).any()):
+            raise InvalidValueError("probability must lie in [0, 1]")
+        return cls(torch.logit(probability), resolution, origin)
+
+    # ------------------------------------------------------------------ views
+    @property
+    def shape(self) -> tuple[int, int]:
+        """``(H, W)``."""
+        return (int(self.logodds.shape[-2]), int(self.logodds.shape[-1]))
+
+    @property
+    def batch_shape(self) -> torch.Size:
+        """``*B``."""
+        return self.logodds.shape[:-2]
+
+    @property
+    def extent(self) -> tuple[float, float, float, float]:
+        """``(x_min, x_max, y_min, y_max)`` of the grid in metres."""
+        h, w = self.shape
+        ox, oy = self.origin
+        return (ox, ox + w * self.resolution, oy, oy + h * self.resolution)
+
+    def probability(self) -> torch.Tensor:
+        """`*B x H x W` occupancy probabilities ``sigmoid(logodds)``."""
+        return torch.sigmoid(self.logodds)
+
+    def cell_entropy(self) -> torch.Tensor:
+        """`*B x H x W` entropy of each cell in bits."""
+        return binary_entropy(self.logodds)
+
+    def entropy(self) -> torch.Tensor:
+        """`*B` map entropy in bits, eq. (1): the sum of the cells' binary entropies."""
+        return self.cell_entropy().sum(dim=(-2, -1))
+
+    def occupied(self, threshold: float = 0.5) -> torch.Tensor:
+        """`*B x H x W` bool: cells whose probability is above ``threshold``."""
+        if threshold <= 0.0:
+            return torch.ones_like(self.logodds, dtype=torch.bool)
+        return self.logodds > math.log(threshold / (1.0 - threshold))
+
+    def world_to_cell(self, points: torch.Tensor) -> torch.Tensor:
+        """`... x 2` ``(row, col)`` of the cells containing `... x 2` world points."""
+        return world_to_cell(points, self.resolution, self.origin)
+
+    def cell_to_world(self, cells: torch.Tensor) -> torch.Tensor:
+        """`... x 2` world ``(x, y)`` centres of `... x 2` ``(row, col)`` cells."""
+        return cell_to_world(cells, self.resolution, self.origin, self.logodds.dtype)
+
+    def contains(self, points: torch.Tensor) -> torch.Tensor:
+        """`...` bool: the world points `... x 2` lie inside the grid."""
+        x0, x1, y0, y1 = self.extent
+        x, y = points[..., 0], points[..., 1]
+        return (x >= x0) & (x < x1) & (y >= y0) & (y < y1)
+
+    def replace(self, logodds: torch.Tensor) -> OccupancyGrid:
+        """A grid with the same geometry and new log-odds."""
+        return OccupancyGrid(logodds, self.resolution, self.origin)
+
+    def __getitem__(self, index: int | slice | tuple) -> OccupancyGrid:
+        """Index the batch dimensions: ``grid[2]`` is the third grid of a batch."""
+        sub = self.logodds[index]
+        if sub.ndim < 2 or sub.shape[-2:] != self.logodds.shape[-2:]:
+            raise InvalidValueError("an OccupancyGrid index may select batch items only")
+        return self.replace(sub)
+
+    # ------------------------------------------------------------------ MapUpdate
+    def observe(
+        self, poses: torch.Tensor, ranges: torch.Tensor, sensor: RangeSensor
+    ) -> torch.Tensor:
+        """What one scan per batch item observes, as codes per cell (no checks).
+
+        A cell a beam enters at a distance below its range is observed free; the cell containing
+        the beam's end point is observed occupied when the range is below ``max_range``. Each
+        cell gets one code per scan, occupied winning over free.
+
+        Args:
+            poses: `*B x N x 2` sensor positions in metres (inside the grid).
+            ranges: `*B x N x R` measured ranges in metres, in ``[0, max_range]``.
+            sensor: the sensor that produced ``ranges``.
+
+        Returns:
+            `*B x N x H x W` uint8 codes: 0 unobserved, :data:`CELL_FREE`,
+            :data:`CELL_OCCUPIED`. Each of the ``N`` scans is separate (they are not merged).
+        """
+        tr = traverse_beams(poses, sensor, self.resolution, self.origin, self.shape)
+        r = ranges.to(tr.tx.dtype)
+        lead = poses.shape[:-1]  # *B x N
+        m = math.prod(lead)
+        hp, wp = tr.padded_shape
+        codes = torch.zeros((m, hp * wp), dtype=torch.uint8, device=poses.device)
+        # the padded flat index 0 lies in the pad, out of every beam's reach: a dump slot
+        for t, idx in ((tr.tx, tr.idx_x), (tr.ty, tr.idx_y)):
+            free = t < r.unsqueeze(-1)  # *B x N x R x K
+            codes.scatter_(1, torch.where(free, idx, 0).reshape(m, -1), CELL_FREE)
+        seen = (r > 0).any(dim=-1)  # *B x N: the start cell is entered at distance 0
+        codes.scatter_(1, torch.where(seen, tr.idx_start, 0).reshape(m, 1), CELL_FREE)
+        hit = r < sensor.max_range  # *B x N x R
+        idx_hit = torch.where(hit, tr.endpoint_index(r), 0)
+        codes.scatter_(1, idx_hit.reshape(m, -1), CELL_OCCUPIED)  # occupied wins
+        return tr.crop(codes.reshape(*lead, hp, wp))
+
+    def apply_codes(self, codes: torch.Tensor, sensor: RangeSensor) -> torch.Tensor:
+        """Log-odds after applying per-cell observation codes once (no checks).
+
+        Args:
+            codes: `*B x H x W` uint8 codes from :meth:`observe` (broadcasting against the
+                grid's batch shape, e.g. `*B x N x H x W` for ``N`` hypothetical scans).
+            sensor: supplies the log-odds increments and clamps.
+
+        Returns:
+            Log-odds with observed cells updated and clamped; unobserved cells unchanged.
+        """
+        lo = self.logodds
+        if codes.ndim > lo.ndim:
+            lo = lo.unsqueeze(-3)
+        hit = torch.tensor(sensor.logodds_hit, dtype=lo.dtype, device=lo.device)
+        miss = torch.tensor(sensor.logodds_miss, dtype=lo.dtype, device=lo.device)
+        delta = torch.where(codes == CELL_OCCUPIED, hit, torch.where(codes == CELL_FREE, miss, 0.0))
+        updated = (lo + delta).clamp(sensor.logodds_min, sensor.logodds_max)
+        return torch.where(codes > 0, updated, lo)
+
+    def integrate_scan(
+        self, poses: torch.Tensor, ranges: torch.Tensor, sensor: RangeSensor
+    ) -> OccupancyGrid:
+        """MapUpdate: integrate one scan per batch item and return the new grid.
+
+        Cells a beam passes before it stops are observed free (log-odds + ``logit(prob_miss)``),
+        the cell it stops in is observed occupied (+ ``logit(prob_hit)``) unless the range is
+        ``max_range``; each cell is updated at most once per scan, occupied winning; updated
+        cells are clamped to ``[logit(clamp_min), logit(clamp_max)]``.
+
+        Args:
+            poses: `*B x 2` sensor positions in metres, inside the grid.
+            ranges: `*B x R` ranges in metres in ``[0, max_range]`` (``R = sensor.num_beams``).
+            sensor: the :class:`RangeSensor` that took the scan.
+
+        Returns:
+            A new :class:`OccupancyGrid`; ``self`` is unchanged.
+
+        Raises:
+            InvalidShapeError: shapes do not match the grid's batch shape or ``R``.
+            InvalidValueError: NaN/inf poses, or ranges outside ``[0, max_range]``.
+            OutOfMapError: a pose lies outside the grid.
+        """
+        check_tensor("poses", poses, trailing=(2,), expected="*B x 2", kind="float")
+        check_batch_shape("poses", poses, self.batch_shape, 1, "*B x 2")
+        check_tensor(
+            "ranges",
+            ranges,
+            trailing=(sensor.num_beams,),
+            expected=f"*B x R with R = num_beams = {sensor.num_beams}",
+            kind="float",
+        )
+        check_batch_shape("ranges", ranges, self.batch_shape, 1, "*B x R")
+        check_finite("poses", poses)
+        if bool(torch.isnan(ranges).any()) or bool(
+            ((ranges < 0) | (ranges > sensor.max_range)).any()
+        ):
+            raise InvalidValueError(
+                f"ranges must lie in [0, max_range = {sensor.max_range:g}] metres"
+            )
+        check_poses_in_map("poses", poses, self.shape, self.resolution, self.origin)
+        codes = self.observe(poses.unsqueeze(-2), ranges.unsqueeze(-2), sensor).squeeze(-3)
+        return self.replace(self.apply_codes(codes, sensor))

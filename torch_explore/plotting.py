@@ -1,0 +1,84 @@
+"""Figures: ground-truth maps, beliefs, scans (matplotlib, headless-safe).
+
+Every function draws on a given ``matplotlib.axes.Axes`` and returns it, so figures compose.
+World coordinates (metres) are used on both axes, with ``y`` up.
+"""
+
+from __future__ import annotations
+
+import matplotlib
+
+matplotlib.use("Agg")
+
+import matplotlib.pyplot as plt
+import torch
+from matplotlib.axes import Axes
+from matplotlib.collections import LineCollection
+
+from torch_explore.grid import OccupancyGrid
+from torch_explore.maps import GridMap
+from torch_explore.sensor import RangeSensor
+
+__all__ = ["plot_map", "plot_belief", "plot_scan", "plt"]
+
+
+def plot_map(ax: Axes, gmap: GridMap, title: str | None = None) -> Axes:
+    """Draw a ground-truth map: obstacles black, free space white."""
+    x0, x1, y0, y1 = gmap.extent
+    ax.imshow(
+        gmap.occupied.cpu().numpy(),
+        origin="lower",
+        extent=(x0, x1, y0, y1),
+        cmap="gray_r",
+        vmin=0,
+        vmax=1,
+        interpolation="nearest",
+    )
+    ax.set_title(title if title is not None else gmap.name)
+    ax.set_xlabel("x [m]")
+    ax.set_ylabel("y [m]")
+    ax.set_aspect("equal")
+    return ax
+
+
+def plot_belief(ax: Axes, grid: OccupancyGrid, title: str = "belief") -> Axes:
+    """Draw one belief grid (`H x W`): occupancy probability, unknown cells grey."""
+    if grid.logodds.ndim != 2:
+        raise ValueError("plot_belief draws one grid; index the batch first (grid[i])")
+    x0, x1, y0, y1 = grid.extent
+    ax.imshow(
+        grid.probability().detach().cpu().numpy(),
+        origin="lower",
+        extent=(x0, x1, y0, y1),
+        cmap="gray_r",
+        vmin=0,
+        vmax=1,
+        interpolation="nearest",
+    )
+    ax.set_title(title)
+    ax.set_xlabel("x [m]")
+    ax.set_ylabel("y [m]")
+    ax.set_aspect("equal")
+    return ax
+
+
+def plot_scan(
+    ax: Axes,
+    pose: torch.Tensor,
+    ranges: torch.Tensor,
+    sensor: RangeSensor,
+    every: int = 4,
+    color: str = "tab:orange",
+) -> Axes:
+    """Draw one scan: beams from ``pose`` (`2`) with ``ranges`` (`R`), every ``every``-th beam,
+    end points of beams that hit something as dots."""
+    d = sensor.beam_directions(torch.float64)
+    p = pose.detach().cpu().double()
+    r = ranges.detach().cpu().double()
+    ends = p + r.unsqueeze(-1) * d
+    segs = torch.stack((p.expand_as(ends), ends), dim=1)[::every].numpy()  # R' x 2 x 2
+    ax.add_collection(LineCollection(segs, colors=color, linewidths=0.4, alpha=0.6))
+    hit = r < sensor.max_range
+    ax.scatter(ends[hit, 0], ends[hit, 1], s=2, color="tab:red", zorder=3)
+    ax.scatter([p[0]], [p[1]], s=30, color="tab:blue", zorder=4, marker="o")
+    return ax
