@@ -8,6 +8,7 @@ from __future__ import annotations
 import math
 
 import numpy as np
+import torch
 
 
 def ref_traverse(px, py, cos_a, sin_a, max_range, res, origin):
@@ -16,44 +17,44 @@ def ref_traverse(px, py, cos_a, sin_a, max_range, res, origin):
     Steps in x on exact ties (tMaxX <= tMaxY), as the library documents. Stops once the next
     entry distance reaches max_range. Cells may lie outside any map.
     """
-    gx = (px - origin[0]) / res
-    gy = (py - origin[1]) / res
+    gx = (px - origin[0]) * (1.0 / res)  # the library's rounding (see _geometry)
+    gy = (py - origin[1]) * (1.0 / res)
     col, row = math.floor(gx), math.floor(gy)
+    fx, fy = gx - col, gy - row
     step_x = (cos_a > 0) - (cos_a < 0)
     step_y = (sin_a > 0) - (sin_a < 0)
-    if step_x != 0:
-        first = (col + 1 - gx) if step_x > 0 else (gx - col)
-        t_max_x, t_delta_x = first * res / abs(cos_a), res / abs(cos_a)
-    else:
-        t_max_x, t_delta_x = math.inf, math.inf
-    if step_y != 0:
-        first = (row + 1 - gy) if step_y > 0 else (gy - row)
-        t_max_y, t_delta_y = first * res / abs(sin_a), res / abs(sin_a)
-    else:
-        t_max_y, t_delta_y = math.inf, math.inf
+    # the next crossing along an axis is at (first + n) * delta after n crossings; computed in
+    # closed form (rather than accumulated) so exact corner ties compare the same numbers
+    first_x = (1.0 - fx) if step_x > 0 else fx
+    first_y = (1.0 - fy) if step_y > 0 else fy
+    delta_x = res / abs(cos_a) if step_x else math.inf
+    delta_y = res / abs(sin_a) if step_y else math.inf
+    nx = ny = 0
     out = [((row, col), 0.0)]
     while True:
+        t_max_x = (first_x + nx) * delta_x if step_x else math.inf
+        t_max_y = (first_y + ny) * delta_y if step_y else math.inf
         if t_max_x <= t_max_y:
-            t, col = t_max_x, col + step_x
-            t_max_x += t_delta_x
+            t, col, nx = t_max_x, col + step_x, nx + 1
         else:
-            t, row = t_max_y, row + step_y
-            t_max_y += t_delta_y
+            t, row, ny = t_max_y, row + step_y, ny + 1
         if t >= max_range:
             return out
         out.append(((row, col), t))
+
+
+def beam_dirs(sensor) -> list[tuple[float, float]]:
+    """The sensor's beam directions as Python floats (the library's own cos/sin values)."""
+    return [tuple(d) for d in sensor.beam_directions(torch.float64).tolist()]
 
 
 def ref_cast(occ: np.ndarray, pose, sensor, res, origin) -> list[float]:
     """Ranges of every beam from one pose against an `H x W` bool map."""
     h, w = occ.shape
     ranges = []
-    for j in range(sensor.num_beams):
-        a = 2.0 * math.pi * j / sensor.num_beams
+    for ca, sa in beam_dirs(sensor):
         r = sensor.max_range
-        for (row, col), t in ref_traverse(
-            pose[0], pose[1], math.cos(a), math.sin(a), sensor.max_range, res, origin
-        ):
+        for (row, col), t in ref_traverse(pose[0], pose[1], ca, sa, sensor.max_range, res, origin):
             if 0 <= row < h and 0 <= col < w and occ[row, col]:
                 r = t
                 break
@@ -61,25 +62,21 @@ def ref_cast(occ: np.ndarray, pose, sensor, res, origin) -> list[float]:
     return ranges
 
 
-def ref_scan_codes(shape, pose, ranges, sensor, res, origin, eps=1e-9) -> np.ndarray:
+def ref_scan_codes(shape, pose, ranges, sensor, res, origin) -> np.ndarray:
     """Per-cell codes (0 none, 1 free, 2 occupied) of one scan, cell by cell.
 
-    A cell entered within ``eps`` of the range counts as entered at the range: ranges from a
-    ray caster are crossing distances, which this walker's accumulated ``t`` matches only to
-    rounding.
+    Cells entered before the range are free; the last cell entered at or before it (the one
+    containing the end point) is occupied unless the range is ``max_range``.
     """
     h, w = shape
     free, hit = set(), set()
-    for j in range(sensor.num_beams):
-        a = 2.0 * math.pi * j / sensor.num_beams
+    for j, (ca, sa) in enumerate(beam_dirs(sensor)):
         r = float(ranges[j])
         last = None
-        for cell, t in ref_traverse(
-            pose[0], pose[1], math.cos(a), math.sin(a), sensor.max_range, res, origin
-        ):
-            if t > r + eps:
+        for cell, t in ref_traverse(pose[0], pose[1], ca, sa, sensor.max_range, res, origin):
+            if t > r:
                 break
-            if t < r - eps:
+            if t < r:
                 free.add(cell)
             last = cell
         if r < sensor.max_range and last is not None:
@@ -116,4 +113,72 @@ def ref_entropy_bits(logodds: np.ndarray) -> float:
         for q in (p, 1.0 - p):
             if q > 0:
                 total -= q * math.log2(q)
+    return total
+
+
+def _logit(p):
+    return math.log(p / (1.0 - p))
+
+
+def _h_bits(lo: float) -> float:
+    p = 1.0 / (1.0 + math.exp(-lo))
+    return -sum(q * math.log2(q) for q in (p, 1.0 - p) if q > 0)
+
+
+def _gains(lo: float, sensor) -> tuple[float, float]:
+    """(entropy drop if observed free, if observed occupied) of one cell, clamped."""
+    lo_min, lo_max = _logit(sensor.clamp_min), _logit(sensor.clamp_max)
+    h0 = _h_bits(lo)
+    free = h0 - _h_bits(min(max(lo + _logit(sensor.prob_miss), lo_min), lo_max))
+    occ = h0 - _h_bits(min(max(lo + _logit(sensor.prob_hit), lo_min), lo_max))
+    return free, occ
+
+
+def ref_mi_deterministic(logodds: np.ndarray, pose, sensor, res, origin) -> float:
+    """Algorithm 2, beam by beam: cast in the belief, integrate into a copy, entropy drop."""
+    thr = -math.inf if sensor.occupied_threshold == 0 else _logit(sensor.occupied_threshold)
+    blocked = logodds > thr
+    ranges = ref_cast(blocked, pose, sensor, res, origin)
+    after = ref_integrate(logodds, pose, ranges, sensor, res, origin)
+    return ref_entropy_bits(logodds) - ref_entropy_bits(after)
+
+
+def ref_beam_expected(lo_cells: list[float], sensor) -> float:
+    """Expected entropy drop of one beam over cells in order (loop over outcomes)."""
+    o = [1.0 / (1.0 + math.exp(-lo)) for lo in lo_cells]
+    gains = [_gains(lo, sensor) for lo in lo_cells]
+    total, survive = 0.0, 1.0
+    for k in range(len(o)):
+        c = gains[k][1] + sum(gains[i][0] for i in range(k))
+        total += o[k] * survive * c
+        survive *= 1.0 - o[k]
+    return total + survive * sum(g[0] for g in gains)
+
+
+def ref_mi_expected(logodds: np.ndarray, pose, sensor, res, origin) -> float:
+    """The expected model, beam by beam: cells after the sensor's own, inside the map."""
+    h, w = logodds.shape
+    total = 0.0
+    for ca, sa in beam_dirs(sensor):
+        cells = ref_traverse(pose[0], pose[1], ca, sa, sensor.max_range, res, origin)[1:]
+        lo = [float(logodds[r, c]) for (r, c), _ in cells if 0 <= r < h and 0 <= c < w]
+        total += ref_beam_expected(lo, sensor)
+    return total
+
+
+def enumerate_beam_expected(lo_cells: list[float], sensor) -> float:
+    """Exact enumeration over all 2^n occupancy configurations of a beam's cells."""
+    import itertools
+
+    o = [1.0 / (1.0 + math.exp(-lo)) for lo in lo_cells]
+    gains = [_gains(lo, sensor) for lo in lo_cells]
+    total = 0.0
+    for config in itertools.product((False, True), repeat=len(o)):
+        prob = math.prod(oi if c else 1.0 - oi for oi, c in zip(o, config, strict=True))
+        first = next((i for i, c in enumerate(config) if c), None)
+        stop = len(o) if first is None else first
+        drop = sum(gains[i][0] for i in range(stop))
+        if first is not None:
+            drop += gains[first][1]
+        total += prob * drop
     return total

@@ -8,7 +8,7 @@ import torch
 from conftest import random_map, random_poses
 from hypothesis import given
 from hypothesis import strategies as st
-from reference import ref_cast, ref_traverse
+from reference import beam_dirs, ref_cast, ref_traverse
 
 import torch_explore as te
 from torch_explore.sensor import traverse_beams
@@ -26,6 +26,28 @@ class TestRangeSensor:
     def test_beam_angles(self):
         a = te.RangeSensor(num_beams=8).beam_angles()
         assert torch.allclose(a, torch.arange(8, dtype=torch.float64) * math.pi / 4)
+
+    @pytest.mark.parametrize("dtype", [torch.float32, torch.float64])
+    def test_beam_directions_are_exactly_symmetric(self, dtype):
+        d = te.RangeSensor().beam_directions(dtype)
+        a = te.RangeSensor().beam_angles(torch.float64)
+        torch.testing.assert_close(
+            d.double(),
+            torch.stack((a.cos(), a.sin()), -1),
+            atol=1e-6 if dtype == torch.float32 else 1e-15,
+            rtol=0,
+        )
+        assert torch.equal(
+            d[[0, 90, 180, 270]].abs(),
+            torch.tensor([[1.0, 0], [0, 1], [1, 0], [0, 1]], dtype=dtype),
+        )
+        for j in (45, 135, 225, 315):
+            assert d[j, 0].abs() == d[j, 1].abs()
+        assert torch.equal(
+            d[1:90].flip(0), d[91:180, [1, 0]] * torch.tensor([1.0, -1.0], dtype=dtype)
+        )
+        odd = te.RangeSensor(num_beams=7).beam_directions()
+        assert torch.allclose(odd[:, 0], te.RangeSensor(num_beams=7).beam_angles().cos())
 
     @pytest.mark.parametrize(
         "kwargs",
@@ -54,15 +76,11 @@ class TestTraversal:
     def test_matches_amanatides_woo_cell_sets(self):
         sensor = te.RangeSensor(num_beams=90, max_range=1.3)
         poses = random_poses(12, 30, 40, 0.05, seed=3, origin=(-0.4, 0.7))
-        tr = traverse_beams(poses, sensor, 0.05, (-0.4, 0.7), (30, 40))
-        idx, entry = tr.entries()
-        rows, cols = tr.unravel(idx)
+        tr = traverse_beams(poses, sensor, 0.05, (-0.4, 0.7))
+        rows, cols, entry = tr.entries()
         for n in range(poses.shape[0]):
-            for j in range(sensor.num_beams):
-                a = 2 * math.pi * j / sensor.num_beams
-                ref = ref_traverse(
-                    *poses[n].tolist(), math.cos(a), math.sin(a), 1.3, 0.05, (-0.4, 0.7)
-                )
+            for j, (ca, sa) in enumerate(beam_dirs(sensor)):
+                ref = ref_traverse(*poses[n].tolist(), ca, sa, 1.3, 0.05, (-0.4, 0.7))
                 keep = entry[n, j] < 1.3
                 got = sorted(
                     zip(
@@ -79,21 +97,41 @@ class TestTraversal:
     def test_axis_aligned_beam_never_steps_sideways(self):
         sensor = te.RangeSensor(num_beams=4, max_range=0.5)
         pose = torch.tensor([[0.52, 0.53]], dtype=torch.float64)
-        tr = traverse_beams(pose, sensor, 0.1, (0.0, 0.0), (12, 12))
-        idx, entry = tr.entries()
-        rows, cols = tr.unravel(idx)
+        tr = traverse_beams(pose, sensor, 0.1)
+        rows, cols, entry = tr.entries()
         keep = entry[0, 0] < 0.5  # beam 0 points at +x
         assert set(rows[0, 0][keep].tolist()) == {5}
         # x = 0.52 crosses x = 0.6, 0.7, ..., 1.0 at 0.08, 0.18, ..., 0.48 < 0.5
         assert sorted(cols[0, 0][keep].tolist()) == [5, 6, 7, 8, 9, 10]
 
-    def test_padded_indices_stay_in_the_padded_grid(self):
+    def test_offsets_stay_within_the_pad(self):
         sensor = te.RangeSensor(max_range=0.37)
         poses = torch.tensor([[0.0, 0.0], [0.449, 0.299], [0.2, 0.0]], dtype=torch.float64)
-        tr = traverse_beams(poses, sensor, 0.05, (0.0, 0.0), (6, 9))
-        hp, wp = tr.padded_shape
-        idx, _ = tr.entries()
-        assert int(idx.min()) >= 0 and int(idx.max()) < hp * wp
+        tr = traverse_beams(poses, sensor, 0.05)
+        rows, cols, _ = tr.entries()
+        k = tr.num_crossings
+        assert int((rows - tr.start_row[..., None, None]).abs().max()) <= k
+        assert int((cols - tr.start_col[..., None, None]).abs().max()) <= k
+
+    def test_merged_order_is_sorted_permutation(self):
+        sensor = te.RangeSensor(num_beams=50)
+        poses = random_poses(7, 20, 20, 0.05, seed=9)
+        tr = traverse_beams(poses, sensor, 0.05)
+        (t,) = tr.ordered(tr.tx, tr.ty)
+        assert bool((t[..., 1:] >= t[..., :-1]).all())
+        both = torch.sort(torch.cat((tr.pos_x, tr.pos_y), -1), -1).values
+        assert torch.equal(both, torch.arange(2 * tr.num_crossings).expand_as(both))
+
+    def test_shared_stencil_equals_per_pose_traversal_at_cell_centres(self):
+        sensor = te.RangeSensor()
+        res = 0.0625  # binary-exact: cell centres have fractional offset exactly 0.5
+        cells = torch.tensor([[3, 4], [10, 2], [7, 7]])
+        poses = te.cell_to_world(cells, res, (0.0, 0.0), torch.float64)
+        per = traverse_beams(poses, sensor, res)
+        shared = traverse_beams(poses, sensor, res, shared_offset=(0.5, 0.5))
+        assert shared.shared and shared.tx.shape == (360, sensor.max_crossings(res))
+        for a, b in zip(per.entries(), shared.entries(), strict=True):
+            assert torch.equal(a, b)
 
 
 class TestCastRays:

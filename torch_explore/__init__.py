@@ -26,6 +26,7 @@ from torch_explore.exceptions import (
     TorchExploreError,
 )
 from torch_explore.grid import OccupancyGrid, binary_entropy, cell_to_world, world_to_cell
+from torch_explore.information import MODELS, predict_information
 from torch_explore.maps import GridMap, load_image_map, load_map, load_ros_map, maze, unstructured
 from torch_explore.sensor import BeamTraversal, RangeSensor, cast_rays, traverse_beams
 
@@ -43,6 +44,9 @@ __all__ = [
     "BeamTraversal",
     "cast_rays",
     "traverse_beams",
+    # information
+    "MODELS",
+    "predict_information",
     # maps
     "GridMap",
     "maze",

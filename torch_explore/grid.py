@@ -21,8 +21,16 @@ from torch_explore._checks import (
     check_positive,
     check_tensor,
 )
+from torch_explore._geometry import grid_coordinates
 from torch_explore.exceptions import InvalidValueError
-from torch_explore.sensor import RangeSensor, check_poses_in_map, traverse_beams
+from torch_explore.sensor import (
+    BeamTraversal,
+    RangeSensor,
+    centred_offset,
+    check_poses_in_map,
+    endpoint_offsets,
+    traverse_beams,
+)
 
 __all__ = [
     "OccupancyGrid",
@@ -54,8 +62,8 @@ def world_to_cell(
     Returns:
         `... x 2` int64 tensor of ``(row, col)``; not clipped to any map.
     """
-    col = torch.floor((points[..., 0] - origin[0]) / resolution)
-    row = torch.floor((points[..., 1] - origin[1]) / resolution)
+    gx, gy = grid_coordinates(points, resolution, origin)
+    col, row = torch.floor(gx), torch.floor(gy)
     return torch.stack((row, col), dim=-1).to(torch.int64)
 
 
@@ -91,6 +99,52 @@ def binary_entropy(logodds: torch.Tensor) -> torch.Tensor:
     a = logodds.abs()
     h = (F.softplus(-a) + a * torch.sigmoid(-a)) / _LN2
     return torch.where(torch.isinf(a), torch.zeros_like(h), h)
+
+
+def scan_codes(
+    start: torch.Tensor,
+    halves: tuple[tuple[torch.Tensor, torch.Tensor], ...],
+    traversal: BeamTraversal,
+    ranges: torch.Tensor,
+    width: int,
+    size: int,
+    sensor: RangeSensor,
+    dump: int = 0,
+) -> torch.Tensor:
+    """Per-cell observation codes of scans, in some flat layout (no checks).
+
+    A cell a beam enters at a distance below its range is observed free; the cell containing
+    the end point is observed occupied when the range is below ``max_range``; one code per cell
+    and scan, occupied winning. Entries that are not observed are written to the slot ``dump``,
+    which must be out of every beam's reach (slot 0 of a grid padded by ``K`` is) or an extra
+    slot the caller drops.
+
+    Args:
+        start: `*B x N` flat index of each pose's cell.
+        halves: ``(t, idx)`` pairs: crossing distances `... x R x K` (broadcasting) and
+            `*B x N x R x K` flat indices.
+        traversal: the traversal (for the end point's offsets).
+        ranges: `*B x N x R` ranges in metres.
+        width: row stride of the flat layout.
+        size: number of flat slots.
+        sensor: the sensor.
+        dump: the slot that receives unobserved entries.
+
+    Returns:
+        `prod(*B x N) x size` uint8 codes.
+    """
+    m = start.numel()
+    codes = torch.zeros((m, size), dtype=torch.uint8, device=start.device)
+    r = ranges.unsqueeze(-1)
+    for t, idx in halves:
+        codes.scatter_(1, torch.where(t < r, idx, dump).reshape(m, -1), CELL_FREE)
+    seen = (ranges > 0).any(dim=-1)  # the start cell is entered at distance 0
+    codes.scatter_(1, torch.where(seen, start, dump).reshape(m, 1), CELL_FREE)
+    drow, dcol = endpoint_offsets(traversal.tx, traversal.ty, ranges, sensor)
+    idx_hit = start.unsqueeze(-1) + drow * width + dcol
+    idx_hit = torch.where(ranges < sensor.max_range, idx_hit, dump)
+    codes.scatter_(1, idx_hit.reshape(m, -1), CELL_OCCUPIED)  # occupied wins
+    return codes
 
 
 @dataclass(frozen=True, eq=False)
@@ -245,22 +299,16 @@ class OccupancyGrid:
             `*B x N x H x W` uint8 codes: 0 unobserved, :data:`CELL_FREE`,
             :data:`CELL_OCCUPIED`. Each of the ``N`` scans is separate (they are not merged).
         """
-        tr = traverse_beams(poses, sensor, self.resolution, self.origin, self.shape)
+        offset = centred_offset(poses, self.resolution, self.origin)
+        tr = traverse_beams(poses, sensor, self.resolution, self.origin, shared_offset=offset)
+        k = tr.num_crossings
+        h, w = self.shape
+        hp, wp = h + 2 * k, w + 2 * k
+        start, idx_x, idx_y = tr.flat_index(wp)
         r = ranges.to(tr.tx.dtype)
         lead = poses.shape[:-1]  # *B x N
-        m = math.prod(lead)
-        hp, wp = tr.padded_shape
-        codes = torch.zeros((m, hp * wp), dtype=torch.uint8, device=poses.device)
-        # the padded flat index 0 lies in the pad, out of every beam's reach: a dump slot
-        for t, idx in ((tr.tx, tr.idx_x), (tr.ty, tr.idx_y)):
-            free = t < r.unsqueeze(-1)  # *B x N x R x K
-            codes.scatter_(1, torch.where(free, idx, 0).reshape(m, -1), CELL_FREE)
-        seen = (r > 0).any(dim=-1)  # *B x N: the start cell is entered at distance 0
-        codes.scatter_(1, torch.where(seen, tr.idx_start, 0).reshape(m, 1), CELL_FREE)
-        hit = r < sensor.max_range  # *B x N x R
-        idx_hit = torch.where(hit, tr.endpoint_index(r), 0)
-        codes.scatter_(1, idx_hit.reshape(m, -1), CELL_OCCUPIED)  # occupied wins
-        return tr.crop(codes.reshape(*lead, hp, wp))
+        codes = scan_codes(start, ((tr.tx, idx_x), (tr.ty, idx_y)), tr, r, wp, hp * wp, sensor)
+        return codes.reshape(*lead, hp, wp)[..., k : k + h, k : k + w]
 
     def apply_codes(self, codes: torch.Tensor, sensor: RangeSensor) -> torch.Tensor:
         """Log-odds after applying per-cell observation codes once (no checks).

@@ -28,6 +28,7 @@ from torch_explore._checks import (
     check_tensor,
     shape_str,
 )
+from torch_explore._geometry import grid_coordinates
 from torch_explore.exceptions import ConfigurationError, InvalidShapeError, OutOfMapError
 
 __all__ = [
@@ -158,11 +159,32 @@ class RangeSensor:
     ) -> torch.Tensor:
         """Unit direction vectors of the beams.
 
+        When ``num_beams`` is a multiple of 8 the directions are built from the first octant
+        by exact reflections, so the axis beams are exactly ``(±1, 0)`` / ``(0, ±1)`` and the
+        diagonal ones have ``|cos| == |sin|`` in every dtype: a beam from a cell centre at 45
+        degrees then meets each grid corner as an exact tie, resolved the same way (x first)
+        in float32 and float64.
+
         Returns:
             `R x 2` tensor ``(cos, sin)``, computed in float64 and cast to ``dtype``.
         """
-        a = self.beam_angles(torch.float64, device)
-        return torch.stack((a.cos(), a.sin()), dim=-1).to(dtype)
+        n = self.num_beams
+        if n % 8:
+            a = self.beam_angles(torch.float64, device)
+            return torch.stack((a.cos(), a.sin()), dim=-1).to(dtype)
+        j = torch.arange(n, device=device)
+        quarter = n // 4
+        q, m = j // quarter, j % quarter  # quadrant, index within it
+        low = m <= quarter // 2  # first half of the quadrant: angle m, else 90 deg - (q - m)
+        step = 2.0 * math.pi / n
+        ang = torch.where(low, m, quarter - m).to(torch.float64) * step
+        c = torch.cos(ang)
+        s = torch.where(2 * m == quarter, c, torch.sin(ang))  # the diagonal: exactly cos == sin
+        u, v = torch.where(low, c, s), torch.where(low, s, c)  # direction within quadrant 0
+        # rotate by q quarter turns: (u, v) -> (-v, u) each turn
+        x = torch.stack((u, -v, -u, v))[q, j]
+        y = torch.stack((v, u, -v, -u))[q, j]
+        return torch.stack((x, y), dim=-1).to(dtype)
 
     def max_crossings(self, resolution: float) -> int:
         """How many boundary crossings per axis a beam of ``max_range`` can make (``K``)."""
@@ -171,152 +193,252 @@ class RangeSensor:
 
 @dataclass(frozen=True, eq=False)
 class BeamTraversal:
-    """Every cell each beam enters, with the distance at which it enters.
+    """Every cell each beam enters, as offsets from the start cell, with entry distances.
 
-    Cells are given as flat indices into the *padded* grid: the ``H x W`` grid surrounded by
-    ``pad`` cells on every side (``pad = K``, at least ``max_range`` in cells), so every cell a
-    beam from a pose inside the map can enter within range has a valid index and no bounds
-    check is needed in the hot path. Use :meth:`pad_grid` to build a padded map (pad cells
-    neither block nor hold information) and :meth:`crop` to drop the pad again.
+    Crossing ``k`` of vertical cell boundaries (distance ``tx[..., k]``, ascending in ``k``)
+    enters the cell ``(start_row + drow_x, start_col + dcol_x)[..., k]``; likewise for the
+    horizontal boundaries with ``ty``, ``drow_y``, ``dcol_y``. Crossings at a distance
+    ``>= max_range`` (possibly huge, for beams parallel to an axis) are not visited. The offsets
+    lie in ``[-K, K]``, so a grid padded by ``K`` cells on every side holds every cell a beam
+    from a pose inside the grid can reach: see :meth:`flat_index`.
 
-    Crossing ``k`` of vertical boundaries enters cell ``idx_x[..., k]`` at distance
-    ``tx[..., k]`` (ascending in ``k``); likewise ``idx_y``/``ty`` for horizontal boundaries.
-    Crossings at a distance ``>= max_range`` (possibly huge for near-axis beams) are not
-    visited.
+    ``pos_x`` and ``pos_y`` give each crossing's rank in the merged, distance-ordered sequence
+    of the beam's ``2K`` crossings (x first at exact ties): a permutation of ``0 .. 2K-1``.
+
+    When ``shared`` is True, the crossing tensors have no pose dimensions (`R x K`): every
+    pose sits at the same place within its cell (for example at its centre), so all share one
+    traversal stencil, broadcasting against `*B x N`.
 
     Attributes:
-        tx: `*B x N x R x K` distances in metres of the vertical-boundary crossings.
-        ty: `*B x N x R x K` distances in metres of the horizontal-boundary crossings.
-        idx_x: `*B x N x R x K` int64 padded flat index of the cell each ``tx`` crossing enters.
-        idx_y: `*B x N x R x K` int64 padded flat index of the cell each ``ty`` crossing enters.
-        idx_start: `*B x N` int64 padded flat index of the cell containing each pose.
-        step_x: `R` int64 column step of each beam (-1, 0 or +1).
-        step_y: `R` int64 row step of each beam (-1, 0 or +1).
-        shape: ``(H, W)`` of the unpadded grid.
-        pad: width of the pad in cells (``K``).
+        tx: `*B x N x R x K` (or `R x K`) distances in metres of vertical-boundary crossings.
+        ty: `*B x N x R x K` (or `R x K`) distances of horizontal-boundary crossings.
+        drow_x: int64 row offset of the cell each ``tx`` crossing enters.
+        dcol_x: int64 column offset of the cell each ``tx`` crossing enters.
+        drow_y: int64 row offset of the cell each ``ty`` crossing enters.
+        dcol_y: int64 column offset of the cell each ``ty`` crossing enters.
+        pos_x: int64 merged rank of each ``tx`` crossing.
+        pos_y: int64 merged rank of each ``ty`` crossing.
+        start_row: `*B x N` int64 row of the cell containing each pose.
+        start_col: `*B x N` int64 column of the cell containing each pose.
+        num_crossings: ``K``, crossings per axis (also the pad width that suffices).
+        shared: the crossing tensors are one stencil shared by all poses.
     """
 
     tx: torch.Tensor
     ty: torch.Tensor
-    idx_x: torch.Tensor
-    idx_y: torch.Tensor
-    idx_start: torch.Tensor
-    step_x: torch.Tensor
-    step_y: torch.Tensor
-    shape: tuple[int, int]
-    pad: int
+    drow_x: torch.Tensor
+    dcol_x: torch.Tensor
+    drow_y: torch.Tensor
+    dcol_y: torch.Tensor
+    pos_x: torch.Tensor
+    pos_y: torch.Tensor
+    start_row: torch.Tensor
+    start_col: torch.Tensor
+    num_crossings: int
+    shared: bool = False
 
-    @property
-    def padded_shape(self) -> tuple[int, int]:
-        """``(H + 2 pad, W + 2 pad)``."""
-        return (self.shape[0] + 2 * self.pad, self.shape[1] + 2 * self.pad)
+    def _lift(self, t: torch.Tensor) -> torch.Tensor:
+        """Give a per-crossing tensor the pose dimensions (a view when shared)."""
+        return t.expand(*self.start_row.shape, *t.shape) if self.shared else t
 
-    def pad_grid(self, grid: torch.Tensor, value: float | bool = 0) -> torch.Tensor:
-        """`*B x (H+2p) x (W+2p)`: ``grid`` (`*B x H x W`) surrounded by ``value``."""
-        p = self.pad
-        return torch.nn.functional.pad(grid, (p, p, p, p), value=value)
+    def flat_index(self, width: int, pad: int | None = None) -> tuple[torch.Tensor, ...]:
+        """Flat indices of the entered cells in a row-major grid of ``width`` columns.
 
-    def crop(self, padded: torch.Tensor) -> torch.Tensor:
-        """`*B x H x W`: the inner part of a `*B x (H+2p) x (W+2p)` tensor."""
-        p = self.pad
-        return padded[..., p : p + self.shape[0], p : p + self.shape[1]]
+        Args:
+            width: number of columns of the (padded) grid the indices refer to.
+            pad: cells of padding around the original grid (default ``K``); the start cell
+                ``(r, c)`` is at padded ``(r + pad, c + pad)``.
 
-    def unravel(self, idx: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
-        """``(rows, cols)`` in the unpadded grid (may lie outside it) of padded flat indices."""
-        wp = self.padded_shape[1]
-        return idx // wp - self.pad, idx % wp - self.pad
+        Returns:
+            ``(start, idx_x, idx_y)``: `*B x N` and two `*B x N x R x K` int64 tensors.
+        """
+        p = self.num_crossings if pad is None else pad
+        start = (self.start_row + p) * width + (self.start_col + p)
+        base = start.unsqueeze(-1).unsqueeze(-1)
+        off_x, off_y = self.offsets(width)
+        return start, base + off_x, base + off_y
 
-    def entries(self) -> tuple[torch.Tensor, torch.Tensor]:
+    def offsets(self, width: int) -> tuple[torch.Tensor, torch.Tensor]:
+        """Flat offsets of the entered cells from the start cell, in a grid of ``width`` columns.
+
+        Returns:
+            ``(off_x, off_y)``, int64 with the crossing tensors' shape (`R x K` when shared).
+        """
+        return self.drow_x * width + self.dcol_x, self.drow_y * width + self.dcol_y
+
+    def entries(self) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
         """All entered cells of each beam with their entry distances, for inspection.
 
         Returns:
-            ``(idx, entry)``, each `*B x N x R x S` with ``S = 2K + 1``: slot 0 the start cell
+            ``(rows, cols, entry)``, each `*B x N x R x (2K+1)`: slot 0 the start cell
             (entry 0), then the x crossings, then the y crossings (not sorted by distance).
         """
-        lead = self.tx.shape[:-1]
-        start = self.idx_start.unsqueeze(-1).unsqueeze(-1).expand(*lead, 1)
-        zero = torch.zeros((*lead, 1), dtype=self.tx.dtype, device=self.tx.device)
-        return (
-            torch.cat((start, self.idx_x, self.idx_y), dim=-1),
-            torch.cat((zero, self.tx, self.ty), dim=-1),
-        )
+        tx, ty = self._lift(self.tx), self._lift(self.ty)
+        lead = tx.shape[:-1]
+        r0 = self.start_row.unsqueeze(-1).unsqueeze(-1)
+        c0 = self.start_col.unsqueeze(-1).unsqueeze(-1)
+        rows = torch.cat((r0.expand(*lead, 1), r0 + self.drow_x, r0 + self.drow_y), dim=-1)
+        cols = torch.cat((c0.expand(*lead, 1), c0 + self.dcol_x, c0 + self.dcol_y), dim=-1)
+        zero = torch.zeros((*lead, 1), dtype=tx.dtype, device=tx.device)
+        return rows, cols, torch.cat((zero, tx, ty), dim=-1)
 
-    def endpoint_index(self, ranges: torch.Tensor) -> torch.Tensor:
-        """Padded flat index of the cell containing the point at ``ranges`` along each beam.
+    def ordered(self, *values: torch.Tensor) -> tuple[torch.Tensor, ...]:
+        """Merge per-crossing values into distance order along each beam.
 
         Args:
-            ranges: `*B x N x R` distances in metres (``<= max_range``).
+            values: pairs ``(v_x, v_y)`` flattened, each broadcastable to the crossing shape,
+                e.g. ``ordered(tx, ty, idx_x, idx_y)``.
 
         Returns:
-            `*B x N x R` int64. A range equal to a crossing distance falls in the cell that
-            crossing enters.
+            One tensor `... x R x 2K` per pair, its last dimension in crossing order.
         """
-        r = ranges.unsqueeze(-1).to(self.tx.dtype).contiguous()
-        nx = torch.searchsorted(self.tx, r, right=True).squeeze(-1)
-        ny = torch.searchsorted(self.ty, r, right=True).squeeze(-1)
-        wp = self.padded_shape[1]
-        return self.idx_start.unsqueeze(-1) + (self.step_y * wp) * ny + self.step_x * nx
+        out = []
+        for vx, vy in zip(values[0::2], values[1::2], strict=True):
+            shape = torch.broadcast_shapes(vx.shape, vy.shape, self.pos_x.shape)
+            merged = vx.new_empty((*shape[:-1], 2 * self.num_crossings))
+            pos_x = self.pos_x.expand(shape)
+            pos_y = self.pos_y.expand(shape)
+            merged.scatter_(-1, pos_x, vx.expand(shape))
+            merged.scatter_(-1, pos_y, vy.expand(shape))
+            out.append(merged)
+        return tuple(out)
+
+
+def _crossings(
+    frac: torch.Tensor, dcomp: torch.Tensor, res: float, k: torch.Tensor
+) -> torch.Tensor:
+    """`... x R x K` crossing distances along one axis.
+
+    Args:
+        frac: `... x 1` position within the cell along the axis, in cells, in ``[0, 1)``.
+        dcomp: `R` direction component along the axis.
+        res: cell size in metres.
+        k: `K` crossing numbers ``0 .. K-1``.
+    """
+    tiny = torch.finfo(dcomp.dtype).tiny
+    # cells to the first boundary ahead; 1 for beams parallel to the axis, whose crossings then
+    # lie ~1/tiny metres away and are never visited
+    first = torch.where(dcomp > 0, 1.0 - frac, torch.where(dcomp < 0, frac, 1.0))  # ... x R
+    # R, metres per cell along the beam (tensor / tensor: torch computes scalar / tensor
+    # through the reciprocal, one rounding more)
+    delta = torch.full_like(dcomp, res) / dcomp.abs().clamp_min(tiny)
+    return (first.unsqueeze(-1) + k) * delta.unsqueeze(-1)
 
 
 def traverse_beams(
     poses: torch.Tensor,
     sensor: RangeSensor,
     resolution: float,
-    origin: tuple[float, float],
-    shape: tuple[int, int],
+    origin: tuple[float, float] = (0.0, 0.0),
+    shared_offset: tuple[float, float] | None = None,
 ) -> BeamTraversal:
     """Exact grid traversal of every beam from every pose, as one tensor program.
 
-    No checks are made here (this is the hot path behind :func:`cast_rays` and scan
-    integration); the public callers validate their arguments. Poses must lie inside the
-    ``H x W`` grid.
+    No checks are made here (this is the hot path behind :func:`cast_rays`, scan integration
+    and mutual information); the public callers validate their arguments.
 
     Args:
         poses: `*B x N x 2` tensor of sensor positions ``(x, y)`` in metres.
         sensor: the sensor; its ``num_beams`` and ``max_range`` are used.
         resolution: cell size in metres.
         origin: world ``(x, y)`` of the outer corner of cell ``(0, 0)``.
-        shape: ``(H, W)`` of the grid the indices refer to.
+        shared_offset: when given, every pose is taken to sit at this ``(x, y)`` position
+            within its cell, in cells (``(0.5, 0.5)`` is the centre): one stencil of `R x K`
+            crossings is computed and shared by all poses (``shared=True``).
 
     Returns:
-        The :class:`BeamTraversal` with `*B x N x R x K` crossings.
+        The :class:`BeamTraversal`.
     """
     dtype, device = poses.dtype, poses.device
     res = float(resolution)
     num_k = sensor.max_crossings(res)
-    h, w = shape
-    wp = w + 2 * num_k
     d = sensor.beam_directions(dtype, device)  # R x 2
     dx, dy = d[:, 0], d[:, 1]
-    sx = torch.sign(dx).to(torch.int64)  # R
-    sy = torch.sign(dy).to(torch.int64)
-    gx = (poses[..., 0] - origin[0]) / res  # *B x N, grid units
-    gy = (poses[..., 1] - origin[1]) / res
+    sx = torch.sign(dx).to(torch.int64).unsqueeze(-1)  # R x 1
+    sy = torch.sign(dy).to(torch.int64).unsqueeze(-1)
+    gx, gy = grid_coordinates(poses, res, origin)  # *B x N, grid units
     c0 = torch.floor(gx)
     r0 = torch.floor(gy)
+    if shared_offset is None:
+        fx, fy = (gx - c0).unsqueeze(-1), (gy - r0).unsqueeze(-1)  # *B x N x 1
+    else:
+        fx = torch.tensor([float(shared_offset[0])], dtype=dtype, device=device)
+        fy = torch.tensor([float(shared_offset[1])], dtype=dtype, device=device)
     k = torch.arange(num_k, dtype=dtype, device=device)  # K
-    tiny = torch.finfo(dtype).tiny
-
-    def crossings(g: torch.Tensor, g0: torch.Tensor, dcomp: torch.Tensor) -> torch.Tensor:
-        # cells from the pose to the first boundary ahead, *B x N x R (1 for beams parallel to
-        # the axis, whose crossings then lie ~1/tiny metres away: never visited)
-        ahead = (g0 + 1.0 - g).unsqueeze(-1)
-        behind = (g - g0).unsqueeze(-1)
-        first = torch.where(dcomp > 0, ahead, torch.where(dcomp < 0, behind, 1.0))
-        delta = res / dcomp.abs().clamp_min(tiny)  # R, metres per cell along the beam
-        return (first.unsqueeze(-1) + k) * delta.unsqueeze(-1)  # *B x N x R x K
-
-    tx = crossings(gx, c0, dx)
-    ty = crossings(gy, r0, dy)
+    tx = _crossings(fx, dx, res, k)  # *B x N x R x K, or R x K when shared
+    ty = _crossings(fy, dy, res, k)
     # rows/cols reached before each crossing: x first at exact ties
     ny_at_x = torch.searchsorted(ty, tx, right=False)  # #{ty < tx_k}
     nx_at_y = torch.searchsorted(tx, ty, right=True)  # #{tx <= ty_l}
-    start = (r0.to(torch.int64) + num_k) * wp + (c0.to(torch.int64) + num_k)  # *B x N
-    ki = torch.arange(1, num_k + 1, device=device)  # K
-    base = start.unsqueeze(-1).unsqueeze(-1)  # *B x N x 1 x 1
-    idx_x = (base + (sx.unsqueeze(-1) * ki)) + (sy * wp).unsqueeze(-1) * ny_at_x
-    idx_y = (base + ((sy * wp).unsqueeze(-1) * ki)) + sx.unsqueeze(-1) * nx_at_y
-    return BeamTraversal(tx, ty, idx_x, idx_y, start, sx, sy, (h, w), num_k)
+    ki = torch.arange(num_k, device=device)  # K
+    return BeamTraversal(
+        tx=tx,
+        ty=ty,
+        drow_x=sy * ny_at_x,
+        dcol_x=sx * (ki + 1),
+        drow_y=sy * (ki + 1),
+        dcol_y=sx * nx_at_y,
+        pos_x=ki + ny_at_x,
+        pos_y=ki + nx_at_y,
+        start_row=r0.to(torch.int64),
+        start_col=c0.to(torch.int64),
+        num_crossings=num_k,
+        shared=shared_offset is not None,
+    )
+
+
+#: Poses within this many cells of their cell's centre (on both axes) count as centred: 50 um
+#: at 0.05 m cells, well above float32 rounding of positions of tens of metres.
+CENTRE_TOLERANCE = 1e-3
+
+
+def centred_offset(
+    poses: torch.Tensor, resolution: float, origin: tuple[float, float]
+) -> tuple[float, float] | None:
+    """``(0.5, 0.5)`` when every pose sits at its cell's centre (to :data:`CENTRE_TOLERANCE`).
+
+    Centred poses share one traversal stencil (``traverse_beams(..., shared_offset=...)``) and
+    are evaluated at the exact centre. Every caster in the library uses this rule, so a
+    prediction and the scan it predicts traverse the same cells even at exact grid corners
+    (which a beam from a cell centre at 45 degrees passes through).
+
+    Args:
+        poses: `... x 2` positions in metres.
+        resolution: cell size in metres.
+        origin: world ``(x, y)`` of the grid's outer corner.
+
+    Returns:
+        The shared offset, or ``None`` when some pose is off-centre (or there are none).
+    """
+    if poses.numel() == 0:
+        return None
+    gx, gy = grid_coordinates(poses, resolution, origin)
+    off = torch.maximum((gx - torch.floor(gx) - 0.5).abs(), (gy - torch.floor(gy) - 0.5).abs())
+    return (0.5, 0.5) if bool((off <= CENTRE_TOLERANCE).all()) else None
+
+
+def endpoint_offsets(
+    tx: torch.Tensor, ty: torch.Tensor, ranges: torch.Tensor, sensor: RangeSensor
+) -> tuple[torch.Tensor, torch.Tensor]:
+    """Row and column offsets of the cell containing each beam's end point.
+
+    A range equal to a crossing distance falls in the cell that crossing enters (the counts
+    use ``<=``, as :func:`traverse_beams` does for x-before-y ties).
+
+    Args:
+        tx: `... x R x K` vertical-boundary crossing distances (broadcasting against ranges).
+        ty: `... x R x K` horizontal-boundary crossing distances.
+        ranges: `... x R` distances in metres.
+        sensor: gives the beam directions' signs.
+
+    Returns:
+        ``(drow, dcol)``, each `... x R` int64.
+    """
+    d = sensor.beam_directions(tx.dtype, tx.device)
+    r = ranges.unsqueeze(-1)
+    nx = (tx <= r).sum(dim=-1)
+    ny = (ty <= r).sum(dim=-1)
+    return torch.sign(d[:, 1]).to(torch.int64) * ny, torch.sign(d[:, 0]).to(torch.int64) * nx
 
 
 def check_poses_in_map(
@@ -336,9 +458,9 @@ def check_poses_in_map(
         origin: world ``(x, y)`` of the map's outer corner.
     """
     h, w = shape
-    x, y = poses[..., 0], poses[..., 1]
+    gx, gy = grid_coordinates(poses, resolution, origin)
+    inside = (gx >= 0) & (gx < w) & (gy >= 0) & (gy < h)
     x1, y1 = origin[0] + w * resolution, origin[1] + h * resolution
-    inside = (x >= origin[0]) & (x < x1) & (y >= origin[1]) & (y < y1)
     if not bool(inside.all()):
         first = poses.reshape(-1, 2)[~inside.reshape(-1)][0].tolist()
         raise OutOfMapError(
@@ -354,19 +476,40 @@ def _cast_chunk(
     sensor: RangeSensor,
     resolution: float,
     origin: tuple[float, float],
-    shape: tuple[int, int],
+    width: int,
 ) -> torch.Tensor:
     """Ranges for `Bf x n x 2` poses against `Bf x (H+2K)(W+2K)` padded flat maps."""
-    tr = traverse_beams(poses, sensor, resolution, origin, shape)
-    bf = occ_flat.shape[0]
-    max_range = torch.tensor(sensor.max_range, dtype=poses.dtype, device=poses.device)
-    best = torch.where(
-        torch.gather(occ_flat, 1, tr.idx_start.reshape(bf, -1)).reshape(tr.idx_start.shape),
-        0.0,
-        max_range,
-    ).unsqueeze(-1)  # Bf x n x 1: a pose inside an obstacle sees 0 on every beam
-    for t, idx in ((tr.tx, tr.idx_x), (tr.ty, tr.idx_y)):
-        blocked = torch.gather(occ_flat, 1, idx.reshape(bf, -1)).reshape(idx.shape)
+    offset = centred_offset(poses, resolution, origin)
+    tr = traverse_beams(poses, sensor, resolution, origin, shared_offset=offset)
+    start, idx_x, idx_y = tr.flat_index(width + 2 * tr.num_crossings)
+    return ranges_from_blocked(occ_flat, start, ((tr.tx, idx_x), (tr.ty, idx_y)), sensor)
+
+
+def ranges_from_blocked(
+    blocked_flat: torch.Tensor,
+    start: torch.Tensor,
+    halves: tuple[tuple[torch.Tensor, torch.Tensor], ...],
+    sensor: RangeSensor,
+) -> torch.Tensor:
+    """The range of each beam: the entry distance of its first blocking cell.
+
+    Args:
+        blocked_flat: `Bf x M` bool padded flat maps.
+        start: `Bf x n` flat index of each pose's cell (a pose in a blocking cell sees 0).
+        halves: ``(t, idx)`` pairs of `Bf x n x R x K` crossing distances (or broadcastable)
+            and flat indices.
+        sensor: gives ``max_range``.
+
+    Returns:
+        `Bf x n x R` ranges in metres, in ``[0, max_range]``.
+    """
+    bf = blocked_flat.shape[0]
+    dtype = halves[0][0].dtype
+    max_range = torch.tensor(sensor.max_range, dtype=dtype, device=blocked_flat.device)
+    in_obstacle = torch.gather(blocked_flat, 1, start.reshape(bf, -1)).reshape(start.shape)
+    best = torch.where(in_obstacle, 0.0, max_range).to(dtype).unsqueeze(-1)
+    for t, idx in halves:
+        blocked = torch.gather(blocked_flat, 1, idx.reshape(bf, -1)).reshape(idx.shape)
         best = torch.minimum(best, torch.where(blocked, t, max_range).amin(dim=-1))
     return best
 
@@ -382,8 +525,10 @@ def cast_rays(
 
     Exact grid traversal: the range is the distance at which the beam enters the first blocking
     cell, ``max_range`` when nothing blocks within range or the beam leaves the map first. A pose
-    inside a blocking cell returns 0 on every beam. Poses are processed in chunks that keep at
-    most :data:`RAY_CHUNK_ELEMENTS` (pose, beam, cell) elements alive.
+    inside a blocking cell returns 0 on every beam. When every pose of a chunk sits at a cell
+    centre (to :data:`CENTRE_TOLERANCE` cells), the poses are evaluated at the exact centres
+    with one shared traversal stencil (see :func:`centred_offset`). Poses are processed in
+    chunks that keep at most :data:`RAY_CHUNK_ELEMENTS` (pose, beam, crossing) elements alive.
 
     Args:
         occupied: `*B x H x W` bool tensor, True where a cell blocks beams. Its batch shape
@@ -436,7 +581,6 @@ def cast_rays(
     per_pose = sensor.num_beams * 2 * k * bf
     chunk = max(1, RAY_CHUNK_ELEMENTS // max(per_pose, 1))
     out = [
-        _cast_chunk(occ_flat, p[:, i : i + chunk], sensor, res, org, (h, w))
-        for i in range(0, n, chunk)
+        _cast_chunk(occ_flat, p[:, i : i + chunk], sensor, res, org, w) for i in range(0, n, chunk)
     ] or [p.new_zeros(bf, 0, sensor.num_beams)]
     return torch.cat(out, dim=1).reshape(*batch, n, sensor.num_beams)
