@@ -34,7 +34,7 @@ class TestRangeSensor:
         torch.testing.assert_close(
             d.double(),
             torch.stack((a.cos(), a.sin()), -1),
-            atol=1e-6 if dtype == torch.float32 else 1e-15,
+            atol=1e-6 if dtype == torch.float32 else 1e-15,  # agrees with cos/sin
             rtol=0,
         )
         assert torch.equal(
@@ -43,9 +43,9 @@ class TestRangeSensor:
         )
         for j in (45, 135, 225, 315):
             assert d[j, 0].abs() == d[j, 1].abs()
-        assert torch.equal(
-            d[1:90].flip(0), d[91:180, [1, 0]] * torch.tensor([1.0, -1.0], dtype=dtype)
-        )
+        first = d[1:90]
+        assert torch.equal(first.flip(0), first[:, [1, 0]])  # mirror about the diagonal
+        assert torch.equal(d[91:180], torch.stack((-first[:, 1], first[:, 0]), -1))  # 1/4 turn
         odd = te.RangeSensor(num_beams=7).beam_directions()
         assert torch.allclose(odd[:, 0], te.RangeSensor(num_beams=7).beam_angles().cos())
 
