@@ -21,6 +21,8 @@ def ref_traverse(px, py, cos_a, sin_a, max_range, res, origin):
     gy = (py - origin[1]) * (1.0 / res)
     col, row = math.floor(gx), math.floor(gy)
     fx, fy = gx - col, gy - row
+    if abs(fx - 0.5) <= 1e-3 and abs(fy - 0.5) <= 1e-3:
+        fx = fy = 0.5  # the library evaluates cell-centred poses at the exact centre
     step_x = (cos_a > 0) - (cos_a < 0)
     step_y = (sin_a > 0) - (sin_a < 0)
     # the next crossing along an axis is at (first + n) * delta after n crossings; computed in

@@ -16,6 +16,13 @@ Example:
     True
 """
 
+from torch_explore.actions import (
+    ActionSample,
+    ActionSpace,
+    action_space,
+    dense_information,
+    sample_actions,
+)
 from torch_explore.exceptions import (
     ConfigurationError,
     InvalidDtypeError,
@@ -34,6 +41,12 @@ __version__ = "0.1.0"
 
 __all__ = [
     "__version__",
+    # actions
+    "ActionSample",
+    "ActionSpace",
+    "action_space",
+    "dense_information",
+    "sample_actions",
     # grid
     "OccupancyGrid",
     "binary_entropy",

@@ -325,38 +325,19 @@ def _crossings(
     return (first.unsqueeze(-1) + k) * delta.unsqueeze(-1)
 
 
-def traverse_beams(
-    poses: torch.Tensor,
-    sensor: RangeSensor,
-    resolution: float,
-    origin: tuple[float, float] = (0.0, 0.0),
-    shared_offset: tuple[float, float] | None = None,
+def _traverse(
+    gx: torch.Tensor,
+    gy: torch.Tensor,
+    dx: torch.Tensor,
+    dy: torch.Tensor,
+    res: float,
+    num_k: int,
+    shared_offset: tuple[float, float] | None,
 ) -> BeamTraversal:
-    """Exact grid traversal of every beam from every pose, as one tensor program.
-
-    No checks are made here (this is the hot path behind :func:`cast_rays`, scan integration
-    and mutual information); the public callers validate their arguments.
-
-    Args:
-        poses: `*B x N x 2` tensor of sensor positions ``(x, y)`` in metres.
-        sensor: the sensor; its ``num_beams`` and ``max_range`` are used.
-        resolution: cell size in metres.
-        origin: world ``(x, y)`` of the outer corner of cell ``(0, 0)``.
-        shared_offset: when given, every pose is taken to sit at this ``(x, y)`` position
-            within its cell, in cells (``(0.5, 0.5)`` is the centre): one stencil of `R x K`
-            crossings is computed and shared by all poses (``shared=True``).
-
-    Returns:
-        The :class:`BeamTraversal`.
-    """
-    dtype, device = poses.dtype, poses.device
-    res = float(resolution)
-    num_k = sensor.max_crossings(res)
-    d = sensor.beam_directions(dtype, device)  # R x 2
-    dx, dy = d[:, 0], d[:, 1]
-    sx = torch.sign(dx).to(torch.int64).unsqueeze(-1)  # R x 1
+    """The traversal core: grid coordinates `*B x N`, directions `R` or `*B x N x R`."""
+    dtype, device = gx.dtype, gx.device
+    sx = torch.sign(dx).to(torch.int64).unsqueeze(-1)  # ... x R x 1
     sy = torch.sign(dy).to(torch.int64).unsqueeze(-1)
-    gx, gy = grid_coordinates(poses, res, origin)  # *B x N, grid units
     c0 = torch.floor(gx)
     r0 = torch.floor(gy)
     if shared_offset is None:
@@ -385,6 +366,72 @@ def traverse_beams(
         num_crossings=num_k,
         shared=shared_offset is not None,
     )
+
+
+def traverse_beams(
+    poses: torch.Tensor,
+    sensor: RangeSensor,
+    resolution: float,
+    origin: tuple[float, float] = (0.0, 0.0),
+    shared_offset: tuple[float, float] | None = None,
+) -> BeamTraversal:
+    """Exact grid traversal of every beam from every pose, as one tensor program.
+
+    No checks are made here (this is the hot path behind :func:`cast_rays`, scan integration
+    and mutual information); the public callers validate their arguments.
+
+    Args:
+        poses: `*B x N x 2` tensor of sensor positions ``(x, y)`` in metres.
+        sensor: the sensor; its ``num_beams`` and ``max_range`` are used.
+        resolution: cell size in metres.
+        origin: world ``(x, y)`` of the outer corner of cell ``(0, 0)``.
+        shared_offset: when given, every pose is taken to sit at this ``(x, y)`` position
+            within its cell, in cells (``(0.5, 0.5)`` is the centre): one stencil of `R x K`
+            crossings is computed and shared by all poses (``shared=True``).
+
+    Returns:
+        The :class:`BeamTraversal`.
+    """
+    res = float(resolution)
+    d = sensor.beam_directions(poses.dtype, poses.device)  # R x 2
+    gx, gy = grid_coordinates(poses, res, origin)  # *B x N, grid units
+    return _traverse(gx, gy, d[:, 0], d[:, 1], res, sensor.max_crossings(res), shared_offset)
+
+
+def traverse_segments(
+    starts: torch.Tensor,
+    ends: torch.Tensor,
+    resolution: float,
+    origin: tuple[float, float] = (0.0, 0.0),
+) -> tuple[BeamTraversal, torch.Tensor]:
+    """Exact grid traversal of straight segments from ``starts`` to each of ``ends``.
+
+    Args:
+        starts: `*B x 2` segment starts ``(x, y)`` in metres.
+        ends: `*B x A x 2` segment ends in metres.
+        resolution: cell size in metres.
+        origin: world ``(x, y)`` of the outer corner of cell ``(0, 0)``.
+
+    Starts that all sit at cell centres are taken at the exact centres, as in
+    :func:`centred_offset`.
+
+    Returns:
+        ``(traversal, lengths)``: a :class:`BeamTraversal` with one "pose" per start and one
+        "beam" per segment (crossings `*B x 1 x A x K`), and the `*B x A` segment lengths; a
+        crossing lies on segment ``a`` when its distance is below ``lengths[..., a]``.
+    """
+    res = float(resolution)
+    gx, gy = grid_coordinates(starts.unsqueeze(-2), res, origin)  # *B x 1
+    if centred_offset(starts, res, origin) is not None:  # as every caster: exact centres
+        gx, gy = torch.floor(gx) + 0.5, torch.floor(gy) + 0.5
+        starts = torch.stack((origin[0] + gx * res, origin[1] + gy * res), dim=-1).squeeze(-2)
+    delta = ends - starts.unsqueeze(-2)  # *B x A x 2
+    lengths = delta.norm(dim=-1)
+    u = delta / lengths.clamp_min(torch.finfo(delta.dtype).tiny).unsqueeze(-1)
+    max_len = float(lengths.max()) if lengths.numel() else 0.0
+    num_k = math.ceil(max_len / res) + 1
+    tr = _traverse(gx, gy, u[..., 0].unsqueeze(-2), u[..., 1].unsqueeze(-2), res, num_k, None)
+    return tr, lengths
 
 
 #: Poses within this many cells of their cell's centre (on both axes) count as centred: 50 um

@@ -1,0 +1,294 @@
+"""The local action space ``C_action``, Sobol sampling of it, and the dense MI oracle.
+
+``C_action`` (paper Section 2.1, Algorithm 1) is the set of cell centres within the action
+radius (0.5 m by default, paper Section 5.1) of the robot that are *believed free* (occupancy
+probability below 0.5: observed free, not unknown) and *visible* from it: the straight segment
+from the robot to the cell centre crosses only believed-free cells, and is no longer than the
+sensor range. The robot's own cell is not an action (moving there is not a move). Batch items
+have different numbers of actions, so positions come padded, `*B x A x 2`, with a validity
+mask; padded slots hold the centre of the robot's cell.
+
+Sobol sampling (``torch.quasirandom.SobolEngine``, scrambled, seeded) draws ``n`` points in
+the unit square, maps them onto the action disc by the area-preserving polar map
+``r = radius sqrt(u), theta = 2 pi v``, and snaps them, in draw order, each to the nearest
+valid action not yet taken: ``n`` distinct actions. When fewer than ``n`` valid actions exist,
+all of them are returned and the result says so (``exhausted``).
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass
+from typing import Literal
+
+import torch
+
+from torch_explore._checks import check_batch_shape, check_finite, check_tensor
+from torch_explore.exceptions import InvalidDtypeError, InvalidValueError
+from torch_explore.grid import OccupancyGrid, cell_to_world, world_to_cell
+from torch_explore.information import MODELS, _predict
+from torch_explore.sensor import RangeSensor, check_poses_in_map, traverse_segments
+
+__all__ = [
+    "ActionSample",
+    "ActionSpace",
+    "action_space",
+    "dense_information",
+    "sample_actions",
+]
+
+
+@dataclass(frozen=True, eq=False)
+class ActionSpace:
+    """The actions available to each robot of a batch.
+
+    Attributes:
+        positions: `*B x A x 2` cell centres ``(x, y)`` in metres; padded slots hold the
+            centre of the robot's cell.
+        cells: `*B x A x 2` int64 ``(row, col)`` of the actions.
+        mask: `*B x A` bool, True for real actions.
+        robot: `*B x 2` robot positions in metres.
+        radius: the action radius in metres.
+    """
+
+    positions: torch.Tensor
+    cells: torch.Tensor
+    mask: torch.Tensor
+    robot: torch.Tensor
+    radius: float
+
+    @property
+    def counts(self) -> torch.Tensor:
+        """`*B` int64 number of actions of each batch item."""
+        return self.mask.sum(dim=-1)
+
+    @property
+    def empty(self) -> torch.Tensor:
+        """`*B` bool: the robot has no action (for example, it is enclosed)."""
+        return ~self.mask.any(dim=-1)
+
+
+@dataclass(frozen=True, eq=False)
+class ActionSample:
+    """Actions drawn from an :class:`ActionSpace`.
+
+    Attributes:
+        index: `*B x n` int64 index of each sample into the space's ``A`` actions (0 where
+            masked).
+        positions: `*B x n x 2` positions in metres (the robot cell's centre where masked).
+        mask: `*B x n` bool, True for real samples.
+        exhausted: `*B` bool, True where fewer valid actions than requested existed, so every
+            valid action was returned.
+    """
+
+    index: torch.Tensor
+    positions: torch.Tensor
+    mask: torch.Tensor
+    exhausted: torch.Tensor
+
+    @property
+    def counts(self) -> torch.Tensor:
+        """`*B` int64 number of real samples."""
+        return self.mask.sum(dim=-1)
+
+
+def _check_robot(grid: OccupancyGrid, robot: torch.Tensor) -> None:
+    check_tensor("robot", robot, trailing=(2,), expected="*B x 2", kind="float")
+    check_batch_shape("robot", robot, grid.batch_shape, 1, "*B x 2")
+    check_finite("robot", robot)
+    check_poses_in_map("robot", robot, grid.shape, grid.resolution, grid.origin)
+
+
+def action_space(
+    grid: OccupancyGrid,
+    robot: torch.Tensor,
+    sensor: RangeSensor,
+    radius: float = 0.5,
+    free_threshold: float = 0.5,
+) -> ActionSpace:
+    """Every cell centre within ``radius`` of the robot that is believed free and visible.
+
+    Args:
+        grid: the belief, `*B x H x W` log-odds.
+        robot: `*B x 2` robot positions in metres, inside the grid.
+        sensor: the sensor; visibility is limited to its ``max_range``.
+        radius: the action radius in metres (paper: 0.5 m).
+        free_threshold: a cell is believed free when its occupancy probability is below this.
+
+    Returns:
+        The :class:`ActionSpace`; an enclosed robot has an empty one (``empty`` is True).
+
+    Raises:
+        InvalidShapeError, InvalidDtypeError, InvalidValueError, OutOfMapError: bad ``robot``
+            (wrong shape or dtype, NaN/inf, off the map) or a non-positive radius.
+    """
+    if not isinstance(grid, OccupancyGrid):
+        raise InvalidDtypeError(f"grid must be an OccupancyGrid, got {type(grid).__name__}")
+    if not (isinstance(radius, int | float) and math.isfinite(radius) and radius > 0):
+        raise InvalidValueError(f"radius must be a positive number of metres, got {radius!r}")
+    if not 0.0 < free_threshold <= 1.0:
+        raise InvalidValueError(f"free_threshold must lie in (0, 1], got {free_threshold!r}")
+    _check_robot(grid, robot)
+    return _action_space(grid, robot.to(grid.logodds.dtype), sensor, float(radius), free_threshold)
+
+
+def _action_space(
+    grid: OccupancyGrid,
+    robot: torch.Tensor,
+    sensor: RangeSensor,
+    radius: float,
+    free_threshold: float,
+) -> ActionSpace:
+    """:func:`action_space` without the checks."""
+    res, origin = grid.resolution, grid.origin
+    h, w = grid.shape
+    batch = grid.batch_shape
+    bf = math.prod(batch)
+    dtype, device = grid.logodds.dtype, grid.logodds.device
+    lo = grid.logodds.reshape(bf, h, w)
+    rob = robot.reshape(bf, 2)
+    reach = min(radius, sensor.max_range)
+    m = math.ceil(reach / res) + 1
+    a = torch.arange(-m, m + 1, device=device)
+    off = torch.stack(torch.meshgrid(a, a, indexing="ij"), dim=-1).reshape(-1, 2)  # A0 x 2
+    off = off[(off != 0).any(dim=-1)]  # not the robot's own cell
+    rc = world_to_cell(rob, res, origin)  # Bf x 2
+    cells = rc.unsqueeze(1) + off  # Bf x A0 x 2
+    centres = cell_to_world(cells, res, origin, dtype)  # Bf x A0 x 2
+    dist = (centres - rob.unsqueeze(1)).norm(dim=-1)
+    inside = (cells[..., 0] >= 0) & (cells[..., 0] < h) & (cells[..., 1] >= 0) & (cells[..., 1] < w)
+    # believed-free cells in a grid padded by the traversal's reach (pad: not free)
+    free = torch.sigmoid(lo) < free_threshold
+    pad = m + 1
+    wp = w + 2 * pad
+    free_flat = torch.nn.functional.pad(free, (pad, pad, pad, pad), value=False).reshape(bf, -1)
+    flat = (cells[..., 0] + pad) * wp + (cells[..., 1] + pad)  # Bf x A0, within the pad
+    ok = inside & (dist <= reach + 1e-9 * res) & torch.gather(free_flat, 1, flat)
+    # line of sight: every cell the segment robot -> centre enters before its end is free
+    tr, lengths = traverse_segments(rob, centres, res, origin)
+    _, idx_x, idx_y = tr.flat_index(wp, pad)  # Bf x 1 x A0 x K
+    for t, idx in ((tr.tx, idx_x), (tr.ty, idx_y)):
+        on_seg = t.squeeze(1) < lengths.unsqueeze(-1)  # Bf x A0 x K
+        seen = torch.gather(free_flat, 1, idx.reshape(bf, -1)).reshape(on_seg.shape)
+        ok &= (seen | ~on_seg).all(dim=-1)
+    # compact: valid actions first, in stencil (row-major offset) order
+    order = torch.argsort((~ok).to(torch.int8), dim=1, stable=True)
+    n_max = int(ok.sum(dim=1).max()) if bf else 0
+    order = order[:, :n_max]
+    mask = torch.gather(ok, 1, order)
+    cells = torch.gather(cells, 1, order.unsqueeze(-1).expand(-1, -1, 2))
+    positions = torch.gather(centres, 1, order.unsqueeze(-1).expand(-1, -1, 2))
+    home = cell_to_world(rc, res, origin, dtype).unsqueeze(1)
+    positions = torch.where(mask.unsqueeze(-1), positions, home)
+    cells = torch.where(mask.unsqueeze(-1), cells, rc.unsqueeze(1))
+    return ActionSpace(
+        positions=positions.reshape(*batch, n_max, 2),
+        cells=cells.reshape(*batch, n_max, 2),
+        mask=mask.reshape(*batch, n_max),
+        robot=robot,
+        radius=radius,
+    )
+
+
+def _sobol_points(n: int, seeds: Sequence[int], dtype: torch.dtype) -> torch.Tensor:
+    """`len(seeds) x n x 2` scrambled Sobol points, one engine per distinct seed."""
+    cache: dict[int, torch.Tensor] = {}
+    for s in seeds:
+        if s not in cache:
+            engine = torch.quasirandom.SobolEngine(dimension=2, scramble=True, seed=int(s))
+            cache[s] = engine.draw(n, dtype=torch.float64)
+    return torch.stack([cache[s] for s in seeds]).to(dtype)
+
+
+def sample_actions(space: ActionSpace, n: int, seed: int | Sequence[int]) -> ActionSample:
+    """Draw ``n`` distinct actions per batch item by scrambled Sobol sampling.
+
+    Args:
+        space: the :class:`ActionSpace`.
+        n: number of actions to draw (>= 1).
+        seed: an int seed for every batch item, or one seed per batch item (flattened
+            ``*B``): the same seed gives the same samples.
+
+    Returns:
+        The :class:`ActionSample` (`*B x n`). Where a space holds ``n`` actions or fewer, all
+        are returned (in space order) and ``exhausted`` is True.
+
+    Raises:
+        InvalidValueError: ``n < 1`` or the number of seeds does not match the batch.
+    """
+    if isinstance(n, bool) or not isinstance(n, int) or n < 1:
+        raise InvalidValueError(f"n must be a positive int, got {n!r}")
+    batch = space.mask.shape[:-1]
+    bf = math.prod(batch)
+    seeds = [int(seed)] * bf if isinstance(seed, int) else [int(s) for s in seed]
+    if len(seeds) != bf:
+        raise InvalidValueError(
+            f"seed must be an int or one seed per batch item ({bf}), got {len(seeds)} seeds"
+        )
+    a = space.mask.shape[-1]
+    dtype = space.positions.dtype
+    pos = space.positions.reshape(bf, a, 2)
+    mask = space.mask.reshape(bf, a)
+    counts = mask.sum(dim=1)
+    u = _sobol_points(n, seeds, dtype).to(pos.device)  # Bf x n x 2
+    r = space.radius * u[..., 0].sqrt()
+    theta = 2.0 * math.pi * u[..., 1]
+    targets = space.robot.reshape(bf, 2).to(dtype).unsqueeze(1) + torch.stack(
+        (r * theta.cos(), r * theta.sin()), dim=-1
+    )
+    d2 = ((targets.unsqueeze(2) - pos.unsqueeze(1)) ** 2).sum(-1)  # Bf x n x A
+    available = mask.clone()
+    picks = []
+    inf = torch.tensor(math.inf, dtype=dtype, device=pos.device)
+    # greedy in draw order (a sequential dependency of n <= ~20 steps, batched over trials
+    # and actions): each point takes the nearest action not yet taken
+    for i in range(min(n, a)):
+        j = torch.where(available, d2[:, i], inf).argmin(dim=1)  # Bf
+        picks.append(j)
+        available = available.scatter(1, j.unsqueeze(1), False)
+    k = len(picks)
+    index = torch.stack(picks, dim=1) if k else torch.zeros(bf, 0, dtype=torch.long)
+    exhausted = counts <= n
+    # exhausted items: every valid action, in space order (valid actions come first)
+    all_idx = torch.arange(k, device=pos.device).expand(bf, k)
+    index = torch.where(exhausted.unsqueeze(1), all_idx, index)
+    sample_mask = torch.arange(k, device=pos.device).unsqueeze(0) < counts.clamp_max(k).unsqueeze(1)
+    if k < n:  # fewer action slots than requested: pad to n
+        extra = n - k
+        index = torch.cat((index, index.new_zeros(bf, extra)), dim=1)
+        sample_mask = torch.cat((sample_mask, sample_mask.new_zeros(bf, extra)), dim=1)
+    index = torch.where(sample_mask, index, 0)
+    if a:
+        positions = torch.gather(pos, 1, index.unsqueeze(-1).expand(-1, -1, 2))
+    else:  # no action anywhere in the batch
+        positions = space.robot.reshape(bf, 1, 2).to(dtype).expand(bf, n, 2)
+    return ActionSample(
+        index=index.reshape(*batch, n),
+        positions=positions.reshape(*batch, n, 2),
+        mask=sample_mask.reshape(*batch, n),
+        exhausted=exhausted.reshape(batch),
+    )
+
+
+def dense_information(
+    grid: OccupancyGrid,
+    space: ActionSpace,
+    sensor: RangeSensor,
+    model: Literal["deterministic", "expected"] = "deterministic",
+) -> torch.Tensor:
+    """The dense oracle: predicted MI of every action of the space.
+
+    Args:
+        grid: the belief the space was built from, `*B x H x W`.
+        space: the :class:`ActionSpace`.
+        sensor: the sensor.
+        model: the beam model of :func:`predict_information`.
+
+    Returns:
+        `*B x A` MI in bits, 0 at masked slots (use ``space.mask``).
+    """
+    if model not in MODELS:
+        raise InvalidValueError(f"model must be one of {', '.join(MODELS)}, got {model!r}")
+    mi = _predict(grid, space.positions.to(grid.logodds.dtype), sensor, model)
+    return torch.where(space.mask, mi, torch.zeros_like(mi))
