@@ -14,8 +14,8 @@ import torch
 def ref_traverse(px, py, cos_a, sin_a, max_range, res, origin):
     """Amanatides-Woo: the cells (row, col) a beam enters, with entry distances, in order.
 
-    Steps in x on exact ties (tMaxX <= tMaxY), as the library documents. Stops once the next
-    entry distance reaches max_range. Cells may lie outside any map.
+    At an exact corner (tMaxX == tMaxY) it steps diagonally, as the library documents. Stops
+    once the next entry distance reaches max_range. Cells may lie outside any map.
     """
     gx = (px - origin[0]) * (1.0 / res)  # the library's rounding (see _geometry)
     gy = (py - origin[1]) * (1.0 / res)
@@ -36,7 +36,9 @@ def ref_traverse(px, py, cos_a, sin_a, max_range, res, origin):
     while True:
         t_max_x = (first_x + nx) * delta_x if step_x else math.inf
         t_max_y = (first_y + ny) * delta_y if step_y else math.inf
-        if t_max_x <= t_max_y:
+        if t_max_x == t_max_y:  # an exact corner: straight into the diagonal cell
+            t, col, nx, row, ny = t_max_x, col + step_x, nx + 1, row + step_y, ny + 1
+        elif t_max_x < t_max_y:
             t, col, nx = t_max_x, col + step_x, nx + 1
         else:
             t, row, ny = t_max_y, row + step_y, ny + 1

@@ -186,6 +186,36 @@ class TestBatchingAndChunks:
             torch.testing.assert_close(b.double(), a, rtol=1e-4, atol=1e-4)
 
 
+class TestStencil:
+    @pytest.mark.parametrize("model", te.MODELS)
+    @pytest.mark.parametrize("res", [0.05, 0.0625])
+    def test_stencil_equals_per_pose_traversal(self, model, res, monkeypatch):
+        h, w = 30, 30
+        lo = partial_belief(h, w, 8, (2,))
+        poses = torch.stack([centre_poses(9, h, w, res, 40 + i) for i in range(2)])
+        grid = te.OccupancyGrid(lo, res)
+        fast = te.predict_information(grid, poses, SENSOR, model)
+        # force the general path: per-pose traversal at the exact centres
+        exact = te.cell_to_world(te.world_to_cell(poses, res, (0, 0)), res, (0, 0), torch.float64)
+        monkeypatch.setattr("torch_explore.information.centred_offset", lambda *a: None)
+        slow = te.predict_information(grid, exact, SENSOR, model)
+        if res == 0.0625:  # binary-exact centres: the per-pose path sees offsets of exactly 0.5
+            torch.testing.assert_close(fast, slow, rtol=1e-12, atol=1e-12)
+        else:  # centres off by an ulp: beams at 45 degrees may clip a corner cell differently
+            torch.testing.assert_close(fast, slow, rtol=2e-2, atol=1e-9)
+
+    def test_diagonal_beam_goes_straight_through_corners(self):
+        sensor = te.RangeSensor(num_beams=8, max_range=0.3)
+        pose = torch.tensor([[0.525, 0.525]], dtype=torch.float64)  # centre of cell (10, 10)
+        rows, cols, entry = te.traverse_beams(pose, sensor, 0.05).entries()
+        keep = entry[0, 1] < 0.3  # beam 1 points at 45 degrees
+        cells = {
+            (r - 10, c - 10)
+            for r, c in zip(rows[0, 1][keep].tolist(), cols[0, 1][keep].tolist(), strict=True)
+        }
+        assert cells == {(i, i) for i in range(5)}  # 0.3 m reaches the corner of cell (4, 4)
+
+
 class TestBadInput:
     def test_errors(self):
         grid = te.OccupancyGrid.unknown((10, 10), 0.05)

@@ -117,10 +117,12 @@ class TestTraversal:
         sensor = te.RangeSensor(num_beams=50)
         poses = random_poses(7, 20, 20, 0.05, seed=9)
         tr = traverse_beams(poses, sensor, 0.05)
-        (t,) = tr.ordered(tr.tx, tr.ty)
+        k = tr.num_crossings
+        ids = torch.arange(2 * k)
+        t, slot = tr.ordered(tr.tx, tr.ty, ids[:k].expand_as(tr.tx), ids[k:].expand_as(tr.ty))
         assert bool((t[..., 1:] >= t[..., :-1]).all())
-        both = torch.sort(torch.cat((tr.pos_x, tr.pos_y), -1), -1).values
-        assert torch.equal(both, torch.arange(2 * tr.num_crossings).expand_as(both))
+        both = torch.sort(slot, -1).values  # every crossing exactly once
+        assert torch.equal(both, ids.expand_as(both))
 
     def test_shared_stencil_equals_per_pose_traversal_at_cell_centres(self):
         sensor = te.RangeSensor()

@@ -34,12 +34,15 @@ crossing) elements.
 
 from __future__ import annotations
 
+import functools
 import math
+from dataclasses import dataclass
 from typing import Literal
 
 import torch
 
 from torch_explore._checks import check_batch_shape, check_finite, check_tensor
+from torch_explore._geometry import grid_coordinates
 from torch_explore.exceptions import InvalidDtypeError, InvalidValueError
 from torch_explore.grid import CELL_FREE, CELL_OCCUPIED, OccupancyGrid, binary_entropy, scan_codes
 from torch_explore.sensor import (
@@ -94,6 +97,108 @@ def _window_offsets(k: int, width: int, device: torch.device) -> torch.Tensor:
     return (a.unsqueeze(-1) * width + a).reshape(-1)
 
 
+@dataclass(frozen=True, eq=False)
+class _Stencil:
+    """The cells every beam from a cell centre enters, in order, as window offsets.
+
+    Attributes:
+        local: `R x S` int64 index of each beam's ``s``-th cell in a ``Ww x Ww`` window
+            centred on the pose's cell, slot 0 the pose's own cell; beams shorter than ``S``
+            are padded with ``Ww * Ww``, a slot past the window that the callers keep empty.
+        half: the window's half width ``(Ww - 1) / 2`` in cells.
+    """
+
+    local: torch.Tensor
+    half: int
+
+    @property
+    def width(self) -> int:
+        """``Ww``."""
+        return 2 * self.half + 1
+
+
+@functools.lru_cache(maxsize=32)
+def _stencil(
+    sensor: RangeSensor, resolution: float, dtype: torch.dtype, device: torch.device
+) -> _Stencil:
+    """The traversal stencil of a pose at a cell centre (computed once, then cached)."""
+    centre = torch.full((1, 1, 2), 0.5 * resolution, dtype=dtype, device=device)
+    tr = traverse_beams(centre, sensor, resolution, (0.0, 0.0), shared_offset=(0.5, 0.5))
+    t, drow, dcol = tr.ordered(tr.tx, tr.ty, tr.drow_x, tr.drow_y, tr.dcol_x, tr.dcol_y)
+    visited = (t < sensor.max_range) & ~_repeats(drow, dcol)  # R x 2K
+    keep = torch.argsort((~visited).to(torch.int8), dim=-1, stable=True)  # visited first
+    visited, drow, dcol = (torch.gather(v, -1, keep) for v in (visited, drow, dcol))
+    s = int(visited.sum(dim=-1).max())
+    visited, drow, dcol = visited[:, :s], drow[:, :s], dcol[:, :s]
+    half = int(torch.maximum(drow.abs(), dcol.abs())[visited].max()) if s else 0
+    ww = 2 * half + 1
+    local = torch.where(visited, (drow + half) * ww + (dcol + half), ww * ww)
+    own = torch.full((local.shape[0], 1), half * ww + half, dtype=torch.int64, device=device)
+    return _Stencil(torch.cat((own, local), dim=1), half)
+
+
+def _repeats(drow: torch.Tensor, dcol: torch.Tensor) -> torch.Tensor:
+    """`... x S` bool: the entry repeats the previous one (both crossings of a corner)."""
+    same = (drow[..., 1:] == drow[..., :-1]) & (dcol[..., 1:] == dcol[..., :-1])
+    return torch.cat((torch.zeros_like(same[..., :1]), same), dim=-1)
+
+
+def _window_gather(
+    flat_maps: list[torch.Tensor], start: torch.Tensor, half: int, width: int
+) -> list[torch.Tensor]:
+    """`Bf x n x (Ww^2 + 1)` windows of padded flat maps around each pose's cell.
+
+    The last slot reads global index 0, a pad corner out of every beam's reach (0 / False).
+    """
+    bf, n = start.shape
+    off = _window_offsets(half, width, start.device)
+    idx = torch.cat((start.unsqueeze(-1) + off, start.new_zeros(bf, n, 1)), dim=-1)
+    flat = idx.reshape(bf, -1)
+    return [torch.gather(m, 1, flat).reshape(bf * n, -1) for m in flat_maps]
+
+
+def _stencil_chunk(
+    maps: dict[str, torch.Tensor],
+    start: torch.Tensor,
+    st: _Stencil,
+    model: str,
+) -> torch.Tensor:
+    """MI of `Bf x n` cell-centred poses (global padded flat ``start`` indices)."""
+    bf, n = start.shape
+    width = maps["width"]
+    local = st.local.reshape(1, -1).expand(bf * n, -1)  # (Bf n) x (R S)
+    shape = (bf * n, *st.local.shape)
+    if model == "deterministic":
+        blocked_w, g_free, g_occ = _window_gather(
+            [maps["blocked"], maps["gain_free"], maps["gain_occ"]], start, st.half, width
+        )
+        eb = torch.gather(blocked_w, 1, local).reshape(shape)  # uint8, along each beam
+        through = torch.cumsum(eb, dim=-1, dtype=torch.int32) - eb  # blocked cells before
+        code = torch.where(through > 0, 0, eb + 1).to(torch.uint8)  # 1 free, 2 occupied
+        codes = torch.zeros_like(blocked_w)
+        codes.scatter_reduce_(1, local, code.reshape(bf * n, -1), "amax")
+        zero = torch.zeros((), dtype=g_free.dtype, device=g_free.device)
+        gain = torch.where(
+            codes == CELL_OCCUPIED, g_occ, torch.where(codes == CELL_FREE, g_free, zero)
+        )
+        return gain[:, :-1].sum(dim=-1).reshape(bf, n)
+    prob_w, g_free, g_occ = _window_gather(
+        [maps["prob"], maps["gain_free"], maps["gain_occ"]], start, st.half, width
+    )
+    o = torch.gather(prob_w, 1, local).reshape(shape)[..., 1:]  # the pose's own cell is not
+    gf = torch.gather(g_free, 1, local).reshape(shape)[..., 1:]  # part of any beam
+    go = torch.gather(g_occ, 1, local).reshape(shape)[..., 1:]
+    return _expected_beams(o, gf, go).sum(dim=-1).reshape(bf, n)
+
+
+def _expected_beams(o: torch.Tensor, gf: torch.Tensor, go: torch.Tensor) -> torch.Tensor:
+    """`... x R` expected entropy drop of beams over cells in order (`... x R x S` inputs)."""
+    survive = torch.cumprod(1.0 - o, dim=-1)  # prod_{l<=k} (1 - o_l)
+    before = torch.cat((torch.ones_like(survive[..., :1]), survive[..., :-1]), dim=-1)
+    free_before = torch.cumsum(gf, dim=-1) - gf  # sum_{i<k} dH_free(i)
+    return (o * before * (go + free_before)).sum(-1) + survive[..., -1] * gf.sum(-1)
+
+
 def _deterministic_chunk(
     maps: dict[str, torch.Tensor],
     tr: BeamTraversal,
@@ -103,7 +208,9 @@ def _deterministic_chunk(
     k = tr.num_crossings
     ww = 2 * k + 1
     start, idx_x, idx_y = tr.flat_index(width)  # padded global layout
-    ranges = ranges_from_blocked(maps["blocked"], start, ((tr.tx, idx_x), (tr.ty, idx_y)), sensor)
+    ranges = ranges_from_blocked(
+        maps["blocked"].bool(), start, ((tr.tx, idx_x), (tr.ty, idx_y)), sensor
+    )
     # the scan's codes in a local (2K+1)^2 window around each pose: dedups cells per scan
     local_start = torch.full_like(start, k * ww + k)
     lx, ly = tr.offsets(ww)
@@ -134,15 +241,14 @@ def _expected_chunk(
     idx = start.unsqueeze(-1).unsqueeze(-1) + off  # Bf x n x R x 2K
     bf = start.shape[0]
     flat = idx.reshape(bf, -1)
-    visited = (t < sensor.max_range).to(maps["prob"].dtype)
+    repeat = torch.cat(
+        (torch.zeros_like(off[..., :1], dtype=torch.bool), off[..., 1:] == off[..., :-1]), -1
+    )
+    visited = ((t < sensor.max_range) & ~repeat).to(maps["prob"].dtype)
     o = torch.gather(maps["prob"], 1, flat).reshape(idx.shape) * visited
     g_free = torch.gather(maps["gain_free"], 1, flat).reshape(idx.shape) * visited
     g_occ = torch.gather(maps["gain_occ"], 1, flat).reshape(idx.shape) * visited
-    survive = torch.cumprod(1.0 - o, dim=-1)  # prod_{l<=k} (1 - o_l)
-    before = torch.cat((torch.ones_like(survive[..., :1]), survive[..., :-1]), dim=-1)
-    free_before = torch.cumsum(g_free, dim=-1) - g_free  # sum_{i<k} dH_free(i)
-    per_beam = (o * before * (g_occ + free_before)).sum(-1) + survive[..., -1] * g_free.sum(-1)
-    return per_beam.sum(dim=-1)
+    return _expected_beams(o, g_free, g_occ).sum(dim=-1)
 
 
 def predict_information(
@@ -196,21 +302,31 @@ def _predict(grid: OccupancyGrid, poses: torch.Tensor, sensor: RangeSensor, mode
     bf = math.prod(batch)
     lo = grid.logodds.reshape(bf, h, w)
     g_free, g_occ = observation_gains(OccupancyGrid(lo, res, origin), sensor)
-    maps = {"gain_free": _pad_flat(g_free, k, 0.0), "gain_occ": _pad_flat(g_occ, k, 0.0)}
+    maps: dict = {"gain_free": _pad_flat(g_free, k, 0.0), "gain_occ": _pad_flat(g_occ, k, 0.0)}
+    maps["width"] = w + 2 * k
     if model == "deterministic":
-        maps["blocked"] = _pad_flat(lo > sensor.logodds_threshold, k, False)
+        blocked = lo > sensor.logodds_threshold
+        maps["blocked"] = _pad_flat(blocked.to(torch.uint8), k, 0)
         chunk_fn = _deterministic_chunk
     else:
         maps["prob"] = _pad_flat(torch.sigmoid(lo), k, 0.0)
         chunk_fn = _expected_chunk
     p = poses.reshape(bf, n, 2)
-    offset = centred_offset(p, res, origin)
-    per_pose = max(1, bf * sensor.num_beams * 2 * k)
-    chunk = max(1, MI_CHUNK_ELEMENTS // per_pose)
     out = []
-    for i in range(0, n, chunk):
-        tr = traverse_beams(p[:, i : i + chunk], sensor, res, origin, shared_offset=offset)
-        out.append(chunk_fn(maps, tr, sensor, w + 2 * k))
+    if centred_offset(p, res, origin) is not None:
+        st = _stencil(sensor, res, lo.dtype, lo.device)
+        gx, gy = grid_coordinates(p, res, origin)
+        start = (torch.floor(gy).long() + k) * maps["width"] + (torch.floor(gx).long() + k)
+        per_pose = max(1, bf * (st.local.numel() + 3 * st.width**2))
+        chunk = max(1, MI_CHUNK_ELEMENTS // per_pose)
+        for i in range(0, n, chunk):
+            out.append(_stencil_chunk(maps, start[:, i : i + chunk], st, model))
+    else:
+        per_pose = max(1, bf * sensor.num_beams * 2 * k)
+        chunk = max(1, MI_CHUNK_ELEMENTS // per_pose)
+        for i in range(0, n, chunk):
+            tr = traverse_beams(p[:, i : i + chunk], sensor, res, origin)
+            out.append(chunk_fn(maps, tr, sensor, maps["width"]))
     if not out:
         return lo.new_zeros((*batch, 0))
     return torch.cat(out, dim=1).reshape(*batch, n)

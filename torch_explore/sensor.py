@@ -4,14 +4,15 @@ A beam from position ``p`` with direction ``d`` visits exactly the grid cells it
 ``[0, max_range]`` passes through (Amanatides-Woo). In tensor form no loop is needed: the
 distances at which the beam crosses vertical cell boundaries form an arithmetic sequence
 ``tx_k``, those of horizontal boundaries another, ``ty_l``. Crossing ``tx_k`` enters column
-``c0 + sx (k + 1)`` in the row reached after the ``#{l : ty_l < tx_k}`` horizontal crossings that
-come before it, and symmetrically for ``ty_l`` (``#{k : tx_k <= ty_l}``). Both counts are one
-``torch.searchsorted`` each, so every cell a beam enters, with the distance at which it enters,
-comes out of a handful of batched tensor operations over ``*B x N x R x S``.
+``c0 + sx (k + 1)`` in the row reached after the ``#{l : ty_l <= tx_k}`` horizontal crossings
+that come no later, and symmetrically for ``ty_l`` (``#{k : tx_k <= ty_l}``). Both counts are
+one ``torch.searchsorted`` each, so every cell a beam enters, with the distance at which it
+enters, comes out of a handful of batched tensor operations over ``*B x N x R x K``.
 
-At an exact grid corner (``tx_k == ty_l``) the traversal steps in x first, so it visits the
-x-neighbour for a length of zero before the diagonal cell; the slow reference in the tests does
-the same. A visited cell is one the beam enters at a distance ``< max_range``.
+At an exact grid corner (``tx_k == ty_l``) the beam passes from a cell straight into the
+diagonal one: both crossings enter the diagonal cell (a repeated entry), and neither side cell,
+which the segment only touches at a point, is visited. The slow reference in the tests does the
+same. A visited cell is one the beam enters at a distance ``< max_range``.
 """
 
 from __future__ import annotations
@@ -162,8 +163,8 @@ class RangeSensor:
         When ``num_beams`` is a multiple of 8 the directions are built from the first octant
         by exact reflections, so the axis beams are exactly ``(±1, 0)`` / ``(0, ±1)`` and the
         diagonal ones have ``|cos| == |sin|`` in every dtype: a beam from a cell centre at 45
-        degrees then meets each grid corner as an exact tie, resolved the same way (x first)
-        in float32 and float64.
+        degrees then meets each grid corner as an exact tie, resolved the same way (straight
+        into the diagonal cell) in float32 and float64.
 
         Returns:
             `R x 2` tensor ``(cos, sin)``, computed in float64 and cast to ``dtype``.
@@ -202,8 +203,9 @@ class BeamTraversal:
     lie in ``[-K, K]``, so a grid padded by ``K`` cells on every side holds every cell a beam
     from a pose inside the grid can reach: see :meth:`flat_index`.
 
-    ``pos_x`` and ``pos_y`` give each crossing's rank in the merged, distance-ordered sequence
-    of the beam's ``2K`` crossings (x first at exact ties): a permutation of ``0 .. 2K-1``.
+    At an exact corner both crossings enter the diagonal cell, so a cell can appear twice
+    (with the same entry distance): harmless for minima and scatters; :meth:`ordered` puts the
+    two entries next to each other so that sequence models can drop the repeat.
 
     When ``shared`` is True, the crossing tensors have no pose dimensions (`R x K`): every
     pose sits at the same place within its cell (for example at its centre), so all share one
@@ -216,8 +218,6 @@ class BeamTraversal:
         dcol_x: int64 column offset of the cell each ``tx`` crossing enters.
         drow_y: int64 row offset of the cell each ``ty`` crossing enters.
         dcol_y: int64 column offset of the cell each ``ty`` crossing enters.
-        pos_x: int64 merged rank of each ``tx`` crossing.
-        pos_y: int64 merged rank of each ``ty`` crossing.
         start_row: `*B x N` int64 row of the cell containing each pose.
         start_col: `*B x N` int64 column of the cell containing each pose.
         num_crossings: ``K``, crossings per axis (also the pad width that suffices).
@@ -230,8 +230,6 @@ class BeamTraversal:
     dcol_x: torch.Tensor
     drow_y: torch.Tensor
     dcol_y: torch.Tensor
-    pos_x: torch.Tensor
-    pos_y: torch.Tensor
     start_row: torch.Tensor
     start_col: torch.Tensor
     num_crossings: int
@@ -290,14 +288,18 @@ class BeamTraversal:
                 e.g. ``ordered(tx, ty, idx_x, idx_y)``.
 
         Returns:
-            One tensor `... x R x 2K` per pair, its last dimension in crossing order.
+            One tensor `... x R x 2K` per pair, its last dimension in crossing order (at an
+            exact corner the x crossing first, the y crossing right after it).
         """
+        ki = torch.arange(self.num_crossings, device=self.tx.device)
+        rank_x = ki + torch.searchsorted(self.ty, self.tx, right=False)  # #{ty < tx_k}
+        rank_y = ki + torch.searchsorted(self.tx, self.ty, right=True)  # #{tx <= ty_l}
         out = []
         for vx, vy in zip(values[0::2], values[1::2], strict=True):
-            shape = torch.broadcast_shapes(vx.shape, vy.shape, self.pos_x.shape)
+            shape = torch.broadcast_shapes(vx.shape, vy.shape, rank_x.shape)
             merged = vx.new_empty((*shape[:-1], 2 * self.num_crossings))
-            pos_x = self.pos_x.expand(shape)
-            pos_y = self.pos_y.expand(shape)
+            pos_x = rank_x.expand(shape)
+            pos_y = rank_y.expand(shape)
             merged.scatter_(-1, pos_x, vx.expand(shape))
             merged.scatter_(-1, pos_y, vy.expand(shape))
             out.append(merged)
@@ -348,8 +350,8 @@ def _traverse(
     k = torch.arange(num_k, dtype=dtype, device=device)  # K
     tx = _crossings(fx, dx, res, k)  # *B x N x R x K, or R x K when shared
     ty = _crossings(fy, dy, res, k)
-    # rows/cols reached before each crossing: x first at exact ties
-    ny_at_x = torch.searchsorted(ty, tx, right=False)  # #{ty < tx_k}
+    # rows/cols reached by each crossing; at an exact corner both enter the diagonal cell
+    ny_at_x = torch.searchsorted(ty, tx, right=True)  # #{ty <= tx_k}
     nx_at_y = torch.searchsorted(tx, ty, right=True)  # #{tx <= ty_l}
     ki = torch.arange(num_k, device=device)  # K
     return BeamTraversal(
@@ -359,8 +361,6 @@ def _traverse(
         dcol_x=sx * (ki + 1),
         drow_y=sy * (ki + 1),
         dcol_y=sx * nx_at_y,
-        pos_x=ki + ny_at_x,
-        pos_y=ki + nx_at_y,
         start_row=r0.to(torch.int64),
         start_col=c0.to(torch.int64),
         num_crossings=num_k,
@@ -470,7 +470,7 @@ def endpoint_offsets(
     """Row and column offsets of the cell containing each beam's end point.
 
     A range equal to a crossing distance falls in the cell that crossing enters (the counts
-    use ``<=``, as :func:`traverse_beams` does for x-before-y ties).
+    use ``<=``, as :func:`traverse_beams` does; at an exact corner that is the diagonal cell).
 
     Args:
         tx: `... x R x K` vertical-boundary crossing distances (broadcasting against ranges).
