@@ -188,7 +188,10 @@ class TestBatchingAndChunks:
 
 class TestStencil:
     @pytest.mark.parametrize("model", te.MODELS)
-    @pytest.mark.parametrize("res", [0.05, 0.0625])
+    # 1/16 m cells: the per-pose path computes centre offsets of exactly 0.5 too (at 0.05 m
+    # they are off by an ulp, and a 45-degree beam through a corner between two diagonal
+    # obstacle cells may then be stopped instead of passing: the stencil is the definition)
+    @pytest.mark.parametrize("res", [0.0625, 0.125])
     def test_stencil_equals_per_pose_traversal(self, model, res, monkeypatch):
         h, w = 30, 30
         lo = partial_belief(h, w, 8, (2,))
@@ -199,10 +202,7 @@ class TestStencil:
         exact = te.cell_to_world(te.world_to_cell(poses, res, (0, 0)), res, (0, 0), torch.float64)
         monkeypatch.setattr("torch_explore.information.centred_offset", lambda *a: None)
         slow = te.predict_information(grid, exact, SENSOR, model)
-        if res == 0.0625:  # binary-exact centres: the per-pose path sees offsets of exactly 0.5
-            torch.testing.assert_close(fast, slow, rtol=1e-12, atol=1e-12)
-        else:  # centres off by an ulp: beams at 45 degrees may clip a corner cell differently
-            torch.testing.assert_close(fast, slow, rtol=2e-2, atol=1e-9)
+        torch.testing.assert_close(fast, slow, rtol=1e-12, atol=1e-12)
 
     def test_diagonal_beam_goes_straight_through_corners(self):
         sensor = te.RangeSensor(num_beams=8, max_range=0.3)
