@@ -26,19 +26,26 @@ def run() -> list[Row]:
     """Time ``cast_rays`` in float32 and float64."""
     if not DUNGEON.exists():
         return [Row("cast_rays 300 poses x 360 beams", float("nan"), note=f"{DUNGEON} missing")]
-    gmap, poses, sensor = dungeon_setup()
+    gmap, centres, sensor = dungeon_setup()
+    # continuous poses: the same cells, each pose moved off its centre by up to +-0.4 cells
+    g = torch.Generator().manual_seed(1)
+    jitter = (torch.rand(centres.shape, generator=g) - 0.5) * 0.8 * gmap.resolution
     rows = []
-    for dtype in (torch.float32, torch.float64):
-        p = poses.to(dtype)
-        ms = time_call(lambda p=p: te.cast_rays(gmap.occupied, p, sensor, 0.05), repeats=15)
-        rows.append(
-            Row(
-                f"cast_rays, 300 poses x 360 beams, dungeon train_1 640x480, {dtype}",
-                ms,
-                target="<= range_libc ray marching (issue 7)",
-                note=f"{300 * 360 / ms / 1e3:.2f} M rays/s",
+    for kind, poses in (
+        ("cell centres (shared stencil)", centres),
+        ("continuous", centres + jitter),
+    ):
+        for dtype in (torch.float32, torch.float64):
+            p = poses.to(dtype)
+            ms = time_call(lambda p=p: te.cast_rays(gmap.occupied, p, sensor, 0.05), repeats=15)
+            rows.append(
+                Row(
+                    f"cast_rays, 300 poses x 360 beams, dungeon train_1 640x480, {kind}, {dtype}",
+                    ms,
+                    target="<= range_libc ray marching (issue 7)",
+                    note=f"{300 * 360 / ms / 1e3:.2f} M rays/s",
+                )
             )
-        )
     return rows
 
 

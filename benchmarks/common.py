@@ -12,7 +12,7 @@ from dataclasses import dataclass
 
 import torch
 
-__all__ = ["Row", "machine", "time_call"]
+__all__ = ["Row", "machine", "peak_rss_growth_mb", "time_call"]
 
 
 @dataclass(frozen=True)
@@ -60,3 +60,28 @@ def time_call(fn: Callable[[], object], repeats: int = 20, warmup: int = 3) -> f
         fn()
         times.append(time.perf_counter() - t0)
     return statistics.median(times) * 1e3
+
+
+def _status_kb(field: str) -> int:
+    with open("/proc/self/status") as fh:
+        for line in fh:
+            if line.startswith(field + ":"):
+                return int(line.split()[1])
+    raise OSError(f"{field} not in /proc/self/status")
+
+
+def peak_rss_growth_mb(fn: Callable[[], object], repeats: int = 3) -> float:
+    """Peak resident memory above the current level while running ``fn`` (Linux), in MB.
+
+    Resets the kernel's high-water mark (``echo 5 > /proc/self/clear_refs``), runs ``fn``
+    ``repeats`` times and reads ``VmHWM``; NaN where that interface is missing.
+    """
+    try:
+        with open("/proc/self/clear_refs", "w") as fh:
+            fh.write("5")
+        before = _status_kb("VmRSS")
+        for _ in range(repeats):
+            fn()
+        return (_status_kb("VmHWM") - before) / 1024
+    except OSError:
+        return float("nan")

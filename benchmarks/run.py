@@ -8,10 +8,11 @@ from pathlib import Path
 HERE = Path(__file__).resolve().parent
 sys.path.insert(0, str(HERE))
 
+import bench_information  # noqa: E402
 import bench_raycast  # noqa: E402
 from common import machine  # noqa: E402
 
-MODULES = [bench_raycast]
+MODULES = [bench_raycast, bench_information]
 
 
 def main() -> None:

@@ -111,6 +111,11 @@ class _Stencil:
     local: torch.Tensor
     half: int
 
+    @functools.cached_property
+    def beams(self) -> torch.Tensor:
+        """`R x (S-1)`: ``local`` without slot 0 (the pose's own cell), contiguous."""
+        return self.local[:, 1:].contiguous()
+
     @property
     def width(self) -> int:
         """``Ww``."""
@@ -129,6 +134,11 @@ def _stencil(
     keep = torch.argsort((~visited).to(torch.int8), dim=-1, stable=True)  # visited first
     visited, drow, dcol = (torch.gather(v, -1, keep) for v in (visited, drow, dcol))
     s = int(visited.sum(dim=-1).max())
+    if s >= 254:
+        raise InvalidValueError(
+            f"max_range / resolution = {sensor.max_range / resolution:g} cells is too long for "
+            "the cell-centred stencil (beams of at most 253 cells)"
+        )
     visited, drow, dcol = visited[:, :s], drow[:, :s], dcol[:, :s]
     half = int(torch.maximum(drow.abs(), dcol.abs())[visited].max()) if s else 0
     ww = 2 * half + 1
@@ -143,112 +153,159 @@ def _repeats(drow: torch.Tensor, dcol: torch.Tensor) -> torch.Tensor:
     return torch.cat((torch.zeros_like(same[..., :1]), same), dim=-1)
 
 
-def _window_gather(
-    flat_maps: list[torch.Tensor], start: torch.Tensor, half: int, width: int
-) -> list[torch.Tensor]:
-    """`Bf x n x (Ww^2 + 1)` windows of padded flat maps around each pose's cell.
+def _window_gather(maps: _Crops, start: torch.Tensor, half: int, names: tuple[str, ...]):
+    """`(Bf n) x (Ww^2 + 1)` windows of crop maps around each pose's cell.
 
-    The last slot reads global index 0, a pad corner out of every beam's reach (0 / False).
+    The last slot reads the crops' extra zero slot, so entries that point past the window read
+    0 (not blocked, no probability, no gain).
     """
     bf, n = start.shape
-    off = _window_offsets(half, width, start.device)
-    idx = torch.cat((start.unsqueeze(-1) + off, start.new_zeros(bf, n, 1)), dim=-1)
+    off = _window_offsets(half, maps.width, start.device)
+    idx = torch.cat((start.unsqueeze(-1) + off, start.new_full((bf, n, 1), maps.zero_slot)), -1)
     flat = idx.reshape(bf, -1)
-    return [torch.gather(m, 1, flat).reshape(bf * n, -1) for m in flat_maps]
+    return [torch.gather(getattr(maps, name), 1, flat).reshape(bf * n, -1) for name in names]
 
 
-def _stencil_chunk(
-    maps: dict[str, torch.Tensor],
-    start: torch.Tensor,
-    st: _Stencil,
-    model: str,
-) -> torch.Tensor:
-    """MI of `Bf x n` cell-centred poses (global padded flat ``start`` indices)."""
+def _stencil_chunk(maps: _Crops, start: torch.Tensor, st: _Stencil, model: str) -> torch.Tensor:
+    """MI of `Bf x n` cell-centred poses (flat ``start`` indices into the crops)."""
     bf, n = start.shape
-    width = maps["width"]
     local = st.local.reshape(1, -1).expand(bf * n, -1)  # (Bf n) x (R S)
     shape = (bf * n, *st.local.shape)
     if model == "deterministic":
         blocked_w, g_free, g_occ = _window_gather(
-            [maps["blocked"], maps["gain_free"], maps["gain_occ"]], start, st.half, width
+            maps, start, st.half, ("blocked", "gain_free", "gain_occ")
         )
         eb = torch.gather(blocked_w, 1, local).reshape(shape)  # uint8, along each beam
-        through = torch.cumsum(eb, dim=-1, dtype=torch.int32) - eb  # blocked cells before
-        code = torch.where(through > 0, 0, eb + 1).to(torch.uint8)  # 1 free, 2 occupied
+        # blocked cells before each entry (uint8 scans are several times faster than int32
+        # ones here; S < 255 keeps the count exact)
+        before = torch.cumsum(eb, dim=-1, dtype=torch.uint8) - eb
+        code = (eb + 1) * (before == 0)  # 1 free, 2 occupied, 0 not observed
         codes = torch.zeros_like(blocked_w)
         codes.scatter_reduce_(1, local, code.reshape(bf * n, -1), "amax")
-        zero = torch.zeros((), dtype=g_free.dtype, device=g_free.device)
-        gain = torch.where(
-            codes == CELL_OCCUPIED, g_occ, torch.where(codes == CELL_FREE, g_free, zero)
-        )
-        return gain[:, :-1].sum(dim=-1).reshape(bf, n)
-    prob_w, g_free, g_occ = _window_gather(
-        [maps["prob"], maps["gain_free"], maps["gain_occ"]], start, st.half, width
-    )
-    o = torch.gather(prob_w, 1, local).reshape(shape)[..., 1:]  # the pose's own cell is not
-    gf = torch.gather(g_free, 1, local).reshape(shape)[..., 1:]  # part of any beam
-    go = torch.gather(g_occ, 1, local).reshape(shape)[..., 1:]
+        return _gain_of_codes(codes, g_free, g_occ).reshape(bf, n)
+    prob_w, g_free, g_occ = _window_gather(maps, start, st.half, ("prob", "gain_free", "gain_occ"))
+    beams = st.beams.reshape(1, -1).expand(bf * n, -1)  # the pose's own cell is no beam's
+    shape = (bf * n, *st.beams.shape)
+    o, gf, go = (torch.gather(m, 1, beams).reshape(shape) for m in (prob_w, g_free, g_occ))
     return _expected_beams(o, gf, go).sum(dim=-1).reshape(bf, n)
 
 
-def _expected_beams(o: torch.Tensor, gf: torch.Tensor, go: torch.Tensor) -> torch.Tensor:
-    """`... x R` expected entropy drop of beams over cells in order (`... x R x S` inputs)."""
-    survive = torch.cumprod(1.0 - o, dim=-1)  # prod_{l<=k} (1 - o_l)
-    before = torch.cat((torch.ones_like(survive[..., :1]), survive[..., :-1]), dim=-1)
-    free_before = torch.cumsum(gf, dim=-1) - gf  # sum_{i<k} dH_free(i)
-    return (o * before * (go + free_before)).sum(-1) + survive[..., -1] * gf.sum(-1)
-
-
-def _deterministic_chunk(
-    maps: dict[str, torch.Tensor],
-    tr: BeamTraversal,
-    sensor: RangeSensor,
-    width: int,
-) -> torch.Tensor:
-    k = tr.num_crossings
-    ww = 2 * k + 1
-    start, idx_x, idx_y = tr.flat_index(width)  # padded global layout
-    ranges = ranges_from_blocked(
-        maps["blocked"].bool(), start, ((tr.tx, idx_x), (tr.ty, idx_y)), sensor
-    )
-    # the scan's codes in a local (2K+1)^2 window around each pose: dedups cells per scan
-    local_start = torch.full_like(start, k * ww + k)
-    lx, ly = tr.offsets(ww)
-    base = local_start.unsqueeze(-1).unsqueeze(-1)
-    halves = ((tr.tx, base + lx), (tr.ty, base + ly))
-    # one slot past the window takes the unobserved entries
-    codes = scan_codes(local_start, halves, tr, ranges, ww, ww * ww + 1, sensor, dump=ww * ww)
-    codes = codes[:, : ww * ww]
-    bf = start.shape[0]
-    widx = (start.unsqueeze(-1) + _window_offsets(k, width, start.device)).reshape(bf, -1)
-    g_free = torch.gather(maps["gain_free"], 1, widx).reshape(codes.shape)
-    g_occ = torch.gather(maps["gain_occ"], 1, widx).reshape(codes.shape)
+def _gain_of_codes(codes: torch.Tensor, g_free: torch.Tensor, g_occ: torch.Tensor) -> torch.Tensor:
+    """`...` entropy drop of the observation codes `... x M` (one scan per row)."""
     zero = torch.zeros((), dtype=g_free.dtype, device=g_free.device)
     gain = torch.where(codes == CELL_OCCUPIED, g_occ, torch.where(codes == CELL_FREE, g_free, zero))
-    return gain.sum(dim=-1).reshape(start.shape)
+    return gain.sum(dim=-1)
 
 
-def _expected_chunk(
-    maps: dict[str, torch.Tensor],
-    tr: BeamTraversal,
-    sensor: RangeSensor,
-    width: int,
+def _expected_beams(o: torch.Tensor, gf: torch.Tensor, go: torch.Tensor) -> torch.Tensor:
+    """`... x R` expected entropy drop of beams over cells in order (`... x R x S` inputs).
+
+    With ``S_k = prod_{l<=k} (1 - o_l)`` the probability that the beam passes cell ``k`` and
+    ``P_k = o_k S_{k-1}`` that it stops there, summation by parts turns
+    ``sum_k P_k (dH_occ(k) + sum_{i<k} dH_free(i)) + S_n sum_i dH_free(i)`` into
+    ``sum_k (P_k dH_occ(k) + S_k dH_free(k))``: a cell is observed free when the beam passes it
+    and occupied when it stops there. The inputs are fresh gathers and are overwritten (each
+    avoided temporary of this size is a page-faulting allocation on the benchmark machine).
+    """
+    survive = torch.rsub(o, 1.0).cumprod_(dim=-1)  # S_k
+    passed = gf.mul_(survive).sum(dim=-1)
+    stop = go.mul_(o)  # o_k dH_occ(k), times S_{k-1} below (S_{-1} = 1)
+    stop[..., 1:].mul_(survive[..., :-1])
+    return passed + stop.sum(dim=-1)
+
+
+def _general_chunk(
+    maps: _Crops, start: torch.Tensor, tr: BeamTraversal, sensor: RangeSensor, model: str
 ) -> torch.Tensor:
-    p = tr.num_crossings
-    start = (tr.start_row + p) * width + (tr.start_col + p)  # *B x N
-    off_x, off_y = tr.offsets(width)
-    t, off = tr.ordered(tr.tx, tr.ty, off_x, off_y)  # (R x 2K shared, or *B x N x R x 2K)
-    idx = start.unsqueeze(-1).unsqueeze(-1) + off  # Bf x n x R x 2K
-    bf = start.shape[0]
-    flat = idx.reshape(bf, -1)
+    """MI of `Bf x n` poses anywhere in their cells, traversed one by one."""
+    bf, n = start.shape
+    k = tr.num_crossings
+    base = start.unsqueeze(-1).unsqueeze(-1)
+    off_x, off_y = tr.offsets(maps.width)
+    if model == "deterministic":
+        halves = ((tr.tx, base + off_x), (tr.ty, base + off_y))
+        ranges = ranges_from_blocked(maps.blocked.bool(), start, halves, sensor)
+        # the scan's codes in a local (2K+1)^2 window around each pose (one code per cell);
+        # one slot past the window takes the unobserved entries
+        ww = 2 * k + 1
+        local_start = torch.full_like(start, k * ww + k)
+        lx, ly = tr.offsets(ww)
+        lbase = local_start.unsqueeze(-1).unsqueeze(-1)
+        local = ((tr.tx, lbase + lx), (tr.ty, lbase + ly))
+        codes = scan_codes(local_start, local, tr, ranges, ww, ww * ww + 1, sensor, dump=ww * ww)
+        g_free, g_occ = _window_gather(maps, start, k, ("gain_free", "gain_occ"))
+        return _gain_of_codes(codes, g_free, g_occ).reshape(bf, n)
+    t, off = tr.ordered(tr.tx, tr.ty, off_x, off_y)  # *B x N x R x 2K, in crossing order
     repeat = torch.cat(
         (torch.zeros_like(off[..., :1], dtype=torch.bool), off[..., 1:] == off[..., :-1]), -1
     )
-    visited = ((t < sensor.max_range) & ~repeat).to(maps["prob"].dtype)
-    o = torch.gather(maps["prob"], 1, flat).reshape(idx.shape) * visited
-    g_free = torch.gather(maps["gain_free"], 1, flat).reshape(idx.shape) * visited
-    g_occ = torch.gather(maps["gain_occ"], 1, flat).reshape(idx.shape) * visited
-    return _expected_beams(o, g_free, g_occ).sum(dim=-1)
+    visited = (t < sensor.max_range) & ~repeat
+    idx = torch.where(visited, base + off, maps.zero_slot).reshape(bf, -1)
+    o, gf, go = (
+        torch.gather(getattr(maps, name), 1, idx).reshape(t.shape)
+        for name in ("prob", "gain_free", "gain_occ")
+    )
+    return _expected_beams(o, gf, go).sum(dim=-1)
+
+
+@dataclass(frozen=True, eq=False)
+class _Crops:
+    """The belief around a batch of poses, cropped and flattened, with what MI needs of it.
+
+    Each trial's crop covers its poses' cells and ``K`` cells around them (cells outside the
+    map hold 0: not blocked, no probability, no gain); a last extra slot holds 0 for entries
+    that point nowhere. Only this local window is computed on, never the whole map.
+
+    Attributes:
+        gain_free: `Bf x (Hc Wc + 1)` entropy drop if observed free.
+        gain_occ: `Bf x (Hc Wc + 1)` entropy drop if observed occupied.
+        blocked: `Bf x (Hc Wc + 1)` uint8, 1 where a predicted beam stops (deterministic).
+        prob: `Bf x (Hc Wc + 1)` occupancy probability (expected model).
+        width: ``Wc``.
+        zero_slot: ``Hc Wc``.
+    """
+
+    gain_free: torch.Tensor
+    gain_occ: torch.Tensor
+    blocked: torch.Tensor | None
+    prob: torch.Tensor | None
+    width: int
+    zero_slot: int
+
+
+def _crops(
+    lo: torch.Tensor, rows: torch.Tensor, cols: torch.Tensor, k: int, sensor: RangeSensor,
+    model: str,
+) -> tuple[_Crops, torch.Tensor]:  # fmt: skip
+    """Crop `Bf x H x W` log-odds around the cells `Bf x n` (rows, cols) of the poses.
+
+    Returns:
+        The :class:`_Crops` and the `Bf x n` flat index of each pose's cell in its crop.
+    """
+    bf, h, w = lo.shape
+    r_lo = rows.amin(dim=1) - k  # Bf
+    c_lo = cols.amin(dim=1) - k
+    hc = int((rows.amax(dim=1) - rows.amin(dim=1)).max()) + 2 * k + 1
+    wc = int((cols.amax(dim=1) - cols.amin(dim=1)).max()) + 2 * k + 1
+    rr = r_lo.unsqueeze(1) + torch.arange(hc, device=lo.device)  # Bf x Hc
+    cc = c_lo.unsqueeze(1) + torch.arange(wc, device=lo.device)  # Bf x Wc
+    inside = ((rr >= 0) & (rr < h)).unsqueeze(2) & ((cc >= 0) & (cc < w)).unsqueeze(1)
+    b = torch.arange(bf, device=lo.device).view(bf, 1, 1)
+    crop = lo[b, rr.clamp(0, h - 1).unsqueeze(2), cc.clamp(0, w - 1).unsqueeze(1)]  # Bf x Hc x Wc
+    g_free, g_occ = observation_gains(OccupancyGrid(crop), sensor)
+
+    def flat(x: torch.Tensor) -> torch.Tensor:
+        x = torch.where(inside, x, torch.zeros((), dtype=x.dtype, device=x.device))
+        return torch.cat((x.reshape(bf, -1), x.new_zeros(bf, 1)), dim=1)
+
+    blocked = prob = None
+    if model == "deterministic":
+        blocked = flat((crop > sensor.logodds_threshold).to(torch.uint8))
+    else:
+        prob = flat(torch.sigmoid(crop))
+    maps = _Crops(flat(g_free), flat(g_occ), blocked, prob, wc, hc * wc)
+    start = (rows - r_lo.unsqueeze(1)) * wc + (cols - c_lo.unsqueeze(1))
+    return maps, start
 
 
 def predict_information(
@@ -300,33 +357,22 @@ def _predict(grid: OccupancyGrid, poses: torch.Tensor, sensor: RangeSensor, mode
     k = sensor.max_crossings(res)
     batch, n = grid.batch_shape, poses.shape[-2]
     bf = math.prod(batch)
+    if n == 0 or bf == 0:
+        return grid.logodds.new_zeros((*batch, n))
     lo = grid.logodds.reshape(bf, h, w)
-    g_free, g_occ = observation_gains(OccupancyGrid(lo, res, origin), sensor)
-    maps: dict = {"gain_free": _pad_flat(g_free, k, 0.0), "gain_occ": _pad_flat(g_occ, k, 0.0)}
-    maps["width"] = w + 2 * k
-    if model == "deterministic":
-        blocked = lo > sensor.logodds_threshold
-        maps["blocked"] = _pad_flat(blocked.to(torch.uint8), k, 0)
-        chunk_fn = _deterministic_chunk
-    else:
-        maps["prob"] = _pad_flat(torch.sigmoid(lo), k, 0.0)
-        chunk_fn = _expected_chunk
     p = poses.reshape(bf, n, 2)
+    gx, gy = grid_coordinates(p, res, origin)
+    rows, cols = torch.floor(gy).long(), torch.floor(gx).long()
+    maps, start = _crops(lo, rows, cols, k, sensor, model)
     out = []
     if centred_offset(p, res, origin) is not None:
         st = _stencil(sensor, res, lo.dtype, lo.device)
-        gx, gy = grid_coordinates(p, res, origin)
-        start = (torch.floor(gy).long() + k) * maps["width"] + (torch.floor(gx).long() + k)
-        per_pose = max(1, bf * (st.local.numel() + 3 * st.width**2))
-        chunk = max(1, MI_CHUNK_ELEMENTS // per_pose)
+        chunk = max(1, MI_CHUNK_ELEMENTS // max(1, bf * (st.local.numel() + 3 * st.width**2)))
         for i in range(0, n, chunk):
             out.append(_stencil_chunk(maps, start[:, i : i + chunk], st, model))
     else:
-        per_pose = max(1, bf * sensor.num_beams * 2 * k)
-        chunk = max(1, MI_CHUNK_ELEMENTS // per_pose)
+        chunk = max(1, MI_CHUNK_ELEMENTS // max(1, bf * sensor.num_beams * 2 * k))
         for i in range(0, n, chunk):
             tr = traverse_beams(p[:, i : i + chunk], sensor, res, origin)
-            out.append(chunk_fn(maps, tr, sensor, maps["width"]))
-    if not out:
-        return lo.new_zeros((*batch, 0))
+            out.append(_general_chunk(maps, start[:, i : i + chunk], tr, sensor, model))
     return torch.cat(out, dim=1).reshape(*batch, n)
