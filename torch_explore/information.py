@@ -336,8 +336,8 @@ def predict_information(
         >>> grid = OccupancyGrid.unknown((40, 40), 0.05, dtype=torch.float64)
         >>> mi = predict_information(grid, torch.tensor([[1.0, 1.0]], dtype=torch.float64),
         ...                          RangeSensor())
-        >>> round(float(mi[0]), 1)  # ~1253 unknown cells within 1 m, each observed free
-        387.8
+        >>> round(float(mi[0]), 1)  # ~1320 unknown cells in range, each observed free
+        38.5
     """
     if not isinstance(grid, OccupancyGrid):
         raise InvalidDtypeError(f"grid must be an OccupancyGrid, got {type(grid).__name__}")

@@ -1,0 +1,24 @@
+"""The docstring examples are part of the documentation: they must run and be right."""
+
+from __future__ import annotations
+
+import doctest
+import importlib
+
+import pytest
+
+MODULES = [
+    "torch_explore",
+    "torch_explore.grid",
+    "torch_explore.sensor",
+    "torch_explore.maps",
+    "torch_explore.information",
+    "torch_explore.actions",
+]
+
+
+@pytest.mark.parametrize("name", MODULES)
+def test_docstring_examples(name):
+    module = importlib.import_module(name)
+    result = doctest.testmod(module, optionflags=doctest.ELLIPSIS | doctest.NORMALIZE_WHITESPACE)
+    assert result.failed == 0, f"{result.failed} docstring example(s) failed in {name}"
