@@ -18,6 +18,7 @@ __all__ = [
     "OutOfMapError",
     "MapFileError",
     "ConfigurationError",
+    "HyperparameterFileError",
 ]
 
 
@@ -47,3 +48,7 @@ class MapFileError(TorchExploreError, OSError):
 
 class ConfigurationError(TorchExploreError, ValueError):
     """A configuration dataclass was built with inconsistent or out-of-range parameters."""
+
+
+class HyperparameterFileError(TorchExploreError, ValueError):
+    """A hyperparameter file is missing, truncated, malformed or of an unknown version."""

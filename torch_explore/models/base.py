@@ -1,0 +1,87 @@
+"""Hyperparameters and the common surrogate protocol."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import asdict, dataclass
+from typing import Protocol, runtime_checkable
+
+import torch
+
+from torch_explore.exceptions import ConfigurationError, InvalidShapeError, InvalidValueError
+from torch_explore.models.kernels import NU_VALUES
+
+__all__ = ["MaternHyperparameters", "Surrogate", "check_training_data"]
+
+
+@dataclass(frozen=True)
+class MaternHyperparameters:
+    """Hyperparameters of the Matérn kernel and the GP's likelihood and prior mean.
+
+    The kernel is ``outputscale * Matern_nu(|x - x'| / lengthscale)``, the same for the GP and
+    the SVR. The GP adds Gaussian noise of variance ``noise`` and a constant prior mean.
+
+    Args:
+        nu: smoothness, 0.5, 1.5 or 2.5.
+        lengthscale: length scale in metres (> 0).
+        outputscale: kernel variance, in bits^2 (> 0).
+        noise: observation noise variance in bits^2 (> 0).
+        mean: constant prior mean in bits.
+
+    Example:
+        >>> MaternHyperparameters(nu=2.5, lengthscale=0.2, outputscale=100.0, noise=1.0, mean=20.0)
+        MaternHyperparameters(nu=2.5, lengthscale=0.2, outputscale=100.0, noise=1.0, mean=20.0)
+    """
+
+    nu: float = 2.5
+    lengthscale: float = 0.2
+    outputscale: float = 100.0
+    noise: float = 1.0
+    mean: float = 0.0
+
+    def __post_init__(self) -> None:
+        if self.nu not in NU_VALUES:
+            raise ConfigurationError(f"nu must be one of {NU_VALUES}, got {self.nu!r}")
+        for name in ("lengthscale", "outputscale", "noise"):
+            v = getattr(self, name)
+            if not (isinstance(v, int | float) and math.isfinite(v) and v > 0):
+                raise ConfigurationError(f"{name} must be a positive finite number, got {v!r}")
+        if not (isinstance(self.mean, int | float) and math.isfinite(self.mean)):
+            raise ConfigurationError(f"mean must be a finite number, got {self.mean!r}")
+
+    def to_dict(self) -> dict[str, float]:
+        """The fields as a plain dict (for JSON)."""
+        return {k: float(v) for k, v in asdict(self).items()}
+
+
+@runtime_checkable
+class Surrogate(Protocol):
+    """What the explorer needs of a regression model over the action space."""
+
+    def fit(self, X: torch.Tensor, y: torch.Tensor, mask: torch.Tensor | None = None) -> Surrogate:
+        """Condition on `*B x n x 2` inputs and `*B x n` targets (``mask`` `*B x n`)."""
+        ...
+
+    def predict(self, Xs: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor | None]:
+        """`*B x m` predicted mean and variance (None where the model has none)."""
+        ...
+
+
+def check_training_data(
+    X: torch.Tensor, y: torch.Tensor, mask: torch.Tensor | None
+) -> torch.Tensor:
+    """Check `*B x n x 2` inputs against `*B x n` targets; return the `*B x n` mask."""
+    if not isinstance(X, torch.Tensor) or X.ndim < 2 or X.shape[-1] != 2:
+        shape = tuple(X.shape) if isinstance(X, torch.Tensor) else type(X).__name__
+        raise InvalidShapeError(f"X must be *B x n x 2, got {shape}")
+    if not isinstance(y, torch.Tensor) or tuple(y.shape) != tuple(X.shape[:-1]):
+        shape = tuple(y.shape) if isinstance(y, torch.Tensor) else type(y).__name__
+        raise InvalidShapeError(f"y must be *B x n = {tuple(X.shape[:-1])}, got {shape}")
+    for name, t in (("X", X), ("y", y)):
+        if t.is_floating_point() and not bool(torch.isfinite(t).all()):
+            raise InvalidValueError(f"{name} must be finite, got NaN or inf")
+    if mask is None:
+        return torch.ones(y.shape, dtype=torch.bool, device=y.device)
+    if tuple(mask.shape) != tuple(y.shape) or mask.dtype != torch.bool:
+        raise InvalidShapeError(f"mask must be a bool *B x n = {tuple(y.shape)} tensor")
+    return mask

@@ -1,0 +1,228 @@
+"""Gaussian-process regression of MI over the action space (paper eqs. 4-5).
+
+Two backends compute the same posterior of the latent function with fixed hyperparameters:
+
+* ``"gpytorch"``: a GPyTorch ``ExactGP`` (``ConstantMean``, ``ScaleKernel(MaternKernel(nu))``,
+  ``GaussianLikelihood``) with ``batch_shape`` for many trials; the source of truth, and the
+  model the trainer fits by marginal likelihood.
+* ``"cholesky"`` (default): the same equations solved directly with one batched Cholesky
+  factorisation, without GPyTorch's per-call machinery (lazy tensors, caches, settings), which
+  for 10-20 samples costs more than the solve itself. Tests hold it equal to the GPyTorch model
+  and to scikit-learn's ``GaussianProcessRegressor``.
+
+Samples can be masked out per batch item (trials whose action space held fewer actions):
+a masked sample gets an identity row in the kernel matrix and a zero residual, so it has no
+effect. Degenerate data never produces NaN: duplicate inputs are handled by the noise term and,
+should the factorisation still fail, by jitter growing from 1e-6 of the outputscale; with no
+sample at all the prediction is the prior.
+"""
+
+from __future__ import annotations
+
+import gpytorch
+import torch
+
+from torch_explore.exceptions import InvalidShapeError, InvalidValueError
+from torch_explore.models.base import MaternHyperparameters, check_training_data
+from torch_explore.models.kernels import matern_kernel
+
+__all__ = ["BACKENDS", "GPSurrogate", "MaternExactGP", "make_likelihood", "robust_cholesky"]
+
+#: The GP backends.
+BACKENDS = ("cholesky", "gpytorch")
+
+_NO_BATCH = torch.Size()
+
+
+class MaternExactGP(gpytorch.models.ExactGP):
+    """The GPyTorch model: constant mean, scaled Matérn kernel, Gaussian likelihood.
+
+    Models don't fit themselves: this module only builds its mean and covariance; the trainer
+    (``torch_explore.training``) owns the optimisation.
+
+    Args:
+        train_x: `*B x n x 2` inputs (or None to set later with ``set_train_data``).
+        train_y: `*B x n` targets.
+        likelihood: a ``GaussianLikelihood``.
+        nu: Matérn smoothness.
+        batch_shape: hyperparameter batch shape; ``torch.Size()`` shares one set of
+            hyperparameters across a batch of data sets (as the trainer does).
+    """
+
+    def __init__(
+        self,
+        train_x: torch.Tensor | None,
+        train_y: torch.Tensor | None,
+        likelihood: gpytorch.likelihoods.GaussianLikelihood,
+        nu: float,
+        batch_shape: torch.Size = _NO_BATCH,
+    ) -> None:
+        super().__init__(train_x, train_y, likelihood)
+        self.mean_module = gpytorch.means.ConstantMean(batch_shape=batch_shape)
+        self.covar_module = gpytorch.kernels.ScaleKernel(
+            gpytorch.kernels.MaternKernel(nu=nu, batch_shape=batch_shape), batch_shape=batch_shape
+        )
+
+    def forward(self, x: torch.Tensor) -> gpytorch.distributions.MultivariateNormal:
+        return gpytorch.distributions.MultivariateNormal(self.mean_module(x), self.covar_module(x))
+
+    def set_hyperparameters(self, hp: MaternHyperparameters) -> None:
+        """Set the kernel, mean and likelihood to ``hp``."""
+        self.covar_module.base_kernel.lengthscale = hp.lengthscale
+        self.covar_module.outputscale = hp.outputscale
+        self.mean_module.constant = hp.mean
+        self.likelihood.noise = hp.noise
+
+    def hyperparameters(self) -> MaternHyperparameters:
+        """The current hyperparameters (batch-averaged if batched)."""
+        return MaternHyperparameters(
+            nu=float(self.covar_module.base_kernel.nu),
+            lengthscale=float(self.covar_module.base_kernel.lengthscale.mean()),
+            outputscale=float(self.covar_module.outputscale.mean()),
+            noise=float(self.likelihood.noise.mean()),
+            mean=float(self.mean_module.constant.mean()),
+        )
+
+
+def make_likelihood(batch_shape: torch.Size = _NO_BATCH) -> gpytorch.likelihoods.GaussianLikelihood:
+    """A Gaussian likelihood whose noise may go down to 1e-8 (GPyTorch's default floor is 1e-4)."""
+    return gpytorch.likelihoods.GaussianLikelihood(
+        batch_shape=batch_shape, noise_constraint=gpytorch.constraints.GreaterThan(1e-8)
+    )
+
+
+def robust_cholesky(K: torch.Tensor, scale: float) -> torch.Tensor:
+    """Batched Cholesky factor of `*B x n x n` SPD matrices, adding jitter where needed.
+
+    Jitter starts at ``1e-6 * scale`` and grows tenfold up to ``scale`` (only the failing
+    batch items get it).
+    """
+    L, info = torch.linalg.cholesky_ex(K)
+    jitter = 1e-6 * scale
+    eye = torch.eye(K.shape[-1], dtype=K.dtype, device=K.device)
+    while bool((info > 0).any()):
+        if jitter > scale:
+            raise InvalidValueError("kernel matrix is not positive definite even with jitter")
+        bad = (info > 0).view(*info.shape, 1, 1)
+        K = torch.where(bad, K + jitter * eye, K)
+        L, info = torch.linalg.cholesky_ex(K)
+        jitter *= 10.0
+    return L
+
+
+class GPSurrogate:
+    """GP regression with fixed Matérn hyperparameters: ``fit(X, y).predict(Xs)``.
+
+    Args:
+        hyperparameters: the :class:`MaternHyperparameters` (fitted by the trainer).
+        backend: ``"cholesky"`` (default, fast) or ``"gpytorch"`` (the ExactGP itself).
+
+    Example:
+        >>> hp = MaternHyperparameters(nu=2.5, lengthscale=0.2, outputscale=4.0, noise=0.01)
+        >>> X = torch.tensor([[0.0, 0.0], [0.1, 0.0], [0.0, 0.2]], dtype=torch.float64)
+        >>> y = torch.tensor([1.0, 2.0, 0.5], dtype=torch.float64)
+        >>> mean, var = GPSurrogate(hp).fit(X, y).predict(X)
+        >>> bool((mean - y).abs().max() < 0.05) and bool((var < 0.02).all())
+        True
+    """
+
+    def __init__(self, hyperparameters: MaternHyperparameters, backend: str = "cholesky") -> None:
+        if backend not in BACKENDS:
+            raise InvalidValueError(f"backend must be one of {BACKENDS}, got {backend!r}")
+        self.hyperparameters = hyperparameters
+        self.backend = backend
+        self._model: MaternExactGP | None = None
+        self._fitted: tuple | None = None
+
+    # ------------------------------------------------------------------ fit
+    def fit(
+        self, X: torch.Tensor, y: torch.Tensor, mask: torch.Tensor | None = None
+    ) -> GPSurrogate:
+        """Condition on samples.
+
+        Args:
+            X: `*B x n x 2` sample positions in metres.
+            y: `*B x n` MI at the samples, in bits.
+            mask: `*B x n` bool, False for samples to ignore (``cholesky`` backend only).
+
+        Returns:
+            ``self``.
+        """
+        mask = check_training_data(X, y, mask)
+        if self.backend == "gpytorch":
+            if not bool(mask.all()):
+                raise InvalidValueError("the gpytorch backend takes no mask; use 'cholesky'")
+            self._fit_gpytorch(X, y)
+            return self
+        hp = self.hyperparameters
+        n = X.shape[-2]
+        m = mask.to(X.dtype)
+        K = matern_kernel(X, X, hp.nu, hp.lengthscale, hp.outputscale)
+        K = K * (m.unsqueeze(-1) * m.unsqueeze(-2))
+        eye = torch.eye(n, dtype=X.dtype, device=X.device)
+        # observed samples: + noise on the diagonal; masked ones: an identity row
+        K = K + eye * (hp.noise * m + (1.0 - m)).unsqueeze(-1)
+        L = robust_cholesky(K, hp.outputscale)
+        resid = ((y - hp.mean) * m).unsqueeze(-1)
+        alpha = torch.cholesky_solve(resid, L)  # *B x n x 1
+        self._fitted = (X, m, L, alpha)
+        return self
+
+    def _fit_gpytorch(self, X: torch.Tensor, y: torch.Tensor) -> None:
+        batch = X.shape[:-2]
+        model = self._model
+        reuse = (
+            model is not None
+            and model.train_inputs[0].shape == X.shape
+            and model.train_inputs[0].dtype == X.dtype
+        )
+        if not reuse:
+            lik = make_likelihood(batch)
+            model = MaternExactGP(X, y, lik, self.hyperparameters.nu, batch).to(X)
+            model.set_hyperparameters(self.hyperparameters)
+            model.eval()
+            lik.eval()
+            self._model = model
+        else:
+            model.set_train_data(X, y, strict=False)  # clears GPyTorch's prediction caches
+        self._fitted = (X,)
+
+    # ------------------------------------------------------------------ predict
+    def predict(self, Xs: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        """Posterior mean and variance of the latent MI (eqs. 4 and 5, diagonal).
+
+        Args:
+            Xs: `*B x m x 2` query positions in metres (the action space).
+
+        Returns:
+            ``(mean, variance)``, each `*B x m`; the variance excludes the noise and is >= 0.
+        """
+        if self._fitted is None:
+            raise InvalidValueError("call fit before predict")
+        X = self._fitted[0]
+        if (
+            not isinstance(Xs, torch.Tensor)
+            or Xs.ndim != X.ndim
+            or Xs.shape[-1] != 2
+            or (Xs.shape[:-2] != X.shape[:-2])
+        ):
+            got = tuple(Xs.shape) if isinstance(Xs, torch.Tensor) else type(Xs).__name__
+            raise InvalidShapeError(
+                f"Xs must be *B x m x 2 with batch {tuple(X.shape[:-2])}, got {got}"
+            )
+        hp = self.hyperparameters
+        if self.backend == "gpytorch":
+            assert self._model is not None
+            with (
+                torch.no_grad(),
+                gpytorch.settings.fast_pred_var(False),
+                gpytorch.settings.skip_posterior_variances(False),
+            ):
+                post = self._model(Xs)
+                return post.mean, post.variance.clamp_min(0.0)
+        _, m, L, alpha = self._fitted
+        Ks = matern_kernel(X, Xs, hp.nu, hp.lengthscale, hp.outputscale) * m.unsqueeze(-1)
+        mean = hp.mean + (Ks * alpha).sum(dim=-2)
+        v = torch.linalg.solve_triangular(L, Ks, upper=False)
+        var = (hp.outputscale - v.pow(2).sum(dim=-2)).clamp_min(0.0)
+        return mean, var

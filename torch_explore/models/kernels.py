@@ -1,0 +1,59 @@
+"""The Matérn kernel of eq. (6) as a plain batched function, shared by the GP and the SVR."""
+
+from __future__ import annotations
+
+import math
+
+import torch
+
+__all__ = ["NU_VALUES", "matern_kernel"]
+
+#: The smoothness values with closed forms (the half-integers GPyTorch and sklearn support).
+NU_VALUES = (0.5, 1.5, 2.5)
+
+
+def matern_kernel(
+    x1: torch.Tensor,
+    x2: torch.Tensor,
+    nu: float,
+    lengthscale: float,
+    outputscale: float = 1.0,
+) -> torch.Tensor:
+    """``outputscale * Matern_nu(|x1 - x2| / lengthscale)``, eq. (6) of the paper.
+
+    With ``d = |x - x'| / lengthscale``:
+
+    * ``nu = 0.5``: ``exp(-d)``
+    * ``nu = 1.5``: ``(1 + sqrt(3) d) exp(-sqrt(3) d)``
+    * ``nu = 2.5``: ``(1 + sqrt(5) d + 5 d^2 / 3) exp(-sqrt(5) d)``
+
+    the same forms as ``gpytorch.kernels.MaternKernel`` and ``sklearn...kernels.Matern``.
+
+    Args:
+        x1: `*B x n x D` inputs.
+        x2: `*B x m x D` inputs.
+        nu: smoothness, one of :data:`NU_VALUES`.
+        lengthscale: the length scale (same units as the inputs, metres here).
+        outputscale: the kernel's variance.
+
+    Returns:
+        `*B x n x m` kernel matrix.
+
+    Example:
+        >>> x = torch.tensor([[0.0, 0.0], [0.3, 0.4]])
+        >>> round(float(matern_kernel(x, x, 0.5, 0.5)[0, 1]), 6)  # exp(-0.5 / 0.5)
+        0.367879
+    """
+    if nu not in NU_VALUES:
+        raise ValueError(f"nu must be one of {NU_VALUES}, got {nu!r}")
+    diff = x1.unsqueeze(-2) - x2.unsqueeze(-3)  # *B x n x m x D
+    d = diff.pow(2).sum(-1).clamp_min(0).sqrt() / lengthscale
+    if nu == 0.5:
+        k = torch.exp(-d)
+    elif nu == 1.5:
+        s = math.sqrt(3.0) * d
+        k = (1.0 + s) * torch.exp(-s)
+    else:
+        s = math.sqrt(5.0) * d
+        k = (1.0 + s + s * s / 3.0) * torch.exp(-s)
+    return outputscale * k
