@@ -25,6 +25,7 @@ from torch_explore.actions import (
 )
 from torch_explore.exceptions import (
     ConfigurationError,
+    HyperparameterFileError,
     InvalidDtypeError,
     InvalidShapeError,
     InvalidValueError,
@@ -35,7 +36,15 @@ from torch_explore.exceptions import (
 from torch_explore.grid import OccupancyGrid, binary_entropy, cell_to_world, world_to_cell
 from torch_explore.information import MODELS, predict_information
 from torch_explore.maps import GridMap, load_image_map, load_map, load_ros_map, maze, unstructured
+from torch_explore.models import GPSurrogate, MaternHyperparameters, SVRSurrogate
 from torch_explore.sensor import BeamTraversal, RangeSensor, cast_rays, traverse_beams
+from torch_explore.training import (
+    FitResult,
+    Hyperparameters,
+    default_hyperparameters,
+    load_hyperparameters,
+    save_hyperparameters,
+)
 
 __version__ = "0.1.0"
 
@@ -75,4 +84,14 @@ __all__ = [
     "OutOfMapError",
     "MapFileError",
     "ConfigurationError",
+    "HyperparameterFileError",
+    # surrogates and the trainer
+    "GPSurrogate",
+    "SVRSurrogate",
+    "MaternHyperparameters",
+    "Hyperparameters",
+    "FitResult",
+    "default_hyperparameters",
+    "load_hyperparameters",
+    "save_hyperparameters",
 ]

@@ -160,7 +160,7 @@ def _action_space(
     inside = (cells[..., 0] >= 0) & (cells[..., 0] < h) & (cells[..., 1] >= 0) & (cells[..., 1] < w)
     # believed-free cells in a grid padded by the traversal's reach (pad: not free)
     free = torch.sigmoid(lo) < free_threshold
-    pad = m + 1
+    pad = 2 * m + 2  # > the longest segment in the box (m sqrt 2 cells) plus its crossings
     wp = w + 2 * pad
     free_flat = torch.nn.functional.pad(free, (pad, pad, pad, pad), value=False).reshape(bf, -1)
     flat = (cells[..., 0] + pad) * wp + (cells[..., 1] + pad)  # Bf x A0, within the pad

@@ -2,6 +2,8 @@
 
 Sub-commands:
 
+* ``fit --out FILE [--maps ...] [--states N] [--seed S]``: collect exploration states on
+  training maps and fit the surrogates' hyperparameters (``torch_explore.training``).
 * ``demo --out DIR``: render the built-in maze and unstructured maps, take one simulated scan in
   each from a seeded random free start, integrate it into an unknown belief, and write
   ``demo.png`` and ``summary.json``. (The exploration issue turns ``make demo`` into a real
@@ -23,7 +25,7 @@ from typing import NoReturn
 import torch
 
 from torch_explore import __version__
-from torch_explore.exceptions import TorchExploreError
+from torch_explore.exceptions import InvalidValueError, TorchExploreError
 from torch_explore.maps import BUILTIN_MAPS, load_map
 from torch_explore.sensor import RangeSensor, cast_rays
 
@@ -79,6 +81,38 @@ class _Parser(argparse.ArgumentParser):
         self.exit(2, f"{self.prog}: error: {message} (see --help)\n")
 
 
+def _cmd_fit(args: argparse.Namespace) -> int:
+    from tqdm import tqdm
+
+    from torch_explore.training import (
+        collect_training_data,
+        fit_hyperparameters,
+        save_hyperparameters,
+    )
+
+    if args.states < 8:
+        raise InvalidValueError(f"--states must be at least 8, got {args.states}")
+    disable = args.quiet
+    with tqdm(total=args.states, desc="collecting states", disable=disable, file=sys.stderr) as bar:
+        data = collect_training_data(maps=args.maps, states=args.states, seed=args.seed,
+                                     samples=args.samples, progress=bar.update)  # fmt: skip
+    with tqdm(total=4, desc="fitting", disable=disable, file=sys.stderr) as bar:
+        result = fit_hyperparameters(data, seed=args.seed, progress=bar.update)
+    command = "torch-explore fit " + " ".join(
+        f"--{k} {' '.join(v) if isinstance(v, list) else v}"
+        for k, v in (("out", args.out), ("maps", args.maps), ("states", args.states),
+                     ("seed", args.seed), ("samples", args.samples))
+    )  # fmt: skip
+    save_hyperparameters(args.out, result, command=command)
+    if not args.quiet:
+        hp = result.hyperparameters
+        rmse = ", ".join(f"nu={k:g}: {v:.2f}" for k, v in result.heldout_rmse.items())
+        print(f"wrote {args.out}: {hp.gp}, SVR C={hp.svr_C:g} epsilon={hp.svr_epsilon:g}")
+        svr = result.svr_heldout_rmse
+        print(f"held-out RMSE of the dense oracle (bits): GP {rmse}; SVR {svr:.2f}")
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     """The argument parser of ``torch-explore``."""
     parser = _Parser(
@@ -94,6 +128,15 @@ def build_parser() -> argparse.ArgumentParser:
     demo.add_argument("--maps", nargs="*", choices=sorted(BUILTIN_MAPS), help="maps to draw")
     demo.add_argument("--quiet", action="store_true", help="print nothing on success")
     demo.set_defaults(func=_cmd_demo)
+    fit = sub.add_parser("fit", help="fit the GP and SVR hyperparameters on training maps")
+    fit.add_argument("--out", required=True, help="the JSON file to write")
+    fit.add_argument("--maps", nargs="+", default=["maze", "unstructured"],
+                     choices=sorted(BUILTIN_MAPS), help="training map kinds")  # fmt: skip
+    fit.add_argument("--states", type=int, default=240, help="exploration states to record")
+    fit.add_argument("--seed", type=int, default=0, help="collection and split seed")
+    fit.add_argument("--samples", type=int, default=20, help="Sobol samples per state")
+    fit.add_argument("--quiet", action="store_true", help="no progress bar or summary")
+    fit.set_defaults(func=_cmd_fit)
     return parser
 
 

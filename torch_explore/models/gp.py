@@ -75,13 +75,14 @@ class MaternExactGP(gpytorch.models.ExactGP):
 
     def hyperparameters(self) -> MaternHyperparameters:
         """The current hyperparameters (batch-averaged if batched)."""
-        return MaternHyperparameters(
-            nu=float(self.covar_module.base_kernel.nu),
-            lengthscale=float(self.covar_module.base_kernel.lengthscale.mean()),
-            outputscale=float(self.covar_module.outputscale.mean()),
-            noise=float(self.likelihood.noise.mean()),
-            mean=float(self.mean_module.constant.mean()),
-        )
+        with torch.no_grad():
+            return MaternHyperparameters(
+                nu=float(self.covar_module.base_kernel.nu),
+                lengthscale=float(self.covar_module.base_kernel.lengthscale.mean()),
+                outputscale=float(self.covar_module.outputscale.mean()),
+                noise=float(self.likelihood.noise.mean()),
+                mean=float(self.mean_module.constant.mean()),
+            )
 
 
 def make_likelihood(batch_shape: torch.Size = _NO_BATCH) -> gpytorch.likelihoods.GaussianLikelihood:

@@ -1,0 +1,446 @@
+"""The trainer: collect representative data, fit the surrogates' hyperparameters, save/load.
+
+Models don't fit themselves: the optimisation loop, its stopping rule and what is saved live
+here.
+
+1. :func:`collect_training_data` runs short random-walk explorations on training maps (both
+   kinds, generator seeds disjoint from the experiments': :data:`TRAINING_MAP_SEED_OFFSET`),
+   and at every state records the Sobol-sampled actions with their MI and the dense oracle
+   (MI of every action).
+2. :func:`fit_gp` maximises the exact marginal likelihood of the Sobol samples with GPyTorch
+   (``ExactMarginalLogLikelihood``), one set of hyperparameters shared by all training states
+   (a batch of data sets), Adam with a stopping rule.
+3. :func:`fit_hyperparameters` does that for each ``nu`` in (0.5, 1.5, 2.5), picks the one with
+   the smallest held-out RMSE of the GP's prediction of the dense oracle from the samples, and
+   chooses the SVR's ``C`` and ``epsilon`` on a grid by the same criterion (training states
+   choose, held-out states report).
+4. :func:`save_hyperparameters` / :func:`load_hyperparameters` write and read a versioned JSON
+   file. The package ships one made by the trainer (:func:`default_hyperparameters`).
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import time
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field
+from importlib import resources
+from pathlib import Path
+
+import gpytorch
+import torch
+
+from torch_explore.actions import action_space, dense_information, sample_actions
+from torch_explore.exceptions import HyperparameterFileError, InvalidValueError
+from torch_explore.maps import BUILTIN_MAPS
+from torch_explore.models.base import MaternHyperparameters
+from torch_explore.models.gp import GPSurrogate, MaternExactGP, make_likelihood
+from torch_explore.models.kernels import NU_VALUES
+from torch_explore.models.svr import SVRSurrogate
+from torch_explore.sensor import RangeSensor, cast_rays
+
+__all__ = [
+    "FILE_FORMAT",
+    "FILE_VERSION",
+    "TRAINING_MAP_SEED_OFFSET",
+    "FitResult",
+    "Hyperparameters",
+    "TrainingData",
+    "collect_training_data",
+    "default_hyperparameters",
+    "fit_gp",
+    "fit_hyperparameters",
+    "load_hyperparameters",
+    "save_hyperparameters",
+    "surrogate_rmse",
+]
+
+#: Training maps use generator seeds from here on; experiments use seeds below it.
+TRAINING_MAP_SEED_OFFSET = 10_000
+FILE_FORMAT = "torch_explore.hyperparameters"
+FILE_VERSION = 1
+
+
+@dataclass(frozen=True, eq=False)
+class TrainingData:
+    """Sobol samples and dense oracle MI at a set of exploration states.
+
+    Attributes:
+        X: `S x n x 2` Sobol-sampled action positions (metres).
+        y: `S x n` their MI (bits).
+        mask: `S x n` bool, valid samples.
+        X_dense: `S x A x 2` every action of each state's action space.
+        y_dense: `S x A` the dense oracle MI.
+        mask_dense: `S x A` bool, valid actions.
+        maps: the map of each state (``"maze:10003"``).
+    """
+
+    X: torch.Tensor
+    y: torch.Tensor
+    mask: torch.Tensor
+    X_dense: torch.Tensor
+    y_dense: torch.Tensor
+    mask_dense: torch.Tensor
+    maps: tuple[str, ...]
+
+    @property
+    def num_states(self) -> int:
+        """``S``."""
+        return int(self.y.shape[0])
+
+    def subset(self, index: torch.Tensor) -> TrainingData:
+        """The states at ``index``."""
+        return TrainingData(
+            self.X[index], self.y[index], self.mask[index], self.X_dense[index],
+            self.y_dense[index], self.mask_dense[index],
+            tuple(self.maps[int(i)] for i in index),
+        )  # fmt: skip
+
+
+@dataclass(frozen=True)
+class Hyperparameters:
+    """Everything the explorer's surrogates need: the GP's kernel and the SVR's C, epsilon."""
+
+    gp: MaternHyperparameters = field(default_factory=MaternHyperparameters)
+    svr_C: float = 10.0  # noqa: N815 (the SVR's C, as everywhere)
+    svr_epsilon: float = 0.1
+
+
+@dataclass(frozen=True)
+class FitResult:
+    """The trainer's result.
+
+    Attributes:
+        hyperparameters: the chosen :class:`Hyperparameters`.
+        loss_history: ``nu -> per-iteration negative marginal log likelihood per sample``.
+        heldout_rmse: ``nu -> held-out RMSE (bits) of the GP's dense prediction``.
+        svr_heldout_rmse: held-out RMSE of the SVR with the chosen C and epsilon.
+        svr_grid_rmse: ``"C,epsilon" -> RMSE on the training states`` of every grid point.
+        runtime_s: wall time of the fit in seconds (collection excluded).
+        num_train_states: states used to fit.
+        num_heldout_states: states used to choose and report.
+    """
+
+    hyperparameters: Hyperparameters
+    loss_history: dict[float, tuple[float, ...]]
+    heldout_rmse: dict[float, float]
+    svr_heldout_rmse: float
+    svr_grid_rmse: dict[str, float]
+    runtime_s: float
+    num_train_states: int
+    num_heldout_states: int
+
+
+# ---------------------------------------------------------------------- data
+
+
+def collect_training_data(
+    maps: Sequence[str] = ("maze", "unstructured"),
+    states: int = 120,
+    seed: int = 0,
+    samples: int = 20,
+    steps_per_episode: int = 15,
+    sensor: RangeSensor | None = None,
+    radius: float = 0.5,
+    progress: Callable[[int], None] | None = None,
+) -> TrainingData:
+    """Record Sobol samples and the dense oracle along short random-walk explorations.
+
+    Episodes cycle over ``maps``; episode ``e`` uses generator seed
+    ``TRAINING_MAP_SEED_OFFSET + seed * 1000 + e`` (disjoint from the experiments' seeds), a
+    seeded random free start, and moves to a uniformly random action at every step. States
+    whose action space is empty end their episode.
+
+    Args:
+        maps: built-in map names.
+        states: number of states to record.
+        seed: the collection seed.
+        samples: Sobol samples per state.
+        steps_per_episode: states recorded per episode at most.
+        sensor: the sensor (default :class:`RangeSensor`).
+        radius: the action radius in metres.
+        progress: called with 1 after each recorded state (a progress bar's ``update``).
+
+    Returns:
+        The :class:`TrainingData` (float64).
+    """
+    for name in maps:
+        if name not in BUILTIN_MAPS:
+            raise InvalidValueError(
+                f"maps must be built-in map names {sorted(BUILTIN_MAPS)}, got {name!r}"
+            )
+    sensor = sensor or RangeSensor()
+    gen = torch.Generator().manual_seed(seed)
+    rec: list[tuple] = []
+    episode = 0
+    while len(rec) < states:
+        name = maps[episode % len(maps)]
+        map_seed = TRAINING_MAP_SEED_OFFSET + seed * 1000 + episode
+        world = BUILTIN_MAPS[name](seed=map_seed)
+        pos = world.random_free_position(gen, dtype=torch.float64)
+        grid = world.unknown_grid(torch.float64)
+        for step in range(steps_per_episode):
+            ranges = cast_rays(world.occupied, pos.view(1, 2), sensor, world.resolution)[0]
+            grid = grid.integrate_scan(pos, ranges, sensor)
+            space = action_space(grid, pos, sensor, radius)
+            if bool(space.empty):
+                break
+            sample = sample_actions(
+                space, samples, seed=int(torch.randint(2**31, (1,), generator=gen))
+            )
+            dense = dense_information(grid, space, sensor)
+            rec.append((sample.positions, dense[sample.index], sample.mask, space.positions,
+                        dense, space.mask, f"{name}:{map_seed}"))  # fmt: skip
+            if progress is not None:
+                progress(1)
+            if len(rec) >= states:
+                break
+            valid = torch.nonzero(space.mask).squeeze(-1)
+            pos = space.positions[valid[torch.randint(valid.numel(), (1,), generator=gen)]][0]
+            del step
+        episode += 1
+    a = max(r[3].shape[0] for r in rec)
+
+    def pad(t: torch.Tensor, fill: float | bool) -> torch.Tensor:
+        extra = a - t.shape[0]
+        return torch.cat((t, t.new_full((extra, *t.shape[1:]), fill))) if extra else t
+
+    return TrainingData(
+        X=torch.stack([r[0] for r in rec]),
+        y=torch.stack([torch.where(r[2], r[1], 0.0) for r in rec]),
+        mask=torch.stack([r[2] for r in rec]),
+        X_dense=torch.stack([pad(r[3], 0.0) for r in rec]),
+        y_dense=torch.stack([pad(r[4], 0.0) for r in rec]),
+        mask_dense=torch.stack([pad(r[5], False) for r in rec]),
+        maps=tuple(r[6] for r in rec),
+    )
+
+
+# ---------------------------------------------------------------------- fitting
+
+
+def fit_gp(
+    X: torch.Tensor,
+    y: torch.Tensor,
+    nu: float,
+    max_iterations: int = 300,
+    lr: float = 0.05,
+    rel_tol: float = 1e-5,
+    patience: int = 10,
+    init: MaternHyperparameters | None = None,
+) -> tuple[MaternHyperparameters, tuple[float, ...]]:
+    """Maximise the exact marginal likelihood of a batch of data sets, hyperparameters shared.
+
+    Adam on GPyTorch's raw (softplus-constrained) parameters; it stops when the loss has not
+    improved by more than ``rel_tol`` (relative) for ``patience`` iterations, or after
+    ``max_iterations``.
+
+    Args:
+        X: `S x n x 2` inputs (all samples valid).
+        y: `S x n` targets.
+        nu: the Matérn smoothness (fixed).
+        max_iterations: most Adam steps.
+        lr: Adam's learning rate.
+        rel_tol: the stopping rule's relative improvement.
+        patience: the stopping rule's window.
+        init: initial hyperparameters (default: data-driven).
+
+    Returns:
+        ``(hyperparameters, loss history)``; the loss is the negative log marginal likelihood
+        per sample.
+    """
+    X = X.to(torch.float64)
+    y = y.to(torch.float64)
+    var = float(y.var()) if y.numel() > 1 else 1.0
+    var = var if var > 0 else 1.0
+    init = init or MaternHyperparameters(
+        nu=nu, lengthscale=0.2, outputscale=var, noise=max(var / 100.0, 1e-6), mean=float(y.mean())
+    )
+    lik = make_likelihood()
+    model = MaternExactGP(X, y, lik, nu).to(torch.float64)
+    model.set_hyperparameters(init)
+    model.train()
+    lik.train()
+    mll = gpytorch.mlls.ExactMarginalLogLikelihood(lik, model)
+    opt = torch.optim.Adam(model.parameters(), lr=lr)
+    history: list[float] = []
+    best, stale = math.inf, 0
+    with gpytorch.settings.max_cholesky_size(10_000):
+        for _ in range(max_iterations):
+            opt.zero_grad()
+            loss = -mll(model(X), y).mean()
+            loss.backward()
+            opt.step()
+            value = float(loss.detach())
+            history.append(value)
+            if not math.isfinite(best) or value < best - rel_tol * abs(best):
+                best, stale = value, 0
+            else:
+                stale += 1
+                if stale >= patience:
+                    break
+    return model.hyperparameters(), tuple(history)
+
+
+def surrogate_rmse(surrogate, data: TrainingData) -> float:
+    """RMSE (bits) of a surrogate's prediction of the dense oracle from the samples."""
+    mean, _ = surrogate.fit(data.X, data.y, data.mask).predict(data.X_dense)
+    err = (mean - data.y_dense)[data.mask_dense]
+    return float(err.pow(2).mean().sqrt())
+
+
+def fit_hyperparameters(
+    data: TrainingData,
+    heldout_fraction: float = 0.25,
+    seed: int = 0,
+    nus: Sequence[float] = NU_VALUES,
+    svr_C: Sequence[float] = (0.1, 1.0, 10.0, 100.0, 1000.0),
+    svr_epsilon: Sequence[float] = (0.01, 0.1, 0.5, 2.0),
+    progress: Callable[[int], None] | None = None,
+    **fit_kwargs,
+) -> FitResult:
+    """Fit the GP per ``nu``, choose ``nu`` on held-out states, then the SVR's C and epsilon.
+
+    Args:
+        data: the :class:`TrainingData`.
+        heldout_fraction: share of states held out for choosing ``nu`` and reporting.
+        seed: the split's seed.
+        nus: the smoothness values to try.
+        svr_C: the SVR ``C`` grid (bits).
+        svr_epsilon: the SVR ``epsilon`` grid (bits).
+        progress: called with 1 after each fit (a progress bar's ``update``).
+        fit_kwargs: passed to :func:`fit_gp`.
+
+    Returns:
+        The :class:`FitResult`.
+    """
+    if data.num_states < 4:
+        raise InvalidValueError(f"need at least 4 states to fit, got {data.num_states}")
+    t0 = time.perf_counter()
+    perm = torch.randperm(data.num_states, generator=torch.Generator().manual_seed(seed))
+    n_held = max(1, round(heldout_fraction * data.num_states))
+    held, train = data.subset(perm[:n_held]), data.subset(perm[n_held:])
+    full = train.mask.all(dim=1)  # the marginal likelihood uses states with a full sample set
+    Xf, yf = train.X[full], train.y[full]
+    fits: dict[float, MaternHyperparameters] = {}
+    history: dict[float, tuple[float, ...]] = {}
+    rmse: dict[float, float] = {}
+    for nu in nus:
+        hp, hist = fit_gp(Xf, yf, nu, **fit_kwargs)
+        fits[nu], history[nu] = hp, hist
+        rmse[nu] = surrogate_rmse(GPSurrogate(hp), held)
+        if progress is not None:
+            progress(1)
+    best_nu = min(rmse, key=lambda v: rmse[v])
+    gp_hp = fits[best_nu]
+    grid: dict[str, float] = {}
+    for c in svr_C:
+        for eps in svr_epsilon:
+            grid[f"{c:g},{eps:g}"] = surrogate_rmse(SVRSurrogate(gp_hp, c, eps), train)
+    if progress is not None:
+        progress(1)
+    best = min(grid, key=lambda k: grid[k])
+    c_best, eps_best = (float(v) for v in best.split(","))
+    svr_held = surrogate_rmse(SVRSurrogate(gp_hp, c_best, eps_best), held)
+    return FitResult(
+        hyperparameters=Hyperparameters(gp_hp, c_best, eps_best),
+        loss_history=history,
+        heldout_rmse=rmse,
+        svr_heldout_rmse=svr_held,
+        svr_grid_rmse=grid,
+        runtime_s=time.perf_counter() - t0,
+        num_train_states=train.num_states,
+        num_heldout_states=held.num_states,
+    )
+
+
+# ---------------------------------------------------------------------- files
+
+
+def save_hyperparameters(
+    path: str | Path, result: FitResult | Hyperparameters, command: str = ""
+) -> None:
+    """Write a versioned JSON hyperparameter file.
+
+    Args:
+        path: the file to write.
+        result: a :class:`FitResult` (its diagnostics are saved too) or bare
+            :class:`Hyperparameters`.
+        command: the command that produced it, recorded for provenance.
+    """
+    hp = result.hyperparameters if isinstance(result, FitResult) else result
+    doc: dict = {
+        "format": FILE_FORMAT,
+        "version": FILE_VERSION,
+        "gp": hp.gp.to_dict(),
+        "svr": {"C": hp.svr_C, "epsilon": hp.svr_epsilon},
+    }
+    if isinstance(result, FitResult):
+        doc["fit"] = {
+            "command": command,
+            "heldout_rmse_bits": {f"{k:g}": v for k, v in result.heldout_rmse.items()},
+            "svr_heldout_rmse_bits": result.svr_heldout_rmse,
+            "svr_grid_rmse_bits": result.svr_grid_rmse,
+            "iterations": {f"{k:g}": len(v) for k, v in result.loss_history.items()},
+            "final_loss": {f"{k:g}": v[-1] for k, v in result.loss_history.items() if v},
+            "runtime_s": result.runtime_s,
+            "train_states": result.num_train_states,
+            "heldout_states": result.num_heldout_states,
+        }
+    Path(path).parent.mkdir(parents=True, exist_ok=True)
+    Path(path).write_text(json.dumps(doc, indent=2) + "\n")
+
+
+def load_hyperparameters(path: str | Path) -> Hyperparameters:
+    """Read a hyperparameter file written by :func:`save_hyperparameters`.
+
+    Raises:
+        HyperparameterFileError: the file is missing, unreadable, not JSON (e.g. truncated),
+            of another format or version, or holds missing or invalid values; the message names
+            the file and the problem.
+    """
+    p = Path(path)
+    try:
+        text = p.read_text()
+    except OSError as err:
+        raise HyperparameterFileError(
+            f"{p}: cannot read the hyperparameter file ({err.strerror or err})"
+        ) from None
+    try:
+        doc = json.loads(text)
+    except json.JSONDecodeError as err:
+        raise HyperparameterFileError(
+            f"{p}: not valid JSON (truncated or corrupted?): {err}"
+        ) from None
+    if not isinstance(doc, dict) or doc.get("format") != FILE_FORMAT:
+        raise HyperparameterFileError(
+            f"{p}: not a torch_explore hyperparameter file (format must be {FILE_FORMAT!r})"
+        )
+    if doc.get("version") != FILE_VERSION:
+        raise HyperparameterFileError(
+            f"{p}: unsupported version {doc.get('version')!r} "
+            f"(this library reads version {FILE_VERSION})"
+        )
+    try:
+        gp = doc["gp"]
+        svr = doc["svr"]
+        hp = MaternHyperparameters(
+            nu=float(gp["nu"]), lengthscale=float(gp["lengthscale"]),
+            outputscale=float(gp["outputscale"]), noise=float(gp["noise"]), mean=float(gp["mean"]),
+        )  # fmt: skip
+        c, eps = float(svr["C"]), float(svr["epsilon"])
+    except KeyError as err:
+        raise HyperparameterFileError(f"{p}: missing key {err}") from None
+    except (TypeError, ValueError) as err:
+        raise HyperparameterFileError(f"{p}: invalid value ({err})") from None
+    if not (math.isfinite(c) and c > 0 and math.isfinite(eps) and eps >= 0):
+        raise HyperparameterFileError(f"{p}: svr C must be > 0 and epsilon >= 0, got {c}, {eps}")
+    return Hyperparameters(hp, c, eps)
+
+
+def default_hyperparameters() -> Hyperparameters:
+    """The hyperparameters shipped with the package (made by ``torch-explore fit``; the file
+    records the command)."""
+    with resources.as_file(resources.files("torch_explore") / "data" / "hyperparameters.json") as f:
+        return load_hyperparameters(f)
