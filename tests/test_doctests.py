@@ -14,6 +14,10 @@ MODULES = [
     "torch_explore.maps",
     "torch_explore.information",
     "torch_explore.actions",
+    "torch_explore.models.kernels",
+    "torch_explore.models.base",
+    "torch_explore.models.gp",
+    "torch_explore.models.svr",
 ]
 
 
