@@ -22,7 +22,7 @@ $(STAMP): $(BIN)/python pyproject.toml
 	touch $(STAMP)
 
 demo: $(STAMP)
-	$(BIN)/torch-explore demo --out $(OUT)
+	$(BIN)/torch-explore run --map maze --strategy gp --samples 10 --seed 0 --out $(OUT)
 
 lint: $(STAMP)
 	$(BIN)/ruff check .

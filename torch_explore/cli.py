@@ -2,6 +2,9 @@
 
 Sub-commands:
 
+* ``run --map {maze,unstructured,PATH} --strategy {da,gp,svr,dense} --samples N --seed S
+  [--start X Y] [--max-steps K] [--hyperparameters FILE] --out DIR``: one exploration
+  (Algorithm 1), writing ``summary.json``, ``steps.csv`` and ``trajectory.png``.
 * ``fit --out FILE [--maps ...] [--states N] [--seed S]``: collect exploration states on
   training maps and fit the surrogates' hyperparameters (``torch_explore.training``).
 * ``demo --out DIR``: render the built-in maze and unstructured maps, take one simulated scan in
@@ -113,6 +116,78 @@ def _cmd_fit(args: argparse.Namespace) -> int:
     return 0
 
 
+def _cmd_run(args: argparse.Namespace) -> int:
+    import csv
+
+    from tqdm import tqdm
+
+    from torch_explore.explorer import ExplorationConfig
+    from torch_explore.plotting import plot_trajectory, plt
+    from torch_explore.simulation import run_trial
+    from torch_explore.training import load_hyperparameters
+
+    world = load_map(args.map, resolution=args.resolution, seed=args.map_seed)
+    hp = load_hyperparameters(args.hyperparameters) if args.hyperparameters else None
+    config = ExplorationConfig(strategy=args.strategy, samples=args.samples,
+                               max_steps=args.max_steps, hyperparameters=hp,
+                               info_threshold=args.info_threshold)  # fmt: skip
+    if args.start is not None:
+        start = torch.tensor(args.start, dtype=torch.float32)
+        world.check_free("--start", start)
+    elif world.start is not None:
+        start = torch.tensor(world.start, dtype=torch.float32)
+    else:
+        start = world.random_free_position(seed=args.seed)
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    with tqdm(total=1, desc=f"{world.name} {args.strategy}", disable=args.quiet,
+              file=sys.stderr) as bar:  # fmt: skip
+        result = run_trial(world, start, config, seed=args.seed, progress=bar.update)
+    steps = result.steps
+    summary = {
+        "map": world.name,
+        "strategy": args.strategy,
+        "samples": args.samples,
+        "seed": args.seed,
+        "start": list(result.start),
+        "steps": len(steps),
+        "terminated": result.terminated,
+        "entropy": result.entropies(),
+        "initial_entropy": result.initial_entropy,
+        "final_entropy": result.final_entropy,
+        "entropy_threshold": result.entropy_threshold,
+        "path_length": result.path_length,
+        "mean_step_seconds": result.mean_step_seconds,
+        "backtracks": sum(s.backtrack for s in steps),
+        "config": {"info_threshold": config.info_threshold,
+                   "entropy_fraction": config.entropy_fraction,
+                   "max_steps": config.max_steps, "action_radius": config.action_radius},
+    }  # fmt: skip
+    (out / "summary.json").write_text(json.dumps(summary, indent=2))
+    with open(out / "steps.csv", "w", newline="") as fh:
+        writer = csv.writer(fh)
+        writer.writerow(["step", "x", "y", "action_x", "action_y", "predicted_mi", "computed_mi",
+                         "entropy", "path_length", "backtrack", "mi_seconds",
+                         "regression_seconds", "update_seconds"])  # fmt: skip
+        for s in steps:
+            writer.writerow([s.step, *s.pose, *s.action, s.predicted_mi, s.computed_mi, s.entropy,
+                             s.path_length, int(s.backtrack), s.mi_seconds,
+                             s.regression_seconds, s.update_seconds])  # fmt: skip
+    fig = plot_trajectory(world, result, f"{args.strategy.upper()}, {args.samples} samples, "
+                          f"{len(steps)} steps ({result.terminated})")  # fmt: skip
+    fig.savefig(out / "trajectory.png", dpi=110)
+    plt.close(fig)
+    if not args.quiet:
+        print(
+            f"{world.name} / {args.strategy}: {len(steps)} steps, terminated by "
+            f"{result.terminated}, entropy {result.initial_entropy:.0f} -> "
+            f"{result.final_entropy:.0f} bits (threshold {result.entropy_threshold:.0f}), "
+            f"path {result.path_length:.1f} m, {result.mean_step_seconds * 1e3:.2f} ms/step; "
+            f"wrote {out}/summary.json, steps.csv, trajectory.png"
+        )
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     """The argument parser of ``torch-explore``."""
     parser = _Parser(
@@ -128,6 +203,21 @@ def build_parser() -> argparse.ArgumentParser:
     demo.add_argument("--maps", nargs="*", choices=sorted(BUILTIN_MAPS), help="maps to draw")
     demo.add_argument("--quiet", action="store_true", help="print nothing on success")
     demo.set_defaults(func=_cmd_demo)
+    run = sub.add_parser("run", help="explore a map (Algorithm 1) and write summary, steps, figure")
+    run.add_argument("--map", default="maze", help="maze, unstructured, or a ROS YAML / image file")
+    run.add_argument("--strategy", default="gp", choices=["da", "gp", "svr", "dense"])
+    run.add_argument("--samples", type=int, default=10, help="Sobol samples per step")
+    run.add_argument("--seed", type=int, default=0, help="trial seed (start and Sobol samples)")
+    run.add_argument("--map-seed", type=int, default=0, help="generator seed of a built-in map")
+    run.add_argument("--start", type=float, nargs=2, metavar=("X", "Y"), help="start in metres")
+    run.add_argument("--max-steps", type=int, default=1000, help="iteration limit")
+    run.add_argument("--info-threshold", type=float, default=1.0, help="bits (default 1)")
+    run.add_argument("--hyperparameters", help="a hyperparameter JSON file (default: packaged)")
+    run.add_argument("--resolution", type=float, default=None,
+                     help="metres per pixel of an image map (built-in maps: 0.05)")  # fmt: skip
+    run.add_argument("--out", required=True, help="output folder")
+    run.add_argument("--quiet", action="store_true", help="no progress bar or summary line")
+    run.set_defaults(func=_cmd_run)
     fit = sub.add_parser("fit", help="fit the GP and SVR hyperparameters on training maps")
     fit.add_argument("--out", required=True, help="the JSON file to write")
     fit.add_argument("--maps", nargs="+", default=["maze", "unstructured"],

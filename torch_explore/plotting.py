@@ -82,3 +82,30 @@ def plot_scan(
     ax.scatter(ends[hit, 0], ends[hit, 1], s=2, color="tab:red", zorder=3)
     ax.scatter([p[0]], [p[1]], s=30, color="tab:blue", zorder=4, marker="o")
     return ax
+
+
+def plot_trajectory(world: GridMap, result, title: str | None = None):
+    """The paper's Figs. 3-4: ground truth (top) and the final belief with the path (bottom).
+
+    Args:
+        world: the ground truth.
+        result: a :class:`~torch_explore.simulation.TrialResult`.
+        title: a title for the figure.
+
+    Returns:
+        The matplotlib figure.
+    """
+    fig, (top, bottom) = plt.subplots(2, 1, figsize=(7, 9.5))
+    plot_map(top, world, f"{world.name}: ground truth")
+    belief = OccupancyGrid(result.belief, world.resolution, world.origin)
+    plot_belief(bottom, belief, "final belief and path")
+    path = result.trajectory.numpy()
+    for ax in (top, bottom):
+        ax.plot(path[:, 0], path[:, 1], "-", color="tab:red", lw=1.0)
+        ax.plot(path[0, 0], path[0, 1], "o", color="tab:green", ms=7, label="start")
+        ax.plot(path[-1, 0], path[-1, 1], "s", color="tab:blue", ms=6, label="end")
+    bottom.legend(loc="upper right", fontsize=8)
+    if title:
+        fig.suptitle(title)
+    fig.tight_layout()
+    return fig

@@ -1,0 +1,192 @@
+"""Algorithm 1: autonomous exploration with DA / GP / SVR strategies, batched over trials.
+
+Each iteration, for every trial still running (paper Section 3, Algorithm 1):
+
+1. ``C_action`` is built at the robot's pose (:func:`~torch_explore.actions.action_space`) and
+   ``samples`` Sobol actions are drawn; their MI is computed (Algorithm 2, the MI set).
+2. Every sample whose MI exceeds ``info_threshold`` joins the ActionSet. With ``gp`` / ``svr``
+   the surrogate fitted to the samples predicts MI over the whole ``C_action`` and every action
+   predicted above the threshold joins too (a sample keeps its computed value). ``da`` uses the
+   samples only; ``dense`` (an upper reference, beyond the paper) computes every action's MI.
+3. If the ActionSet is not empty the robot moves to its best action and appends it to the
+   ActionHistory; otherwise it steps back to the previous pose of the history and removes the
+   current one. With no action and no history left the trial stops (``"exhausted"``).
+4. MapUpdate: the robot scans the ground truth at its new pose and integrates the scan.
+
+A trial also stops when its map entropy falls to the entropy threshold (``"entropy"``) or after
+``max_steps`` iterations (``"max_steps"``). The entropy threshold means the same on every map:
+with ``H_0`` the entropy of the unknown map and ``H_known`` the entropy the map has when every
+observable cell (every free cell reachable from the start, and every obstacle cell next to
+one) is known as well as the clamped sensor model allows, the threshold is
+``H_0 - entropy_fraction * (H_0 - H_known)``: the default 0.9 asks for 90 % of the attainable
+reduction. (Measured on the maze with the GP strategy: 88 % after 200 steps, 91 % after 300,
+98.5 % after 600 and no more afterwards, as cells seen only from afar never saturate.)
+
+Randomness: the Sobol seed of trial ``t`` at step ``k`` is derived from the trial's seed and
+``k`` only, so a trial follows the same trajectory alone or in any batch.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+import torch
+from scipy import ndimage
+
+from torch_explore.exceptions import ConfigurationError
+from torch_explore.grid import binary_entropy
+from torch_explore.information import MODELS
+from torch_explore.maps import GridMap
+from torch_explore.sensor import RangeSensor
+from torch_explore.training import Hyperparameters, default_hyperparameters
+
+__all__ = [
+    "STRATEGIES",
+    "ExplorationConfig",
+    "StepRecord",
+    "entropy_threshold",
+    "observable_cells",
+    "step_seed",
+]
+
+#: The exploration strategies: the paper's three and the dense oracle.
+STRATEGIES = ("da", "gp", "svr", "dense")
+
+
+@dataclass(frozen=True)
+class ExplorationConfig:
+    """Every parameter of an exploration run.
+
+    Args:
+        strategy: ``"da"`` (best Sobol sample), ``"gp"``, ``"svr"`` (best predicted action over
+            ``C_action``) or ``"dense"`` (best action by the exact MI of every action).
+        samples: Sobol samples per step (paper: 10 or 20).
+        info_threshold: MI in bits an action must exceed to join the ActionSet. Default 1 bit:
+            about 34 unknown cells observed free, or one unknown cell seen occupied and 25
+            free; below it a move tells almost nothing new.
+        entropy_fraction: the share of the attainable entropy reduction at which a trial is
+            done (see the module docstring); default 0.9.
+        max_steps: the iteration limit.
+        action_radius: radius of ``C_action`` in metres (paper: 0.5 m).
+        model: the beam model of the MI computation (``"deterministic"``: Algorithm 2).
+        sensor: the range sensor (paper: 360 beams, 1 m).
+        hyperparameters: the surrogates' hyperparameters (default: the packaged file).
+    """
+
+    strategy: str = "gp"
+    samples: int = 10
+    info_threshold: float = 1.0
+    entropy_fraction: float = 0.9
+    max_steps: int = 1000
+    action_radius: float = 0.5
+    model: str = "deterministic"
+    sensor: RangeSensor = field(default_factory=RangeSensor)
+    hyperparameters: Hyperparameters | None = None
+
+    def __post_init__(self) -> None:
+        if self.strategy not in STRATEGIES:
+            raise ConfigurationError(
+                f"strategy must be one of {', '.join(STRATEGIES)}, got {self.strategy!r}"
+            )
+        if isinstance(self.samples, bool) or not isinstance(self.samples, int) or self.samples < 1:
+            raise ConfigurationError(f"samples must be a positive int, got {self.samples!r}")
+        if not (math.isfinite(self.info_threshold) and self.info_threshold >= 0):
+            raise ConfigurationError(
+                f"info_threshold must be >= 0 bits, got {self.info_threshold!r}"
+            )
+        if not (0 < self.entropy_fraction <= 1.0):
+            raise ConfigurationError(
+                f"entropy_fraction must lie in (0, 1], got {self.entropy_fraction!r}"
+            )
+        if (
+            isinstance(self.max_steps, bool)
+            or not isinstance(self.max_steps, int)
+            or self.max_steps < 1
+        ):
+            raise ConfigurationError(f"max_steps must be a positive int, got {self.max_steps!r}")
+        if not (math.isfinite(self.action_radius) and self.action_radius > 0):
+            raise ConfigurationError(
+                f"action_radius must be > 0 metres, got {self.action_radius!r}"
+            )
+        if self.model not in MODELS:
+            raise ConfigurationError(
+                f"model must be one of {', '.join(MODELS)}, got {self.model!r}"
+            )
+
+    def resolved_hyperparameters(self) -> Hyperparameters:
+        """The hyperparameters to use (the packaged ones when none were given)."""
+        return self.hyperparameters or default_hyperparameters()
+
+
+@dataclass(frozen=True)
+class StepRecord:
+    """One iteration of one trial.
+
+    Attributes:
+        step: iteration number, from 1.
+        pose: ``(x, y)`` before the move, metres.
+        action: ``(x, y)`` the robot moved to (the previous pose when backtracking).
+        predicted_mi: the chosen action's value in the ActionSet, bits (NaN when backtracking).
+        computed_mi: the chosen action's MI computed by Algorithm 2, bits (NaN when
+            backtracking).
+        entropy: map entropy after the scan at the new pose, bits.
+        path_length: distance travelled so far, metres.
+        backtrack: the robot stepped back along its history.
+        mi_seconds: time spent computing MI this step (batch share).
+        regression_seconds: time spent in the surrogate (batch share).
+        update_seconds: time spent on the scan and map update (batch share).
+    """
+
+    step: int
+    pose: tuple[float, float]
+    action: tuple[float, float]
+    predicted_mi: float
+    computed_mi: float
+    entropy: float
+    path_length: float
+    backtrack: bool
+    mi_seconds: float
+    regression_seconds: float
+    update_seconds: float
+
+
+def step_seed(seed: int, step: int) -> int:
+    """The Sobol seed of a trial at a step (a fixed mix of both; independent of batching)."""
+    return (int(seed) * 1_000_003 + int(step) * 7919 + 12345) % (2**31 - 1)
+
+
+def observable_cells(world: GridMap, start: torch.Tensor) -> torch.Tensor:
+    """`H x W` bool: free cells 4-connected to the start's cell, and obstacle cells next to one
+    (8-neighbourhood): what a robot exploring from ``start`` can ever see."""
+    free = world.free.cpu().numpy()
+    labels, _ = ndimage.label(free, structure=ndimage.generate_binary_structure(2, 1))
+    h, w = world.shape
+    gx = int((float(start[0]) - world.origin[0]) / world.resolution)
+    gy = int((float(start[1]) - world.origin[1]) / world.resolution)
+    reach = labels == labels[min(max(gy, 0), h - 1), min(max(gx, 0), w - 1)]
+    near = ndimage.binary_dilation(reach, structure=np.ones((3, 3), dtype=bool))
+    seen = reach | (near & ~free)
+    return torch.from_numpy(seen)
+
+
+def entropy_threshold(
+    world: GridMap, start: torch.Tensor, sensor: RangeSensor, fraction: float = 0.9
+) -> float:
+    """The map entropy, in bits, at which a trial from ``start`` on ``world`` is done.
+
+    ``H_0 - fraction * (H_0 - H_known)``, with ``H_0`` the entropy of the unknown map and
+    ``H_known`` that of the map whose observable cells are all known as well as the sensor
+    model allows (free cells at ``clamp_min``, obstacle cells at ``clamp_max``): ``fraction``
+    of the attainable entropy reduction.
+    """
+    seen = observable_cells(world, start)
+    occ = world.occupied.cpu()
+    h0 = float(seen.numel())
+    ends = torch.tensor([sensor.logodds_min, sensor.logodds_max], dtype=torch.float64)
+    h_free, h_occ = (float(v) for v in binary_entropy(ends))
+    n_free = int((seen & ~occ).sum())
+    n_occ = int((seen & occ).sum())
+    h_known = h0 - n_free * (1.0 - h_free) - n_occ * (1.0 - h_occ)
+    return h0 - fraction * (h0 - h_known)

@@ -1,0 +1,289 @@
+"""Batched exploration trials in lockstep against ground-truth maps (Algorithm 1).
+
+:func:`run_trials` runs ``B`` trials as one tensor program: beliefs ``B x H x W``, poses
+``B x 2``, MI for ``B x N`` candidates, the surrogate batched over trials. Trials may differ
+in map (of one size), start and seed. A finished trial stops changing and is dropped from the
+batch, so it costs no more work. Each trial's randomness depends on its own seed only, so a
+trial follows the same trajectory alone as in any batch (tested).
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass
+
+import torch
+
+from torch_explore.actions import _action_space, dense_information, sample_actions
+from torch_explore.exceptions import InvalidShapeError, InvalidValueError
+from torch_explore.explorer import ExplorationConfig, StepRecord, entropy_threshold, step_seed
+from torch_explore.grid import OccupancyGrid
+from torch_explore.information import _predict
+from torch_explore.maps import GridMap
+from torch_explore.models.gp import GPSurrogate
+from torch_explore.models.svr import SVRSurrogate
+from torch_explore.sensor import cast_rays
+
+__all__ = ["TrialResult", "run_trial", "run_trials"]
+
+
+@dataclass(frozen=True, eq=False)
+class TrialResult:
+    """The outcome of one exploration trial.
+
+    Attributes:
+        seed: the trial's seed.
+        start: the start position ``(x, y)`` in metres.
+        steps: the :class:`StepRecord` of every iteration.
+        terminated: ``"entropy"``, ``"max_steps"`` or ``"exhausted"``.
+        initial_entropy: entropy after the first scan, bits.
+        entropy_threshold: the trial's entropy threshold, bits.
+        belief: the final belief, `H x W` log-odds.
+        map_name: the ground truth's name.
+    """
+
+    seed: int
+    start: tuple[float, float]
+    steps: tuple[StepRecord, ...]
+    terminated: str
+    initial_entropy: float
+    entropy_threshold: float
+    belief: torch.Tensor
+    map_name: str
+
+    @property
+    def final_entropy(self) -> float:
+        """Entropy at the end, bits."""
+        return self.steps[-1].entropy if self.steps else self.initial_entropy
+
+    @property
+    def path_length(self) -> float:
+        """Distance travelled, metres."""
+        return self.steps[-1].path_length if self.steps else 0.0
+
+    @property
+    def mean_step_seconds(self) -> float:
+        """Mean decision + map-update time per step (MI, regression, update), seconds."""
+        if not self.steps:
+            return 0.0
+        total = sum(s.mi_seconds + s.regression_seconds + s.update_seconds for s in self.steps)
+        return total / len(self.steps)
+
+    @property
+    def trajectory(self) -> torch.Tensor:
+        """`(K + 1) x 2` positions visited, from the start."""
+        pts = [self.start] + [s.action for s in self.steps]
+        return torch.tensor(pts, dtype=torch.float64)
+
+    def entropies(self) -> list[float]:
+        """Entropy after the first scan and after every step, bits."""
+        return [self.initial_entropy] + [s.entropy for s in self.steps]
+
+
+def _choose(config, grid, space, sample, mi_s, hp):
+    """Values of the candidates and the best one: (best value, best position, regression s)."""
+    neg = torch.tensor(-math.inf, dtype=mi_s.dtype, device=mi_s.device)
+    t0 = time.perf_counter()
+    if config.strategy == "da":
+        values = torch.where(sample.mask, mi_s, neg)
+        positions = sample.positions
+    elif config.strategy == "dense":
+        values = torch.where(
+            space.mask, dense_information(grid, space, config.sensor, config.model), neg
+        )
+        positions = space.positions
+    else:
+        if config.strategy == "gp":
+            model = GPSurrogate(hp.gp)
+        else:
+            model = SVRSurrogate(hp.gp, hp.svr_C, hp.svr_epsilon)
+        X = sample.positions.double()
+        pred, _ = model.fit(X, mi_s.double(), sample.mask).predict(space.positions.double())
+        pred = pred.to(mi_s.dtype)
+        if pred.shape[-1]:  # a sampled action keeps its computed value
+            keep = torch.where(sample.mask, mi_s, torch.gather(pred, 1, sample.index))
+            pred = pred.scatter(1, sample.index, keep)
+        values = torch.where(space.mask, pred, neg)
+        positions = space.positions
+    reg = time.perf_counter() - t0 if config.strategy in ("gp", "svr") else 0.0
+    if values.shape[-1] == 0:
+        best = torch.full(values.shape[:-1], -math.inf, dtype=values.dtype)
+        return best, positions.new_zeros((*values.shape[:-1], 2)), reg
+    best, j = values.max(dim=-1)
+    pos = torch.gather(positions, 1, j.view(-1, 1, 1).expand(-1, 1, 2)).squeeze(1)
+    return best, pos, reg
+
+
+def run_trials(
+    worlds: Sequence[GridMap],
+    starts: torch.Tensor,
+    config: ExplorationConfig,
+    seeds: Sequence[int],
+    progress: Callable[[int], None] | None = None,
+    record_computed_mi: bool = True,
+) -> list[TrialResult]:
+    """Run trials in lockstep.
+
+    Args:
+        worlds: one ground-truth map per trial (same shape, resolution and origin).
+        starts: `B x 2` start positions in metres, in free cells.
+        config: the :class:`ExplorationConfig`.
+        seeds: one seed per trial.
+        progress: called with the number of trials that finished after each iteration.
+        record_computed_mi: also compute Algorithm 2's MI at the chosen action (a diagnostic,
+            outside the timed step).
+
+    Returns:
+        One :class:`TrialResult` per trial, in order.
+
+    Raises:
+        InvalidShapeError: ``starts`` is not `B x 2` with one row per world and seed.
+        OutOfMapError: a start lies outside its map or in an obstacle.
+    """
+    b = len(worlds)
+    if starts.ndim != 2 or starts.shape != (b, 2) or len(seeds) != b:
+        raise InvalidShapeError(
+            f"starts must be B x 2 and seeds B long with B = {b} worlds, got starts "
+            f"{tuple(starts.shape)} and {len(seeds)} seeds"
+        )
+    if b == 0:
+        return []
+    for i, w in enumerate(worlds):
+        w.check_free(f"starts[{i}]", starts[i])
+    occ = GridMap.stack(list(worlds))
+    ref = worlds[0]
+    res, origin = ref.resolution, ref.origin
+    sensor = config.sensor
+    hp = config.resolved_hyperparameters()
+    dtype = torch.float32
+    pose = starts.to(dtype).clone()
+    grid = OccupancyGrid.unknown((b, *ref.shape), res, origin, dtype=dtype)
+    ranges = cast_rays(occ, pose.unsqueeze(1), sensor, res, origin).squeeze(1)
+    grid = grid.integrate_scan(pose, ranges, sensor)
+    logodds = grid.logodds.clone()
+    entropy = grid.entropy()
+    thresholds = torch.tensor(
+        [
+            entropy_threshold(w, starts[i], sensor, config.entropy_fraction)
+            for i, w in enumerate(worlds)
+        ],
+        dtype=torch.float64,
+    )
+    hist = torch.zeros(b, config.max_steps + 2, 2, dtype=dtype)
+    hist[:, 0] = pose
+    hist_len = torch.ones(b, dtype=torch.long)
+    path = torch.zeros(b, dtype=torch.float64)
+    records: list[list[StepRecord]] = [[] for _ in range(b)]
+    terminated = ["" for _ in range(b)]
+    initial = entropy.double().clone()
+    for i in range(b):
+        if float(entropy[i]) <= float(thresholds[i]):
+            terminated[i] = "entropy"
+    for step in range(1, config.max_steps + 1):
+        act = torch.tensor([i for i in range(b) if not terminated[i]], dtype=torch.long)
+        if act.numel() == 0:
+            break
+        n_act = act.numel()
+        g = OccupancyGrid(logodds[act], res, origin)
+        p = pose[act]
+        # --- MI of the Sobol samples (Algorithm 2)
+        t0 = time.perf_counter()
+        space = _action_space(g, p, sensor, config.action_radius, 0.5)
+        sample = sample_actions(
+            space, config.samples, [step_seed(seeds[i], step) for i in act.tolist()]
+        )
+        mi_s = _predict(g, sample.positions, sensor, config.model)
+        mi_s = torch.where(sample.mask, mi_s, torch.zeros_like(mi_s))
+        t_mi = time.perf_counter() - t0
+        # --- regression and the choice
+        t0 = time.perf_counter()
+        best, target, t_reg = _choose(config, g, space, sample, mi_s, hp)
+        if config.strategy == "dense":
+            t_mi += time.perf_counter() - t0
+        ok = best > config.info_threshold
+        # --- backtracking on the history
+        can_back = hist_len[act] >= 2
+        back = ~ok & can_back
+        stuck = ~ok & ~can_back
+        prev = hist[act, (hist_len[act] - 2).clamp_min(0)]
+        new = torch.where(ok.unsqueeze(1), target, torch.where(back.unsqueeze(1), prev, p))
+        hl = hist_len[act]
+        hl = torch.where(back, hl - 1, hl)
+        hist[act[ok], hl[ok]] = new[ok]
+        hl = torch.where(ok, hl + 1, hl)
+        hist_len[act] = hl
+        computed = torch.full((n_act,), math.nan, dtype=torch.float64)
+        if record_computed_mi and bool(ok.any()):
+            idx = torch.nonzero(ok).squeeze(1)
+            sub = OccupancyGrid(g.logodds[idx], res, origin)
+            computed[idx] = (
+                _predict(sub, new[idx].unsqueeze(1), sensor, config.model).squeeze(1).double()
+            )
+        # --- MapUpdate at the new pose
+        t0 = time.perf_counter()
+        moving = torch.nonzero(~stuck).squeeze(1)
+        if moving.numel():
+            ids = act[moving]
+            r = cast_rays(occ[ids], new[moving].unsqueeze(1), sensor, res, origin).squeeze(1)
+            sub = OccupancyGrid(logodds[ids], res, origin).integrate_scan(new[moving], r, sensor)
+            logodds[ids] = sub.logodds
+            entropy[ids] = sub.entropy()
+        t_up = time.perf_counter() - t0
+        step_len = (new.double() - p.double()).norm(dim=1)
+        path[act] += torch.where(stuck, 0.0, step_len)
+        pose[act] = new
+        rows = zip(
+            act.tolist(), p.tolist(), new.tolist(), best.double().tolist(), computed.tolist(),
+            entropy[act].double().tolist(), path[act].tolist(), back.tolist(), stuck.tolist(),
+            ok.tolist(), strict=True,
+        )  # fmt: skip
+        share = 1.0 / n_act
+        finished = 0
+        for i, p0, p1, val, comp, ent, pl, bk, st, good in rows:
+            if st:
+                terminated[i] = "exhausted"
+                finished += 1
+                continue
+            records[i].append(
+                StepRecord(step, tuple(p0), tuple(p1), val if good else math.nan,
+                           comp if good else math.nan, ent, pl, bk, t_mi * share,
+                           t_reg * share, t_up * share)
+            )  # fmt: skip
+            if ent <= float(thresholds[i]):
+                terminated[i] = "entropy"
+                finished += 1
+        if progress is not None:
+            progress(finished)
+    for i in range(b):
+        if not terminated[i]:
+            terminated[i] = "max_steps"
+            if progress is not None:
+                progress(1)
+    return [
+        TrialResult(
+            seed=int(seeds[i]),
+            start=tuple(float(v) for v in starts[i].tolist()),
+            steps=tuple(records[i]),
+            terminated=terminated[i],
+            initial_entropy=float(initial[i]),
+            entropy_threshold=float(thresholds[i]),
+            belief=logodds[i].clone(),
+            map_name=worlds[i].name,
+        )
+        for i in range(b)
+    ]
+
+
+def run_trial(
+    world: GridMap, start: torch.Tensor, config: ExplorationConfig, seed: int = 0, **kwargs
+) -> TrialResult:
+    """One exploration trial: :func:`run_trials` with a batch of one."""
+    if not isinstance(start, torch.Tensor) or start.shape != (2,):
+        raise InvalidShapeError(
+            f"start must be a tensor of shape 2, got {getattr(start, 'shape', start)}"
+        )
+    if not bool(torch.isfinite(start).all()):
+        raise InvalidValueError("start must be finite")
+    return run_trials([world], start.view(1, 2), config, [seed], **kwargs)[0]
