@@ -237,7 +237,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     try:
         return int(args.func(args))
     except TorchExploreError as err:
-        print(f"torch-explore: error: {type(err).__name__}: {err}", file=sys.stderr)
+        message = " ".join(str(err).split())  # one line, whatever the cause's formatting
+        print(f"torch-explore: error: {type(err).__name__}: {message}", file=sys.stderr)
         return 2
 
 

@@ -526,7 +526,7 @@ def load_ros_map(path: str | Path, unknown_as_occupied: bool = True) -> GridMap:
     try:
         meta = yaml.safe_load(p.read_text())
     except (yaml.YAMLError, UnicodeDecodeError, OSError) as err:
-        raise MapFileError(f"{p}: malformed YAML ({err})") from None
+        raise MapFileError(f"{p}: malformed YAML ({' '.join(str(err).split())})") from None
     if not isinstance(meta, dict):
         raise MapFileError(f"{p}: expected a mapping of map_server keys, got {type(meta).__name__}")
     missing = [
