@@ -8,12 +8,13 @@ from pathlib import Path
 HERE = Path(__file__).resolve().parent
 sys.path.insert(0, str(HERE))
 
+import bench_explorer  # noqa: E402
 import bench_information  # noqa: E402
 import bench_models  # noqa: E402
 import bench_raycast  # noqa: E402
 from common import machine  # noqa: E402
 
-MODULES = [bench_raycast, bench_information, bench_models]
+MODULES = [bench_raycast, bench_information, bench_models, bench_explorer]
 
 
 def main() -> None:

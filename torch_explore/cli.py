@@ -140,9 +140,9 @@ def _cmd_run(args: argparse.Namespace) -> int:
         start = world.random_free_position(seed=args.seed)
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
-    with tqdm(total=1, desc=f"{world.name} {args.strategy}", disable=args.quiet,
-              file=sys.stderr) as bar:  # fmt: skip
-        result = run_trial(world, start, config, seed=args.seed, progress=bar.update)
+    with tqdm(total=config.max_steps, desc=f"{world.name} {args.strategy}", unit="step",
+              disable=args.quiet, file=sys.stderr) as bar:  # fmt: skip
+        result = run_trial(world, start, config, seed=args.seed, on_step=bar.update)
     steps = result.steps
     summary = {
         "map": world.name,

@@ -123,6 +123,7 @@ def run_trials(
     seeds: Sequence[int],
     progress: Callable[[int], None] | None = None,
     record_computed_mi: bool = True,
+    on_step: Callable[[int], None] | None = None,
 ) -> list[TrialResult]:
     """Run trials in lockstep.
 
@@ -134,6 +135,7 @@ def run_trials(
         progress: called with the number of trials that finished after each iteration.
         record_computed_mi: also compute Algorithm 2's MI at the chosen action (a diagnostic,
             outside the timed step).
+        on_step: called with 1 after every iteration of the batch.
 
     Returns:
         One :class:`TrialResult` per trial, in order.
@@ -256,6 +258,8 @@ def run_trials(
                 finished += 1
         if progress is not None:
             progress(finished)
+        if on_step is not None:
+            on_step(1)
     for i in range(b):
         if not terminated[i]:
             terminated[i] = "max_steps"
