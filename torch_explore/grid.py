@@ -270,8 +270,20 @@ class OccupancyGrid:
         return (x >= x0) & (x < x1) & (y >= y0) & (y < y1)
 
     def replace(self, logodds: torch.Tensor) -> OccupancyGrid:
-        """A grid with the same geometry and new log-odds."""
+        """A grid with the same geometry and new log-odds (checked like the constructor)."""
         return OccupancyGrid(logodds, self.resolution, self.origin)
+
+    @classmethod
+    def trusted(
+        cls, logodds: torch.Tensor, resolution: float, origin: tuple[float, float]
+    ) -> OccupancyGrid:
+        """A grid built without the constructor's checks, for hot loops whose log-odds come
+        from the library's own operations (a NaN check reads the whole map)."""
+        grid = object.__new__(cls)
+        object.__setattr__(grid, "logodds", logodds)
+        object.__setattr__(grid, "resolution", float(resolution))
+        object.__setattr__(grid, "origin", (float(origin[0]), float(origin[1])))
+        return grid
 
     def __getitem__(self, index: int | slice | tuple) -> OccupancyGrid:
         """Index the batch dimensions: ``grid[2]`` is the third grid of a batch."""
@@ -371,5 +383,11 @@ class OccupancyGrid:
                 f"ranges must lie in [0, max_range = {sensor.max_range:g}] metres"
             )
         check_poses_in_map("poses", poses, self.shape, self.resolution, self.origin)
+        return self.integrate_scan_unchecked(poses, ranges, sensor)
+
+    def integrate_scan_unchecked(
+        self, poses: torch.Tensor, ranges: torch.Tensor, sensor: RangeSensor
+    ) -> OccupancyGrid:
+        """:meth:`integrate_scan` without the argument checks (for validated callers)."""
         codes = self.observe(poses.unsqueeze(-2), ranges.unsqueeze(-2), sensor).squeeze(-3)
-        return self.replace(self.apply_codes(codes, sensor))
+        return OccupancyGrid.trusted(self.apply_codes(codes, sensor), self.resolution, self.origin)

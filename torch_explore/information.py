@@ -292,7 +292,7 @@ def _crops(
     inside = ((rr >= 0) & (rr < h)).unsqueeze(2) & ((cc >= 0) & (cc < w)).unsqueeze(1)
     b = torch.arange(bf, device=lo.device).view(bf, 1, 1)
     crop = lo[b, rr.clamp(0, h - 1).unsqueeze(2), cc.clamp(0, w - 1).unsqueeze(1)]  # Bf x Hc x Wc
-    g_free, g_occ = observation_gains(OccupancyGrid(crop), sensor)
+    g_free, g_occ = observation_gains(OccupancyGrid.trusted(crop, 1.0, (0.0, 0.0)), sensor)
 
     def flat(x: torch.Tensor) -> torch.Tensor:
         x = torch.where(inside, x, torch.zeros((), dtype=x.dtype, device=x.device))

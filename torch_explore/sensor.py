@@ -17,6 +17,7 @@ same. A visited cell is one the beam enters at a distance ``< max_range``.
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass
 
@@ -167,29 +168,36 @@ class RangeSensor:
         into the diagonal cell) in float32 and float64.
 
         Returns:
-            `R x 2` tensor ``(cos, sin)``, computed in float64 and cast to ``dtype``.
+            `R x 2` tensor ``(cos, sin)``, computed in float64 and cast to ``dtype``; cached
+            and shared between calls, so do not modify it in place.
         """
-        n = self.num_beams
-        if n % 8:
-            a = self.beam_angles(torch.float64, device)
-            return torch.stack((a.cos(), a.sin()), dim=-1).to(dtype)
-        j = torch.arange(n, device=device)
-        quarter = n // 4
-        q, m = j // quarter, j % quarter  # quadrant, index within it
-        low = m <= quarter // 2  # first half of the quadrant: angle m, else 90 deg - (q - m)
-        step = 2.0 * math.pi / n
-        ang = torch.where(low, m, quarter - m).to(torch.float64) * step
-        c = torch.cos(ang)
-        s = torch.where(2 * m == quarter, c, torch.sin(ang))  # the diagonal: exactly cos == sin
-        u, v = torch.where(low, c, s), torch.where(low, s, c)  # direction within quadrant 0
-        # rotate by q quarter turns: (u, v) -> (-v, u) each turn
-        x = torch.stack((u, -v, -u, v))[q, j]
-        y = torch.stack((v, u, -v, -u))[q, j]
-        return torch.stack((x, y), dim=-1).to(dtype)
+        dev = torch.device("cpu") if device is None else torch.device(device)
+        return _beam_directions(self.num_beams, dtype, dev)
 
     def max_crossings(self, resolution: float) -> int:
         """How many boundary crossings per axis a beam of ``max_range`` can make (``K``)."""
         return math.ceil(self.max_range / resolution) + 1
+
+
+@functools.lru_cache(maxsize=64)
+def _beam_directions(n: int, dtype: torch.dtype, device: torch.device) -> torch.Tensor:
+    """:meth:`RangeSensor.beam_directions`, computed once per (beams, dtype, device)."""
+    if n % 8:
+        a = 2.0 * math.pi / n * torch.arange(n, dtype=torch.float64, device=device)
+        return torch.stack((a.cos(), a.sin()), dim=-1).to(dtype)
+    j = torch.arange(n, device=device)
+    quarter = n // 4
+    q, m = j // quarter, j % quarter  # quadrant, index within it
+    low = m <= quarter // 2  # first half of the quadrant: angle m, else 90 deg - (q - m)
+    step = 2.0 * math.pi / n
+    ang = torch.where(low, m, quarter - m).to(torch.float64) * step
+    c = torch.cos(ang)
+    s = torch.where(2 * m == quarter, c, torch.sin(ang))  # the diagonal: exactly cos == sin
+    u, v = torch.where(low, c, s), torch.where(low, s, c)  # direction within quadrant 0
+    # rotate by q quarter turns: (u, v) -> (-v, u) each turn
+    x = torch.stack((u, -v, -u, v))[q, j]
+    y = torch.stack((v, u, -v, -u))[q, j]
+    return torch.stack((x, y), dim=-1).to(dtype)
 
 
 @dataclass(frozen=True, eq=False)
@@ -615,6 +623,21 @@ def cast_rays(
             f"({shape_str(poses.shape[:-2])}) must broadcast"
         ) from None
     check_poses_in_map("poses", poses, (h, w), res, org)
+    return cast_rays_unchecked(occupied, poses, sensor, res, org, batch)
+
+
+def cast_rays_unchecked(
+    occupied: torch.Tensor,
+    poses: torch.Tensor,
+    sensor: RangeSensor,
+    res: float,
+    org: tuple[float, float],
+    batch: torch.Size | None = None,
+) -> torch.Tensor:
+    """:func:`cast_rays` without the argument checks (for callers that validated already)."""
+    h, w = occupied.shape[-2:]
+    if batch is None:
+        batch = torch.broadcast_shapes(occupied.shape[:-2], poses.shape[:-2])
     n = poses.shape[-2]
     bf = math.prod(batch)
     k = sensor.max_crossings(res)

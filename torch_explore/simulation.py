@@ -24,7 +24,7 @@ from torch_explore.information import _predict
 from torch_explore.maps import GridMap
 from torch_explore.models.gp import GPSurrogate
 from torch_explore.models.svr import SVRSurrogate
-from torch_explore.sensor import cast_rays
+from torch_explore.sensor import cast_rays, cast_rays_unchecked
 
 __all__ = ["TrialResult", "run_trial", "run_trials"]
 
@@ -188,7 +188,7 @@ def run_trials(
         if act.numel() == 0:
             break
         n_act = act.numel()
-        g = OccupancyGrid(logodds[act], res, origin)
+        g = OccupancyGrid.trusted(logodds[act], res, origin)
         p = pose[act]
         # --- MI of the Sobol samples (Algorithm 2)
         t0 = time.perf_counter()
@@ -219,7 +219,7 @@ def run_trials(
         computed = torch.full((n_act,), math.nan, dtype=torch.float64)
         if record_computed_mi and bool(ok.any()):
             idx = torch.nonzero(ok).squeeze(1)
-            sub = OccupancyGrid(g.logodds[idx], res, origin)
+            sub = OccupancyGrid.trusted(g.logodds[idx], res, origin)
             computed[idx] = (
                 _predict(sub, new[idx].unsqueeze(1), sensor, config.model).squeeze(1).double()
             )
@@ -228,8 +228,9 @@ def run_trials(
         moving = torch.nonzero(~stuck).squeeze(1)
         if moving.numel():
             ids = act[moving]
-            r = cast_rays(occ[ids], new[moving].unsqueeze(1), sensor, res, origin).squeeze(1)
-            sub = OccupancyGrid(logodds[ids], res, origin).integrate_scan(new[moving], r, sensor)
+            r = cast_rays_unchecked(occ[ids], new[moving].unsqueeze(1), sensor, res, origin)
+            sub = OccupancyGrid.trusted(logodds[ids], res, origin)
+            sub = sub.integrate_scan_unchecked(new[moving], r.squeeze(1), sensor)
             logodds[ids] = sub.logodds
             entropy[ids] = sub.entropy()
         t_up = time.perf_counter() - t0
