@@ -15,6 +15,7 @@ import torch
 from matplotlib.axes import Axes
 from matplotlib.collections import LineCollection
 
+from torch_explore.exceptions import InvalidShapeError
 from torch_explore.grid import OccupancyGrid
 from torch_explore.maps import GridMap
 from torch_explore.sensor import RangeSensor
@@ -22,44 +23,32 @@ from torch_explore.sensor import RangeSensor
 __all__ = ["plot_map", "plot_belief", "plot_scan", "plt"]
 
 
-def plot_map(ax: Axes, gmap: GridMap, title: str | None = None) -> Axes:
-    """Draw a ground-truth map: obstacles black, free space white."""
-    x0, x1, y0, y1 = gmap.extent
-    ax.imshow(
-        gmap.occupied.cpu().numpy(),
-        origin="lower",
-        extent=(x0, x1, y0, y1),
-        cmap="gray_r",
-        vmin=0,
-        vmax=1,
-        interpolation="nearest",
-    )
-    ax.set_title(title if title is not None else gmap.name)
-    ax.set_xlabel("x [m]")
-    ax.set_ylabel("y [m]")
-    ax.set_aspect("equal")
-    return ax
-
-
-def plot_belief(ax: Axes, grid: OccupancyGrid, title: str = "belief") -> Axes:
-    """Draw one belief grid (`H x W`): occupancy probability, unknown cells grey."""
-    if grid.logodds.ndim != 2:
-        raise ValueError("plot_belief draws one grid; index the batch first (grid[i])")
-    x0, x1, y0, y1 = grid.extent
-    ax.imshow(
-        grid.probability().detach().cpu().numpy(),
-        origin="lower",
-        extent=(x0, x1, y0, y1),
-        cmap="gray_r",
-        vmin=0,
-        vmax=1,
-        interpolation="nearest",
-    )
+def _show(ax: Axes, image, extent: tuple[float, float, float, float], title: str) -> Axes:
+    """Draw an `H x W` image in [0, 1] (row 0 at the bottom) in world coordinates."""
+    ax.imshow(image, origin="lower", extent=extent, cmap="gray_r", vmin=0, vmax=1,
+              interpolation="nearest")  # fmt: skip
     ax.set_title(title)
     ax.set_xlabel("x [m]")
     ax.set_ylabel("y [m]")
     ax.set_aspect("equal")
     return ax
+
+
+def plot_map(ax: Axes, gmap: GridMap, title: str | None = None) -> Axes:
+    """Draw a ground-truth map: obstacles black, free space white."""
+    return _show(
+        ax, gmap.occupied.cpu().numpy(), gmap.extent, title if title is not None else gmap.name
+    )
+
+
+def plot_belief(ax: Axes, grid: OccupancyGrid, title: str = "belief") -> Axes:
+    """Draw one belief grid (`H x W`): occupancy probability, unknown cells grey."""
+    if grid.logodds.ndim != 2:
+        raise InvalidShapeError(
+            f"plot_belief draws one H x W grid, got batch shape {tuple(grid.batch_shape)} "
+            "(index the batch first: grid[i])"
+        )
+    return _show(ax, grid.probability().detach().cpu().numpy(), grid.extent, title)
 
 
 def plot_scan(

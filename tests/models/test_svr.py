@@ -8,7 +8,7 @@ from sklearn.svm import SVR
 import torch_explore as te
 from torch_explore.models import MaternHyperparameters, SVRSurrogate, matern_kernel
 
-from .test_gp import data
+from .test_gp import data, degenerate
 
 HP = MaternHyperparameters(nu=2.5, lengthscale=0.25, outputscale=1.0)
 
@@ -45,16 +45,7 @@ class TestSVR:
 
     @pytest.mark.parametrize("case", ["duplicates", "constant", "single", "zeros"])
     def test_degenerate_data_never_nan(self, case):
-        X, y, Xs = data(n=6)
-        if case == "duplicates":
-            X = torch.cat((X, X))
-            y = torch.cat((y, y + 1.0))
-        elif case == "constant":
-            y = torch.full_like(y, 7.0)
-        elif case == "single":
-            X, y = X[:1], y[:1]
-        else:
-            y = torch.zeros_like(y)
+        X, y, Xs = degenerate(case)
         mean, _ = SVRSurrogate(HP, 10.0, 0.5).fit(X, y).predict(Xs)
         assert bool(torch.isfinite(mean).all())
         if case in ("constant", "single", "zeros"):  # all inside the tube: the centre
