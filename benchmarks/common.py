@@ -29,7 +29,7 @@ class Row:
     @property
     def ratio(self) -> str:
         """Our time over the peer's (below 1 means we are faster)."""
-        return "-" if self.peer_ms is None else f"{self.ours_ms / self.peer_ms:.2f}x"
+        return "-" if self.peer_ms is None else f"{self.ours_ms / self.peer_ms:.3g}x"
 
 
 def machine() -> str:

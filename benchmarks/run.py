@@ -23,7 +23,7 @@ def main() -> None:
         "# Benchmarks",
         "",
         "Written by `make bench` (`benchmarks/run.py`); every figure below was measured in that",
-        "run, on this machine:",
+        "run, on this machine. `ratio` is our time over the peer's (below 1: we are faster).",
         "",
         f"**Machine:** {machine()}",
         "",
