@@ -181,3 +181,26 @@ class TestIntegrateScan:
         grid = te.OccupancyGrid.unknown((10, 10), 0.05)
         with pytest.raises(err):
             grid.integrate_scan(pose, ranges, te.RangeSensor())
+
+
+def test_windowed_integration_equals_whole_map_integration():
+    from torch_explore.grid import integrate_scans_windowed
+
+    s = te.RangeSensor()
+    b, h, w, origin = 5, 40, 50, (0.2, -0.1)
+    occ = torch.stack([random_map(h, w, 0.1, i) for i in range(b)])
+    g = torch.Generator().manual_seed(0)
+    cells = torch.stack(
+        (torch.randint(h, (b,), generator=g), torch.randint(w, (b,), generator=g)), -1
+    )
+    cells[0] = torch.tensor([0, 0])  # windows that stick out of the map
+    cells[1] = torch.tensor([h - 1, 3])
+    poses = te.cell_to_world(cells, 0.05, origin, torch.float64)
+    lo = torch.randn(b, h, w, generator=g, dtype=torch.float64) * 0.5
+    ranges = te.cast_rays(occ, poses.unsqueeze(1), s, 0.05, origin).squeeze(1)
+    ref = te.OccupancyGrid(lo, 0.05, origin).integrate_scan(poses, ranges, s)
+    windowed = lo.clone()
+    drop = integrate_scans_windowed(windowed, poses, ranges, s, 0.05, origin)
+    assert torch.equal(windowed, ref.logodds)
+    expected = te.OccupancyGrid(lo, 0.05, origin).entropy() - ref.entropy()
+    torch.testing.assert_close(drop, expected, rtol=1e-9, atol=1e-9)

@@ -391,3 +391,55 @@ class OccupancyGrid:
         """:meth:`integrate_scan` without the argument checks (for validated callers)."""
         codes = self.observe(poses.unsqueeze(-2), ranges.unsqueeze(-2), sensor).squeeze(-3)
         return OccupancyGrid.trusted(self.apply_codes(codes, sensor), self.resolution, self.origin)
+
+
+def integrate_scans_windowed(
+    logodds: torch.Tensor,
+    poses: torch.Tensor,
+    ranges: torch.Tensor,
+    sensor: RangeSensor,
+    resolution: float,
+    origin: tuple[float, float],
+) -> torch.Tensor:
+    """Integrate one scan per map in place, touching only the window the scan can reach.
+
+    Equivalent to ``OccupancyGrid(logodds).integrate_scan(poses, ranges, sensor)`` for poses
+    at cell centres (the ones every caster evaluates through the shared stencil, so the
+    window's local frame traverses exactly the same cells), at the cost of a
+    ``(2K+1) x (2K+1)`` window instead of the whole map. No checks.
+
+    Args:
+        logodds: `B x H x W` log-odds, updated in place.
+        poses: `B x 2` sensor positions at cell centres, metres.
+        ranges: `B x R` ranges in metres.
+        sensor: the sensor.
+        resolution: cell size in metres.
+        origin: the grids' origin.
+
+    Returns:
+        `B` float64 entropy drop of each map, in bits (the new entropy is the old minus it).
+    """
+    b, h, w = logodds.shape
+    k = sensor.max_crossings(resolution)
+    cells = world_to_cell(poses, resolution, origin)  # B x 2 (row, col)
+    off = torch.arange(-k, k + 1, device=logodds.device)
+    rows = cells[:, 0:1] + off  # B x Ww
+    cols = cells[:, 1:2] + off
+    inside = ((rows >= 0) & (rows < h)).unsqueeze(2) & ((cols >= 0) & (cols < w)).unsqueeze(1)
+    bi = torch.arange(b, device=logodds.device).view(b, 1, 1)
+    rc, cc = rows.clamp(0, h - 1).unsqueeze(2), cols.clamp(0, w - 1).unsqueeze(1)
+    crop = logodds[bi, rc, cc]  # B x Ww x Ww
+    local_pose = torch.full((b, 2), (k + 0.5) * resolution, dtype=poses.dtype, device=poses.device)
+    window = OccupancyGrid.trusted(crop, resolution, (0.0, 0.0))
+    codes = window.observe(local_pose.unsqueeze(1), ranges.unsqueeze(1), sensor).squeeze(1)
+    codes = codes * inside  # cells outside the map are not observed
+    new = window.apply_codes(codes, sensor)
+    drop = (binary_entropy(crop).double() - binary_entropy(new).double()) * inside
+    touched = inside & (codes > 0)
+    where = (
+        bi.expand_as(touched)[touched],
+        rc.expand_as(touched)[touched],
+        cc.expand_as(touched)[touched],
+    )
+    logodds[where] = new[touched]
+    return drop.sum(dim=(1, 2))

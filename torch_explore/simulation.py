@@ -19,12 +19,12 @@ import torch
 from torch_explore.actions import _action_space, dense_information, sample_actions
 from torch_explore.exceptions import InvalidShapeError, InvalidValueError
 from torch_explore.explorer import ExplorationConfig, StepRecord, entropy_threshold, step_seed
-from torch_explore.grid import OccupancyGrid
+from torch_explore.grid import OccupancyGrid, binary_entropy, integrate_scans_windowed
 from torch_explore.information import _predict
 from torch_explore.maps import GridMap
 from torch_explore.models.gp import GPSurrogate
 from torch_explore.models.svr import SVRSurrogate
-from torch_explore.sensor import cast_rays, cast_rays_unchecked
+from torch_explore.sensor import cast_rays, cast_rays_unchecked, centred_offset
 
 __all__ = ["TrialResult", "run_trial", "run_trials"]
 
@@ -165,7 +165,7 @@ def run_trials(
     ranges = cast_rays(occ, pose.unsqueeze(1), sensor, res, origin).squeeze(1)
     grid = grid.integrate_scan(pose, ranges, sensor)
     logodds = grid.logodds.clone()
-    entropy = grid.entropy()
+    entropy = binary_entropy(logodds.double()).sum(dim=(-2, -1))  # float64, updated per step
     thresholds = torch.tensor(
         [
             entropy_threshold(w, starts[i], sensor, config.entropy_fraction)
@@ -228,11 +228,17 @@ def run_trials(
         moving = torch.nonzero(~stuck).squeeze(1)
         if moving.numel():
             ids = act[moving]
-            r = cast_rays_unchecked(occ[ids], new[moving].unsqueeze(1), sensor, res, origin)
-            sub = OccupancyGrid.trusted(logodds[ids], res, origin)
-            sub = sub.integrate_scan_unchecked(new[moving], r.squeeze(1), sensor)
-            logodds[ids] = sub.logodds
-            entropy[ids] = sub.entropy()
+            at = new[moving]
+            r = cast_rays_unchecked(occ[ids], at.unsqueeze(1), sensor, res, origin).squeeze(1)
+            if centred_offset(at, res, origin) is not None:  # only the scan's window changes
+                sub_lo = logodds[ids]
+                entropy[ids] -= integrate_scans_windowed(sub_lo, at, r, sensor, res, origin)
+                logodds[ids] = sub_lo
+            else:  # a continuous pose (a start given by the user): the whole-map update
+                sub = OccupancyGrid.trusted(logodds[ids], res, origin)
+                sub = sub.integrate_scan_unchecked(at, r, sensor)
+                logodds[ids] = sub.logodds
+                entropy[ids] = binary_entropy(sub.logodds.double()).sum(dim=(-2, -1))
         t_up = time.perf_counter() - t0
         step_len = (new.double() - p.double()).norm(dim=1)
         path[act] += torch.where(stuck, 0.0, step_len)
