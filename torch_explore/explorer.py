@@ -137,6 +137,10 @@ class StepRecord:
         mi_seconds: time spent computing MI this step (batch share).
         regression_seconds: time spent in the surrogate (batch share).
         update_seconds: time spent on the scan and map update (batch share).
+        oracle_mi: the best MI over the whole action space (dense oracle), bits; NaN unless
+            the trial was run with the oracle.
+        surrogate_rmse: RMSE (bits) of the gp / svr values over the action space against the
+            oracle; NaN otherwise.
     """
 
     step: int
@@ -150,6 +154,13 @@ class StepRecord:
     mi_seconds: float
     regression_seconds: float
     update_seconds: float
+    oracle_mi: float = math.nan
+    surrogate_rmse: float = math.nan
+
+    @property
+    def regret(self) -> float:
+        """Oracle best MI minus the chosen action's computed MI, bits (NaN when unknown)."""
+        return self.oracle_mi - self.computed_mi
 
 
 def step_seed(seed: int, step: int) -> int:

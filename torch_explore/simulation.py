@@ -83,7 +83,10 @@ class TrialResult:
 
 
 def _choose(config, grid, space, sample, mi_s, hp):
-    """Values of the candidates and the best one: (best value, best position, regression s)."""
+    """The candidates' values and the best: (best value, best position, regression s, values).
+
+    ``values`` is `B x A` over the action space (gp, svr, dense; -inf where masked) or `B x n`
+    over the samples (da)."""
     neg = torch.tensor(-math.inf, dtype=mi_s.dtype, device=mi_s.device)
     t0 = time.perf_counter()
     if config.strategy == "da":
@@ -110,10 +113,10 @@ def _choose(config, grid, space, sample, mi_s, hp):
     reg = time.perf_counter() - t0 if config.strategy in ("gp", "svr") else 0.0
     if values.shape[-1] == 0:
         best = torch.full(values.shape[:-1], -math.inf, dtype=values.dtype)
-        return best, positions.new_zeros((*values.shape[:-1], 2)), reg
+        return best, positions.new_zeros((*values.shape[:-1], 2)), reg, values
     best, j = values.max(dim=-1)
     pos = torch.gather(positions, 1, j.view(-1, 1, 1).expand(-1, 1, 2)).squeeze(1)
-    return best, pos, reg
+    return best, pos, reg, values
 
 
 def run_trials(
@@ -124,6 +127,8 @@ def run_trials(
     progress: Callable[[int], None] | None = None,
     record_computed_mi: bool = True,
     on_step: Callable[[int], None] | None = None,
+    oracle: Sequence[bool] | None = None,
+    on_finish: Callable[[int, TrialResult], None] | None = None,
 ) -> list[TrialResult]:
     """Run trials in lockstep.
 
@@ -136,6 +141,10 @@ def run_trials(
         record_computed_mi: also compute Algorithm 2's MI at the chosen action (a diagnostic,
             outside the timed step).
         on_step: called with 1 after every iteration of the batch.
+        oracle: per trial, also compute the dense MI of the whole action space at every step
+            (outside the timed step) and record the oracle's best MI and, for gp / svr, the
+            RMSE of the candidates' values against it (beyond the paper).
+        on_finish: called with ``(index, result)`` as soon as a trial terminates.
 
     Returns:
         One :class:`TrialResult` per trial, in order.
@@ -180,9 +189,26 @@ def run_trials(
     records: list[list[StepRecord]] = [[] for _ in range(b)]
     terminated = ["" for _ in range(b)]
     initial = entropy.double().clone()
+    results: dict[int, TrialResult] = {}
+
+    def _finish(i: int) -> None:
+        results[i] = TrialResult(
+            seed=int(seeds[i]),
+            start=tuple(float(v) for v in starts[i].tolist()),
+            steps=tuple(records[i]),
+            terminated=terminated[i],
+            initial_entropy=float(initial[i]),
+            entropy_threshold=float(thresholds[i]),
+            belief=logodds[i].clone(),
+            map_name=worlds[i].name,
+        )
+        if on_finish is not None:
+            on_finish(i, results[i])
+
     for i in range(b):
         if float(entropy[i]) <= float(thresholds[i]):
             terminated[i] = "entropy"
+            _finish(i)
     for step in range(1, config.max_steps + 1):
         act = torch.tensor([i for i in range(b) if not terminated[i]], dtype=torch.long)
         if act.numel() == 0:
@@ -201,7 +227,7 @@ def run_trials(
         t_mi = time.perf_counter() - t0
         # --- regression and the choice
         t0 = time.perf_counter()
-        best, target, t_reg = _choose(config, g, space, sample, mi_s, hp)
+        best, target, t_reg, values = _choose(config, g, space, sample, mi_s, hp)
         if config.strategy == "dense":
             t_mi += time.perf_counter() - t0
         ok = best > config.info_threshold
@@ -216,6 +242,21 @@ def run_trials(
         hist[act[ok], hl[ok]] = new[ok]
         hl = torch.where(ok, hl + 1, hl)
         hist_len[act] = hl
+        oracle_best = torch.full((n_act,), math.nan, dtype=torch.float64)
+        rmse = torch.full((n_act,), math.nan, dtype=torch.float64)
+        watch = torch.tensor([bool(oracle[i]) for i in act.tolist()]) if oracle else None
+        if watch is not None and bool(watch.any()):
+            idx = torch.nonzero(watch).squeeze(1)
+            sub_g = OccupancyGrid.trusted(g.logodds[idx], res, origin)
+            sub_space = type(space)(space.positions[idx], space.cells[idx], space.mask[idx],
+                                    space.robot[idx], space.radius)  # fmt: skip
+            dense = dense_information(sub_g, sub_space, sensor, config.model).double()
+            neg = torch.tensor(-math.inf, dtype=torch.float64)
+            oracle_best[idx] = torch.where(sub_space.mask, dense, neg).amax(dim=1)
+            if config.strategy in ("gp", "svr") and dense.shape[1]:
+                diff = torch.where(sub_space.mask, values[idx].double() - dense, 0.0)
+                err = diff.pow(2)
+                rmse[idx] = (err.sum(1) / sub_space.mask.sum(1).clamp_min(1)).sqrt()
         computed = torch.full((n_act,), math.nan, dtype=torch.float64)
         if record_computed_mi and bool(ok.any()):
             idx = torch.nonzero(ok).squeeze(1)
@@ -246,23 +287,25 @@ def run_trials(
         rows = zip(
             act.tolist(), p.tolist(), new.tolist(), best.double().tolist(), computed.tolist(),
             entropy[act].double().tolist(), path[act].tolist(), back.tolist(), stuck.tolist(),
-            ok.tolist(), strict=True,
+            ok.tolist(), oracle_best.tolist(), rmse.tolist(), strict=True,
         )  # fmt: skip
         share = 1.0 / n_act
         finished = 0
-        for i, p0, p1, val, comp, ent, pl, bk, st, good in rows:
+        for i, p0, p1, val, comp, ent, pl, bk, st, good, orc, err in rows:
             if st:
                 terminated[i] = "exhausted"
                 finished += 1
+                _finish(i)
                 continue
             records[i].append(
                 StepRecord(step, tuple(p0), tuple(p1), val if good else math.nan,
                            comp if good else math.nan, ent, pl, bk, t_mi * share,
-                           t_reg * share, t_up * share)
+                           t_reg * share, t_up * share, orc, err)
             )  # fmt: skip
             if ent <= float(thresholds[i]):
                 terminated[i] = "entropy"
                 finished += 1
+                _finish(i)
         if progress is not None:
             progress(finished)
         if on_step is not None:
@@ -270,21 +313,10 @@ def run_trials(
     for i in range(b):
         if not terminated[i]:
             terminated[i] = "max_steps"
+            _finish(i)
             if progress is not None:
                 progress(1)
-    return [
-        TrialResult(
-            seed=int(seeds[i]),
-            start=tuple(float(v) for v in starts[i].tolist()),
-            steps=tuple(records[i]),
-            terminated=terminated[i],
-            initial_entropy=float(initial[i]),
-            entropy_threshold=float(thresholds[i]),
-            belief=logodds[i].clone(),
-            map_name=worlds[i].name,
-        )
-        for i in range(b)
-    ]
+    return [results[i] for i in range(b)]
 
 
 def run_trial(
