@@ -5,6 +5,9 @@ Sub-commands:
 * ``run --map {maze,unstructured,PATH} --strategy {da,gp,svr,dense} --samples N --seed S
   [--start X Y] [--max-steps K] [--hyperparameters FILE] --out DIR``: one exploration
   (Algorithm 1), writing ``summary.json``, ``steps.csv`` and ``trajectory.png``.
+* ``experiment --config FILE [--trials N] [--cases ...] --out DIR``: run (or resume) an
+  experiment with batched trials; write ``results.csv``, ``steps.csv``, ``table1.md``,
+  ``oracle.md``, ``fig5_<map>.png`` and ``decision_<map>.png``.
 * ``fit --out FILE [--maps ...] [--states N] [--seed S]``: collect exploration states on
   training maps and fit the surrogates' hyperparameters (``torch_explore.training``).
 * ``demo --out DIR``: render the built-in maze and unstructured maps, take one simulated scan in
@@ -188,6 +191,32 @@ def _cmd_run(args: argparse.Namespace) -> int:
     return 0
 
 
+def _cmd_experiment(args: argparse.Namespace) -> int:
+    from tqdm import tqdm
+
+    from torch_explore.experiments import load_experiment_config, read_results, run_experiment
+    from torch_explore.reports import write_decision_figure, write_reports
+
+    config = load_experiment_config(args.config)
+    cases = args.cases or [c.key for c in config.cases()]
+    trials = config.trials if args.trials is None else args.trials
+    if trials < 1:
+        raise InvalidValueError(f"--trials must be at least 1, got {trials}")
+    done = len(read_results(args.out)) if Path(args.out).exists() else 0
+    with tqdm(total=len(cases) * min(trials, config.trials), initial=0, unit="trial",
+              desc="experiment", disable=args.quiet, file=sys.stderr) as bar:  # fmt: skip
+        info = run_experiment(config, args.out, cases=cases, trials=trials, progress=bar.update)
+    written = write_reports(args.out)
+    if not args.no_figures:
+        for m in sorted({c.split("/")[0] for c in cases}):
+            written.append(write_decision_figure(args.out, m))
+    if not args.quiet:
+        names = ", ".join(p.name for p in written)
+        print(f"{info['new_trials']} new trials ({done} already there) in "
+              f"{info['wall_seconds']:.1f} s; wrote {names} in {args.out}")  # fmt: skip
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     """The argument parser of ``torch-explore``."""
     parser = _Parser(
@@ -218,6 +247,14 @@ def build_parser() -> argparse.ArgumentParser:
     run.add_argument("--out", required=True, help="output folder")
     run.add_argument("--quiet", action="store_true", help="no progress bar or summary line")
     run.set_defaults(func=_cmd_run)
+    exp = sub.add_parser("experiment", help="run an experiment config (resumable) and report")
+    exp.add_argument("--config", required=True, help="the experiment YAML (experiments/paper.yaml)")
+    exp.add_argument("--trials", type=int, default=None, help="first N trials of each case")
+    exp.add_argument("--cases", nargs="+", help="map/strategy/samples keys, e.g. maze/gp/10")
+    exp.add_argument("--out", required=True, help="output folder (rerun it to resume)")
+    exp.add_argument("--no-figures", action="store_true", help="skip the decision-step figures")
+    exp.add_argument("--quiet", action="store_true", help="no progress bar or summary line")
+    exp.set_defaults(func=_cmd_experiment)
     fit = sub.add_parser("fit", help="fit the GP and SVR hyperparameters on training maps")
     fit.add_argument("--out", required=True, help="the JSON file to write")
     fit.add_argument("--maps", nargs="+", default=["maze", "unstructured"],

@@ -98,3 +98,54 @@ def plot_trajectory(world: GridMap, result, title: str | None = None):
         fig.suptitle(title)
     fig.tight_layout()
     return fig
+
+
+def plot_decision(grid: OccupancyGrid, robot, space, sample, mi, gp_mean, gp_var, dense, title=""):
+    """The paper's Figs. 1, 2 and 6 for one decision step, as a 2 x 2 figure.
+
+    (a) MI at the Sobol samples over the belief; (b) the GP mean over ``C_action``; (c) its
+    variance; (d) the dense exact MI, with the best sample (green star) and the GP's choice
+    (red star).
+
+    Args:
+        grid: the belief (`H x W`).
+        robot: `2` robot position.
+        space: the :class:`~torch_explore.actions.ActionSpace` (unbatched).
+        sample: the :class:`~torch_explore.actions.ActionSample` (unbatched).
+        mi: `n` MI at the samples.
+        gp_mean: `A` GP mean over the actions.
+        gp_var: `A` GP variance.
+        dense: `A` exact MI of every action.
+        title: the figure's title.
+
+    Returns:
+        The matplotlib figure.
+    """
+    fig, axes = plt.subplots(2, 2, figsize=(10, 8.5))
+    pos = space.positions[space.mask].cpu()
+    s_pos = sample.positions[sample.mask].cpu()
+    s_mi = mi[sample.mask].cpu()
+    x, y = float(robot[0]), float(robot[1])
+    span = space.radius + 0.6
+    panels = (
+        (axes[0, 0], "(a) MI at the Sobol samples [bits]", s_pos, s_mi, 60),
+        (axes[0, 1], "(b) GP mean over C_action [bits]", pos, gp_mean[space.mask].cpu(), 14),
+        (axes[1, 0], "(c) GP variance [bits^2]", pos, gp_var[space.mask].cpu(), 14),
+        (axes[1, 1], "(d) exact MI of every action [bits]", pos, dense[space.mask].cpu(), 14),
+    )
+    for ax, name, p, v, size in panels:
+        plot_belief(ax, grid, name)
+        sc = ax.scatter(p[:, 0], p[:, 1], c=v, s=size, cmap="coolwarm", marker="s")
+        fig.colorbar(sc, ax=ax, fraction=0.046)
+        ax.plot(x, y, "o", color="tab:blue", ms=7)
+        ax.set_xlim(x - span, x + span)
+        ax.set_ylim(y - span, y + span)
+    best_sample = s_pos[s_mi.argmax()]
+    gp_choice = pos[gp_mean[space.mask].cpu().argmax()]
+    for ax in (axes[0, 1], axes[1, 1]):
+        ax.plot(*best_sample.tolist(), "*", color="tab:green", ms=16, mec="k", label="best sample")
+        ax.plot(*gp_choice.tolist(), "*", color="tab:red", ms=16, mec="k", label="GP choice")
+    axes[1, 1].legend(loc="lower right", fontsize=8)
+    fig.suptitle(title)
+    fig.tight_layout()
+    return fig

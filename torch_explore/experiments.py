@@ -1,0 +1,325 @@
+"""The experiment runner: the paper's protocol (Section 5), incremental results, resume.
+
+An experiment is a YAML file (``experiments/paper.yaml``)::
+
+    maps: [maze, unstructured]     # built-in maps (generator seed: map_seed)
+    map_seed: 0
+    strategies: [da, gp, svr]      # cases = maps x strategies x samples
+    samples: [10, 20]
+    trials: 100                    # per case, from seeded random free starts
+    seed: 0                        # starts and trial seeds; the same across cases
+    max_steps: 1000
+    batch_size: 100                # trials run in lockstep
+    oracle_trials: 10              # trials per case that also record the dense oracle
+    hyperparameters: null          # a file, or null for the packaged one
+    info_threshold: 1.0
+    entropy_fraction: 0.9
+
+Trial ``t`` of every case on a map starts at the ``t``-th of ``trials`` seeded free positions
+and uses seed ``seed * 100003 + t``, so all cases see the same starts and the same Sobol
+streams per step. Each finished trial is appended to ``results.csv`` at once, after its
+per-step rows in ``steps.csv``; a rerun with the same ``--out`` reads ``results.csv``, drops
+any ``steps.csv`` rows of unfinished trials, and runs only the trials not yet there, so no
+finished trial is lost or repeated.
+"""
+
+from __future__ import annotations
+
+import csv
+import math
+import os
+import time
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field, fields
+from pathlib import Path
+
+import yaml
+
+from torch_explore.exceptions import ConfigurationError
+from torch_explore.explorer import STRATEGIES, ExplorationConfig, StepRecord
+from torch_explore.maps import BUILTIN_MAPS
+from torch_explore.simulation import TrialResult, run_trials
+from torch_explore.training import load_hyperparameters
+
+__all__ = [
+    "RESULT_COLUMNS",
+    "STEP_COLUMNS",
+    "Case",
+    "ExperimentConfig",
+    "load_experiment_config",
+    "read_results",
+    "run_experiment",
+    "trial_seed",
+]
+
+RESULT_COLUMNS = (
+    "map", "strategy", "samples", "trial", "seed", "start_x", "start_y", "steps",
+    "final_entropy", "initial_entropy", "entropy_threshold", "mean_step_seconds",
+    "path_length", "terminated", "backtracks", "oracle", "mean_regret", "mean_surrogate_rmse",
+)  # fmt: skip
+STEP_COLUMNS = (
+    "map", "strategy", "samples", "trial", "step", "entropy", "predicted_mi", "computed_mi",
+    "oracle_mi", "surrogate_rmse", "backtrack", "path_length",
+)  # fmt: skip
+
+
+@dataclass(frozen=True)
+class Case:
+    """One case of an experiment: a map, a strategy and a number of Sobol samples."""
+
+    map: str
+    strategy: str
+    samples: int
+
+    @property
+    def key(self) -> str:
+        """``map/strategy/samples``, as ``--cases`` takes it."""
+        return f"{self.map}/{self.strategy}/{self.samples}"
+
+
+@dataclass(frozen=True)
+class ExperimentConfig:
+    """An experiment's protocol (see the module docstring for the YAML keys)."""
+
+    maps: tuple[str, ...] = ("maze", "unstructured")
+    map_seed: int = 0
+    strategies: tuple[str, ...] = ("da", "gp", "svr")
+    samples: tuple[int, ...] = (10, 20)
+    trials: int = 100
+    seed: int = 0
+    max_steps: int = 1000
+    batch_size: int = 100
+    oracle_trials: int = 10
+    hyperparameters: str | None = None
+    info_threshold: float = 1.0
+    entropy_fraction: float = 0.9
+    source: str = field(default="", compare=False)
+
+    def __post_init__(self) -> None:
+        where = f"{self.source}: " if self.source else ""
+        for m in self.maps:
+            if m not in BUILTIN_MAPS:
+                raise ConfigurationError(
+                    f"{where}maps must be built-in maps {sorted(BUILTIN_MAPS)}, got {m!r}"
+                )
+        for s in self.strategies:
+            if s not in STRATEGIES:
+                raise ConfigurationError(f"{where}strategies must be among {STRATEGIES}, got {s!r}")
+        for name in ("trials", "max_steps", "batch_size"):
+            v = getattr(self, name)
+            if isinstance(v, bool) or not isinstance(v, int) or v < 1:
+                raise ConfigurationError(f"{where}{name} must be a positive int, got {v!r}")
+        if any(isinstance(n, bool) or not isinstance(n, int) or n < 1 for n in self.samples):
+            raise ConfigurationError(f"{where}samples must be positive ints, got {self.samples!r}")
+        if not (isinstance(self.oracle_trials, int) and self.oracle_trials >= 0):
+            raise ConfigurationError(f"{where}oracle_trials must be an int >= 0")
+
+    def cases(self) -> list[Case]:
+        """Every case, maps outermost."""
+        return [Case(m, s, n) for m in self.maps for s in self.strategies for n in self.samples]
+
+    def exploration(self, case: Case) -> ExplorationConfig:
+        """The :class:`ExplorationConfig` of a case."""
+        hp = load_hyperparameters(self.hyperparameters) if self.hyperparameters else None
+        return ExplorationConfig(
+            strategy=case.strategy, samples=case.samples, max_steps=self.max_steps,
+            info_threshold=self.info_threshold, entropy_fraction=self.entropy_fraction,
+            hyperparameters=hp,
+        )  # fmt: skip
+
+
+def load_experiment_config(path: str | Path) -> ExperimentConfig:
+    """Read an experiment YAML file.
+
+    Raises:
+        ConfigurationError: the file is missing, not YAML, or has unknown or invalid keys; the
+            message names the file.
+    """
+    p = Path(path)
+    try:
+        doc = yaml.safe_load(p.read_text())
+    except OSError as err:
+        raise ConfigurationError(
+            f"{p}: cannot read the experiment file ({err.strerror or err})"
+        ) from None
+    except yaml.YAMLError as err:
+        raise ConfigurationError(f"{p}: malformed YAML ({' '.join(str(err).split())})") from None
+    if not isinstance(doc, dict):
+        raise ConfigurationError(f"{p}: expected a mapping of experiment keys")
+    known = {f.name for f in fields(ExperimentConfig)} - {"source"}
+    unknown = sorted(set(doc) - known)
+    if unknown:
+        raise ConfigurationError(f"{p}: unknown key(s) {', '.join(unknown)}")
+    for key in ("maps", "strategies", "samples"):
+        if key in doc:
+            v = doc[key]
+            doc[key] = tuple(v) if isinstance(v, list) else (v,)
+    if doc.get("hyperparameters"):
+        hp = Path(doc["hyperparameters"])
+        doc["hyperparameters"] = str(hp if hp.is_absolute() else p.parent / hp)
+    return ExperimentConfig(**doc, source=str(p))
+
+
+def trial_seed(seed: int, trial: int) -> int:
+    """The seed of trial ``trial`` (the same in every case)."""
+    return int(seed) * 100_003 + int(trial)
+
+
+def read_results(out: str | Path) -> list[dict[str, str]]:
+    """The rows of ``results.csv`` in an output folder (empty when there is none)."""
+    path = Path(out) / "results.csv"
+    if not path.exists():
+        return []
+    with open(path, newline="") as fh:
+        return list(csv.DictReader(fh))
+
+
+def _mean(values: Sequence[float]) -> float:
+    vals = [v for v in values if not math.isnan(v)]
+    return sum(vals) / len(vals) if vals else math.nan
+
+
+def _result_row(case: Case, trial: int, res: TrialResult, oracle: bool) -> dict:
+    steps = res.steps
+    return {
+        "map": case.map, "strategy": case.strategy, "samples": case.samples, "trial": trial,
+        "seed": res.seed, "start_x": res.start[0], "start_y": res.start[1], "steps": len(steps),
+        "final_entropy": res.final_entropy, "initial_entropy": res.initial_entropy,
+        "entropy_threshold": res.entropy_threshold, "mean_step_seconds": res.mean_step_seconds,
+        "path_length": res.path_length, "terminated": res.terminated,
+        "backtracks": sum(s.backtrack for s in steps), "oracle": int(oracle),
+        "mean_regret": _mean([s.regret for s in steps]) if oracle else math.nan,
+        "mean_surrogate_rmse": _mean([s.surrogate_rmse for s in steps]) if oracle else math.nan,
+    }  # fmt: skip
+
+
+def _step_rows(case: Case, trial: int, res: TrialResult) -> list[dict]:
+    rows = [{"map": case.map, "strategy": case.strategy, "samples": case.samples, "trial": trial,
+             "step": 0, "entropy": res.initial_entropy, "predicted_mi": math.nan,
+             "computed_mi": math.nan, "oracle_mi": math.nan, "surrogate_rmse": math.nan,
+             "backtrack": 0, "path_length": 0.0}]  # fmt: skip
+    s: StepRecord
+    for s in res.steps:
+        rows.append({"map": case.map, "strategy": case.strategy, "samples": case.samples,
+                     "trial": trial, "step": s.step, "entropy": s.entropy,
+                     "predicted_mi": s.predicted_mi, "computed_mi": s.computed_mi,
+                     "oracle_mi": s.oracle_mi, "surrogate_rmse": s.surrogate_rmse,
+                     "backtrack": int(s.backtrack), "path_length": s.path_length})  # fmt: skip
+    return rows
+
+
+def _key(row: dict[str, str]) -> tuple[str, str, int, int]:
+    return (row["map"], row["strategy"], int(row["samples"]), int(row["trial"]))
+
+
+def _prepare_out(out: Path) -> set[tuple[str, str, int, int]]:
+    """Finished (map, strategy, samples, trial) keys; drop step rows of unfinished trials."""
+    out.mkdir(parents=True, exist_ok=True)
+    done = {
+        (r["map"], r["strategy"], int(r["samples"]), int(r["trial"])) for r in read_results(out)
+    }
+    steps = out / "steps.csv"
+    if steps.exists():
+        with open(steps, newline="") as fh:
+            rows = [r for r in csv.DictReader(fh) if _key(r) in done]
+        tmp = steps.with_suffix(".tmp")
+        with open(tmp, "w", newline="") as fh:
+            writer = csv.DictWriter(fh, fieldnames=STEP_COLUMNS)
+            writer.writeheader()
+            writer.writerows(rows)
+        os.replace(tmp, steps)
+    for name, cols in (("results.csv", RESULT_COLUMNS), ("steps.csv", STEP_COLUMNS)):
+        path = out / name
+        if not path.exists():
+            with open(path, "w", newline="") as fh:
+                csv.DictWriter(fh, fieldnames=cols).writeheader()
+    return done
+
+
+def run_experiment(
+    config: ExperimentConfig,
+    out: str | Path,
+    cases: Sequence[str] | None = None,
+    trials: int | None = None,
+    progress: Callable[[int], None] | None = None,
+    stop_after: int | None = None,
+) -> dict:
+    """Run (or resume) an experiment, writing each finished trial at once.
+
+    Args:
+        config: the :class:`ExperimentConfig`.
+        out: the output folder (``results.csv``, ``steps.csv``).
+        cases: ``map/strategy/samples`` keys to run (default: all).
+        trials: run only the first ``trials`` trials of each case (default: the config's).
+        progress: called with 1 per finished trial.
+        stop_after: stop after this many newly finished trials (for tests of resuming; the
+            batch's remaining trials are discarded, as if the process had been killed).
+
+    Returns:
+        ``{"new_trials": ..., "wall_seconds": ...}``.
+
+    Raises:
+        ConfigurationError: an unknown case key.
+    """
+    out = Path(out)
+    all_cases = {c.key: c for c in config.cases()}
+    if cases:
+        unknown = [c for c in cases if c not in all_cases]
+        if unknown:
+            raise ConfigurationError(
+                f"unknown case(s) {', '.join(unknown)}; cases are {', '.join(all_cases)}"
+            )
+        chosen = [all_cases[c] for c in cases]
+    else:
+        chosen = list(all_cases.values())
+    n_trials = config.trials if trials is None else min(int(trials), config.trials)
+    done = _prepare_out(out)
+    t0 = time.perf_counter()
+    new = 0
+    worlds = {m: BUILTIN_MAPS[m](seed=config.map_seed) for m in {c.map for c in chosen}}
+    starts = {
+        m: w.random_free_positions(config.trials, seed=config.seed) for m, w in worlds.items()
+    }
+
+    class _StopError(Exception):
+        pass
+
+    for case in chosen:
+        todo = [
+            t for t in range(n_trials) if (case.map, case.strategy, case.samples, t) not in done
+        ]
+        explore = config.exploration(case)
+        for i in range(0, len(todo), config.batch_size):
+            batch = todo[i : i + config.batch_size]
+
+            def finish(j: int, res: TrialResult, batch=batch, case=case) -> None:
+                nonlocal new
+                trial = batch[j]
+                oracle = trial < config.oracle_trials
+                with open(out / "steps.csv", "a", newline="") as fh:
+                    csv.DictWriter(fh, fieldnames=STEP_COLUMNS).writerows(
+                        _step_rows(case, trial, res)
+                    )
+                with open(out / "results.csv", "a", newline="") as fh:
+                    csv.DictWriter(fh, fieldnames=RESULT_COLUMNS).writerow(
+                        _result_row(case, trial, res, oracle)
+                    )
+                done.add((case.map, case.strategy, case.samples, trial))
+                new += 1
+                if progress is not None:
+                    progress(1)
+                if stop_after is not None and new >= stop_after:
+                    raise _StopError
+
+            try:
+                run_trials(
+                    [worlds[case.map]] * len(batch),
+                    starts[case.map][batch],
+                    explore,
+                    [trial_seed(config.seed, t) for t in batch],
+                    oracle=[t < config.oracle_trials for t in batch],
+                    on_finish=finish,
+                )
+            except _StopError:
+                return {"new_trials": new, "wall_seconds": time.perf_counter() - t0}
+    return {"new_trials": new, "wall_seconds": time.perf_counter() - t0}
