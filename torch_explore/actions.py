@@ -68,6 +68,11 @@ class ActionSpace:
         """`*B` bool: the robot has no action (for example, it is enclosed)."""
         return ~self.mask.any(dim=-1)
 
+    def select(self, index: torch.Tensor) -> ActionSpace:
+        """The spaces of the batch items ``index`` (a 1-D batch)."""
+        return ActionSpace(self.positions[index], self.cells[index], self.mask[index],
+                           self.robot[index], self.radius)  # fmt: skip
+
 
 @dataclass(frozen=True, eq=False)
 class ActionSample:

@@ -86,11 +86,6 @@ def observation_gains(
     return free, occ
 
 
-def _pad_flat(x: torch.Tensor, k: int, value: float | bool) -> torch.Tensor:
-    """`Bf x (H+2k)(W+2k)`: the maps `Bf x H x W` surrounded by ``value``."""
-    return torch.nn.functional.pad(x, (k, k, k, k), value=value).reshape(x.shape[0], -1)
-
-
 def _window_offsets(k: int, width: int, device: torch.device) -> torch.Tensor:
     """`(2k+1)^2` flat offsets, in a grid of ``width`` columns, of a window centred on a cell."""
     a = torch.arange(-k, k + 1, device=device)

@@ -248,8 +248,7 @@ def run_trials(
         if watch is not None and bool(watch.any()):
             idx = torch.nonzero(watch).squeeze(1)
             sub_g = OccupancyGrid.trusted(g.logodds[idx], res, origin)
-            sub_space = type(space)(space.positions[idx], space.cells[idx], space.mask[idx],
-                                    space.robot[idx], space.radius)  # fmt: skip
+            sub_space = space.select(idx)
             dense = dense_information(sub_g, sub_space, sensor, config.model).double()
             neg = torch.tensor(-math.inf, dtype=torch.float64)
             oracle_best[idx] = torch.where(sub_space.mask, dense, neg).amax(dim=1)
