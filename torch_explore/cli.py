@@ -12,8 +12,7 @@ Sub-commands:
   training maps and fit the surrogates' hyperparameters (``torch_explore.training``).
 * ``demo --out DIR``: render the built-in maze and unstructured maps, take one simulated scan in
   each from a seeded random free start, integrate it into an unknown belief, and write
-  ``demo.png`` and ``summary.json``. (The exploration issue turns ``make demo`` into a real
-  exploration run.)
+  ``demo.png`` and ``summary.json`` (a quick look at the maps; ``make demo`` runs ``run``).
 
 Errors in the arguments end with a one-line message on stderr and exit code 2.
 """
