@@ -233,3 +233,13 @@ class TestCLI:
         assert code == 2
         err = capsys.readouterr().err.strip().splitlines()
         assert len(err) == 1 and "Traceback" not in err[0] and "error" in err[0]
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("strategy", ["da", "gp", "svr", "dense"])
+@pytest.mark.parametrize("samples", [10, 20])
+def test_every_strategy_explores_the_unstructured_map(strategy, samples):
+    w = te.unstructured(seed=0)
+    cfg = ExplorationConfig(strategy=strategy, samples=samples)
+    r = run_trial(w, w.random_free_position(seed=1), cfg, seed=1)
+    assert r.terminated == "entropy" and r.final_entropy <= r.entropy_threshold
