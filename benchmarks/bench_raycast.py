@@ -5,8 +5,12 @@
 
 from __future__ import annotations
 
+import importlib
+import subprocess
+import sys
 from pathlib import Path
 
+import numpy as np
 import torch
 from common import Row, time_call
 
@@ -22,8 +26,55 @@ def dungeon_setup(num_poses: int = 300, seed: int = 0):
     return gmap, poses, te.RangeSensor(num_beams=360, max_range=1.0)
 
 
+def range_libc():
+    """The range_libc module, installed when missing (None when it cannot be had)."""
+    try:
+        return importlib.import_module("range_libc")
+    except ImportError:
+        pass
+    pip = [sys.executable, "-m", "pip", "install", "--quiet"]
+    try:
+        subprocess.run([*pip, "cython<3", "setuptools", "wheel"], check=True, timeout=600)
+        subprocess.run([*pip, "--no-build-isolation", "pyrangelibc-danieldugas"], check=True,
+                       timeout=900)  # fmt: skip
+        return importlib.import_module("range_libc")
+    except (subprocess.SubprocessError, ImportError, OSError):
+        return None
+
+
+def peer_rows(gmap, poses, sensor, ours_ms: float, ours_ranges: torch.Tensor) -> list[Row]:
+    """range_libc's ray marching and Bresenham casters on the same map, poses and beams."""
+    rl = range_libc()
+    if rl is None:
+        return [Row("range_libc peer", float("nan"), note="pyrangelibc could not be installed")]
+    omap = rl.PyOMap(gmap.occupied.numpy().astype(np.uint8))  # nonzero = obstacle, row 0 = y 0
+    max_px = round(sensor.max_range / gmap.resolution)
+    angles = sensor.beam_angles(torch.float64)
+    n, r = poses.shape[0], angles.shape[0]
+    q = np.zeros((n * r, 3), dtype=np.float32)  # (x, y, theta) in pixels
+    q[:, 0] = (poses[:, 0].double() / gmap.resolution).repeat_interleave(r).numpy()
+    q[:, 1] = (poses[:, 1].double() / gmap.resolution).repeat_interleave(r).numpy()
+    q[:, 2] = angles.repeat(n).numpy()
+    ours = ours_ranges.reshape(-1).double().numpy()
+    rows = []
+    for name, cls in (("ray marching", rl.PyRayMarching), ("Bresenham", rl.PyBresenhamsLine)):
+        caster = cls(omap, max_px)
+        out = np.zeros(n * r, dtype=np.float32)
+        ms = time_call(lambda c=caster, o=out: c.calc_range_many(q, o), repeats=15)
+        agree = np.mean(
+            np.abs(out.astype(np.float64) * gmap.resolution - ours) <= gmap.resolution + 1e-6
+        )
+        target = "-"
+        if name == "ray marching":
+            target = f"<= 1.0x ({'met' if ours_ms <= ms else 'missed'})"
+        rows.append(Row(f"cast_rays vs range_libc {name}, same 300 x 360 rays", ours_ms,
+                        f"range_libc {name} (C++)", ms, target,
+                        f"{100 * agree:.2f} % of ranges within one cell of ours"))  # fmt: skip
+    return rows
+
+
 def run() -> list[Row]:
-    """Time ``cast_rays`` in float32 and float64."""
+    """Time ``cast_rays`` in float32 and float64, and range_libc on the same rays."""
     if not DUNGEON.exists():
         return [Row("cast_rays 300 poses x 360 beams", float("nan"), note=f"{DUNGEON} missing")]
     gmap, centres, sensor = dungeon_setup()
@@ -46,7 +97,8 @@ def run() -> list[Row]:
                     note=f"{300 * 360 / ms / 1e3:.2f} M rays/s",
                 )
             )
-    return rows
+    ours_ranges = te.cast_rays(gmap.occupied, centres + jitter, sensor, 0.05)
+    return rows + peer_rows(gmap, centres + jitter, sensor, rows[2].ours_ms, ours_ranges)
 
 
 if __name__ == "__main__":
