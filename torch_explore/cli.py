@@ -5,9 +5,10 @@ Sub-commands:
 * ``run --map {maze,unstructured,PATH} --strategy {da,gp,svr,dense} --samples N --seed S
   [--start X Y] [--max-steps K] [--hyperparameters FILE] --out DIR``: one exploration
   (Algorithm 1), writing ``summary.json``, ``steps.csv`` and ``trajectory.png``.
-* ``experiment --config FILE [--trials N] [--cases ...] --out DIR``: run (or resume) an
-  experiment with batched trials; write ``results.csv``, ``steps.csv``, ``table1.md``,
-  ``oracle.md``, ``fig5_<map>.png`` and ``decision_<map>.png``.
+* ``experiment --config FILE [--trials N] [--cases ...] [--scheduler ADDRESS | --workers N]
+  --out DIR``: run (or resume) an experiment with batched trials, here or on Dask; write
+  ``results.csv``, ``steps.csv``, ``table1.md``, ``oracle.md``, ``fig5_<map>.png`` and
+  ``decision_<map>.png``.
 * ``fit --out FILE [--maps ...] [--states N] [--seed S]``: collect exploration states on
   training maps and fit the surrogates' hyperparameters (``torch_explore.training``).
 * ``demo --out DIR``: render the built-in maze and unstructured maps, take one simulated scan in
@@ -202,9 +203,21 @@ def _cmd_experiment(args: argparse.Namespace) -> int:
     if trials < 1:
         raise InvalidValueError(f"--trials must be at least 1, got {trials}")
     done = len(read_results(args.out)) if Path(args.out).exists() else 0
-    with tqdm(total=len(cases) * min(trials, config.trials), initial=0, unit="trial",
-              desc="experiment", disable=args.quiet, file=sys.stderr) as bar:  # fmt: skip
-        info = run_experiment(config, args.out, cases=cases, trials=trials, progress=bar.update)
+    client = cluster = None
+    if args.scheduler or args.workers:
+        from torch_explore.distributed import connect
+
+        client, cluster = connect(args.scheduler, args.workers)
+    try:
+        with tqdm(total=len(cases) * min(trials, config.trials), initial=0, unit="trial",
+                  desc="experiment", disable=args.quiet, file=sys.stderr) as bar:  # fmt: skip
+            info = run_experiment(config, args.out, cases=cases, trials=trials,
+                                  progress=bar.update, client=client)  # fmt: skip
+    finally:
+        if client is not None:
+            client.close()
+        if cluster is not None:
+            cluster.close()
     written = write_reports(args.out)
     if not args.no_figures:
         for m in sorted({c.split("/")[0] for c in cases}):
@@ -252,6 +265,9 @@ def build_parser() -> argparse.ArgumentParser:
     exp.add_argument("--cases", nargs="+", help="map/strategy/samples keys, e.g. maze/gp/10")
     exp.add_argument("--out", required=True, help="output folder (rerun it to resume)")
     exp.add_argument("--no-figures", action="store_true", help="skip the decision-step figures")
+    where = exp.add_mutually_exclusive_group()
+    where.add_argument("--scheduler", help="run on a Dask cluster, e.g. tcp://host:8786")
+    where.add_argument("--workers", type=int, help="run on a local Dask cluster of N processes")
     exp.add_argument("--quiet", action="store_true", help="no progress bar or summary line")
     exp.set_defaults(func=_cmd_experiment)
     fit = sub.add_parser("fit", help="fit the GP and SVR hyperparameters on training maps")

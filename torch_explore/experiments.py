@@ -48,6 +48,7 @@ __all__ = [
     "ExperimentConfig",
     "load_experiment_config",
     "read_results",
+    "run_batch_rows",
     "run_experiment",
     "trial_seed",
 ]
@@ -208,6 +209,35 @@ def _step_rows(case: Case, trial: int, res: TrialResult) -> list[dict]:
     return rows
 
 
+def _write_trial(out: Path, result_row: dict, step_rows: list[dict]) -> None:
+    """Append one finished trial: its steps first, then its result row (the commit point)."""
+    with open(out / "steps.csv", "a", newline="") as fh:
+        csv.DictWriter(fh, fieldnames=STEP_COLUMNS).writerows(step_rows)
+    with open(out / "results.csv", "a", newline="") as fh:
+        csv.DictWriter(fh, fieldnames=RESULT_COLUMNS).writerow(result_row)
+
+
+def run_batch_rows(
+    config: ExperimentConfig, case: Case, trials: Sequence[int]
+) -> list[tuple[dict, list[dict]]]:
+    """Run trials of one case in lockstep; return ``(result row, step rows)`` per trial.
+
+    The unit of work of distributed sweeps (:mod:`torch_explore.distributed`): it depends on
+    its arguments only, so any worker computes the same rows.
+    """
+    world = BUILTIN_MAPS[case.map](seed=config.map_seed)
+    starts = world.random_free_positions(config.trials, seed=config.seed)
+    results = run_trials(
+        [world] * len(trials), starts[list(trials)], config.exploration(case),
+        [trial_seed(config.seed, t) for t in trials],
+        oracle=[t < config.oracle_trials for t in trials],
+    )  # fmt: skip
+    return [
+        (_result_row(case, t, r, t < config.oracle_trials), _step_rows(case, t, r))
+        for t, r in zip(trials, results, strict=True)
+    ]
+
+
 def _key(row: dict[str, str]) -> tuple[str, str, int, int]:
     return (row["map"], row["strategy"], int(row["samples"]), int(row["trial"]))
 
@@ -243,6 +273,7 @@ def run_experiment(
     trials: int | None = None,
     progress: Callable[[int], None] | None = None,
     stop_after: int | None = None,
+    client=None,
 ) -> dict:
     """Run (or resume) an experiment, writing each finished trial at once.
 
@@ -254,6 +285,8 @@ def run_experiment(
         progress: called with 1 per finished trial.
         stop_after: stop after this many newly finished trials (for tests of resuming; the
             batch's remaining trials are discarded, as if the process had been killed).
+        client: a ``dask.distributed.Client``: batches of trials run on its workers and are
+            written as they arrive (see :mod:`torch_explore.distributed`); None runs here.
 
     Returns:
         ``{"new_trials": ..., "wall_seconds": ...}``.
@@ -275,6 +308,11 @@ def run_experiment(
     n_trials = config.trials if trials is None else min(int(trials), config.trials)
     done = _prepare_out(out)
     t0 = time.perf_counter()
+    if client is not None:
+        from torch_explore.distributed import run_on_client
+
+        new = run_on_client(client, config, chosen, n_trials, done, out, progress)
+        return {"new_trials": new, "wall_seconds": time.perf_counter() - t0}
     new = 0
     worlds = {m: BUILTIN_MAPS[m](seed=config.map_seed) for m in {c.map for c in chosen}}
     starts = {
@@ -296,14 +334,9 @@ def run_experiment(
                 nonlocal new
                 trial = batch[j]
                 oracle = trial < config.oracle_trials
-                with open(out / "steps.csv", "a", newline="") as fh:
-                    csv.DictWriter(fh, fieldnames=STEP_COLUMNS).writerows(
-                        _step_rows(case, trial, res)
-                    )
-                with open(out / "results.csv", "a", newline="") as fh:
-                    csv.DictWriter(fh, fieldnames=RESULT_COLUMNS).writerow(
-                        _result_row(case, trial, res, oracle)
-                    )
+                _write_trial(
+                    out, _result_row(case, trial, res, oracle), _step_rows(case, trial, res)
+                )
                 done.add((case.map, case.strategy, case.samples, trial))
                 new += 1
                 if progress is not None:

@@ -1,0 +1,99 @@
+"""Distributed experiment sweeps on Dask (optional: ``pip install torch-explore[distributed]``).
+
+The work of an experiment is split into batches of trials (``batch_size`` trials of one case);
+each batch runs in lockstep on one worker (:func:`torch_explore.experiments.run_batch_rows`)
+and returns its rows, which the client writes to ``results.csv`` / ``steps.csv`` as each batch
+arrives. Batches depend on their arguments only, so the rows are the same in-process, on a local
+cluster and on a remote scheduler (up to order and the timing column). A worker that dies
+mid-batch loses nothing: the scheduler runs the batch again elsewhere, and since rows are
+written only when a batch's result arrives at the client, no trial is written twice. Resuming
+works as in-process: finished trials are read from ``results.csv`` and not submitted again.
+
+Point the command at a cluster with ``torch-explore experiment ... --scheduler
+tcp://host:8786`` (workers must have torch_explore installed), or start a local one with
+``--workers N``.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Sequence
+from pathlib import Path
+
+from torch_explore.exceptions import ConfigurationError
+
+__all__ = ["connect", "run_on_client"]
+
+
+def _task(config, case, trials):
+    import torch
+
+    from torch_explore.experiments import run_batch_rows
+
+    torch.set_num_threads(1)  # one core per worker process
+    return run_batch_rows(config, case, trials)
+
+
+def connect(scheduler: str | None = None, workers: int | None = None):
+    """A ``(client, cluster)`` pair: a remote scheduler, or a local cluster of worker processes.
+
+    Args:
+        scheduler: a scheduler address like ``tcp://host:8786``.
+        workers: start a local cluster of this many single-threaded worker processes on
+            127.0.0.1 instead.
+
+    Raises:
+        ConfigurationError: dask is not installed, both or neither argument is given, or
+            ``workers`` < 1.
+    """
+    try:
+        from dask.distributed import Client, LocalCluster
+    except ImportError:
+        raise ConfigurationError(
+            "distributed runs need dask: pip install 'torch-explore[distributed]'"
+        ) from None
+    if (scheduler is None) == (workers is None):
+        raise ConfigurationError("give either a scheduler address or a number of workers")
+    if scheduler is not None:
+        return Client(scheduler), None
+    if workers < 1:
+        raise ConfigurationError(f"--workers must be at least 1, got {workers}")
+    cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
+                           host="127.0.0.1", dashboard_address=None)  # fmt: skip
+    return Client(cluster), cluster
+
+
+def run_on_client(
+    client,
+    config,
+    cases: Sequence,
+    n_trials: int,
+    done: set,
+    out: Path,
+    progress: Callable[[int], None] | None = None,
+) -> int:
+    """Submit the unfinished batches, write them as they arrive; return the trials written."""
+    from dask.distributed import as_completed
+
+    from torch_explore.experiments import _write_trial
+
+    futures = []
+    for case in cases:
+        todo = [
+            t for t in range(n_trials) if (case.map, case.strategy, case.samples, t) not in done
+        ]
+        for i in range(0, len(todo), config.batch_size):
+            batch = todo[i : i + config.batch_size]
+            futures.append(client.submit(_task, config, case, batch, pure=False))
+    new = 0
+    for future in as_completed(futures):
+        for result_row, step_rows in future.result():
+            key = (result_row["map"], result_row["strategy"], int(result_row["samples"]),
+                   int(result_row["trial"]))  # fmt: skip
+            if key in done:  # never written twice, whatever the scheduler did
+                continue
+            _write_trial(out, result_row, step_rows)
+            done.add(key)
+            new += 1
+            if progress is not None:
+                progress(1)
+    return new
