@@ -36,7 +36,7 @@ import torch
 from scipy import ndimage
 
 from torch_explore.exceptions import ConfigurationError
-from torch_explore.grid import binary_entropy
+from torch_explore.grid import binary_entropy, world_to_cell
 from torch_explore.information import MODELS
 from torch_explore.maps import GridMap
 from torch_explore.sensor import RangeSensor
@@ -171,12 +171,11 @@ def step_seed(seed: int, step: int) -> int:
 def observable_cells(world: GridMap, start: torch.Tensor) -> torch.Tensor:
     """`H x W` bool: free cells 4-connected to the start's cell, and obstacle cells next to one
     (8-neighbourhood): what a robot exploring from ``start`` can ever see."""
+    world.check_free("start", start)
     free = world.free.cpu().numpy()
     labels, _ = ndimage.label(free, structure=ndimage.generate_binary_structure(2, 1))
-    h, w = world.shape
-    gx = int((float(start[0]) - world.origin[0]) / world.resolution)
-    gy = int((float(start[1]) - world.origin[1]) / world.resolution)
-    reach = labels == labels[min(max(gy, 0), h - 1), min(max(gx, 0), w - 1)]
+    row, col = (int(v) for v in world_to_cell(start, world.resolution, world.origin))
+    reach = labels == labels[row, col]
     near = ndimage.binary_dilation(reach, structure=np.ones((3, 3), dtype=bool))
     seen = reach | (near & ~free)
     return torch.from_numpy(seen)

@@ -180,7 +180,7 @@ def collect_training_data(
         world = BUILTIN_MAPS[name](seed=map_seed)
         pos = world.random_free_position(gen, dtype=torch.float64)
         grid = world.unknown_grid(torch.float64)
-        for step in range(steps_per_episode):
+        for _ in range(steps_per_episode):
             ranges = cast_rays(world.occupied, pos.view(1, 2), sensor, world.resolution)[0]
             grid = grid.integrate_scan(pos, ranges, sensor)
             space = action_space(grid, pos, sensor, radius)
@@ -198,7 +198,6 @@ def collect_training_data(
                 break
             valid = torch.nonzero(space.mask).squeeze(-1)
             pos = space.positions[valid[torch.randint(valid.numel(), (1,), generator=gen)]][0]
-            del step
         episode += 1
     a = max(r[3].shape[0] for r in rec)
 
