@@ -29,11 +29,19 @@ def explored_belief(seed, scans=3, h=40, w=40, density=0.08):
 
 
 def ref_action_cells(grid, robot, radius, sensor):
-    """Every valid action cell, checked one by one."""
+    """Every valid action cell, checked one by one.
+
+    From a robot at a cell centre the segments are traversed in cell units from (0.5, 0.5)
+    with directions from the integer offsets (translation invariant: exact corner ties go
+    straight into the diagonal cell); from an off-centre robot, in metres from the robot.
+    """
     lo = grid.logodds
     h, w = grid.shape
     res = grid.resolution
     rr, rc = (int(v) for v in te.world_to_cell(robot, res, grid.origin))
+    gx = (robot[0].item() - grid.origin[0]) / res
+    gy = (robot[1].item() - grid.origin[1]) / res
+    centred = abs(gx - rc - 0.5) <= 1e-3 and abs(gy - rr - 0.5) <= 1e-3
     out = set()
     for r in range(h):
         for c in range(w):
@@ -43,8 +51,16 @@ def ref_action_cells(grid, robot, radius, sensor):
             dist = math.hypot(cx - robot[0].item(), cy - robot[1].item())
             if dist > min(radius, sensor.max_range) + 1e-12:
                 continue
-            ux, uy = (cx - robot[0].item()) / dist, (cy - robot[1].item()) / dist
-            cells = ref_traverse(robot[0].item(), robot[1].item(), ux, uy, dist, res, grid.origin)
+            if centred:
+                dc, dr = c - rc, r - rr
+                d = math.hypot(dc, dr)
+                local = ref_traverse(0.5, 0.5, dc / d, dr / d, d, 1.0, (0.0, 0.0))
+                cells = [((a + rr, b + rc), t) for (a, b), t in local]
+            else:
+                ux, uy = (cx - robot[0].item()) / dist, (cy - robot[1].item()) / dist
+                cells = ref_traverse(
+                    robot[0].item(), robot[1].item(), ux, uy, dist, res, grid.origin
+                )
             if all(0 <= a < h and 0 <= b < w and float(lo[a, b]) < 0 for (a, b), _ in cells[1:]):
                 out.add((r, c))
     return out
@@ -81,6 +97,20 @@ class TestActionSpace:
             tuple(c) for c, m in zip(space.cells.tolist(), space.mask.tolist(), strict=True) if m
         }
         assert got == ref_action_cells(grid, robot, 0.4, SENSOR)
+
+    def test_translation_invariant_from_cell_centres(self):
+        # the same belief around the robot, shifted by whole cells and seen from another
+        # origin: the same actions, shifted (exact corner ties do not depend on position)
+        grid, robot = explored_belief(5)
+        big = torch.zeros(70, 90, dtype=torch.float64)
+        big[17:57, 29:69] = grid.logodds
+        origin = (-1.3, 2.45)
+        shifted = te.OccupancyGrid(big, 0.05, origin)
+        robot2 = te.cell_to_world(torch.tensor([20 + 17, 20 + 29]), 0.05, origin, torch.float64)
+        a = te.action_space(grid, robot, SENSOR)
+        b = te.action_space(shifted, robot2, SENSOR)
+        assert torch.equal(a.mask, b.mask)
+        assert torch.equal(a.cells + torch.tensor([17, 29]), b.cells)
 
     def test_batched_equals_stacked(self):
         items = [explored_belief(s) for s in range(3)]

@@ -11,6 +11,7 @@ MODULES = [
     "torch_explore",
     "torch_explore.grid",
     "torch_explore.sensor",
+    "torch_explore.raycaster",
     "torch_explore.maps",
     "torch_explore.information",
     "torch_explore.actions",

@@ -37,6 +37,7 @@ from torch_explore.grid import OccupancyGrid, binary_entropy, cell_to_world, wor
 from torch_explore.information import MODELS, predict_information
 from torch_explore.maps import GridMap, load_image_map, load_map, load_ros_map, maze, unstructured
 from torch_explore.models import GPSurrogate, MaternHyperparameters, SVRSurrogate
+from torch_explore.raycaster import RayCaster, clearance_tables
 from torch_explore.sensor import BeamTraversal, RangeSensor, cast_rays, traverse_beams
 from torch_explore.training import (
     FitResult,
@@ -65,6 +66,8 @@ __all__ = [
     "RangeSensor",
     "BeamTraversal",
     "cast_rays",
+    "RayCaster",
+    "clearance_tables",
     "traverse_beams",
     # information
     "MODELS",

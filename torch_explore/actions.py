@@ -17,6 +17,7 @@ all of them are returned and the result says so (``exhausted``).
 
 from __future__ import annotations
 
+import functools
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass
@@ -28,7 +29,13 @@ from torch_explore._checks import check_batch_shape, check_finite, check_tensor
 from torch_explore.exceptions import InvalidDtypeError, InvalidValueError
 from torch_explore.grid import OccupancyGrid, cell_to_world, world_to_cell
 from torch_explore.information import MODELS, _predict
-from torch_explore.sensor import RangeSensor, check_poses_in_map, traverse_segments
+from torch_explore.sensor import (
+    RangeSensor,
+    _traverse,
+    centred_offset,
+    check_poses_in_map,
+    traverse_segments,
+)
 
 __all__ = [
     "ActionSample",
@@ -158,6 +165,9 @@ def _action_space(
     a = torch.arange(-m, m + 1, device=device)
     off = torch.stack(torch.meshgrid(a, a, indexing="ij"), dim=-1).reshape(-1, 2)  # A0 x 2
     off = off[(off != 0).any(dim=-1)]  # not the robot's own cell
+    centred = centred_offset(rob, res, origin) is not None
+    if centred:  # one stencil for every robot: the segments from a centre to the centres
+        off, drow, dcol, on_seg = _sight_stencil(m, reach / res, device)
     rc = world_to_cell(rob, res, origin)  # Bf x 2
     cells = rc.unsqueeze(1) + off  # Bf x A0 x 2
     centres = cell_to_world(cells, res, origin, dtype)  # Bf x A0 x 2
@@ -171,12 +181,18 @@ def _action_space(
     flat = (cells[..., 0] + pad) * wp + (cells[..., 1] + pad)  # Bf x A0, within the pad
     ok = inside & (dist <= reach + 1e-9 * res) & torch.gather(free_flat, 1, flat)
     # line of sight: every cell the segment robot -> centre enters before its end is free
-    tr, lengths = traverse_segments(rob, centres, res, origin)
-    _, idx_x, idx_y = tr.flat_index(wp, pad)  # Bf x 1 x A0 x K
-    for t, idx in ((tr.tx, idx_x), (tr.ty, idx_y)):
-        on_seg = t.squeeze(1) < lengths.unsqueeze(-1)  # Bf x A0 x K
-        seen = torch.gather(free_flat, 1, idx.reshape(bf, -1)).reshape(on_seg.shape)
+    if centred:
+        start = (rc[:, 0] + pad) * wp + (rc[:, 1] + pad)  # Bf
+        idx = start[:, None, None] + (drow * wp + dcol)  # Bf x A0 x L
+        seen = torch.gather(free_flat, 1, idx.reshape(bf, -1)).reshape(idx.shape)
         ok &= (seen | ~on_seg).all(dim=-1)
+    else:
+        tr, lengths = traverse_segments(rob, centres, res, origin)
+        _, idx_x, idx_y = tr.flat_index(wp, pad)  # Bf x 1 x A0 x K
+        for t, idx in ((tr.tx, idx_x), (tr.ty, idx_y)):
+            on_seg = t.squeeze(1) < lengths.unsqueeze(-1)  # Bf x A0 x K
+            seen = torch.gather(free_flat, 1, idx.reshape(bf, -1)).reshape(on_seg.shape)
+            ok &= (seen | ~on_seg).all(dim=-1)
     # compact: valid actions first, in stencil (row-major offset) order
     order = torch.argsort((~ok).to(torch.int8), dim=1, stable=True)
     n_max = int(ok.sum(dim=1).max()) if bf else 0
@@ -194,6 +210,42 @@ def _action_space(
         robot=robot,
         radius=radius,
     )
+
+
+@functools.lru_cache(maxsize=16)
+def _sight_stencil(
+    m: int, reach_cells: float, device: torch.device
+) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor, torch.Tensor]:
+    """The cells each segment from a cell centre to a nearby cell centre enters.
+
+    The offsets are those of the ``(2m + 1)^2`` box (row-major, without the centre) within
+    ``reach_cells`` (plus a margin for robots up to :data:`CENTRE_TOLERANCE` off the centre;
+    the caller applies the exact distance test). The traversal is computed once, exactly, in
+    cell units (the start at ``(0.5, 0.5)``, directions from the integer offsets), so it is the
+    same for every robot position: a segment through an exact grid corner (the diagonals) goes
+    straight into the diagonal cell, as every traversal does.
+
+    Returns:
+        ``(off, drow, dcol, on_seg)``: the `A x 2` int64 offsets ``(row, col)``, the `A x 2K`
+        int64 row / column offsets from the start cell of every crossing, and bool True where
+        the crossing lies on the segment (before its end).
+    """
+    a = torch.arange(-m, m + 1)
+    off = torch.stack(torch.meshgrid(a, a, indexing="ij"), dim=-1).reshape(-1, 2)
+    off = off[(off != 0).any(dim=-1)]
+    off = off[off.double().norm(dim=-1) <= reach_cells + 0.01]
+    delta = off.flip(-1).double()  # (x, y) in cells
+    length = delta.norm(dim=-1)
+    u = delta / length.unsqueeze(-1)
+    num_k = math.ceil(float(length.max())) + 1 if off.shape[0] else 1
+    half = torch.tensor([0.5], dtype=torch.float64)
+    tr = _traverse(half, half, u[:, 0].unsqueeze(0), u[:, 1].unsqueeze(0), 1.0, num_k, None)
+    drow = torch.cat((tr.drow_x, tr.drow_y), dim=-1)[0]  # A x 2K
+    dcol = torch.cat((tr.dcol_x, tr.dcol_y), dim=-1)[0]
+    on_seg = torch.cat((tr.tx, tr.ty), dim=-1)[0] < length.unsqueeze(-1)
+    drow = torch.where(on_seg, drow, 0)
+    dcol = torch.where(on_seg, dcol, 0)
+    return off.to(device), drow.to(device), dcol.to(device), on_seg.to(device)
 
 
 def _sobol_points(n: int, seeds: Sequence[int], dtype: torch.dtype) -> torch.Tensor:
