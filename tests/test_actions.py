@@ -8,6 +8,7 @@ from conftest import random_map
 from reference import ref_mi_deterministic, ref_traverse
 
 import torch_explore as te
+from torch_explore.actions import _sobol_points
 
 SENSOR = te.RangeSensor()
 
@@ -187,6 +188,19 @@ class TestSobol:
         quadrants = {(bool(x > 0), bool(y > 0)) for x, y in d.tolist()}
         assert len(quadrants) == 4
         assert float(d.norm(dim=-1).mean()) > 0.25
+
+    @pytest.mark.parametrize("n", [1, 2, 3, 10, 20, 33])
+    def test_batched_sobol_equals_one_engine_per_seed(self, n):
+        seeds = [*range(40), 2**31 - 5, 123_456_789]
+        got = _sobol_points(n, seeds, torch.float64)
+        ref = torch.stack(
+            [
+                torch.quasirandom.SobolEngine(2, scramble=True, seed=s).draw(n, dtype=torch.float64)
+                for s in seeds
+            ]
+        )
+        assert torch.equal(got, ref)
+        assert torch.equal(_sobol_points(n, seeds[:2], torch.float64), ref[:2])  # engine path
 
     def test_exhausted_returns_everything(self):
         grid = te.OccupancyGrid.unknown((20, 20), 0.05, dtype=torch.float64)

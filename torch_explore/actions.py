@@ -248,14 +248,60 @@ def _sight_stencil(
     return off.to(device), drow.to(device), dcol.to(device), on_seg.to(device)
 
 
+_SOBOL_BITS = torch.quasirandom.SobolEngine.MAXBIT
+
+
+@functools.lru_cache(maxsize=1)
+def _sobol_direction_bits() -> torch.Tensor:
+    """`2 x J x J` float bits ``[d, j, J-1-k]`` (reversed) of the 2-D Sobol direction numbers."""
+    state = torch.zeros(2, _SOBOL_BITS, dtype=torch.long)
+    torch._sobol_engine_initialize_state_(state, 2)
+    return ((state.unsqueeze(-1) >> torch.arange(_SOBOL_BITS)) & 1).flip(-1).float()
+
+
 def _sobol_points(n: int, seeds: Sequence[int], dtype: torch.dtype) -> torch.Tensor:
-    """`len(seeds) x n x 2` scrambled Sobol points, one engine per distinct seed."""
-    cache: dict[int, torch.Tensor] = {}
-    for s in seeds:
-        if s not in cache:
-            engine = torch.quasirandom.SobolEngine(dimension=2, scramble=True, seed=int(s))
-            cache[s] = engine.draw(n, dtype=torch.float64)
-    return torch.stack([cache[s] for s in seeds]).to(dtype)
+    """`len(seeds) x n x 2` scrambled Sobol points: ``SobolEngine(2, True, seed).draw(n)``.
+
+    Bit-identical to one ``torch.quasirandom.SobolEngine`` per seed (tested), computed for all
+    seeds at once: each seed's random bits are drawn as the engine draws them (its shift, then
+    its lower-triangular scrambling matrices, from a generator seeded with it); the scrambling
+    (a product of bit matrices mod 2) and the points (Gray-code XORs of the direction numbers)
+    are batched bit-matrix products. Constructing 64 engines took ~9 ms per decision step.
+    """
+    b, nbit = len(seeds), _SOBOL_BITS
+    if b <= 2:  # the engine itself is faster for one or two seeds
+        return torch.stack(
+            [
+                torch.quasirandom.SobolEngine(2, scramble=True, seed=int(s)).draw(
+                    n, dtype=torch.float64
+                )
+                for s in seeds
+            ]
+        ).to(dtype)
+    shift_bits = torch.empty(b, 2, nbit, dtype=torch.long)
+    ltm = torch.empty(b, 2, nbit, nbit)
+    g = torch.Generator()
+    for i, s in enumerate(seeds):
+        g.manual_seed(int(s))
+        torch.randint(2, (2, nbit), generator=g, out=shift_bits[i])
+        torch.randint(2, (2, nbit, nbit), generator=g, out=ltm[i])
+    ltm = ltm.tril_()
+    ltm.diagonal(0, -2, -1).fill_(1)
+    pow2 = 2 ** torch.arange(nbit)
+    shift = (shift_bits * pow2).sum(-1)  # B x 2
+    # bit J-1-p of scrambled direction number j: the parity of row p of the matrix against
+    # the direction number's bits, most significant first
+    t = torch.matmul(_sobol_direction_bits(), ltm.transpose(-1, -2))  # B x 2 x J(j) x J(p)
+    state_bits = t.to(torch.int32).bitwise_and_(1).float()
+    # point i is shift XOR the direction numbers at the set bits of gray(i)
+    i = torch.arange(n)
+    gray = ((i ^ (i >> 1)).unsqueeze(-1) >> torch.arange(nbit)) & 1  # n x J
+    x = torch.matmul(gray.float(), state_bits).to(torch.int64).bitwise_and_(1)  # B x 2 x n x J
+    q = (x * pow2.flip(0)).sum(-1) ^ shift.unsqueeze(-1)  # B x 2 x n
+    points = q.transpose(1, 2).double() * 2.0**-nbit
+    # the engine's first point is the shift through the default dtype (float32)
+    points[:, 0] = (shift / 2**nbit).double()
+    return points.to(dtype)
 
 
 def sample_actions(space: ActionSpace, n: int, seed: int | Sequence[int]) -> ActionSample:

@@ -17,14 +17,15 @@ from dataclasses import dataclass
 import torch
 
 from torch_explore.actions import _action_space, dense_information, sample_actions
-from torch_explore.exceptions import InvalidShapeError, InvalidValueError
+from torch_explore.exceptions import ConfigurationError, InvalidShapeError, InvalidValueError
 from torch_explore.explorer import ExplorationConfig, StepRecord, entropy_threshold, step_seed
 from torch_explore.grid import OccupancyGrid, binary_entropy, integrate_scans_windowed
 from torch_explore.information import _predict
 from torch_explore.maps import GridMap
 from torch_explore.models.gp import GPSurrogate
 from torch_explore.models.svr import SVRSurrogate
-from torch_explore.sensor import cast_rays, cast_rays_unchecked, centred_offset
+from torch_explore.raycaster import RayCaster
+from torch_explore.sensor import RangeSensor, cast_rays_unchecked, centred_offset
 
 __all__ = ["TrialResult", "run_trial", "run_trials"]
 
@@ -119,6 +120,36 @@ def _choose(config, grid, space, sample, mi_s, hp):
     return best, pos, reg, values
 
 
+def _world_scanner(
+    worlds: Sequence[GridMap], sensor: RangeSensor
+) -> Callable[[torch.Tensor, torch.Tensor], torch.Tensor]:
+    """``scan(trials, poses)``: the `n x R` true ranges of trials ``trials`` at `n x 2` poses.
+
+    One :class:`~torch_explore.raycaster.RayCaster` holds each distinct world once (trials of a
+    case share their map); sensors reaching beyond its tables fall back to ``cast_rays``.
+    """
+    ref = worlds[0]
+    res, origin = ref.resolution, ref.origin
+    slot: dict[int, int] = {}
+    for w in worlds:
+        slot.setdefault(id(w), len(slot))
+    distinct = {id(w): w for w in worlds}
+    which = torch.tensor([slot[id(w)] for w in worlds], dtype=torch.long)
+    occ = GridMap.stack(list(distinct.values()))
+    try:
+        caster = RayCaster(occ, sensor, res, origin)
+    except ConfigurationError:
+        caster = None
+
+    def scan(trials: torch.Tensor, poses: torch.Tensor) -> torch.Tensor:
+        maps = which[trials]
+        if caster is None:
+            return cast_rays_unchecked(occ[maps], poses.unsqueeze(1), sensor, res, origin)[:, 0]
+        return caster.cast_unchecked(poses.unsqueeze(1), maps)[:, 0]
+
+    return scan
+
+
 def run_trials(
     worlds: Sequence[GridMap],
     starts: torch.Tensor,
@@ -163,15 +194,15 @@ def run_trials(
         return []
     for i, w in enumerate(worlds):
         w.check_free(f"starts[{i}]", starts[i])
-    occ = GridMap.stack(list(worlds))
     ref = worlds[0]
     res, origin = ref.resolution, ref.origin
     sensor = config.sensor
+    scan = _world_scanner(worlds, sensor)
     hp = config.resolved_hyperparameters()
     dtype = torch.float32
     pose = starts.to(dtype).clone()
     grid = OccupancyGrid.unknown((b, *ref.shape), res, origin, dtype=dtype)
-    ranges = cast_rays(occ, pose.unsqueeze(1), sensor, res, origin).squeeze(1)
+    ranges = scan(torch.arange(b), pose)
     grid = grid.integrate_scan(pose, ranges, sensor)
     logodds = grid.logodds.clone()
     entropy = binary_entropy(logodds.double()).sum(dim=(-2, -1))  # float64, updated per step
@@ -269,7 +300,7 @@ def run_trials(
         if moving.numel():
             ids = act[moving]
             at = new[moving]
-            r = cast_rays_unchecked(occ[ids], at.unsqueeze(1), sensor, res, origin).squeeze(1)
+            r = scan(ids, at)
             if centred_offset(at, res, origin) is not None:  # only the scan's window changes
                 sub_lo = logodds[ids]
                 entropy[ids] -= integrate_scans_windowed(sub_lo, at, r, sensor, res, origin)
