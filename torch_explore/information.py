@@ -167,17 +167,17 @@ def _stencil_chunk(maps: _Crops, start: torch.Tensor, st: _Stencil, model: str) 
     local = st.local.reshape(1, -1).expand(bf * n, -1)  # (Bf n) x (R S)
     shape = (bf * n, *st.local.shape)
     if model == "deterministic":
-        blocked_w, g_free, g_occ = _window_gather(
-            maps, start, st.half, ("blocked", "gain_free", "gain_occ")
-        )
+        blocked_w, g_seen = _window_gather(maps, start, st.half, ("blocked", "gain_seen"))
         eb = torch.gather(blocked_w, 1, local).reshape(shape)  # uint8, along each beam
         # blocked cells before each entry (uint8 scans are several times faster than int32
-        # ones here; S < 255 keeps the count exact)
-        before = torch.cumsum(eb, dim=-1, dtype=torch.uint8) - eb
-        code = (eb + 1) * (before == 0)  # 1 free, 2 occupied, 0 not observed
-        codes = torch.zeros_like(blocked_w)
-        codes.scatter_reduce_(1, local, code.reshape(bf * n, -1), "amax")
-        return _gain_of_codes(codes, g_free, g_occ).reshape(bf, n)
+        # ones here; S < 255 keeps the count exact): the beam reaches the entry when 0
+        # (in place: each fresh temporary of this size costs page faults here)
+        reach = torch.cumsum(eb, dim=-1, dtype=torch.uint8).sub_(eb).eq_(0)
+        # a cell is observed when some beam reaches it; what it is observed as (occupied if it
+        # blocks, else free) is the cell's own, so its gain is g_seen (occupied wins for free)
+        reached = torch.zeros_like(blocked_w)
+        reached.scatter_reduce_(1, local, reach.reshape(bf * n, -1), "amax")
+        return (reached * g_seen).sum(dim=-1).reshape(bf, n)
     prob_w, g_free, g_occ = _window_gather(maps, start, st.half, ("prob", "gain_free", "gain_occ"))
     beams = st.beams.reshape(1, -1).expand(bf * n, -1)  # the pose's own cell is no beam's
     shape = (bf * n, *st.beams.shape)
@@ -254,6 +254,8 @@ class _Crops:
     Attributes:
         gain_free: `Bf x (Hc Wc + 1)` entropy drop if observed free.
         gain_occ: `Bf x (Hc Wc + 1)` entropy drop if observed occupied.
+        gain_seen: `Bf x (Hc Wc + 1)` entropy drop if a predicted beam reaches the cell
+            (``gain_occ`` where it blocks, else ``gain_free``; deterministic model).
         blocked: `Bf x (Hc Wc + 1)` uint8, 1 where a predicted beam stops (deterministic).
         prob: `Bf x (Hc Wc + 1)` occupancy probability (expected model).
         width: ``Wc``.
@@ -262,6 +264,7 @@ class _Crops:
 
     gain_free: torch.Tensor
     gain_occ: torch.Tensor
+    gain_seen: torch.Tensor | None
     blocked: torch.Tensor | None
     prob: torch.Tensor | None
     width: int
@@ -285,20 +288,22 @@ def _crops(
     rr = r_lo.unsqueeze(1) + torch.arange(hc, device=lo.device)  # Bf x Hc
     cc = c_lo.unsqueeze(1) + torch.arange(wc, device=lo.device)  # Bf x Wc
     inside = ((rr >= 0) & (rr < h)).unsqueeze(2) & ((cc >= 0) & (cc < w)).unsqueeze(1)
-    b = torch.arange(bf, device=lo.device).view(bf, 1, 1)
-    crop = lo[b, rr.clamp(0, h - 1).unsqueeze(2), cc.clamp(0, w - 1).unsqueeze(1)]  # Bf x Hc x Wc
+    idx = rr.clamp(0, h - 1).unsqueeze(2) * w + cc.clamp(0, w - 1).unsqueeze(1)  # Bf x Hc x Wc
+    crop = torch.gather(lo.reshape(bf, h * w), 1, idx.reshape(bf, -1)).reshape(bf, hc, wc)
     g_free, g_occ = observation_gains(OccupancyGrid.trusted(crop, 1.0, (0.0, 0.0)), sensor)
 
     def flat(x: torch.Tensor) -> torch.Tensor:
         x = torch.where(inside, x, torch.zeros((), dtype=x.dtype, device=x.device))
         return torch.cat((x.reshape(bf, -1), x.new_zeros(bf, 1)), dim=1)
 
-    blocked = prob = None
+    blocked = prob = seen = None
     if model == "deterministic":
-        blocked = flat((crop > sensor.logodds_threshold).to(torch.uint8))
+        stops = crop > sensor.logodds_threshold
+        blocked = flat(stops.to(torch.uint8))
+        seen = flat(torch.where(stops, g_occ, g_free))
     else:
         prob = flat(torch.sigmoid(crop))
-    maps = _Crops(flat(g_free), flat(g_occ), blocked, prob, wc, hc * wc)
+    maps = _Crops(flat(g_free), flat(g_occ), seen, blocked, prob, wc, hc * wc)
     start = (rows - r_lo.unsqueeze(1)) * wc + (cols - c_lo.unsqueeze(1))
     return maps, start
 
