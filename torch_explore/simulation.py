@@ -19,8 +19,8 @@ import torch
 from torch_explore.actions import _action_space, dense_information, sample_actions
 from torch_explore.exceptions import ConfigurationError, InvalidShapeError, InvalidValueError
 from torch_explore.explorer import ExplorationConfig, StepRecord, entropy_threshold, step_seed
-from torch_explore.grid import OccupancyGrid, binary_entropy, integrate_scans_windowed
-from torch_explore.information import _predict
+from torch_explore.grid import OccupancyGrid, binary_entropy, world_to_cell
+from torch_explore.information import _predict, _stencil
 from torch_explore.maps import GridMap
 from torch_explore.models.gp import GPSurrogate
 from torch_explore.models.svr import SVRSurrogate
@@ -120,13 +120,81 @@ def _choose(config, grid, space, sample, mi_s, hp):
     return best, pos, reg, values
 
 
+def observe_true_scans(
+    logodds: torch.Tensor,
+    occupied: torch.Tensor,
+    trials: torch.Tensor,
+    maps: torch.Tensor,
+    poses: torch.Tensor,
+    sensor: RangeSensor,
+    resolution: float,
+    origin: tuple[float, float],
+) -> torch.Tensor:
+    """Scan the true worlds from cell-centred poses and integrate the scans, in place.
+
+    For a pose at a cell centre, the true scan needs no ray casting: along each beam of the
+    cached cell-centred stencil (the cells every caster traverses from a centre, in order),
+    the cells before the first occupied one are observed free and that one occupied, which is
+    what ``integrate_scan(pose, cast_rays(...))`` does (tested equal). Only the window the
+    stencil covers is read and written.
+
+    Args:
+        logodds: `B x H x W` contiguous beliefs of every trial, updated in place.
+        occupied: `Bm x H x W` bool true worlds.
+        trials: `n` int64 trials to update.
+        maps: `n` int64 world of each of them.
+        poses: `n x 2` sensor positions at cell centres, metres.
+        sensor: the sensor.
+        resolution: cell size in metres.
+        origin: the grids' origin.
+
+    Returns:
+        `n` float64 entropy drop of each updated belief, in bits.
+    """
+    n = trials.numel()
+    _, h, w = logodds.shape
+    st = _stencil(sensor, resolution, logodds.dtype, logodds.device)
+    off = torch.arange(-st.half, st.half + 1, device=logodds.device)
+    cells = world_to_cell(poses, resolution, origin)  # n x 2 (row, col)
+    rows, cols = cells[:, 0:1] + off, cells[:, 1:2] + off  # n x Ww
+    inside = ((rows >= 0) & (rows < h)).unsqueeze(2) & ((cols >= 0) & (cols < w)).unsqueeze(1)
+    inside = inside.reshape(n, -1)
+    local = rows.clamp(0, h - 1).unsqueeze(2) * w + cols.clamp(0, w - 1).unsqueeze(1)
+    local = local.reshape(n, -1)  # n x Ww^2, flat within a map
+    at = trials.unsqueeze(1) * (h * w) + local
+    crop = logodds.view(-1)[at]  # n x Ww^2
+    truth = occupied.reshape(-1)[maps.unsqueeze(1) * (h * w) + local] & inside
+    blocked_w = torch.cat((truth.to(torch.uint8), truth.new_zeros(n, 1, dtype=torch.uint8)), 1)
+    index = st.local.reshape(1, -1).expand(n, -1)
+    eb = torch.gather(blocked_w, 1, index).reshape(n, *st.local.shape)  # along each beam
+    # reached (no occupied cell before it): free, or occupied if it is the stopping cell
+    code = torch.cumsum(eb, dim=-1, dtype=torch.uint8).sub_(eb).eq_(0).mul_(eb + 1)
+    codes = torch.zeros_like(blocked_w)
+    codes.scatter_reduce_(1, index, code.reshape(n, -1), "amax")  # occupied wins
+    codes = codes[:, :-1] * inside
+    ww = st.width
+    window = OccupancyGrid.trusted(crop.reshape(n, ww, ww), resolution, origin)
+    new = window.apply_codes(codes.reshape(n, ww, ww), sensor).reshape(n, -1)
+    drop = (binary_entropy(crop).double() - binary_entropy(new).double()) * inside
+    touched = codes > 0
+    logodds.view(-1)[at[touched]] = new[touched]
+    return drop.sum(dim=1)
+
+
+#: Below this many poses per step the true scans use ``cast_rays`` (fewer, larger tensor ops
+#: than the caster's lockstep jumps); measured crossover on the maze: ~16 poses.
+SCAN_CASTER_POSES = 16
+
+
 def _world_scanner(
     worlds: Sequence[GridMap], sensor: RangeSensor
-) -> Callable[[torch.Tensor, torch.Tensor], torch.Tensor]:
-    """``scan(trials, poses)``: the `n x R` true ranges of trials ``trials`` at `n x 2` poses.
+) -> tuple[Callable[[torch.Tensor, torch.Tensor], torch.Tensor], torch.Tensor, torch.Tensor]:
+    """``(scan, occupied, which)``: the distinct worlds `Bm x H x W`, each trial's world `B`,
+    and ``scan(trials, poses)``, the `n x R` true ranges of trials ``trials`` at `n x 2` poses.
 
     One :class:`~torch_explore.raycaster.RayCaster` holds each distinct world once (trials of a
-    case share their map); sensors reaching beyond its tables fall back to ``cast_rays``.
+    case share their map); small batches, and sensors reaching beyond its tables, use
+    ``cast_rays`` (both give identical ranges).
     """
     ref = worlds[0]
     res, origin = ref.resolution, ref.origin
@@ -143,11 +211,11 @@ def _world_scanner(
 
     def scan(trials: torch.Tensor, poses: torch.Tensor) -> torch.Tensor:
         maps = which[trials]
-        if caster is None:
+        if caster is None or poses.shape[0] < SCAN_CASTER_POSES:
             return cast_rays_unchecked(occ[maps], poses.unsqueeze(1), sensor, res, origin)[:, 0]
         return caster.cast_unchecked(poses.unsqueeze(1), maps)[:, 0]
 
-    return scan
+    return scan, occ, which
 
 
 def run_trials(
@@ -197,7 +265,7 @@ def run_trials(
     ref = worlds[0]
     res, origin = ref.resolution, ref.origin
     sensor = config.sensor
-    scan = _world_scanner(worlds, sensor)
+    scan, occ, which = _world_scanner(worlds, sensor)
     hp = config.resolved_hyperparameters()
     dtype = torch.float32
     pose = starts.to(dtype).clone()
@@ -300,12 +368,11 @@ def run_trials(
         if moving.numel():
             ids = act[moving]
             at = new[moving]
-            r = scan(ids, at)
             if centred_offset(at, res, origin) is not None:  # only the scan's window changes
-                sub_lo = logodds[ids]
-                entropy[ids] -= integrate_scans_windowed(sub_lo, at, r, sensor, res, origin)
-                logodds[ids] = sub_lo
+                drop = observe_true_scans(logodds, occ, ids, which[ids], at, sensor, res, origin)
+                entropy[ids] -= drop
             else:  # a continuous pose (a start given by the user): the whole-map update
+                r = scan(ids, at)
                 sub = OccupancyGrid.trusted(logodds[ids], res, origin)
                 sub = sub.integrate_scan_unchecked(at, r, sensor)
                 logodds[ids] = sub.logodds

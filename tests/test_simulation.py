@@ -1,0 +1,56 @@
+"""The simulation's fast paths against the public operations they stand for."""
+
+from __future__ import annotations
+
+import pytest
+import torch
+from conftest import random_map
+
+import torch_explore as te
+from torch_explore.simulation import observe_true_scans
+
+
+@pytest.mark.parametrize("dtype", [torch.float32, torch.float64])
+def test_true_scans_equal_cast_and_integrate(dtype):
+    s = te.RangeSensor()
+    b, h, w, origin = 6, 40, 50, (0.2, -0.1)
+    worlds = torch.stack([random_map(h, w, d, i) for i, d in enumerate((0.02, 0.1, 0.3))])
+    which = torch.tensor([0, 1, 2, 1, 0, 2])
+    g = torch.Generator().manual_seed(0)
+    cells = torch.stack(
+        (torch.randint(h, (b,), generator=g), torch.randint(w, (b,), generator=g)), -1
+    )
+    cells[0] = torch.tensor([0, 0])  # windows that stick out of the map
+    cells[1] = torch.tensor([h - 1, 3])
+    cells[2] = torch.tensor([5, w - 1])
+    poses = te.cell_to_world(cells, 0.05, origin, dtype)
+    worlds[which[3], cells[3, 0], cells[3, 1]] = True  # a pose inside an obstacle sees 0
+    lo = (torch.randn(b, h, w, generator=g, dtype=torch.float64) * 0.5).to(dtype)
+    ranges = te.cast_rays(worlds[which], poses.unsqueeze(1), s, 0.05, origin).squeeze(1)
+    # item i updates trial trials[i] (of a larger batch) with a scan of world which[i]
+    trials = torch.tensor([4, 0, 7, 2, 1, 3])
+    lo = torch.cat((lo, lo[:2] * 2))  # 8 trials
+    ref = te.OccupancyGrid(lo[trials], 0.05, origin).integrate_scan(poses, ranges, s)
+    got = lo.clone()
+    drop = observe_true_scans(got, worlds, trials, which, poses, s, 0.05, origin)
+    want = lo.clone()
+    want[trials] = ref.logodds
+    assert torch.equal(got, want)
+    expected = te.OccupancyGrid(lo[trials], 0.05, origin).entropy() - ref.entropy()
+    tol = 1e-9 if dtype == torch.float64 else 1e-3
+    torch.testing.assert_close(drop, expected.double(), rtol=tol, atol=tol)
+
+
+def test_scanner_small_and_large_batches_agree():
+    from torch_explore.simulation import SCAN_CASTER_POSES, _world_scanner
+
+    world = te.maze(seed=3)
+    sensor = te.RangeSensor()
+    scan, occ, which = _world_scanner([world] * 40, sensor)
+    assert occ.shape[0] == 1 and torch.equal(which, torch.zeros(40, dtype=torch.long))
+    poses = world.random_free_positions(40, seed=2).float()
+    ids = torch.arange(40)
+    big = scan(ids, poses)  # the RayCaster
+    small = torch.cat([scan(ids[i : i + 4], poses[i : i + 4]) for i in range(0, 40, 4)])
+    assert SCAN_CASTER_POSES > 4 and torch.equal(big, small)
+    assert torch.equal(big, te.cast_rays(world.occupied, poses, sensor, world.resolution))
