@@ -202,6 +202,35 @@ class TestSobol:
         assert torch.equal(got, ref)
         assert torch.equal(_sobol_points(n, seeds[:2], torch.float64), ref[:2])  # engine path
 
+    def test_matches_sequential_greedy_reference(self):
+        # many trials, some where two Sobol points snap to the same nearest action (the
+        # sequential greedy then decides), some where none do (each takes its nearest)
+        items = [explored_belief(s) for s in range(6)]
+        grid = te.OccupancyGrid(torch.stack([g.logodds for g, _ in items]), 0.05)
+        robots = torch.stack([r for _, r in items])
+        space = te.action_space(grid, robots, SENSOR, radius=0.2)
+        seeds = list(range(100, 106))
+        got = te.sample_actions(space, 20, seeds)
+        u = _sobol_points(20, seeds, torch.float64)
+        clashes = 0
+        for b in range(6):
+            valid = [j for j, m in enumerate(space.mask[b].tolist()) if m]
+            if len(valid) <= 20:
+                continue
+            r = 0.2 * u[b, :, 0].sqrt()
+            th = 2 * math.pi * u[b, :, 1]
+            pts = robots[b] + torch.stack((r * th.cos(), r * th.sin()), -1)
+            d2 = ((pts[:, None] - space.positions[b][None]) ** 2).sum(-1)
+            nearest = [min(valid, key=lambda j, i=i: (float(d2[i, j]), j)) for i in range(20)]
+            clashes += len(set(nearest)) < 20
+            free, want = set(valid), []
+            for i in range(20):
+                j = min(free, key=lambda j, i=i: (float(d2[i, j]), j))
+                want.append(j)
+                free.remove(j)
+            assert got.index[b].tolist() == want
+        assert clashes >= 1  # the sequential path was exercised
+
     def test_exhausted_returns_everything(self):
         grid = te.OccupancyGrid.unknown((20, 20), 0.05, dtype=torch.float64)
         lo = grid.logodds.clone()

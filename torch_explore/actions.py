@@ -341,18 +341,29 @@ def sample_actions(space: ActionSpace, n: int, seed: int | Sequence[int]) -> Act
         (r * theta.cos(), r * theta.sin()), dim=-1
     )
     d2 = ((targets.unsqueeze(2) - pos.unsqueeze(1)) ** 2).sum(-1)  # Bf x n x A
-    available = mask.clone()
-    picks = []
     inf = torch.tensor(math.inf, dtype=dtype, device=pos.device)
-    # greedy in draw order (a sequential dependency of n <= ~20 steps, batched over trials
-    # and actions): each point takes the nearest action not yet taken
-    for i in range(min(n, a)):
-        j = torch.where(available, d2[:, i], inf).argmin(dim=1)  # Bf
-        picks.append(j)
-        available = available.scatter(1, j.unsqueeze(1), False)
-    k = len(picks)
-    index = torch.stack(picks, dim=1) if k else torch.zeros(bf, 0, dtype=torch.long)
+    k = min(n, a)
     exhausted = counts <= n
+    # greedy in draw order: each point takes the nearest action not yet taken. Where the
+    # points' nearest actions are all distinct that is simply each one's nearest (the first
+    # minimum over the space is also the first over any subset holding it); the rows with a
+    # collision run the sequential greedy (n <= ~20 steps, batched over those rows)
+    if k == 0:  # no action slot anywhere in the batch
+        index = torch.zeros(bf, 0, dtype=torch.long, device=pos.device)
+    else:
+        index = torch.where(mask.unsqueeze(1), d2, inf)[:, :k].argmin(dim=2)  # Bf x k
+    if k > 1:
+        ordered = index.sort(dim=1).values
+        clash = ((ordered[:, 1:] == ordered[:, :-1]).any(dim=1) & ~exhausted).nonzero()[:, 0]
+        if clash.numel():
+            available = mask[clash].clone()
+            sub = d2[clash]
+            picks = []
+            for i in range(k):
+                j = torch.where(available, sub[:, i], inf).argmin(dim=1)
+                picks.append(j)
+                available.scatter_(1, j.unsqueeze(1), False)
+            index[clash] = torch.stack(picks, dim=1)
     # exhausted items: every valid action, in space order (valid actions come first)
     all_idx = torch.arange(k, device=pos.device).expand(bf, k)
     index = torch.where(exhausted.unsqueeze(1), all_idx, index)

@@ -262,8 +262,8 @@ class _Crops:
         zero_slot: ``Hc Wc``.
     """
 
-    gain_free: torch.Tensor
-    gain_occ: torch.Tensor
+    gain_free: torch.Tensor | None
+    gain_occ: torch.Tensor | None
     gain_seen: torch.Tensor | None
     blocked: torch.Tensor | None
     prob: torch.Tensor | None
@@ -273,9 +273,13 @@ class _Crops:
 
 def _crops(
     lo: torch.Tensor, rows: torch.Tensor, cols: torch.Tensor, k: int, sensor: RangeSensor,
-    model: str,
+    model: str, seen_only: bool = False,
 ) -> tuple[_Crops, torch.Tensor]:  # fmt: skip
     """Crop `Bf x H x W` log-odds around the cells `Bf x n` (rows, cols) of the poses.
+
+    With ``seen_only`` (the deterministic model from cell centres) only ``blocked`` and
+    ``gain_seen`` are computed (``gain_free`` / ``gain_occ`` are None): two entropy
+    evaluations of the crop instead of three.
 
     Returns:
         The :class:`_Crops` and the `Bf x n` flat index of each pose's cell in its crop.
@@ -290,13 +294,23 @@ def _crops(
     inside = ((rr >= 0) & (rr < h)).unsqueeze(2) & ((cc >= 0) & (cc < w)).unsqueeze(1)
     idx = rr.clamp(0, h - 1).unsqueeze(2) * w + cc.clamp(0, w - 1).unsqueeze(1)  # Bf x Hc x Wc
     crop = torch.gather(lo.reshape(bf, h * w), 1, idx.reshape(bf, -1)).reshape(bf, hc, wc)
-    g_free, g_occ = observation_gains(OccupancyGrid.trusted(crop, 1.0, (0.0, 0.0)), sensor)
 
     def flat(x: torch.Tensor) -> torch.Tensor:
         x = torch.where(inside, x, torch.zeros((), dtype=x.dtype, device=x.device))
         return torch.cat((x.reshape(bf, -1), x.new_zeros(bf, 1)), dim=1)
 
-    blocked = prob = seen = None
+    blocked = prob = seen = g_free = g_occ = None
+    if model == "deterministic" and seen_only:
+        # what a beam reaching the cell observes: occupied where it stops, else free
+        stops = crop > sensor.logodds_threshold
+        hit, miss = crop.new_tensor(sensor.logodds_hit), crop.new_tensor(sensor.logodds_miss)
+        inc = torch.where(stops, hit, miss)
+        lo_min, lo_max = sensor.logodds_min, sensor.logodds_max
+        g = binary_entropy(crop) - binary_entropy((crop + inc).clamp(lo_min, lo_max))
+        return _Crops(None, None, flat(g), flat(stops.to(torch.uint8)), None, wc, hc * wc), (
+            (rows - r_lo.unsqueeze(1)) * wc + (cols - c_lo.unsqueeze(1))
+        )
+    g_free, g_occ = observation_gains(OccupancyGrid.trusted(crop, 1.0, (0.0, 0.0)), sensor)
     if model == "deterministic":
         stops = crop > sensor.logodds_threshold
         blocked = flat(stops.to(torch.uint8))
@@ -363,9 +377,10 @@ def _predict(grid: OccupancyGrid, poses: torch.Tensor, sensor: RangeSensor, mode
     p = poses.reshape(bf, n, 2)
     gx, gy = grid_coordinates(p, res, origin)
     rows, cols = torch.floor(gy).long(), torch.floor(gx).long()
-    maps, start = _crops(lo, rows, cols, k, sensor, model)
+    centred = centred_offset(p, res, origin) is not None
+    maps, start = _crops(lo, rows, cols, k, sensor, model, seen_only=centred)
     out = []
-    if centred_offset(p, res, origin) is not None:
+    if centred:
         st = _stencil(sensor, res, lo.dtype, lo.device)
         chunk = max(1, MI_CHUNK_ELEMENTS // max(1, bf * (st.local.numel() + 3 * st.width**2)))
         for i in range(0, n, chunk):
