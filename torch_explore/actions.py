@@ -162,31 +162,42 @@ def _action_space(
     rob = robot.reshape(bf, 2)
     reach = min(radius, sensor.max_range)
     m = math.ceil(reach / res) + 1
-    a = torch.arange(-m, m + 1, device=device)
-    off = torch.stack(torch.meshgrid(a, a, indexing="ij"), dim=-1).reshape(-1, 2)  # A0 x 2
-    off = off[(off != 0).any(dim=-1)]  # not the robot's own cell
-    centred = centred_offset(rob, res, origin) is not None
-    if centred:  # one stencil for every robot: the segments from a centre to the centres
-        off, drow, dcol, on_seg = _sight_stencil(m, reach / res, device)
     rc = world_to_cell(rob, res, origin)  # Bf x 2
-    cells = rc.unsqueeze(1) + off  # Bf x A0 x 2
-    centres = cell_to_world(cells, res, origin, dtype)  # Bf x A0 x 2
-    dist = (centres - rob.unsqueeze(1)).norm(dim=-1)
-    inside = (cells[..., 0] >= 0) & (cells[..., 0] < h) & (cells[..., 1] >= 0) & (cells[..., 1] < w)
-    # believed-free cells in a grid padded by the traversal's reach (pad: not free)
-    free = torch.sigmoid(lo) < free_threshold
-    pad = 2 * m + 2  # > the longest segment in the box (m sqrt 2 cells) plus its crossings
-    wp = w + 2 * pad
-    free_flat = torch.nn.functional.pad(free, (pad, pad, pad, pad), value=False).reshape(bf, -1)
-    flat = (cells[..., 0] + pad) * wp + (cells[..., 1] + pad)  # Bf x A0, within the pad
-    ok = inside & (dist <= reach + 1e-9 * res) & torch.gather(free_flat, 1, flat)
-    # line of sight: every cell the segment robot -> centre enters before its end is free
-    if centred:
-        start = (rc[:, 0] + pad) * wp + (rc[:, 1] + pad)  # Bf
-        idx = start[:, None, None] + (drow * wp + dcol)  # Bf x A0 x L
-        seen = torch.gather(free_flat, 1, idx.reshape(bf, -1)).reshape(idx.shape)
-        ok &= (seen | ~on_seg).all(dim=-1)
+    if centred_offset(rob, res, origin) is not None:
+        # one stencil for every robot (segments from a centre to the centres), read in a
+        # (2m + 1)^2 window of the belief around each robot, which holds every cell it names
+        st = _sight_stencil(m, reach / res, device)
+        span = torch.arange(-m, m + 1, device=device)
+        rows, cols = rc[:, 0:1] + span, rc[:, 1:2] + span  # Bf x Ww
+        in_win = ((rows >= 0) & (rows < h)).unsqueeze(2) & ((cols >= 0) & (cols < w)).unsqueeze(1)
+        at = rows.clamp(0, h - 1).unsqueeze(2) * w + cols.clamp(0, w - 1).unsqueeze(1)
+        crop = torch.gather(lo.reshape(bf, h * w), 1, at.reshape(bf, -1))
+        free_w = (torch.sigmoid(crop) < free_threshold) & in_win.reshape(bf, -1)  # outside: not
+        off = st.offsets
+        cells = rc.unsqueeze(1) + off  # Bf x A0 x 2
+        centres = cell_to_world(cells, res, origin, dtype)  # Bf x A0 x 2
+        dist = (centres - rob.unsqueeze(1)).norm(dim=-1)
+        ok = (dist <= reach + 1e-9 * res) & free_w[:, st.target]
+        seen = free_w[:, st.path.reshape(-1)].reshape(bf, *st.path.shape)
+        ok &= (seen | ~st.on_seg).all(dim=-1)  # line of sight
     else:
+        a = torch.arange(-m, m + 1, device=device)
+        off = torch.stack(torch.meshgrid(a, a, indexing="ij"), dim=-1).reshape(-1, 2)  # A0 x 2
+        off = off[(off != 0).any(dim=-1)]  # not the robot's own cell
+        cells = rc.unsqueeze(1) + off  # Bf x A0 x 2
+        centres = cell_to_world(cells, res, origin, dtype)  # Bf x A0 x 2
+        dist = (centres - rob.unsqueeze(1)).norm(dim=-1)
+        r, c = cells[..., 0], cells[..., 1]
+        inside = (r >= 0) & (r < h) & (c >= 0) & (c < w)
+        # believed-free cells in a grid padded by the traversal's reach (pad: not free)
+        free = torch.sigmoid(lo) < free_threshold
+        pad = 2 * m + 2  # > the longest segment in the box (m sqrt 2 cells) plus its crossings
+        wp = w + 2 * pad
+        free_flat = torch.nn.functional.pad(free, (pad, pad, pad, pad), value=False)
+        free_flat = free_flat.reshape(bf, -1)
+        flat = (r + pad) * wp + (c + pad)  # Bf x A0, within the pad
+        ok = inside & (dist <= reach + 1e-9 * res) & torch.gather(free_flat, 1, flat)
+        # line of sight: every cell the segment robot -> centre enters before its end is free
         tr, lengths = traverse_segments(rob, centres, res, origin)
         _, idx_x, idx_y = tr.flat_index(wp, pad)  # Bf x 1 x A0 x K
         for t, idx in ((tr.tx, idx_x), (tr.ty, idx_y)):
@@ -212,23 +223,36 @@ def _action_space(
     )
 
 
+@dataclass(frozen=True, eq=False)
+class _SightStencil:
+    """Segments from a cell centre to the nearby cell centres, in a ``(2m+1)^2`` window.
+
+    Attributes:
+        offsets: `A x 2` int64 ``(row, col)`` offsets of the candidate cells (row-major,
+            without the centre).
+        target: `A` flat window index of each candidate cell.
+        path: `A x 2K` flat window index of every crossing of each segment (the centre cell
+            where not on the segment).
+        on_seg: `A x 2K` bool: the crossing lies on the segment, before its end.
+    """
+
+    offsets: torch.Tensor
+    target: torch.Tensor
+    path: torch.Tensor
+    on_seg: torch.Tensor
+
+
 @functools.lru_cache(maxsize=16)
-def _sight_stencil(
-    m: int, reach_cells: float, device: torch.device
-) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor, torch.Tensor]:
+def _sight_stencil(m: int, reach_cells: float, device: torch.device) -> _SightStencil:
     """The cells each segment from a cell centre to a nearby cell centre enters.
 
-    The offsets are those of the ``(2m + 1)^2`` box (row-major, without the centre) within
-    ``reach_cells`` (plus a margin for robots up to :data:`CENTRE_TOLERANCE` off the centre;
-    the caller applies the exact distance test). The traversal is computed once, exactly, in
-    cell units (the start at ``(0.5, 0.5)``, directions from the integer offsets), so it is the
-    same for every robot position: a segment through an exact grid corner (the diagonals) goes
-    straight into the diagonal cell, as every traversal does.
-
-    Returns:
-        ``(off, drow, dcol, on_seg)``: the `A x 2` int64 offsets ``(row, col)``, the `A x 2K`
-        int64 row / column offsets from the start cell of every crossing, and bool True where
-        the crossing lies on the segment (before its end).
+    The candidates are the offsets of the ``(2m + 1)^2`` box within ``reach_cells`` (plus a
+    margin for robots up to :data:`CENTRE_TOLERANCE` off the centre; the caller applies the
+    exact distance test). The traversal is computed once, exactly, in cell units (the start at
+    ``(0.5, 0.5)``, directions from the integer offsets), so it is the same for every robot
+    position: a segment through an exact grid corner (the diagonals) goes straight into the
+    diagonal cell, as every traversal does. A segment stays within the box of its end points,
+    so every cell lies in the window.
     """
     a = torch.arange(-m, m + 1)
     off = torch.stack(torch.meshgrid(a, a, indexing="ij"), dim=-1).reshape(-1, 2)
@@ -243,9 +267,10 @@ def _sight_stencil(
     drow = torch.cat((tr.drow_x, tr.drow_y), dim=-1)[0]  # A x 2K
     dcol = torch.cat((tr.dcol_x, tr.dcol_y), dim=-1)[0]
     on_seg = torch.cat((tr.tx, tr.ty), dim=-1)[0] < length.unsqueeze(-1)
-    drow = torch.where(on_seg, drow, 0)
-    dcol = torch.where(on_seg, dcol, 0)
-    return off.to(device), drow.to(device), dcol.to(device), on_seg.to(device)
+    ww = 2 * m + 1
+    path = torch.where(on_seg, (drow + m) * ww + (dcol + m), m * ww + m)
+    target = (off[:, 0] + m) * ww + (off[:, 1] + m)
+    return _SightStencil(off.to(device), target.to(device), path.to(device), on_seg.to(device))
 
 
 _SOBOL_BITS = torch.quasirandom.SobolEngine.MAXBIT
