@@ -1,6 +1,10 @@
-"""Ray casting: ``cast_rays`` for 300 poses x 360 beams on a 640 x 480 dungeon floor plan.
+"""Ray casting: 300 poses x 360 beams on a 640 x 480 dungeon floor plan, and range_libc.
 
-0.05 m cells, 1 m range, poses at random free cell centres of ``shared/maps/dungeon/train_1.png``.
+0.05 m cells, 1 m range, poses at random free cell centres of ``shared/maps/dungeon/train_1.png``
+(and the same poses moved off their centres). ``cast_rays`` (the full traversal of every beam)
+and :class:`~torch_explore.RayCaster` (exact jumps over precomputed free rectangles, built once
+per map, as range_libc's casters are) are timed on the same rays as range_libc's ray marching
+and Bresenham casters.
 """
 
 from __future__ import annotations
@@ -8,6 +12,7 @@ from __future__ import annotations
 import importlib
 import subprocess
 import sys
+import time
 from pathlib import Path
 
 import numpy as np
@@ -42,7 +47,9 @@ def range_libc():
         return None
 
 
-def peer_rows(gmap, poses, sensor, ours_ms: float, ours_ranges: torch.Tensor) -> list[Row]:
+def peer_rows(
+    gmap, poses, sensor, ours_ms: float, ours_ranges: torch.Tensor, label: str
+) -> list[Row]:
     """range_libc's ray marching and Bresenham casters on the same map, poses and beams."""
     rl = range_libc()
     if rl is None:
@@ -67,7 +74,9 @@ def peer_rows(gmap, poses, sensor, ours_ms: float, ours_ranges: torch.Tensor) ->
         target = "-"
         if name == "ray marching":
             target = f"<= 1.0x ({'met' if ours_ms <= ms else 'missed'})"
-        rows.append(Row(f"cast_rays vs range_libc {name}, same 300 x 360 rays", ours_ms,
+            if label == "cast_rays":
+                target = "-"  # the target applies to the fastest caster
+        rows.append(Row(f"{label} vs range_libc {name}, same 300 x 360 rays", ours_ms,
                         f"range_libc {name} (C++)", ms, target,
                         f"{100 * agree:.2f} % of ranges within one cell of ours"))  # fmt: skip
     return rows
@@ -97,8 +106,36 @@ def run() -> list[Row]:
                     note=f"{300 * 360 / ms / 1e3:.2f} M rays/s",
                 )
             )
-    ours_ranges = te.cast_rays(gmap.occupied, centres + jitter, sensor, 0.05)
-    return rows + peer_rows(gmap, centres + jitter, sensor, rows[2].ours_ms, ours_ranges)
+    t0 = time.perf_counter()
+    caster = te.RayCaster(gmap.occupied, sensor, 0.05)
+    build_ms = (time.perf_counter() - t0) * 1e3
+    cont = centres + jitter
+    exact = torch.equal(caster.cast(cont), te.cast_rays(gmap.occupied, cont, sensor, 0.05))
+    rows.append(
+        Row(
+            "RayCaster construction (clearance tables), dungeon train_1 640x480",
+            build_ms,
+            note=f"{caster.table_bytes / 2**20:.1f} MB of tables",
+        )
+    )
+    for kind, poses in (("cell centres", centres), ("continuous", cont)):
+        for dtype in (torch.float32, torch.float64):
+            p = poses.to(dtype)
+            ms = time_call(lambda p=p: caster.cast(p), repeats=30)
+            rows.append(
+                Row(
+                    f"RayCaster.cast, 300 poses x 360 beams, dungeon train_1, {kind}, {dtype}",
+                    ms,
+                    note=f"{300 * 360 / ms / 1e3:.2f} M rays/s; equal to cast_rays: {exact}",
+                )
+            )
+    cast_ms = rows[-2].ours_ms  # continuous, float32
+    ours_ranges = te.cast_rays(gmap.occupied, cont, sensor, 0.05)
+    return (
+        rows
+        + peer_rows(gmap, cont, sensor, cast_ms, caster.cast(cont), "RayCaster.cast")
+        + peer_rows(gmap, cont, sensor, rows[2].ours_ms, ours_ranges, "cast_rays")
+    )
 
 
 if __name__ == "__main__":

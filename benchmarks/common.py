@@ -25,6 +25,7 @@ class Row:
     peer_ms: float | None = None
     target: str = "-"
     note: str = ""
+    unit: str = "ms"  # what ``ours_ms`` holds when it is not a time (e.g. "MB")
 
     @property
     def ratio(self) -> str:

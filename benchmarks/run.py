@@ -8,13 +8,16 @@ from pathlib import Path
 HERE = Path(__file__).resolve().parent
 sys.path.insert(0, str(HERE))
 
+import bench_experiment  # noqa: E402
 import bench_explorer  # noqa: E402
 import bench_information  # noqa: E402
 import bench_models  # noqa: E402
 import bench_raycast  # noqa: E402
+import bench_scaling  # noqa: E402
 from common import machine  # noqa: E402
 
-MODULES = [bench_raycast, bench_information, bench_models, bench_explorer]
+MODULES = [bench_raycast, bench_information, bench_scaling, bench_models, bench_explorer,
+           bench_experiment]  # fmt: skip
 
 
 def main() -> None:
@@ -27,14 +30,14 @@ def main() -> None:
         "",
         f"**Machine:** {machine()}",
         "",
-        "| figure | ours (ms) | peer | peer (ms) | ratio | target | note |",
+        "| figure | ours (ms, unless marked) | peer | peer (ms) | ratio | target | note |",
         "|---|---:|---|---:|---:|---|---|",
     ]
     for r in rows:
         peer_ms = "-" if r.peer_ms is None else f"{r.peer_ms:.2f}"
+        ours = f"{r.ours_ms:.2f}" if r.unit == "ms" else f"{r.ours_ms:.1f} {r.unit}"
         lines.append(
-            f"| {r.figure} | {r.ours_ms:.2f} | {r.peer} | {peer_ms} | {r.ratio} | {r.target} "
-            f"| {r.note} |"
+            f"| {r.figure} | {ours} | {r.peer} | {peer_ms} | {r.ratio} | {r.target} | {r.note} |"
         )
     notes = HERE / "NOTES.md"
     if notes.exists():

@@ -178,6 +178,11 @@ class RayCaster:
         self._itype = torch.int64 if big else torch.int32
 
     @property
+    def table_bytes(self) -> int:
+        """Memory held by the clearance tables, in bytes."""
+        return self._clearance.numel() * self._clearance.element_size()
+
+    @property
     def device(self) -> torch.device:
         """Where the tables (and the casts) live."""
         return self._clearance.device
