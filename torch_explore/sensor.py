@@ -467,9 +467,10 @@ def centred_offset(
     """
     if poses.numel() == 0:
         return None
-    gx, gy = grid_coordinates(poses, resolution, origin)
-    off = torch.maximum((gx - torch.floor(gx) - 0.5).abs(), (gy - torch.floor(gy) - 0.5).abs())
-    return (0.5, 0.5) if bool((off <= CENTRE_TOLERANCE).all()) else None
+    # both axes at once; the same values as grid_coordinates ((p - o) * (1 / res))
+    g = (poses - poses.new_tensor(origin)) * (1.0 / float(resolution))
+    off = float((g - torch.floor(g) - 0.5).abs().amax())
+    return (0.5, 0.5) if off <= CENTRE_TOLERANCE else None
 
 
 def endpoint_offsets(

@@ -104,7 +104,11 @@ def _choose(config, grid, space, sample, mi_s, hp):
         else:
             model = SVRSurrogate(hp.gp, hp.svr_C, hp.svr_epsilon)
         X = sample.positions.double()
-        pred, _ = model.fit(X, mi_s.double(), sample.mask).predict(space.positions.double())
+        fitted = model.fit(X, mi_s.double(), sample.mask)
+        if isinstance(fitted, GPSurrogate):
+            pred, _ = fitted.predict(space.positions.double(), variance=False)
+        else:
+            pred, _ = fitted.predict(space.positions.double())
         pred = pred.to(mi_s.dtype)
         if pred.shape[-1]:  # a sampled action keeps its computed value
             keep = torch.where(sample.mask, mi_s, torch.gather(pred, 1, sample.index))

@@ -77,6 +77,10 @@ class TestGP:
         m1, v1 = GPSurrogate(hp, backend).fit(X[0], y[0]).predict(Xs[0])
         torch.testing.assert_close(m1, mean[0], rtol=1e-6, atol=1e-6)
         torch.testing.assert_close(v1, var[0], rtol=1e-6, atol=1e-6)
+        # the mean alone (what the explorer asks for) is the same mean
+        m_only, none = GPSurrogate(hp, backend).fit(X, y).predict(Xs, variance=False)
+        assert none is None
+        assert torch.equal(m_only, mean)
 
     def test_gpytorch_module_is_reused(self):
         hp = MaternHyperparameters()

@@ -189,11 +189,15 @@ class GPSurrogate:
         self._fitted = (X,)
 
     # ------------------------------------------------------------------ predict
-    def predict(self, Xs: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+    def predict(
+        self, Xs: torch.Tensor, variance: bool = True
+    ) -> tuple[torch.Tensor, torch.Tensor | None]:
         """Posterior mean and variance of the latent MI (eqs. 4 and 5, diagonal).
 
         Args:
             Xs: `*B x m x 2` query positions in metres (the action space).
+            variance: compute the variance (False: only the mean, the variance is None; the
+                explorer needs only the mean, and the triangular solve is most of the cost).
 
         Returns:
             ``(mean, variance)``, each `*B x m`; the variance excludes the noise and is >= 0.
@@ -220,10 +224,12 @@ class GPSurrogate:
                 gpytorch.settings.skip_posterior_variances(False),
             ):
                 post = self._model(Xs)
-                return post.mean, post.variance.clamp_min(0.0)
+                return post.mean, post.variance.clamp_min(0.0) if variance else None
         _, m, L, alpha = self._fitted
         Ks = matern_kernel(X, Xs, hp.nu, hp.lengthscale, hp.outputscale) * m.unsqueeze(-1)
         mean = hp.mean + (Ks * alpha).sum(dim=-2)
+        if not variance:
+            return mean, None
         v = torch.linalg.solve_triangular(L, Ks, upper=False)
         var = (hp.outputscale - v.pow(2).sum(dim=-2)).clamp_min(0.0)
         return mean, var
