@@ -102,7 +102,7 @@ def run() -> list[Row]:
                 Row(
                     f"cast_rays, 300 poses x 360 beams, dungeon train_1 640x480, {kind}, {dtype}",
                     ms,
-                    target="<= range_libc ray marching (issue 7)",
+                    target="-",
                     note=f"{300 * 360 / ms / 1e3:.2f} M rays/s",
                 )
             )
