@@ -13,7 +13,12 @@ from hypothesis import strategies as st
 from reference import ref_cast
 
 import torch_explore as te
-from torch_explore.raycaster import CLEARANCE_SHAPES, clearance_tables
+from torch_explore.raycaster import (
+    CLEARANCE_SHAPES,
+    _beam_constants,
+    _select_columns,
+    clearance_tables,
+)
 
 
 def brute_clearance(blocked: np.ndarray, cap: int) -> np.ndarray:
@@ -146,6 +151,64 @@ class TestRayCaster:
         assert torch.equal(caster.cast(poses), full)
         monkeypatch.setattr("torch_explore.raycaster.COMPACT", 10**9)  # never
         assert torch.equal(caster.cast(poses), full)
+
+    @pytest.mark.parametrize("dtype", [torch.float32, torch.float64])
+    @pytest.mark.parametrize("density", [0.0, 0.002, 0.01, 0.03])
+    def test_sparse_maps_where_most_sectors_are_answered_at_once(self, density, dtype):
+        # open space: most (pose, sector) rows are settled from the pose's cell, the rest are
+        # marched; rectangles that just reach max_range are the critical case
+        h, w, res = 90, 110, 0.05
+        occ = random_map(h, w, density, 21)
+        poses = random_poses(60, h, w, res, 22).to(dtype)
+        sensor = te.RangeSensor()
+        got = te.RayCaster(occ, sensor, res).cast(poses)
+        assert torch.equal(got, te.cast_rays(occ, poses, sensor, res))
+
+    @pytest.mark.parametrize("dtype", [torch.float32, torch.float64])
+    @pytest.mark.parametrize(("num_beams", "max_range", "res"), [(360, 1.0, 0.05), (90, 0.7, 0.1)])
+    def test_first_jump_needs_are_exact_bounds(self, num_beams, max_range, res, dtype):
+        # per sector and table, the least value 1 + E at a pose's cell that ends every beam
+        # of the sector starting in that table in its first jump, whatever its offset in the
+        # cell, by the jump's own arithmetic: t = min_axis (max(mul E, 1) - 1 + first) dl
+        sensor = te.RangeSensor(num_beams=num_beams, max_range=max_range)
+        tables = 4 * len(CLEARANCE_SHAPES)
+        beams = _beam_constants(sensor, res, 50, tables, dtype, torch.device("cpu"), torch.int32)
+        s = beams.need_table.shape[0]
+        dl = beams.sector_f[0:2].reshape(2, -1)
+        mul = beams.sector_f[2:4].reshape(2, -1)
+        table = beams.sector_i[2].reshape(-1)
+        cap = sensor.max_crossings(res) + 1
+        lim = torch.tensor(max_range, dtype=dtype)
+
+        def t_first(b, e, first):
+            k = (mul[:, b] * e).clamp(min=1) - 1
+            return ((k + first) * dl[:, b]).min()
+
+        want = {}
+        for b in range(num_beams):
+            cap_e = -(-cap // int(mul[:, b].max()))
+            e_need = next((e for e in range(cap_e + 1) if t_first(b, e, 0.0) >= lim), 255)
+            if e_need < 255:  # one less is not enough from the cell's edge
+                assert e_need == 0 or t_first(b, e_need - 1, 0.0) < lim
+                for first in (0.37, 1.0):
+                    assert t_first(b, e_need, first) >= lim
+            key = (b // (num_beams // s), int(table[b]))
+            want[key] = max(want.get(key, 0), e_need + 1)
+        got = {
+            (i, int(t)): int(v)
+            for i in range(s)
+            for t, v in zip(beams.need_table[i], beams.need_value[i], strict=True)
+            if v > 0
+        }
+        assert got == want
+
+    def test_select_columns_is_bit_exact(self):
+        g = torch.Generator().manual_seed(0)
+        for dtype, lo, hi in ((torch.int32, -(2**31), 2**31 - 1), (torch.int64, -(2**62), 2**62)):
+            x = torch.randint(lo, hi, (4, 500), generator=g, dtype=dtype)
+            x[0, :4] = torch.tensor([-1, -12, 2**20 * 7, 0], dtype=dtype)  # NaN bit patterns
+            keep = torch.randperm(500, generator=g)[:123].sort().values
+            assert torch.equal(_select_columns(x, keep), x.index_select(1, keep))
 
     def test_empty_pose_set(self):
         caster = te.RayCaster(torch.zeros(10, 10, dtype=torch.bool), te.RangeSensor(), 0.05)

@@ -1,22 +1,25 @@
-"""Exact ray casting that skips free space: a precomputed quadrant clearance map.
+"""Exact ray casting that skips free space: precomputed free-rectangle clearance tables.
 
 :func:`~torch_explore.sensor.cast_rays` materialises every boundary crossing a beam could make
 (``2K`` per beam) and takes the first blocked one. Most of that work is wasted: in open space a
 beam crosses twenty free cells to return ``max_range``. :class:`RayCaster` precomputes, for each
-cell and each of the four quadrants of directions, the *clearance* ``D``: the side of the
-largest square of free cells that has this cell as its corner and extends towards that quadrant
-(``D = 0`` in a blocking cell). A beam heading into that quadrant cannot leave the square before
-it crosses ``D - 1`` further cell boundaries on some axis, so it jumps straight to the first
-crossing that leaves the square, looks up the clearance of the cell it enters there, and repeats;
-it stops when it enters a blocking cell (``D = 0``) or passes ``max_range``.
+cell, each of the four quadrants of directions and each rectangle shape of
+:data:`CLEARANCE_SHAPES` (squares, and 4:1 rectangles along x and along y), the *clearance*
+``E``: the size of the largest free rectangle of that shape that has this cell as its corner and
+extends towards that quadrant (stored as ``1 + E``, 0 in a blocking cell). A beam cannot leave
+the rectangle before it crosses ``aspect * E - 1`` further boundaries along the rectangle's
+long axis or ``E - 1`` along its short one, so it jumps straight to the first crossing that
+leaves the rectangle, looks up the clearance of the cell it enters there, and repeats; it stops
+when it enters a blocking cell or passes ``max_range``.
 
 This is ray marching on a distance transform (range_libc's method) made exact: every jump
 ends on a true boundary crossing, computed with the same floating-point expressions as
 :func:`~torch_explore.sensor.traverse_beams`, and only cells proven free are skipped. The ranges
 are bit-identical to :func:`~torch_explore.sensor.cast_rays` (tested on random maps and poses,
-float32 and float64). All beams advance in lockstep as tensor operations; beams that finish are
-dropped from the working set, and the last few (beams grazing walls, which advance one cell per
-jump) are finished with the full traversal in one shot.
+float32 and float64). Before any beam moves, each pose's sectors of consecutive beams whose
+first rectangles already reach past ``max_range`` are answered from the pose's own cell (most
+of them, in open space); the other beams advance in lockstep as tensor operations, and beams
+that stop are dropped from the working set as it thins out.
 """
 
 from __future__ import annotations
@@ -48,6 +51,17 @@ CAST_CHUNK_RAYS = 1 << 18
 #: The working set of marching beams is compacted when fewer than 1 / COMPACT of it are left
 #: (gathers cost ~10x an elementwise op here; 4 beat 2 and 8 on the benchmark).
 COMPACT = 4
+
+#: Beams are cut into at most this many sectors of equal size (consecutive beams); a sector
+#: whose beams all reach ``max_range`` in their first jump from a pose is not marched.
+SECTORS = 16
+
+#: Added per unit of table value to a beam's distance: only entering a blocking cell (value 0)
+#: can lower its hit distance (finite in float32 for values up to 255).
+_BIG = 1e30
+
+#: Rows of the floating marching state (see RayCaster._jump).
+_STATE_F = 10
 
 
 def _rectangle_clearance(blocked: torch.Tensor, cap: int, aspect: int) -> torch.Tensor:
@@ -248,139 +262,139 @@ class RayCaster:
         """`P x R` ranges for `P x 2` poses, each against map ``maps[p]``."""
         dtype, device, itype = poses.dtype, poses.device, self._itype
         res, k, wp, cells = self.resolution, self._pad, self._width, self._cells
-        max_range = self.sensor.max_range
+        max_range, nt = self.sensor.max_range, self._tables
+        beams = _beam_constants(self.sensor, res, wp, nt, dtype, device, itype)
         gx, gy = grid_coordinates(poses, res, self.origin)  # P
         c0, r0 = torch.floor(gx), torch.floor(gy)
         if centred_offset(poses, res, self.origin) is not None:  # as every caster does
             gx, gy = c0 + 0.5, r0 + 0.5
-        fx, fy = (gx - c0).unsqueeze(1), (gy - r0).unsqueeze(1)  # P x 1
+        frac = torch.stack((gx - c0, gy - r0))  # 2 x P, offset within the cell
         local = (r0.to(torch.int64) + k) * wp + (c0.to(torch.int64) + k)  # P, in a padded map
-        beams = _beam_constants(self.sensor, res, wp, self._tables, dtype, device, itype)
-        dx, dy = beams.dx, beams.dy
-        # every beam's start in the clearance tables (map, table, cell): P x R
-        base = ((maps * cells + local) * self._tables).to(itype)
-        start = base.unsqueeze(1) + beams.table_offset
-        # the first boundary ahead on each axis, in cells, as traverse_beams computes it
-        first_x = torch.where(dx > 0, 1.0 - fx, torch.where(dx < 0, fx, 1.0))  # P x R
-        first_y = torch.where(dy > 0, 1.0 - fy, torch.where(dy < 0, fy, 1.0))
-        v0 = self._clearance.index_select(0, start.view(-1)).view(start.shape).to(dtype)
-        # the first jump of every beam at once (broadcasting, no gathers)
-        state = (first_x, first_y, *beams.per_beam, start)
-        zero = torch.zeros_like(v0)
-        nx, ny, v, t = self._jump(state, zero, zero, v0)
-        go = (t < max_range).logical_and_(v0 > 0)
-        blocked = v == 0
-        ranges = torch.where(v0 == 0, 0.0, torch.where(blocked & go, t, max_range)).to(dtype)
-        ids = (go & ~blocked).view(-1).nonzero().squeeze(1)
-        if ids.numel():  # the beams still marching, compacted
-            beam = ids % dx.shape[0]
-            state_f = torch.stack(
-                [u.reshape(-1).index_select(0, ids) for u in (first_x, first_y)]
-                + [u.index_select(0, beam) for u in beams.per_beam[:6]]
-            )
-            state_i = torch.stack(
-                (
-                    beams.step_x.index_select(0, beam),
-                    beams.step_y.index_select(0, beam),
-                    start.view(-1).index_select(0, ids),
-                    ids.to(itype),
-                )
-            )
-            counts = (u.view(-1).index_select(0, ids) for u in (nx, ny, v))
-            self._march(state_f, state_i, *counts, ranges.view(-1))
+        base = ((maps * cells + local) * nt).to(itype)  # each pose's cell in the tables
+        # a sector whose beams all leave the pose's cell through free rectangles that reach
+        # past max_range returns max_range, a pose in a blocking cell 0: only the other
+        # (pose, sector) rows are marched
+        value = self._clearance.index_select(0, (base.unsqueeze(1) + beams.within_tables).view(-1))
+        value = value.view(-1, nt).t().contiguous()  # T x P, the pose's cell in every table
+        far = value.index_select(0, beams.need_table.view(-1)).view(*beams.need_table.shape, -1)
+        short = (far < beams.need_value.unsqueeze(-1)).any(1)  # S x P
+        inside = value[0] > 0  # P, the pose's cell is free
+        s, g = beams.need_table.shape[0], self.sensor.num_beams // beams.need_table.shape[0]
+        ranges = inside.to(dtype).mul_(max_range).unsqueeze(1).expand(-1, s * g).contiguous()
+        sector, pose = short.logical_and_(inside).nonzero().unbind(1)  # L rows
+        if sector.numel() == 0:
+            return ranges
+        rows = pose * s + sector
+        lg = (rows.shape[0], g)
+        # the marching state of every beam of these rows, floats (F) and integers (I); see
+        # _jump. Beams stay in lockstep; the working set is compacted as they stop.
+        state_f = torch.empty(_STATE_F, *lg, dtype=dtype, device=device)
+        torch.addcmul(
+            beams.first_bias.index_select(1, sector),
+            frac.index_select(1, pose).unsqueeze(-1),
+            beams.first_sign.index_select(1, sector),
+            out=state_f[0:2],
+        )
+        torch.index_select(beams.sector_f, 1, sector, out=state_f[2:6])
+        state_f[6:8].zero_()
+        state_f[9].fill_(max_range)
+        state_i = torch.empty(4, *lg, dtype=itype, device=device)
+        torch.index_select(beams.sector_i, 1, sector, out=state_i[:3])
+        state_i[2].add_(base.index_select(0, pose).unsqueeze(1))
+        torch.add(rows.to(itype).unsqueeze(1) * g, beams.within, out=state_i[3])
+        state_f, state_i = state_f.view(_STATE_F, -1), state_i.view(4, -1)
+        state_f[8].copy_(self._clearance.index_select(0, state_i[2]))
+        self._march(state_f, state_i, ranges.view(-1))
         return ranges
 
-    def _jump(
-        self,
-        state: tuple[torch.Tensor, ...],
-        nx: torch.Tensor,
-        ny: torch.Tensor,
-        v: torch.Tensor,
-    ) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor, torch.Tensor]:
-        """One jump of every beam out of its free rectangle.
+    def _jump(self, state_f: torch.Tensor, state_i: torch.Tensor) -> torch.Tensor:
+        """One jump of every beam out of its free rectangle, updating its state in place.
 
         Args:
-            state: ``(first_x, first_y, dl_x, dl_y, inv_x, inv_y, mul_x, mul_y, step_x,
-                step_y, start)``, broadcasting: the first boundary ahead (cells), metres per
-                cell, cells per metre, the rectangle's side per unit of ``E`` along each axis,
-                the flat steps of a column and a row, the beam's start in the tables.
-            nx: x crossings passed so far (float, integral).
-            ny: y crossings passed so far.
-            v: the table value of the current cell (``1 + E``; 0 only at blocking cells).
+            state_f: `10 x M` floats: the first boundary ahead on x and y (cells), metres per
+                cell on x and y, the rectangle's side per unit of ``E`` along x and y, the x
+                and y crossings passed so far (integral), the table value of the current
+                cell (``1 + E``; 0 only at blocking cells), and the hit distance so far
+                (updated by :meth:`_march`). The crossings and the table value are updated.
+            state_i: `4 x M` integers: flat steps of a column and a row in the tables, the
+                beam's start in the tables, and its index into the ranges.
 
         Returns:
-            ``(nx, ny, v, t)``: the counts after the jump, the table value of the cell it
-            enters, and the distance ``t`` of the crossing that enters it. For beams whose
-            ``t`` is at or beyond ``max_range``, ``v`` is meaningless.
+            `M` distance ``t`` of the crossing that enters the new cell. For beams whose
+            ``t`` is at or beyond ``max_range``, the new table value is meaningless.
         """
-        first_x, first_y, dl_x, dl_y, inv_x, inv_y, mul_x, mul_y, step_x, step_y, start = state
+        first, dl, mul, n, v = state_f[0:2], state_f[2:4], state_f[4:6], state_f[6:8], state_f[8]
         # the rectangle's sides (at least the cell itself) and the crossing that leaves it:
         # the (n + side - 1)-th on either axis, summed exactly before adding first (as
         # traverse_beams computes (first + k) * dl with one rounding)
-        e = v - 1
-        kx = (e * mul_x).clamp_(min=1).add_(nx).sub_(1)
-        ky = (e * mul_y).clamp_(min=1).add_(ny).sub_(1)
-        t = torch.minimum((first_x + kx).mul_(dl_x), (first_y + ky).mul_(dl_y))
+        kk = (mul * (v - 1)).clamp_(min=1).add_(n).sub_(1)
+        both = kk.add_(first).mul_(dl)
+        t = torch.minimum(both[0], both[1])
         # crossings passed by distance t on each axis: the estimate j = round(t / dl - first)
-        # can only be wrong about crossing j itself, which is compared exactly
-        jx = (t * inv_x).sub_(first_x).round_().clamp_(min=0)
-        nx = jx.add_((first_x + jx).mul_(dl_x) <= t)
-        jy = (t * inv_y).sub_(first_y).round_().clamp_(min=0)
-        ny = jy.add_((first_y + jy).mul_(dl_y) <= t)
-        cell = (step_x * nx.to(start.dtype)).add_(step_y * ny.to(start.dtype)).add_(start)
+        # can only be wrong about crossing j itself, which is compared exactly:
+        # n = j + [(first + j) dl <= t], as sign arithmetic (bool tensors are slow here)
+        j = (t / dl).sub_(first).round_().clamp_(min=0)
+        passed = (first + j).mul_(dl).neg_().add_(t).sign_().add_(1).clamp_(max=1)
+        torch.add(passed, j, out=n)
+        ni = n.to(state_i.dtype)
+        cell = torch.addcmul(state_i[2], state_i[0], ni[0]).addcmul_(state_i[1], ni[1])
         # a beam past max_range may point outside its map: any valid index does, it stops
         cell.clamp_(0, self._clearance.numel() - 1)
-        v = self._clearance.index_select(0, cell.view(-1)).view(cell.shape).to(t.dtype)
-        return nx, ny, v, t
+        v.copy_(self._clearance.index_select(0, cell))
+        return t
 
-    def _march(
-        self,
-        state_f: torch.Tensor,
-        state_i: torch.Tensor,
-        nx: torch.Tensor,
-        ny: torch.Tensor,
-        v: torch.Tensor,
-        ranges: torch.Tensor,
-    ) -> None:
+    def _march(self, state_f: torch.Tensor, state_i: torch.Tensor, ranges: torch.Tensor) -> None:
         """Jump beams through free rectangles until each stops; write ``ranges`` in place.
 
-        ``state_f`` is `8 x M` (first x / y boundary, metres per cell, cells per metre, side
-        multipliers), ``state_i`` `4 x M` (x step, y step, start in the tables, index into
-        ``ranges``); ``nx``, ``ny``, ``v`` as in :meth:`_jump`.
+        ``state_f`` and ``state_i`` are as in :meth:`_jump`, with the hit distance
+        (``state_f[9]``) at ``max_range``.
         """
-        max_range = self.sensor.max_range
-        hit_t = torch.full_like(v, max_range)
-        active = torch.ones_like(v, dtype=torch.bool)
-        # every jump passes at least one crossing: 2K + 1 more jumps end every beam
+        # every jump passes at least one crossing: 2K + 1 jumps end every beam. A beam's t
+        # only grows, so its hit distance is the least t at which it enters a blocking cell
+        # (v = 0), min(hit, t + BIG v), or max_range; it marches on while t < hit.
         for _ in range(2 * self._pad + 1):
-            nx, ny, v, t = self._jump((*state_f, *state_i[:3]), nx, ny, v)
-            go = (t < max_range).logical_and_(active)
-            blocked = v == 0
-            active = go & ~blocked
-            hit_t = torch.where(blocked.logical_and_(go), t, hit_t)
-            left = int(active.sum())
-            if left == 0 or COMPACT * left < active.numel():
-                ranges[state_i[3].to(torch.int64)] = hit_t
+            t = self._jump(state_f, state_i)
+            hit = state_f[9]
+            torch.minimum(hit, torch.add(t, state_f[8], alpha=_BIG), out=hit)
+            alive = t < hit
+            left = int(alive.sum())
+            if left == 0 or COMPACT * left < alive.numel():
+                ranges.scatter_(0, state_i[3].to(torch.int64), hit)  # (index_put is slower)
                 if left == 0:
                     return
-                keep = active.nonzero().squeeze(1)
+                keep = alive.nonzero().squeeze(1)
                 state_f = state_f.index_select(1, keep)
-                state_i = state_i.index_select(1, keep)
-                nx, ny, v, hit_t = (u.index_select(0, keep) for u in (nx, ny, v, hit_t))
-                active = torch.ones_like(v, dtype=torch.bool)
+                state_i = _select_columns(state_i, keep)
         raise AssertionError("ray marching did not finish within 2K + 1 jumps")  # unreachable
+
+
+def _select_columns(state: torch.Tensor, keep: torch.Tensor) -> torch.Tensor:
+    """``state.index_select(1, keep)`` for a 2-D integer tensor, through a float view.
+
+    The copy is the same bit for bit (a gather moves values, it does no arithmetic), and
+    ATen's column gather is several times faster for float32 / float64 than for int32 / int64.
+    """
+    as_float = {torch.int32: torch.float32, torch.int64: torch.float64}[state.dtype]
+    return state.view(as_float).index_select(1, keep).view(state.dtype)
 
 
 @dataclass(frozen=True)
 class _BeamConstants:
-    """Per-beam constants of the marching loop (all `R`)."""
+    """Per-beam constants of the marching loop, by sector: `S` sectors of `G` beams each."""
 
-    dx: torch.Tensor
-    dy: torch.Tensor
-    per_beam: tuple[torch.Tensor, ...]  # dl_x, dl_y, inv_x, inv_y, mul_x, mul_y, step_x, step_y
-    step_x: torch.Tensor
-    step_y: torch.Tensor
-    table_offset: torch.Tensor
+    within_tables: torch.Tensor  # T: 0, 1, ..., T - 1 (the tables of one cell)
+    need_table: torch.Tensor  # S x U: tables the beams of a sector start in (padded with 0)
+    need_value: torch.Tensor  # S x U: least value there that ends all of them in one jump
+    sector_f: torch.Tensor  # 4 x S x G: dl_x, dl_y, mul_x, mul_y
+    first_sign: torch.Tensor  # 2 x S x G: first boundary = bias + sign * (offset in the cell)
+    first_bias: torch.Tensor  # 2 x S x G
+    sector_i: torch.Tensor  # 3 x S x G: step_x, step_y, table offset
+    within: torch.Tensor  # G: position within the sector
+
+
+def _sectors(num_beams: int) -> int:
+    """How many sectors of equal size the beams are cut into (the largest divisor <= 16)."""
+    return max(d for d in range(1, SECTORS + 1) if num_beams % d == 0)
 
 
 @functools.lru_cache(maxsize=64)
@@ -418,9 +432,70 @@ def _beam_constants(
     # flat steps in the cell-major tables (``tables`` values per cell)
     step_x = torch.sign(dx).to(itype) * tables
     step_y = torch.sign(dy).to(itype) * (width * tables)
-    per_beam = (dl_x, dl_y, dx.abs() / res, dy.abs() / res, mul_x, mul_y, step_x, step_y)
     offset = (4 * shape + quadrant).to(itype)
-    return _BeamConstants(dx, dy, per_beam, step_x, step_y, offset)
+    # first boundary ahead: 1 - f ahead of a positive direction, f of a negative one, 1 when
+    # the beam is parallel to the axis (bias + sign * f is exact for signs in {-1, 0, 1})
+    sign = torch.stack((-torch.sign(dx), -torch.sign(dy)))
+    bias = torch.where(sign == 0, 1.0, (sign < 0).to(dtype)).to(dtype)
+    s = _sectors(d.shape[0])
+    g = d.shape[0] // s
+    per_beam = torch.stack((dl_x, dl_y, mul_x, mul_y))
+    need_table, need_value = _first_jump_needs(sensor, res, offset, aspects, per_beam, s)
+    return _BeamConstants(
+        within_tables=torch.arange(tables, device=device, dtype=itype),
+        need_table=need_table,
+        need_value=need_value,
+        sector_f=per_beam.view(4, s, g).contiguous(),
+        first_sign=sign.view(2, s, g).contiguous(),
+        first_bias=bias.view(2, s, g).contiguous(),
+        sector_i=torch.stack((step_x, step_y, offset)).view(3, s, g).contiguous(),
+        within=torch.arange(g, device=device, dtype=itype),
+    )
+
+
+def _first_jump_needs(
+    sensor: RangeSensor,
+    res: float,
+    table: torch.Tensor,
+    aspects: torch.Tensor,
+    per_beam: torch.Tensor,
+    sectors: int,
+) -> tuple[torch.Tensor, torch.Tensor]:
+    """Per sector, the table values at a pose's cell that end all its beams in the first jump.
+
+    A beam starting in a cell of value ``1 + E`` in its table jumps to distance
+    ``t = min_axis (first + max(mul E, 1) - 1) dl`` with ``first >= 0``; rounding is monotone,
+    so ``t >= max_range`` (the beam returns ``max_range``) whenever ``(max(mul E, 1) - 1) dl``,
+    rounded as the jump rounds it, reaches ``max_range`` on both axes. ``E_need`` is the least
+    such ``E`` (within the table's cap).
+
+    Returns:
+        ``(need_table, need_value)``, `S x U` each: for the ``U`` tables a sector's beams
+        start in (padded with table 0 and value 0), the largest ``1 + E_need`` among them
+        (256 where some beam cannot be ended in one jump).
+    """
+    dtype, device = per_beam.dtype, per_beam.device
+    dl, mul = per_beam[0:2], per_beam[2:4]  # 2 x R
+    cap = sensor.max_crossings(res) + 1
+    es = torch.arange(cap + 1, dtype=dtype, device=device)  # candidate E: R x C below
+    kk = (mul.unsqueeze(-1) * es).clamp_(min=1).sub_(1)  # 2 x R x C
+    reach = (kk * dl.unsqueeze(-1) >= torch.tensor(sensor.max_range, dtype=dtype)).all(0)
+    reach &= es <= torch.ceil(cap / aspects.double()).to(dtype).unsqueeze(-1)  # table caps
+    e_need = torch.where(reach.any(-1), reach.to(torch.int64).argmax(-1), 255)
+    value = e_need + 1  # R
+    r = table.shape[0]
+    g = r // sectors
+    tables = int(table.max()) + 1
+    need = torch.zeros(sectors, tables, dtype=torch.int64, device=device)
+    sector = torch.arange(r, device=device) // g
+    flat = sector * tables + table.to(torch.int64)
+    need = need.view(-1).scatter_reduce(0, flat, value, "amax").view(sectors, tables)
+    used = need > 0
+    u = int(used.sum(-1).max())
+    order = used.to(torch.int64).argsort(dim=-1, descending=True, stable=True)[:, :u]  # S x U
+    need_value = need.gather(1, order)
+    need_table = torch.where(need_value > 0, order, 0)
+    return need_table.to(table.dtype), need_value.to(torch.int16)
 
 
 def _aspect_of(shape: torch.Tensor) -> torch.Tensor:
