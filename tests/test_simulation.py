@@ -54,3 +54,30 @@ def test_scanner_small_and_large_batches_agree():
     small = torch.cat([scan(ids[i : i + 4], poses[i : i + 4]) for i in range(0, 40, 4)])
     assert SCAN_CASTER_POSES > 4 and torch.equal(big, small)
     assert torch.equal(big, te.cast_rays(world.occupied, poses, sensor, world.resolution))
+
+
+def test_steps_run_in_inference_mode_but_leave_no_inference_tensors():
+    from torch_explore.actions import _sight_stencil, _sobol_gray
+    from torch_explore.explorer import ExplorationConfig
+    from torch_explore.information import _stencil
+    from torch_explore.simulation import run_trial
+
+    for cache in (_stencil, _sight_stencil, _sobol_gray):
+        cache.cache_clear()  # built afresh inside the run's inference-mode steps
+    world = te.maze(seed=1)
+    cfg = ExplorationConfig(strategy="gp", samples=10, max_steps=4)
+    res = run_trial(world, world.random_free_position(seed=0), cfg, seed=0)
+    assert len(res.steps) == 4
+    assert not res.belief.is_inference()
+    res.belief.add_(0.0)  # in place, outside inference mode
+    sensor = cfg.sensor
+    st = _stencil(sensor, world.resolution, torch.float32, torch.device("cpu"))
+    assert _stencil.cache_info().hits >= 1  # the run's build, not a new one
+    assert not st.local.is_inference() and not st.beams.is_inference()
+    # a cached stencil can be saved for backward by autograd afterwards
+    lo = torch.zeros(1, 50, 50, requires_grad=True)
+    grid = te.OccupancyGrid(lo, world.resolution)
+    poses = te.cell_to_world(torch.tensor([[[20, 20], [30, 25]]]), world.resolution)
+    mi = te.predict_information(grid, poses, sensor)
+    mi.sum().backward()
+    assert lo.grad is not None and bool(torch.isfinite(lo.grad).all())

@@ -17,7 +17,6 @@ all of them are returned and the result says so (``exhausted``).
 
 from __future__ import annotations
 
-import functools
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass
@@ -25,6 +24,7 @@ from typing import Literal
 
 import torch
 
+from torch_explore._caching import tensor_cache
 from torch_explore._checks import check_batch_shape, check_finite, check_tensor
 from torch_explore.exceptions import InvalidDtypeError, InvalidValueError
 from torch_explore.grid import OccupancyGrid, cell_to_world, world_to_cell
@@ -242,7 +242,7 @@ class _SightStencil:
     on_seg: torch.Tensor
 
 
-@functools.lru_cache(maxsize=16)
+@tensor_cache(maxsize=16)
 def _sight_stencil(m: int, reach_cells: float, device: torch.device) -> _SightStencil:
     """The cells each segment from a cell centre to a nearby cell centre enters.
 
@@ -276,7 +276,7 @@ def _sight_stencil(m: int, reach_cells: float, device: torch.device) -> _SightSt
 _SOBOL_BITS = torch.quasirandom.SobolEngine.MAXBIT
 
 
-@functools.lru_cache(maxsize=1)
+@tensor_cache(maxsize=1)
 def _sobol_direction_bits() -> torch.Tensor:
     """`2 x J x J` float bits ``[d, j, J-1-k]`` (reversed) of the 2-D Sobol direction numbers."""
     state = torch.zeros(2, _SOBOL_BITS, dtype=torch.long)
@@ -291,18 +291,12 @@ def _sobol_points(n: int, seeds: Sequence[int], dtype: torch.dtype) -> torch.Ten
     seeds at once: each seed's random bits are drawn as the engine draws them (its shift, then
     its lower-triangular scrambling matrices, from a generator seeded with it); the scrambling
     (a product of bit matrices mod 2) and the points (Gray-code XORs of the direction numbers)
-    are batched bit-matrix products. Constructing 64 engines took ~9 ms per decision step.
+    are batched bit-matrix products. Only the ``J' = bit_length(n - 1)`` direction numbers the
+    first ``n`` points use are scrambled (the engine scrambles all 30 per dimension, ~40 us a
+    seed). Constructing 64 engines took ~9 ms per decision step.
     """
     b, nbit = len(seeds), _SOBOL_BITS
-    if b <= 2:  # the engine itself is faster for one or two seeds
-        return torch.stack(
-            [
-                torch.quasirandom.SobolEngine(2, scramble=True, seed=int(s)).draw(
-                    n, dtype=torch.float64
-                )
-                for s in seeds
-            ]
-        ).to(dtype)
+    used = max(1, (n - 1).bit_length())  # direction numbers j < used
     shift_bits = torch.empty(b, 2, nbit, dtype=torch.long)
     ltm = torch.empty(b, 2, nbit, nbit)
     g = torch.Generator()
@@ -312,21 +306,27 @@ def _sobol_points(n: int, seeds: Sequence[int], dtype: torch.dtype) -> torch.Ten
         torch.randint(2, (2, nbit, nbit), generator=g, out=ltm[i])
     ltm = ltm.tril_()
     ltm.diagonal(0, -2, -1).fill_(1)
-    pow2 = 2 ** torch.arange(nbit)
-    shift = (shift_bits * pow2).sum(-1)  # B x 2
     # bit J-1-p of scrambled direction number j: the parity of row p of the matrix against
     # the direction number's bits, most significant first
-    t = torch.matmul(_sobol_direction_bits(), ltm.transpose(-1, -2))  # B x 2 x J(j) x J(p)
-    state_bits = t.to(torch.int32).bitwise_and_(1).float()
-    # point i is shift XOR the direction numbers at the set bits of gray(i)
-    i = torch.arange(n)
-    gray = ((i ^ (i >> 1)).unsqueeze(-1) >> torch.arange(nbit)) & 1  # n x J
-    x = torch.matmul(gray.float(), state_bits).to(torch.int64).bitwise_and_(1)  # B x 2 x n x J
-    q = (x * pow2.flip(0)).sum(-1) ^ shift.unsqueeze(-1)  # B x 2 x n
-    points = q.transpose(1, 2).double() * 2.0**-nbit
+    bits = _sobol_direction_bits()[:, :used]  # 2 x J' x J
+    state_bits = torch.matmul(bits, ltm.transpose(-1, -2)).remainder_(2)  # B x 2 x J' x J
+    # point i is shift XOR the direction numbers at the set bits of gray(i): its bit J-1-p
+    # is the parity of those numbers' bits p plus the shift's bit J-1-p
+    gray, weights = _sobol_gray(n, used)  # n x J', J
+    x = torch.matmul(gray, state_bits).add_(shift_bits.flip(-1).unsqueeze(2)).remainder_(2)
+    points = torch.matmul(x.double(), weights).transpose(1, 2)  # B x n x 2, exact
     # the engine's first point is the shift through the default dtype (float32)
+    shift = (shift_bits * (2 ** torch.arange(nbit))).sum(-1)  # B x 2
     points[:, 0] = (shift / 2**nbit).double()
     return points.to(dtype)
+
+
+@tensor_cache(maxsize=32)
+def _sobol_gray(n: int, used: int) -> tuple[torch.Tensor, torch.Tensor]:
+    """`n x J'` float bits of the Gray codes of 0..n-1, and the `J` float64 weights 2^(-1-p)."""
+    i = torch.arange(n)
+    gray = ((i ^ (i >> 1)).unsqueeze(-1) >> torch.arange(used)) & 1
+    return gray.float(), 2.0 ** -(1.0 + torch.arange(_SOBOL_BITS, dtype=torch.float64))
 
 
 def sample_actions(space: ActionSpace, n: int, seed: int | Sequence[int]) -> ActionSample:

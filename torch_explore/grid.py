@@ -21,7 +21,6 @@ from torch_explore._checks import (
     check_positive,
     check_tensor,
 )
-from torch_explore._geometry import grid_coordinates
 from torch_explore.exceptions import InvalidValueError
 from torch_explore.sensor import (
     BeamTraversal,
@@ -62,9 +61,9 @@ def world_to_cell(
     Returns:
         `... x 2` int64 tensor of ``(row, col)``; not clipped to any map.
     """
-    gx, gy = grid_coordinates(points, resolution, origin)
-    col, row = torch.floor(gx), torch.floor(gy)
-    return torch.stack((row, col), dim=-1).to(torch.int64)
+    # both axes at once, the same values as grid_coordinates ((p - o) * (1 / res))
+    g = (points - points.new_tensor(origin)).mul_(1.0 / float(resolution))
+    return g.floor_().flip(-1).to(torch.int64)
 
 
 def cell_to_world(
@@ -84,10 +83,9 @@ def cell_to_world(
     Returns:
         `... x 2` tensor of ``(x, y)`` cell centres in metres.
     """
-    c = cells.to(torch.float64)
-    x = origin[0] + (c[..., 1] + 0.5) * resolution
-    y = origin[1] + (c[..., 0] + 0.5) * resolution
-    return torch.stack((x, y), dim=-1).to(dtype)
+    # both axes at once: origin + (cell + 0.5) * resolution in float64, (col, row) order
+    c = cells.flip(-1).to(torch.float64).add_(0.5).mul_(resolution)
+    return c.add_(c.new_tensor(origin)).to(dtype)
 
 
 def binary_entropy(logodds: torch.Tensor) -> torch.Tensor:

@@ -41,6 +41,7 @@ from typing import Literal
 
 import torch
 
+from torch_explore._caching import normal_mode, tensor_cache
 from torch_explore._checks import check_batch_shape, check_finite, check_tensor
 from torch_explore._geometry import grid_coordinates
 from torch_explore.exceptions import InvalidDtypeError, InvalidValueError
@@ -107,6 +108,7 @@ class _Stencil:
     half: int
 
     @functools.cached_property
+    @normal_mode
     def beams(self) -> torch.Tensor:
         """`R x (S-1)`: ``local`` without slot 0 (the pose's own cell), contiguous."""
         return self.local[:, 1:].contiguous()
@@ -117,7 +119,7 @@ class _Stencil:
         return 2 * self.half + 1
 
 
-@functools.lru_cache(maxsize=32)
+@tensor_cache(maxsize=32)
 def _stencil(
     sensor: RangeSensor, resolution: float, dtype: torch.dtype, device: torch.device
 ) -> _Stencil:

@@ -24,12 +24,12 @@ that stop are dropped from the working set as it thins out.
 
 from __future__ import annotations
 
-import functools
 import math
 from dataclasses import dataclass
 
 import torch
 
+from torch_explore._caching import tensor_cache
 from torch_explore._checks import check_finite, check_origin, check_positive, check_tensor
 from torch_explore._geometry import grid_coordinates
 from torch_explore.exceptions import ConfigurationError, InvalidShapeError
@@ -397,7 +397,7 @@ def _sectors(num_beams: int) -> int:
     return max(d for d in range(1, SECTORS + 1) if num_beams % d == 0)
 
 
-@functools.lru_cache(maxsize=64)
+@tensor_cache(maxsize=64)
 def _beam_constants(
     sensor: RangeSensor,
     res: float,

@@ -17,12 +17,12 @@ same. A visited cell is one the beam enters at a distance ``< max_range``.
 
 from __future__ import annotations
 
-import functools
 import math
 from dataclasses import dataclass
 
 import torch
 
+from torch_explore._caching import tensor_cache
 from torch_explore._checks import (
     check_finite,
     check_origin,
@@ -179,7 +179,7 @@ class RangeSensor:
         return math.ceil(self.max_range / resolution) + 1
 
 
-@functools.lru_cache(maxsize=64)
+@tensor_cache(maxsize=64)
 def _beam_directions(n: int, dtype: torch.dtype, device: torch.device) -> torch.Tensor:
     """:meth:`RangeSensor.beam_directions`, computed once per (beams, dtype, device)."""
     if n % 8:
