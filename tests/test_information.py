@@ -200,7 +200,12 @@ class TestStencil:
         fast = te.predict_information(grid, poses, SENSOR, model)
         # force the general path: per-pose traversal at the exact centres
         exact = te.cell_to_world(te.world_to_cell(poses, res, (0, 0)), res, (0, 0), torch.float64)
-        monkeypatch.setattr("torch_explore.information.centred_offset", lambda *a: None)
+        from torch_explore._geometry import cells_and_centred
+
+        monkeypatch.setattr(
+            "torch_explore.information.cells_and_centred",
+            lambda *a: (cells_and_centred(*a)[0], False),
+        )
         slow = te.predict_information(grid, exact, SENSOR, model)
         torch.testing.assert_close(fast, slow, rtol=1e-12, atol=1e-12)
 

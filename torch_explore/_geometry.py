@@ -4,7 +4,11 @@ from __future__ import annotations
 
 import torch
 
-__all__ = ["grid_coordinates"]
+__all__ = ["CENTRE_TOLERANCE", "cells_and_centred", "grid_coordinates"]
+
+#: Poses within this many cells of their cell's centre (on both axes) count as centred: 50 um
+#: at 0.05 m cells, well above float32 rounding of positions of tens of metres.
+CENTRE_TOLERANCE = 1e-3
 
 
 def grid_coordinates(
@@ -19,3 +23,23 @@ def grid_coordinates(
     """
     inv = 1.0 / float(resolution)
     return (points[..., 0] - origin[0]) * inv, (points[..., 1] - origin[1]) * inv
+
+
+def cells_and_centred(
+    points: torch.Tensor, resolution: float, origin: tuple[float, float]
+) -> tuple[torch.Tensor, bool]:
+    """The cells of world points and whether all of them sit at their cells' centres.
+
+    One pass over both axes with the values of :func:`grid_coordinates`, for the hot paths
+    that need both (a few tensor ops instead of a dozen).
+
+    Returns:
+        ``(cells, centred)``: `... x 2` int64 ``(row, col)`` (as
+        :func:`~torch_explore.grid.world_to_cell`), and True when every point lies within
+        :data:`CENTRE_TOLERANCE` cells of its cell's centre on both axes (as
+        :func:`~torch_explore.sensor.centred_offset`; False for no points).
+    """
+    g = (points - points.new_tensor(origin)).mul_(1.0 / float(resolution))
+    low = torch.floor(g)
+    centred = points.numel() > 0 and float((g - low).sub_(0.5).abs_().amax()) <= CENTRE_TOLERANCE
+    return low.flip(-1).to(torch.int64), centred

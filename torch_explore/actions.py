@@ -26,13 +26,13 @@ import torch
 
 from torch_explore._caching import tensor_cache
 from torch_explore._checks import check_batch_shape, check_finite, check_tensor
+from torch_explore._geometry import cells_and_centred
 from torch_explore.exceptions import InvalidDtypeError, InvalidValueError
-from torch_explore.grid import OccupancyGrid, cell_to_world, world_to_cell
+from torch_explore.grid import OccupancyGrid, cell_to_world
 from torch_explore.information import MODELS, _predict
 from torch_explore.sensor import (
     RangeSensor,
     _traverse,
-    centred_offset,
     check_poses_in_map,
     traverse_segments,
 )
@@ -162,15 +162,16 @@ def _action_space(
     rob = robot.reshape(bf, 2)
     reach = min(radius, sensor.max_range)
     m = math.ceil(reach / res) + 1
-    rc = world_to_cell(rob, res, origin)  # Bf x 2
-    if centred_offset(rob, res, origin) is not None:
+    rc, centred = cells_and_centred(rob, res, origin)  # Bf x 2
+    if centred:
         # one stencil for every robot (segments from a centre to the centres), read in a
         # (2m + 1)^2 window of the belief around each robot, which holds every cell it names
         st = _sight_stencil(m, reach / res, device)
         span = torch.arange(-m, m + 1, device=device)
         rows, cols = rc[:, 0:1] + span, rc[:, 1:2] + span  # Bf x Ww
-        in_win = ((rows >= 0) & (rows < h)).unsqueeze(2) & ((cols >= 0) & (cols < w)).unsqueeze(1)
-        at = rows.clamp(0, h - 1).unsqueeze(2) * w + cols.clamp(0, w - 1).unsqueeze(1)
+        rows_in, cols_in = rows.clamp(0, h - 1), cols.clamp(0, w - 1)
+        in_win = (rows_in == rows).unsqueeze(2) & (cols_in == cols).unsqueeze(1)
+        at = rows_in.unsqueeze(2) * w + cols_in.unsqueeze(1)
         crop = torch.gather(lo.reshape(bf, h * w), 1, at.reshape(bf, -1))
         free_w = (torch.sigmoid(crop) < free_threshold) & in_win.reshape(bf, -1)  # outside: not
         off = st.offsets
@@ -179,7 +180,7 @@ def _action_space(
         dist = (centres - rob.unsqueeze(1)).norm(dim=-1)
         ok = (dist <= reach + 1e-9 * res) & free_w[:, st.target]
         seen = free_w[:, st.path.reshape(-1)].reshape(bf, *st.path.shape)
-        ok &= (seen | ~st.on_seg).all(dim=-1)  # line of sight
+        ok &= (seen | st.off_seg).all(dim=-1)  # line of sight
     else:
         a = torch.arange(-m, m + 1, device=device)
         off = torch.stack(torch.meshgrid(a, a, indexing="ij"), dim=-1).reshape(-1, 2)  # A0 x 2
@@ -210,10 +211,8 @@ def _action_space(
     order = order[:, :n_max]
     mask = torch.gather(ok, 1, order)
     cells = torch.gather(cells, 1, order.unsqueeze(-1).expand(-1, -1, 2))
-    positions = torch.gather(centres, 1, order.unsqueeze(-1).expand(-1, -1, 2))
-    home = cell_to_world(rc, res, origin, dtype).unsqueeze(1)
-    positions = torch.where(mask.unsqueeze(-1), positions, home)
-    cells = torch.where(mask.unsqueeze(-1), cells, rc.unsqueeze(1))
+    cells = torch.where(mask.unsqueeze(-1), cells, rc.unsqueeze(1))  # padding: the robot's cell
+    positions = cell_to_world(cells, res, origin, dtype)
     return ActionSpace(
         positions=positions.reshape(*batch, n_max, 2),
         cells=cells.reshape(*batch, n_max, 2),
@@ -234,12 +233,14 @@ class _SightStencil:
         path: `A x 2K` flat window index of every crossing of each segment (the centre cell
             where not on the segment).
         on_seg: `A x 2K` bool: the crossing lies on the segment, before its end.
+        off_seg: `A x 2K` bool, ``~on_seg``.
     """
 
     offsets: torch.Tensor
     target: torch.Tensor
     path: torch.Tensor
     on_seg: torch.Tensor
+    off_seg: torch.Tensor
 
 
 @tensor_cache(maxsize=16)
@@ -270,7 +271,9 @@ def _sight_stencil(m: int, reach_cells: float, device: torch.device) -> _SightSt
     ww = 2 * m + 1
     path = torch.where(on_seg, (drow + m) * ww + (dcol + m), m * ww + m)
     target = (off[:, 0] + m) * ww + (off[:, 1] + m)
-    return _SightStencil(off.to(device), target.to(device), path.to(device), on_seg.to(device))
+    return _SightStencil(
+        off.to(device), target.to(device), path.to(device), on_seg.to(device), ~on_seg.to(device)
+    )
 
 
 _SOBOL_BITS = torch.quasirandom.SobolEngine.MAXBIT
@@ -289,44 +292,43 @@ def _sobol_points(n: int, seeds: Sequence[int], dtype: torch.dtype) -> torch.Ten
 
     Bit-identical to one ``torch.quasirandom.SobolEngine`` per seed (tested), computed for all
     seeds at once: each seed's random bits are drawn as the engine draws them (its shift, then
-    its lower-triangular scrambling matrices, from a generator seeded with it); the scrambling
-    (a product of bit matrices mod 2) and the points (Gray-code XORs of the direction numbers)
-    are batched bit-matrix products. Only the ``J' = bit_length(n - 1)`` direction numbers the
-    first ``n`` points use are scrambled (the engine scrambles all 30 per dimension, ~40 us a
-    seed). Constructing 64 engines took ~9 ms per decision step.
+    its lower-triangular scrambling matrices, from a generator seeded with it), and the points
+    (the shift XOR the scrambled direction numbers at the set bits of gray(i)) are one batched
+    product of bit counts, reduced mod 2. The engine scrambles all 30 direction numbers of each
+    dimension (~40 us a seed); only the combinations the ``n`` points use are formed here.
+    Constructing 64 engines took ~9 ms per decision step.
     """
     b, nbit = len(seeds), _SOBOL_BITS
-    used = max(1, (n - 1).bit_length())  # direction numbers j < used
-    shift_bits = torch.empty(b, 2, nbit, dtype=torch.long)
+    shift_bits = torch.empty(b, 2, 1, nbit)
     ltm = torch.empty(b, 2, nbit, nbit)
     g = torch.Generator()
     for i, s in enumerate(seeds):
         g.manual_seed(int(s))
-        torch.randint(2, (2, nbit), generator=g, out=shift_bits[i])
+        torch.randint(2, (2, 1, nbit), generator=g, out=shift_bits[i])
         torch.randint(2, (2, nbit, nbit), generator=g, out=ltm[i])
     ltm = ltm.tril_()
     ltm.diagonal(0, -2, -1).fill_(1)
-    # bit J-1-p of scrambled direction number j: the parity of row p of the matrix against
-    # the direction number's bits, most significant first
-    bits = _sobol_direction_bits()[:, :used]  # 2 x J' x J
-    state_bits = torch.matmul(bits, ltm.transpose(-1, -2)).remainder_(2)  # B x 2 x J' x J
-    # point i is shift XOR the direction numbers at the set bits of gray(i): its bit J-1-p
-    # is the parity of those numbers' bits p plus the shift's bit J-1-p
-    gray, weights = _sobol_gray(n, used)  # n x J', J
-    x = torch.matmul(gray, state_bits).add_(shift_bits.flip(-1).unsqueeze(2)).remainder_(2)
+    # bit J-1-p of point i is the parity of: row p of the scrambling matrix against the XOR
+    # (sum mod 2) of the direction numbers at the set bits of gray(i), plus the shift's bit
+    # J-1-p; parity commutes with the products, so one product of integer counts does it
+    gray_bits, weights = _sobol_tables(n)  # 2 x n x J, J
+    x = torch.matmul(gray_bits, ltm.transpose(-1, -2))  # B x 2 x n x J, small integers
+    x.add_(shift_bits.flip(-1)).remainder_(2)
     points = torch.matmul(x.double(), weights).transpose(1, 2)  # B x n x 2, exact
-    # the engine's first point is the shift through the default dtype (float32)
-    shift = (shift_bits * (2 ** torch.arange(nbit))).sum(-1)  # B x 2
-    points[:, 0] = (shift / 2**nbit).double()
+    # the engine's first point (the shift) goes through the default dtype (float32)
+    points[:, 0] = points[:, 0].to(torch.get_default_dtype()).double()
     return points.to(dtype)
 
 
 @tensor_cache(maxsize=32)
-def _sobol_gray(n: int, used: int) -> tuple[torch.Tensor, torch.Tensor]:
-    """`n x J'` float bits of the Gray codes of 0..n-1, and the `J` float64 weights 2^(-1-p)."""
+def _sobol_tables(n: int) -> tuple[torch.Tensor, torch.Tensor]:
+    """`2 x n x J` counts of the direction numbers' bits over the set bits of gray(i), i < n
+    (float, unscrambled, most significant bit first), and the `J` float64 weights 2^(-1-p)."""
+    used = max(1, (n - 1).bit_length())  # direction numbers j < used
     i = torch.arange(n)
-    gray = ((i ^ (i >> 1)).unsqueeze(-1) >> torch.arange(used)) & 1
-    return gray.float(), 2.0 ** -(1.0 + torch.arange(_SOBOL_BITS, dtype=torch.float64))
+    gray = (((i ^ (i >> 1)).unsqueeze(-1) >> torch.arange(used)) & 1).float()  # n x J'
+    counts = torch.matmul(gray, _sobol_direction_bits()[:, :used])  # 2 x n x J
+    return counts, 2.0 ** -(1.0 + torch.arange(_SOBOL_BITS, dtype=torch.float64))
 
 
 def sample_actions(space: ActionSpace, n: int, seed: int | Sequence[int]) -> ActionSample:

@@ -14,6 +14,7 @@ from dataclasses import dataclass
 import torch
 import torch.nn.functional as F
 
+from torch_explore._caching import tensor_cache
 from torch_explore._checks import (
     check_batch_shape,
     check_finite,
@@ -46,6 +47,15 @@ CELL_FREE = 1
 CELL_OCCUPIED = 2
 
 _LN2 = math.log(2.0)
+
+
+@tensor_cache(maxsize=32)
+def _code_increments(sensor: RangeSensor, dtype: torch.dtype, device: torch.device) -> torch.Tensor:
+    """`3` log-odds increment of each observation code: 0, ``logit(miss)``, ``logit(hit)``."""
+    inc = torch.zeros(3, dtype=dtype, device=device)
+    inc[CELL_FREE] = sensor.logodds_miss
+    inc[CELL_OCCUPIED] = sensor.logodds_hit
+    return inc
 
 
 def world_to_cell(
@@ -334,10 +344,8 @@ class OccupancyGrid:
         lo = self.logodds
         if codes.ndim > lo.ndim:
             lo = lo.unsqueeze(-3)
-        hit = torch.tensor(sensor.logodds_hit, dtype=lo.dtype, device=lo.device)
-        miss = torch.tensor(sensor.logodds_miss, dtype=lo.dtype, device=lo.device)
-        delta = torch.where(codes == CELL_OCCUPIED, hit, torch.where(codes == CELL_FREE, miss, 0.0))
-        updated = (lo + delta).clamp(sensor.logodds_min, sensor.logodds_max)
+        delta = _code_increments(sensor, lo.dtype, lo.device)[codes.long()]
+        updated = (lo + delta).clamp_(sensor.logodds_min, sensor.logodds_max)
         return torch.where(codes > 0, updated, lo)
 
     def integrate_scan(

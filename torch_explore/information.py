@@ -43,13 +43,12 @@ import torch
 
 from torch_explore._caching import normal_mode, tensor_cache
 from torch_explore._checks import check_batch_shape, check_finite, check_tensor
-from torch_explore._geometry import grid_coordinates
+from torch_explore._geometry import cells_and_centred
 from torch_explore.exceptions import InvalidDtypeError, InvalidValueError
 from torch_explore.grid import CELL_FREE, CELL_OCCUPIED, OccupancyGrid, binary_entropy, scan_codes
 from torch_explore.sensor import (
     BeamTraversal,
     RangeSensor,
-    centred_offset,
     check_poses_in_map,
     ranges_from_blocked,
     traverse_beams,
@@ -87,10 +86,12 @@ def observation_gains(
     return free, occ
 
 
+@tensor_cache(maxsize=32)
 def _window_offsets(k: int, width: int, device: torch.device) -> torch.Tensor:
-    """`(2k+1)^2` flat offsets, in a grid of ``width`` columns, of a window centred on a cell."""
+    """`(2k+1)^2 + 1` flat offsets, in a grid of ``width`` columns, of a window centred on a
+    cell, and a last 0 (overwritten with the zero slot by :func:`_window_gather`)."""
     a = torch.arange(-k, k + 1, device=device)
-    return (a.unsqueeze(-1) * width + a).reshape(-1)
+    return torch.cat(((a.unsqueeze(-1) * width + a).reshape(-1), a.new_zeros(1)))
 
 
 @dataclass(frozen=True, eq=False)
@@ -157,8 +158,8 @@ def _window_gather(maps: _Crops, start: torch.Tensor, half: int, names: tuple[st
     0 (not blocked, no probability, no gain).
     """
     bf, n = start.shape
-    off = _window_offsets(half, maps.width, start.device)
-    idx = torch.cat((start.unsqueeze(-1) + off, start.new_full((bf, n, 1), maps.zero_slot)), -1)
+    idx = start.unsqueeze(-1) + _window_offsets(half, maps.width, start.device)
+    idx[..., -1] = maps.zero_slot
     flat = idx.reshape(bf, -1)
     return [torch.gather(getattr(maps, name), 1, flat).reshape(bf * n, -1) for name in names]
 
@@ -287,31 +288,34 @@ def _crops(
         The :class:`_Crops` and the `Bf x n` flat index of each pose's cell in its crop.
     """
     bf, h, w = lo.shape
-    r_lo = rows.amin(dim=1) - k  # Bf
-    c_lo = cols.amin(dim=1) - k
-    hc = int((rows.amax(dim=1) - rows.amin(dim=1)).max()) + 2 * k + 1
-    wc = int((cols.amax(dim=1) - cols.amin(dim=1)).max()) + 2 * k + 1
-    rr = r_lo.unsqueeze(1) + torch.arange(hc, device=lo.device)  # Bf x Hc
-    cc = c_lo.unsqueeze(1) + torch.arange(wc, device=lo.device)  # Bf x Wc
-    inside = ((rr >= 0) & (rr < h)).unsqueeze(2) & ((cc >= 0) & (cc < w)).unsqueeze(1)
-    idx = rr.clamp(0, h - 1).unsqueeze(2) * w + cc.clamp(0, w - 1).unsqueeze(1)  # Bf x Hc x Wc
+    rc = torch.stack((rows, cols))  # 2 x Bf x n
+    low, high = torch.aminmax(rc, dim=2)  # 2 x Bf
+    hc, wc = (int(v) + 2 * k + 1 for v in (high - low).amax(dim=1).tolist())
+    corner = low.sub_(k)  # 2 x Bf: the crops' first row and column
+    start = (rc - corner.unsqueeze(2)).unbind(0)
+    start = start[0] * wc + start[1]  # Bf x n, each pose's cell in its crop
+    rr = corner[0].unsqueeze(1) + torch.arange(hc, device=lo.device)  # Bf x Hc
+    cc = corner[1].unsqueeze(1) + torch.arange(wc, device=lo.device)  # Bf x Wc
+    rr_in, cc_in = rr.clamp(0, h - 1), cc.clamp(0, w - 1)
+    inside = (rr_in == rr).unsqueeze(2) & (cc_in == cc).unsqueeze(1)  # Bf x Hc x Wc
+    idx = rr_in.unsqueeze(2) * w + cc_in.unsqueeze(1)  # Bf x Hc x Wc
     crop = torch.gather(lo.reshape(bf, h * w), 1, idx.reshape(bf, -1)).reshape(bf, hc, wc)
 
     def flat(x: torch.Tensor) -> torch.Tensor:
-        x = torch.where(inside, x, torch.zeros((), dtype=x.dtype, device=x.device))
-        return torch.cat((x.reshape(bf, -1), x.new_zeros(bf, 1)), dim=1)
+        # the crop's cells (0 outside the map) and one extra zero slot
+        return torch.nn.functional.pad(torch.where(inside, x, 0).reshape(bf, -1), (0, 1))
 
     blocked = prob = seen = g_free = g_occ = None
     if model == "deterministic" and seen_only:
         # what a beam reaching the cell observes: occupied where it stops, else free
         stops = crop > sensor.logodds_threshold
         hit, miss = crop.new_tensor(sensor.logodds_hit), crop.new_tensor(sensor.logodds_miss)
-        inc = torch.where(stops, hit, miss)
-        lo_min, lo_max = sensor.logodds_min, sensor.logodds_max
-        g = binary_entropy(crop) - binary_entropy((crop + inc).clamp(lo_min, lo_max))
-        return _Crops(None, None, flat(g), flat(stops.to(torch.uint8)), None, wc, hc * wc), (
-            (rows - r_lo.unsqueeze(1)) * wc + (cols - c_lo.unsqueeze(1))
+        seen_lo = (crop + torch.where(stops, hit, miss)).clamp_(
+            sensor.logodds_min, sensor.logodds_max
         )
+        both = binary_entropy(torch.stack((crop, seen_lo)))  # one pass for the two
+        g = both[0] - both[1]
+        return _Crops(None, None, flat(g), flat(stops.view(torch.uint8)), None, wc, hc * wc), start
     g_free, g_occ = observation_gains(OccupancyGrid.trusted(crop, 1.0, (0.0, 0.0)), sensor)
     if model == "deterministic":
         stops = crop > sensor.logodds_threshold
@@ -320,7 +324,6 @@ def _crops(
     else:
         prob = flat(torch.sigmoid(crop))
     maps = _Crops(flat(g_free), flat(g_occ), seen, blocked, prob, wc, hc * wc)
-    start = (rows - r_lo.unsqueeze(1)) * wc + (cols - c_lo.unsqueeze(1))
     return maps, start
 
 
@@ -377,9 +380,8 @@ def _predict(grid: OccupancyGrid, poses: torch.Tensor, sensor: RangeSensor, mode
         return grid.logodds.new_zeros((*batch, n))
     lo = grid.logodds.reshape(bf, h, w)
     p = poses.reshape(bf, n, 2)
-    gx, gy = grid_coordinates(p, res, origin)
-    rows, cols = torch.floor(gy).long(), torch.floor(gx).long()
-    centred = centred_offset(p, res, origin) is not None
+    cells, centred = cells_and_centred(p, res, origin)
+    rows, cols = cells[..., 0], cells[..., 1]
     maps, start = _crops(lo, rows, cols, k, sensor, model, seen_only=centred)
     out = []
     if centred:

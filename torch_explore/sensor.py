@@ -30,7 +30,7 @@ from torch_explore._checks import (
     check_tensor,
     shape_str,
 )
-from torch_explore._geometry import grid_coordinates
+from torch_explore._geometry import CENTRE_TOLERANCE, grid_coordinates
 from torch_explore.exceptions import ConfigurationError, InvalidShapeError, OutOfMapError
 
 __all__ = [
@@ -442,9 +442,7 @@ def traverse_segments(
     return tr, lengths
 
 
-#: Poses within this many cells of their cell's centre (on both axes) count as centred: 50 um
-#: at 0.05 m cells, well above float32 rounding of positions of tens of metres.
-CENTRE_TOLERANCE = 1e-3
+# CENTRE_TOLERANCE (defined in _geometry, re-exported here) sets which poses count as centred.
 
 
 def centred_offset(

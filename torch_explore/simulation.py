@@ -161,27 +161,31 @@ def observe_true_scans(
     off = torch.arange(-st.half, st.half + 1, device=logodds.device)
     cells = world_to_cell(poses, resolution, origin)  # n x 2 (row, col)
     rows, cols = cells[:, 0:1] + off, cells[:, 1:2] + off  # n x Ww
-    inside = ((rows >= 0) & (rows < h)).unsqueeze(2) & ((cols >= 0) & (cols < w)).unsqueeze(1)
-    inside = inside.reshape(n, -1)
-    local = rows.clamp(0, h - 1).unsqueeze(2) * w + cols.clamp(0, w - 1).unsqueeze(1)
-    local = local.reshape(n, -1)  # n x Ww^2, flat within a map
+    rows_in, cols_in = rows.clamp(0, h - 1), cols.clamp(0, w - 1)
+    inside = ((rows_in == rows).unsqueeze(2) & (cols_in == cols).unsqueeze(1)).reshape(n, -1)
+    local = (rows_in.unsqueeze(2) * w + cols_in.unsqueeze(1)).reshape(n, -1)  # n x Ww^2
     at = trials.unsqueeze(1) * (h * w) + local
     crop = logodds.view(-1)[at]  # n x Ww^2
     truth = occupied.reshape(-1)[maps.unsqueeze(1) * (h * w) + local] & inside
-    blocked_w = torch.cat((truth.to(torch.uint8), truth.new_zeros(n, 1, dtype=torch.uint8)), 1)
+    blocked_w = torch.nn.functional.pad(truth.view(torch.uint8), (0, 1))  # + a slot past
     index = st.local.reshape(1, -1).expand(n, -1)
     eb = torch.gather(blocked_w, 1, index).reshape(n, *st.local.shape)  # along each beam
     # reached (no occupied cell before it): free, or occupied if it is the stopping cell
     code = torch.cumsum(eb, dim=-1, dtype=torch.uint8).sub_(eb).eq_(0).mul_(eb + 1)
     codes = torch.zeros_like(blocked_w)
     codes.scatter_reduce_(1, index, code.reshape(n, -1), "amax")  # occupied wins
-    codes = codes[:, :-1] * inside
+    codes = codes[:, :-1].mul_(inside)
     ww = st.width
     window = OccupancyGrid.trusted(crop.reshape(n, ww, ww), resolution, origin)
     new = window.apply_codes(codes.reshape(n, ww, ww), sensor).reshape(n, -1)
-    drop = (binary_entropy(crop).double() - binary_entropy(new).double()) * inside
-    touched = codes > 0
-    logodds.view(-1)[at[touched]] = new[touched]
+    # unobserved cells (and those outside the map) keep their value: their terms cancel
+    both = binary_entropy(torch.stack((crop, new))).double()
+    drop = both[0] - both[1]
+    if bool(inside.all()):  # the window lies in the map: write it back whole
+        logodds.view(-1)[at] = new
+    else:  # clamped indices repeat border cells: write only the observed ones
+        touched = codes > 0
+        logodds.view(-1)[at[touched]] = new[touched]
     return drop.sum(dim=1)
 
 
