@@ -1,9 +1,9 @@
 """Decision step of Algorithm 1 (Sobol MI + regression + argmax + map update), per strategy.
 
 ``mean_step_seconds`` of single trials on the maze (seed 0 start, 150 steps at most), as
-``torch-explore run`` records it; the paper's Table 1 (MATLAB on a 3.0 GHz Xeon, 4 cores, 2015,
-unstructured map) is the peer. Then 64 trials in lockstep (``run_trials``) on 64 maze starts:
-wall time per trial-step.
+``torch-explore run`` records it (the median of three identical runs); the paper's Table 1
+(MATLAB on a 3.0 GHz Xeon, 4 cores, 2015, unstructured map) is the peer. Then 64 trials in
+lockstep (``run_trials``) on 64 maze starts: wall time per trial-step.
 """
 
 from __future__ import annotations
@@ -27,15 +27,19 @@ def run() -> list[Row]:
     for (strategy, n), paper in PAPER_S.items():
         cfg = ExplorationConfig(strategy=strategy, samples=n, max_steps=150)
         run_trial(world, start, ExplorationConfig(strategy=strategy, samples=n, max_steps=5))
-        r = run_trial(world, start, cfg, seed=0)
-        ms = r.mean_step_seconds * 1e3
+        # the median of three runs' means: a neighbour's load on this VM comes in bursts
+        # that can slow a whole run by a third (the trajectories are identical)
+        runs = [run_trial(world, start, cfg, seed=0) for _ in range(3)]
+        means = sorted(x.mean_step_seconds * 1e3 for x in runs)
+        r, ms = runs[0], means[1]
         target = {10: 2.0, 20: 3.0}[n] if strategy == "gp" else None
         verdict = (
             "-" if target is None else f"<= {target:g} ms ({'met' if ms <= target else 'missed'})"
         )
         name = f"decision step, {strategy.upper()} {n} samples, maze, {len(r.steps)} steps"
-        rows.append(Row(name,
-                        ms, "paper Table 1 (MATLAB, 2015)", paper * 1e3, verdict))  # fmt: skip
+        note = "median of 3 runs' mean_step_seconds: " + ", ".join(f"{m:.2f}" for m in means)
+        rows.append(Row(name, ms, "paper Table 1 (MATLAB, 2015)", paper * 1e3, verdict,
+                        note))  # fmt: skip
     worlds = [world] * 64
     starts = world.random_free_positions(64, seed=1)
     cfg = ExplorationConfig(strategy="gp", samples=10, max_steps=60)

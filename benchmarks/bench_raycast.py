@@ -13,11 +13,12 @@ import importlib
 import subprocess
 import sys
 import time
+from collections.abc import Callable
 from pathlib import Path
 
 import numpy as np
 import torch
-from common import Row, time_call
+from common import Row, time_call, time_interleaved
 
 import torch_explore as te
 
@@ -48,9 +49,13 @@ def range_libc():
 
 
 def peer_rows(
-    gmap, poses, sensor, ours_ms: float, ours_ranges: torch.Tensor, label: str
+    gmap, poses, sensor, ours: Callable[[], torch.Tensor], label: str, repeats: int
 ) -> list[Row]:
-    """range_libc's ray marching and Bresenham casters on the same map, poses and beams."""
+    """range_libc's ray marching and Bresenham casters on the same map, poses and beams.
+
+    ``ours`` and the peer are called in turn (:func:`time_interleaved`), so the ratio compares
+    them under the same load.
+    """
     rl = range_libc()
     if rl is None:
         return [Row("range_libc peer", float("nan"), note="pyrangelibc could not be installed")]
@@ -62,22 +67,22 @@ def peer_rows(
     q[:, 0] = (poses[:, 0].double() / gmap.resolution).repeat_interleave(r).numpy()
     q[:, 1] = (poses[:, 1].double() / gmap.resolution).repeat_interleave(r).numpy()
     q[:, 2] = angles.repeat(n).numpy()
-    ours = ours_ranges.reshape(-1).double().numpy()
+    mine = ours().reshape(-1).double().numpy()
     rows = []
     for name, cls in (("ray marching", rl.PyRayMarching), ("Bresenham", rl.PyBresenhamsLine)):
         caster = cls(omap, max_px)
         out = np.zeros(n * r, dtype=np.float32)
-        ms = time_call(lambda c=caster, o=out: c.calc_range_many(q, o), repeats=15)
+        ours_ms, ms = time_interleaved(
+            [ours, lambda c=caster, o=out: c.calc_range_many(q, o)], repeats=repeats
+        )
         agree = np.mean(
-            np.abs(out.astype(np.float64) * gmap.resolution - ours) <= gmap.resolution + 1e-6
+            np.abs(out.astype(np.float64) * gmap.resolution - mine) <= gmap.resolution + 1e-6
         )
         target = "-"
-        if name == "ray marching":
+        if name == "ray marching" and label != "cast_rays":  # the fastest caster's target
             target = f"<= 1.0x ({'met' if ours_ms <= ms else 'missed'})"
-            if label == "cast_rays":
-                target = "-"  # the target applies to the fastest caster
-        rows.append(Row(f"{label} vs range_libc {name}, same 300 x 360 rays", ours_ms,
-                        f"range_libc {name} (C++)", ms, target,
+        rows.append(Row(f"{label} vs range_libc {name}, same 300 x 360 rays (called in turn)",
+                        ours_ms, f"range_libc {name} (C++)", ms, target,
                         f"{100 * agree:.2f} % of ranges within one cell of ours"))  # fmt: skip
     return rows
 
@@ -129,12 +134,13 @@ def run() -> list[Row]:
                     note=f"{300 * 360 / ms / 1e3:.2f} M rays/s; equal to cast_rays: {exact}",
                 )
             )
-    cast_ms = rows[-2].ours_ms  # continuous, float32
-    ours_ranges = te.cast_rays(gmap.occupied, cont, sensor, 0.05)
+    occ = gmap.occupied
     return (
         rows
-        + peer_rows(gmap, cont, sensor, cast_ms, caster.cast(cont), "RayCaster.cast")
-        + peer_rows(gmap, cont, sensor, rows[2].ours_ms, ours_ranges, "cast_rays")
+        + peer_rows(gmap, cont, sensor, lambda: caster.cast(cont), "RayCaster.cast", 60)
+        + peer_rows(
+            gmap, cont, sensor, lambda: te.cast_rays(occ, cont, sensor, 0.05), "cast_rays", 9
+        )
     )
 
 

@@ -12,7 +12,7 @@ from dataclasses import dataclass
 
 import torch
 
-__all__ = ["Row", "machine", "peak_rss_growth_mb", "time_call"]
+__all__ = ["Row", "machine", "peak_rss_growth_mb", "time_call", "time_interleaved"]
 
 
 @dataclass(frozen=True)
@@ -61,6 +61,26 @@ def time_call(fn: Callable[[], object], repeats: int = 20, warmup: int = 3) -> f
         fn()
         times.append(time.perf_counter() - t0)
     return statistics.median(times) * 1e3
+
+
+def time_interleaved(
+    fns: list[Callable[[], object]], repeats: int = 40, warmup: int = 3
+) -> list[float]:
+    """Median wall times (ms) of several functions called in turn, ``repeats`` rounds.
+
+    For a ratio against a peer: both run under the same load (this VM's neighbours come and
+    go within a second), so a burst slows both instead of one.
+    """
+    for _ in range(warmup):
+        for fn in fns:
+            fn()
+    times: list[list[float]] = [[] for _ in fns]
+    for _ in range(repeats):
+        for fn, ts in zip(fns, times, strict=True):
+            t0 = time.perf_counter()
+            fn()
+            ts.append(time.perf_counter() - t0)
+    return [statistics.median(ts) * 1e3 for ts in times]
 
 
 def _status_kb(field: str) -> int:

@@ -313,8 +313,9 @@ def _crops(
         seen_lo = (crop + torch.where(stops, hit, miss)).clamp_(
             sensor.logodds_min, sensor.logodds_max
         )
-        both = binary_entropy(torch.stack((crop, seen_lo)))  # one pass for the two
-        g = both[0] - both[1]
+        # (two separate passes: in one stacked pass the vectorised exp / log1p would meet the
+        # cells in other SIMD lanes and round a few of them differently)
+        g = binary_entropy(crop) - binary_entropy(seen_lo)
         return _Crops(None, None, flat(g), flat(stops.view(torch.uint8)), None, wc, hc * wc), start
     g_free, g_occ = observation_gains(OccupancyGrid.trusted(crop, 1.0, (0.0, 0.0)), sensor)
     if model == "deterministic":

@@ -179,8 +179,7 @@ def observe_true_scans(
     window = OccupancyGrid.trusted(crop.reshape(n, ww, ww), resolution, origin)
     new = window.apply_codes(codes.reshape(n, ww, ww), sensor).reshape(n, -1)
     # unobserved cells (and those outside the map) keep their value: their terms cancel
-    both = binary_entropy(torch.stack((crop, new))).double()
-    drop = both[0] - both[1]
+    drop = binary_entropy(crop).double() - binary_entropy(new).double()
     if bool(inside.all()):  # the window lies in the map: write it back whole
         logodds.view(-1)[at] = new
     else:  # clamped indices repeat border cells: write only the observed ones
