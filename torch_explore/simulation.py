@@ -104,7 +104,7 @@ def _choose(config, grid, space, sample, mi_s, hp):
         else:
             model = SVRSurrogate(hp.gp, hp.svr_C, hp.svr_epsilon)
         X = sample.positions.double()
-        fitted = model.fit(X, mi_s.double(), sample.mask)
+        fitted = model.fit(X, mi_s.double(), sample.mask, validate=False)  # built here
         if isinstance(fitted, GPSurrogate):
             pred, _ = fitted.predict(space.positions.double(), variance=False)
         else:

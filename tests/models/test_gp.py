@@ -106,6 +106,18 @@ class TestGP:
         with pytest.raises(te.InvalidValueError, match="mask"):
             GPSurrogate(hp, "gpytorch").fit(X, y, mask)
 
+    def test_unvalidated_fit_is_the_same_fit(self):
+        hp = MaternHyperparameters(nu=1.5, lengthscale=0.3, outputscale=20.0, noise=0.5, mean=5.0)
+        X, y, Xs = data((3,), n=8)
+        mask = torch.ones(3, 8, dtype=torch.bool)
+        mask[2, 5:] = False
+        for m in (None, mask):
+            want = GPSurrogate(hp).fit(X, y, m).predict(Xs)
+            got = GPSurrogate(hp).fit(X, y, m, validate=False).predict(Xs)
+            assert torch.equal(got[0], want[0]) and torch.equal(got[1], want[1])
+        with pytest.raises(te.InvalidShapeError):  # validation is on by default
+            GPSurrogate(hp).fit(X, y[..., :3])
+
     @pytest.mark.parametrize("case", ["duplicates", "constant", "single", "zeros", "none"])
     def test_degenerate_data_never_nan(self, case):
         hp = MaternHyperparameters(nu=2.5, lengthscale=0.2, outputscale=50.0, noise=1e-8, mean=5.0)

@@ -43,6 +43,14 @@ class TestSVR:
         sk, _ = SVRSurrogate(HP, 10.0, 0.5, backend="sklearn").fit(X, y, mask).predict(Xs)
         torch.testing.assert_close(mean, sk, rtol=1e-3, atol=1e-3)
 
+    def test_unvalidated_fit_is_the_same_fit(self):
+        X, y, Xs = data((2,), n=9)
+        mask = torch.ones(2, 9, dtype=torch.bool)
+        mask[1, 6:] = False
+        want, _ = SVRSurrogate(HP, 10.0, 0.5).fit(X, y, mask).predict(Xs)
+        got, _ = SVRSurrogate(HP, 10.0, 0.5).fit(X, y, mask, validate=False).predict(Xs)
+        assert torch.equal(got, want)
+
     @pytest.mark.parametrize("case", ["duplicates", "constant", "single", "zeros"])
     def test_degenerate_data_never_nan(self, case):
         X, y, Xs = degenerate(case)

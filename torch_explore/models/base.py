@@ -68,9 +68,15 @@ class Surrogate(Protocol):
 
 
 def check_training_data(
-    X: torch.Tensor, y: torch.Tensor, mask: torch.Tensor | None
+    X: torch.Tensor, y: torch.Tensor, mask: torch.Tensor | None, validate: bool = True
 ) -> torch.Tensor:
-    """Check `*B x n x 2` inputs against `*B x n` targets; return the `*B x n` mask."""
+    """Check `*B x n x 2` inputs against `*B x n` targets; return the `*B x n` mask.
+
+    With ``validate=False`` (callers that built the data themselves, such as the simulation's
+    decision step) nothing is checked and only the mask is filled in.
+    """
+    if not validate:
+        return torch.ones(y.shape, dtype=torch.bool, device=y.device) if mask is None else mask
     if not isinstance(X, torch.Tensor) or X.ndim < 2 or X.shape[-1] != 2:
         shape = tuple(X.shape) if isinstance(X, torch.Tensor) else type(X).__name__
         raise InvalidShapeError(f"X must be *B x n x 2, got {shape}")

@@ -137,7 +137,12 @@ class GPSurrogate:
 
     # ------------------------------------------------------------------ fit
     def fit(
-        self, X: torch.Tensor, y: torch.Tensor, mask: torch.Tensor | None = None
+        self,
+        X: torch.Tensor,
+        y: torch.Tensor,
+        mask: torch.Tensor | None = None,
+        *,
+        validate: bool = True,
     ) -> GPSurrogate:
         """Condition on samples.
 
@@ -145,11 +150,13 @@ class GPSurrogate:
             X: `*B x n x 2` sample positions in metres.
             y: `*B x n` MI at the samples, in bits.
             mask: `*B x n` bool, False for samples to ignore (``cholesky`` backend only).
+            validate: check the inputs' shapes and finiteness (False: the caller built
+                them, e.g. the simulation's decision step).
 
         Returns:
             ``self``.
         """
-        mask = check_training_data(X, y, mask)
+        mask = check_training_data(X, y, mask, validate)
         if self.backend == "gpytorch":
             if not bool(mask.all()):
                 raise InvalidValueError("the gpytorch backend takes no mask; use 'cholesky'")

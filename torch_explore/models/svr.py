@@ -171,10 +171,18 @@ class SVRSurrogate:
         return matern_kernel(a, b, hp.nu, hp.lengthscale, hp.outputscale)
 
     def fit(
-        self, X: torch.Tensor, y: torch.Tensor, mask: torch.Tensor | None = None
+        self,
+        X: torch.Tensor,
+        y: torch.Tensor,
+        mask: torch.Tensor | None = None,
+        *,
+        validate: bool = True,
     ) -> SVRSurrogate:
-        """Fit the SVR to `*B x n x 2` inputs and `*B x n` targets (``mask`` `*B x n`)."""
-        mask = check_training_data(X, y, mask)
+        """Fit the SVR to `*B x n x 2` inputs and `*B x n` targets (``mask`` `*B x n`).
+
+        ``validate=False`` skips the input checks (for callers that built the data).
+        """
+        mask = check_training_data(X, y, mask, validate)
         K = self._kernel(X, X)
         if self.backend == "torch":
             beta, b = solve_svr_dual(K, y, self.C, self.epsilon, mask)
