@@ -1,7 +1,7 @@
 """Decision step of Algorithm 1 (Sobol MI + regression + argmax + map update), per strategy.
 
 ``mean_step_seconds`` of single trials on the maze (seed 0 start, 150 steps at most), as
-``torch-explore run`` records it (the median of three identical runs); the paper's Table 1
+``torch-explore run`` records it (the median of five identical runs); the paper's Table 1
 (MATLAB on a 3.0 GHz Xeon, 4 cores, 2015, unstructured map) is the peer. Then 64 trials in
 lockstep (``run_trials``) on 64 maze starts: wall time per trial-step.
 """
@@ -27,17 +27,17 @@ def run() -> list[Row]:
     for (strategy, n), paper in PAPER_S.items():
         cfg = ExplorationConfig(strategy=strategy, samples=n, max_steps=150)
         run_trial(world, start, ExplorationConfig(strategy=strategy, samples=n, max_steps=5))
-        # the median of three runs' means: a neighbour's load on this VM comes in bursts
+        # the median of five runs' means: a neighbour's load on this VM comes in bursts
         # that can slow a whole run by a third (the trajectories are identical)
-        runs = [run_trial(world, start, cfg, seed=0) for _ in range(3)]
+        runs = [run_trial(world, start, cfg, seed=0) for _ in range(5)]
         means = sorted(x.mean_step_seconds * 1e3 for x in runs)
-        r, ms = runs[0], means[1]
+        r, ms = runs[0], means[2]
         target = {10: 2.0, 20: 3.0}[n] if strategy == "gp" else None
         verdict = (
             "-" if target is None else f"<= {target:g} ms ({'met' if ms <= target else 'missed'})"
         )
         name = f"decision step, {strategy.upper()} {n} samples, maze, {len(r.steps)} steps"
-        note = "median of 3 runs' mean_step_seconds: " + ", ".join(f"{m:.2f}" for m in means)
+        note = "median of 5 runs' mean_step_seconds: " + ", ".join(f"{m:.2f}" for m in means)
         rows.append(Row(name, ms, "paper Table 1 (MATLAB, 2015)", paper * 1e3, verdict,
                         note))  # fmt: skip
     worlds = [world] * 64

@@ -262,3 +262,22 @@ class TestCastRays:
             te.cast_rays(
                 torch.zeros(4, 4, dtype=torch.bool), torch.zeros(1, 2), te.RangeSensor(), 0.0
             )
+
+
+@pytest.mark.parametrize("dtype", [torch.float32, torch.float64])
+def test_cells_and_centred_equals_world_to_cell_and_centred_offset(dtype):
+    from torch_explore._geometry import cells_and_centred
+    from torch_explore.sensor import centred_offset
+
+    g = torch.Generator().manual_seed(3)
+    res, origin = 0.05, (0.3, -1.2)
+    cells = torch.randint(-5, 200, (4, 7, 2), generator=g)
+    centres = te.cell_to_world(cells, res, origin, dtype)
+    jitter = ((torch.rand(centres.shape, generator=g) - 0.5) * 0.1 * res).to(dtype)
+    for pts in (centres, centres + jitter, centres + 2e-4 * res, centres[:0]):
+        got_cells, got_centred = cells_and_centred(pts, res, origin)
+        assert torch.equal(got_cells, te.world_to_cell(pts, res, origin))
+        assert got_centred == (centred_offset(pts, res, origin) is not None)
+    assert torch.equal(cells_and_centred(centres, res, origin)[0], cells)
+    assert cells_and_centred(centres, res, origin)[1]
+    assert not cells_and_centred(centres + jitter, res, origin)[1]
