@@ -54,7 +54,7 @@ def peer_rows(
     """range_libc's ray marching and Bresenham casters on the same map, poses and beams.
 
     ``ours`` and the peer are called in turn (:func:`time_interleaved`), so the ratio compares
-    them under the same load.
+    them under the same load; the figures are the minima, the medians are in the note.
     """
     rl = range_libc()
     if rl is None:
@@ -72,7 +72,7 @@ def peer_rows(
     for name, cls in (("ray marching", rl.PyRayMarching), ("Bresenham", rl.PyBresenhamsLine)):
         caster = cls(omap, max_px)
         out = np.zeros(n * r, dtype=np.float32)
-        ours_ms, ms = time_interleaved(
+        (ours_ms, ms), (ours_med, med) = time_interleaved(
             [ours, lambda c=caster, o=out: c.calc_range_many(q, o)], repeats=repeats
         )
         agree = np.mean(
@@ -81,9 +81,12 @@ def peer_rows(
         target = "-"
         if name == "ray marching" and label != "cast_rays":  # the fastest caster's target
             target = f"<= 1.0x ({'met' if ours_ms <= ms else 'missed'})"
+        note = (
+            f"min of {repeats} rounds called in turn; medians {ours_med:.2f} vs {med:.2f} "
+            f"({ours_med / med:.3g}x); {100 * agree:.2f} % of ranges within one cell of ours"
+        )
         rows.append(Row(f"{label} vs range_libc {name}, same 300 x 360 rays (called in turn)",
-                        ours_ms, f"range_libc {name} (C++)", ms, target,
-                        f"{100 * agree:.2f} % of ranges within one cell of ours"))  # fmt: skip
+                        ours_ms, f"range_libc {name} (C++)", ms, target, note))  # fmt: skip
     return rows
 
 

@@ -65,11 +65,14 @@ def time_call(fn: Callable[[], object], repeats: int = 20, warmup: int = 3) -> f
 
 def time_interleaved(
     fns: list[Callable[[], object]], repeats: int = 40, warmup: int = 3
-) -> list[float]:
-    """Median wall times (ms) of several functions called in turn, ``repeats`` rounds.
+) -> tuple[list[float], list[float]]:
+    """Wall times (ms) of several functions called in turn for ``repeats`` rounds.
 
-    For a ratio against a peer: both run under the same load (this VM's neighbours come and
-    go within a second), so a burst slows both instead of one.
+    For a ratio against a peer: both run under the same load. Returns ``(mins, medians)``:
+    this VM's neighbours come in bursts, and our multi-threaded tensor ops lose more to a
+    stolen core than a single-threaded C++ loop does, so the minimum (timeit's advice: the
+    lowest time bounds what the code can do, higher ones come from interference) is the
+    figure, and the medians are reported beside it.
     """
     for _ in range(warmup):
         for fn in fns:
@@ -80,7 +83,7 @@ def time_interleaved(
             t0 = time.perf_counter()
             fn()
             ts.append(time.perf_counter() - t0)
-    return [statistics.median(ts) * 1e3 for ts in times]
+    return [min(ts) * 1e3 for ts in times], [statistics.median(ts) * 1e3 for ts in times]
 
 
 def _status_kb(field: str) -> int:
