@@ -41,6 +41,28 @@ def test_true_scans_equal_cast_and_integrate(dtype):
     torch.testing.assert_close(drop, expected.double(), rtol=tol, atol=tol)
 
 
+@pytest.mark.parametrize("dtype", [torch.float32, torch.float64])
+def test_true_scans_with_windows_inside_the_map(dtype):
+    # every window lies in the map: the window is written back whole
+    s = te.RangeSensor()
+    b, h, w = 4, 90, 100
+    worlds = torch.stack([random_map(h, w, d, 10 + i) for i, d in enumerate((0.03, 0.15))])
+    which = torch.tensor([0, 1, 1, 0])
+    cells = torch.tensor([[30, 30], [45, 50], [60, 70], [40, 61]])
+    poses = te.cell_to_world(cells, 0.05, (0.0, 0.0), dtype)
+    worlds[:, cells[:, 0], cells[:, 1]] = False
+    g = torch.Generator().manual_seed(1)
+    lo = (torch.randn(b, h, w, generator=g, dtype=torch.float64) * 0.7).to(dtype)
+    ranges = te.cast_rays(worlds[which], poses.unsqueeze(1), s, 0.05).squeeze(1)
+    ref = te.OccupancyGrid(lo, 0.05).integrate_scan(poses, ranges, s)
+    got = lo.clone()
+    drop = observe_true_scans(got, worlds, torch.arange(b), which, poses, s, 0.05, (0.0, 0.0))
+    assert torch.equal(got, ref.logodds)
+    expected = te.OccupancyGrid(lo, 0.05).entropy() - ref.entropy()
+    tol = 1e-9 if dtype == torch.float64 else 1e-3
+    torch.testing.assert_close(drop, expected.double(), rtol=tol, atol=tol)
+
+
 def test_scanner_small_and_large_batches_agree():
     from torch_explore.simulation import SCAN_CASTER_POSES, _world_scanner
 
