@@ -30,7 +30,8 @@ from torch_explore._checks import (
     check_tensor,
     shape_str,
 )
-from torch_explore._geometry import CENTRE_TOLERANCE, grid_coordinates
+from torch_explore._geometry import CENTRE_TOLERANCE as CENTRE_TOLERANCE  # re-exported
+from torch_explore._geometry import cells_and_centred, grid_coordinates
 from torch_explore.exceptions import ConfigurationError, InvalidShapeError, OutOfMapError
 
 __all__ = [
@@ -463,12 +464,7 @@ def centred_offset(
     Returns:
         The shared offset, or ``None`` when some pose is off-centre (or there are none).
     """
-    if poses.numel() == 0:
-        return None
-    # both axes at once; the same values as grid_coordinates ((p - o) * (1 / res))
-    g = (poses - poses.new_tensor(origin)) * (1.0 / float(resolution))
-    off = float((g - torch.floor(g) - 0.5).abs().amax())
-    return (0.5, 0.5) if off <= CENTRE_TOLERANCE else None
+    return (0.5, 0.5) if cells_and_centred(poses, resolution, origin)[1] else None
 
 
 def endpoint_offsets(
