@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import torch
 
-__all__ = ["CENTRE_TOLERANCE", "cells_and_centred", "grid_coordinates"]
+__all__ = ["CENTRE_TOLERANCE", "cells_and_centred", "floor_coordinates", "grid_coordinates"]
 
 #: Poses within this many cells of their cell's centre (on both axes) count as centred: 50 um
 #: at 0.05 m cells, well above float32 rounding of positions of tens of metres.
@@ -25,6 +25,15 @@ def grid_coordinates(
     return (points[..., 0] - origin[0]) * inv, (points[..., 1] - origin[1]) * inv
 
 
+def floor_coordinates(
+    points: torch.Tensor, resolution: float, origin: tuple[float, float]
+) -> tuple[torch.Tensor, torch.Tensor]:
+    """`... x 2` grid coordinates ``(gx, gy)`` of world points, both axes in one pass (the
+    values of :func:`grid_coordinates`), and their floors (the cell's column and row)."""
+    g = (points - points.new_tensor(origin)).mul_(1.0 / float(resolution))
+    return g, torch.floor(g)
+
+
 def cells_and_centred(
     points: torch.Tensor, resolution: float, origin: tuple[float, float]
 ) -> tuple[torch.Tensor, bool]:
@@ -39,7 +48,6 @@ def cells_and_centred(
         :data:`CENTRE_TOLERANCE` cells of its cell's centre on both axes (as
         :func:`~torch_explore.sensor.centred_offset`; False for no points).
     """
-    g = (points - points.new_tensor(origin)).mul_(1.0 / float(resolution))
-    low = torch.floor(g)
+    g, low = floor_coordinates(points, resolution, origin)
     centred = points.numel() > 0 and float((g - low).sub_(0.5).abs_().amax()) <= CENTRE_TOLERANCE
     return low.flip(-1).to(torch.int64), centred

@@ -22,6 +22,7 @@ from torch_explore._checks import (
     check_positive,
     check_tensor,
 )
+from torch_explore._geometry import floor_coordinates
 from torch_explore.exceptions import InvalidValueError
 from torch_explore.sensor import (
     BeamTraversal,
@@ -71,9 +72,7 @@ def world_to_cell(
     Returns:
         `... x 2` int64 tensor of ``(row, col)``; not clipped to any map.
     """
-    # both axes at once, the same values as grid_coordinates ((p - o) * (1 / res))
-    g = (points - points.new_tensor(origin)).mul_(1.0 / float(resolution))
-    return g.floor_().flip(-1).to(torch.int64)
+    return floor_coordinates(points, resolution, origin)[1].flip(-1).to(torch.int64)
 
 
 def cell_to_world(
