@@ -122,3 +122,79 @@ def test_cli_experiment(tmp_path, capsys):
     assert len(read_results(out)) == 2 and (out / "table1.md").exists()
     assert main(["experiment", "--config", str(tmp_path / "nope.yaml"), "--out", str(out)]) == 2
     assert "cannot read" in capsys.readouterr().err
+
+
+def test_map_files_and_marker_start(tmp_path):
+    """A floor plan from an image file as a map family; trial 0 at its start marker."""
+    import numpy as np
+    from PIL import Image
+
+    img = np.full((40, 60, 3), 195, dtype=np.uint8)  # free
+    img[0, :], img[-1, :], img[:, 0], img[:, -1] = 127, 127, 127, 127  # walls
+    img[10:30, 30] = 127
+    img[20:24, 8:12] = (255, 216, 0)  # the start marker
+    Image.fromarray(img).save(tmp_path / "plan.png")
+    cfg = tmp_path / "plans.yaml"
+    cfg.write_text(
+        "map_files:\n  plan: {image: plan.png, resolution: 0.05, occupied_thresh: 0.45, "
+        "free_thresh: 0.45, start_color: [255, 216, 0]}\n"
+        "maps: [plan]\nmarker_start: true\nstrategies: [da]\nsamples: [10]\ntrials: 3\n"
+        "max_steps: 12\noracle_trials: 0\nbatch_size: 3\n"
+    )
+    config = load_experiment_config(cfg)
+    world = config.world("plan")
+    assert world.shape == (40, 60) and world.name == "plan"
+    starts = config.starts(world)
+    assert tuple(starts[0].tolist()) == pytest.approx(world.start)
+    assert starts.shape == (3, 2) and bool(world.is_free(starts).all())
+    out = tmp_path / "o"
+    assert main(["experiment", "--config", str(cfg), "--out", str(out), "--quiet"]) == 0
+    rows = read_results(out)
+    assert len(rows) == 3 and {r["map"] for r in rows} == {"plan"}
+    first = next(r for r in rows if r["trial"] == "0")
+    assert (float(first["start_x"]), float(first["start_y"])) == pytest.approx(world.start)
+    assert (out / "decision_plan.png").exists()
+    bad = tmp_path / "bad.yaml"
+    for text, match in [
+        ("map_files:\n  plan: {file: plan.png}\nmaps: [plan]\n", "one of 'image' or 'ros'"),
+        ("map_files:\n  maze: {image: plan.png}\nmaps: [maze]\n", "redefine built-in"),
+        ("maps: [plan]\n", "names in map_files"),
+        ("map_files: [1]\n", "mapping"),
+    ]:
+        bad.write_text(text)
+        with pytest.raises(te.ConfigurationError, match=match):
+            load_experiment_config(bad)
+    bad.write_text("map_files:\n  p: {image: absent.png, resolution: 0.05}\nmaps: [p]\n")
+    with pytest.raises(te.MapFileError, match="absent.png"):
+        load_experiment_config(bad).world("p")
+    bad.write_text("map_files:\n  p: {image: plan.png, resolution: 0.05, zoom: 2}\nmaps: [p]\n")
+    with pytest.raises(te.ConfigurationError, match="zoom"):
+        load_experiment_config(bad).world("p")
+
+
+def test_null_and_low_gain_moves_count_the_stalls():
+    """``null_moves``: moves after which the entropy did not drop; ``low_gain_moves``: moves
+    that gained less than the information threshold, both from the recorded entropies."""
+    from torch_explore.experiments import NULL_MOVE_BITS, Case, _result_row
+    from torch_explore.explorer import StepRecord
+    from torch_explore.simulation import TrialResult
+
+    def step(k, entropy):
+        return StepRecord(k, (0.0, 0.0), (0.1, 0.0), 2.0, 2.0, entropy, 0.1 * k, False, 0, 0, 0)
+
+    entropies = [100.0, 90.0, 90.0, 89.5, 89.5 - NULL_MOVE_BITS / 2, 80.0]
+    steps = tuple(step(k, e) for k, e in enumerate(entropies[1:], 1))
+    res = TrialResult(0, (0.0, 0.0), steps, "max_steps", 100.0, 10.0, None, "m")
+    row = _result_row(Case("m", "gp", 10), 0, res, False, 1.0)
+    assert row["null_moves"] == 2  # 90 -> 90 and the sub-tolerance drop
+    assert row["low_gain_moves"] == 3  # and 90 -> 89.5
+
+
+def test_results_of_another_version_are_refused_untouched(tmp_path):
+    out = tmp_path / "old"
+    out.mkdir()
+    old = "map,strategy,samples,trial,steps\nmaze,gp,10,0,5\n"
+    (out / "results.csv").write_text(old)
+    with pytest.raises(te.ConfigurationError, match="not this version's"):
+        run_experiment(SMALL, out, cases=["maze/gp/10"])
+    assert (out / "results.csv").read_text() == old

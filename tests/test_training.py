@@ -27,18 +27,31 @@ def small_data():
     return collect_training_data(states=16, seed=3, samples=10, steps_per_episode=4)
 
 
-def test_recovers_known_hyperparameters_from_gp_prior_samples():
-    true = MaternHyperparameters(nu=2.5, lengthscale=0.15, outputscale=4.0, noise=0.01, mean=1.0)
+@pytest.mark.parametrize("prior", ["zero", "constant"])
+def test_recovers_known_hyperparameters_from_gp_prior_samples(prior):
+    mean = 0.0 if prior == "zero" else 3.0
+    true = MaternHyperparameters(2.5, 0.15, 4.0, 0.01, mean=mean, prior_mean=prior)
     g = torch.Generator().manual_seed(0)
     X = torch.rand(40, 30, 2, generator=g, dtype=torch.float64)
     K = matern_kernel(X, X, true.nu, true.lengthscale, true.outputscale)
     K = K + true.noise * torch.eye(30, dtype=torch.float64)
     L = torch.linalg.cholesky(K)
     y = true.mean + (L @ torch.randn(40, 30, 1, generator=g, dtype=torch.float64)).squeeze(-1)
-    hp, history = fit_gp(X, y, nu=2.5, max_iterations=500)
+    hp, history = fit_gp(X, y, nu=2.5, max_iterations=500, prior_mean=prior)
+    assert hp.prior_mean == prior
     assert abs(hp.lengthscale - true.lengthscale) <= 0.2 * true.lengthscale
     assert abs(math.log(hp.outputscale / true.outputscale)) < math.log(2.0)
     assert history[-1] < history[0]  # the marginal likelihood improved
+    if prior == "constant":
+        assert abs(hp.mean - true.mean) < 1.0
+    else:
+        assert hp.mean == 0.0
+
+
+def test_fit_gp_rejects_unknown_prior_mean():
+    X = torch.rand(2, 5, 2, dtype=torch.float64)
+    with pytest.raises(te.InvalidValueError, match="prior_mean"):
+        fit_gp(X, X[..., 0], nu=1.5, prior_mean="linear")
 
 
 def test_collect_training_data(small_data):
@@ -60,6 +73,10 @@ def test_collect_training_data(small_data):
 def test_fit_hyperparameters(small_data):
     res = fit_hyperparameters(small_data, max_iterations=60)
     assert isinstance(res, FitResult)
+    assert res.hyperparameters.gp.prior_mean == "zero"  # eq. (4) by default
+    assert res.hyperparameters.gp.mean == 0.0
+    assert set(res.converged) == {0.5, 1.5, 2.5}
+    assert all(res.converged[nu] == (len(h) < 60) for nu, h in res.loss_history.items())
     assert set(res.heldout_rmse) == {0.5, 1.5, 2.5}
     assert res.hyperparameters.gp.nu == min(res.heldout_rmse, key=res.heldout_rmse.get)
     key = f"{res.hyperparameters.svr_C:g},{res.hyperparameters.svr_epsilon:g}"
@@ -69,16 +86,53 @@ def test_fit_hyperparameters(small_data):
     assert res.runtime_s > 0 and math.isfinite(res.svr_heldout_rmse)
 
 
-def test_save_load_round_trip(tmp_path, small_data):
-    res = fit_hyperparameters(small_data, max_iterations=20)
+def test_fit_hyperparameters_constant_mean(small_data):
+    res = fit_hyperparameters(small_data, max_iterations=60, prior_mean="constant")
+    gp = res.hyperparameters.gp
+    assert gp.prior_mean == "constant"
+    assert 0.0 < gp.mean < float(small_data.y.max())  # fitted towards the targets' level
+
+
+@pytest.mark.parametrize("prior", ["zero", "constant"])
+def test_save_load_round_trip(tmp_path, small_data, prior):
+    res = fit_hyperparameters(small_data, max_iterations=20, prior_mean=prior)
     path = tmp_path / "hp.json"
     save_hyperparameters(path, res, command="test")
     assert load_hyperparameters(path) == res.hyperparameters
     doc = json.loads(path.read_text())
-    assert doc["version"] == 1 and doc["fit"]["command"] == "test"
+    assert doc["version"] == 2 and doc["fit"]["command"] == "test"
+    assert doc["gp"]["prior_mean"] == prior
+    assert set(doc["fit"]["converged"]) == {"0.5", "1.5", "2.5"}
     bare = Hyperparameters(MaternHyperparameters(nu=0.5), 3.0, 0.2)
     save_hyperparameters(tmp_path / "bare.json", bare)
     assert load_hyperparameters(tmp_path / "bare.json") == bare
+
+
+def test_version_1_file_loads_with_its_constant_mean_and_warns_once(tmp_path):
+    import shutil
+    import warnings
+    from pathlib import Path
+
+    from torch_explore.training import LegacyHyperparameterWarning
+
+    src = Path(__file__).parent / "data" / "hyperparameters_v1.json"  # the file shipped before
+    path = tmp_path / "old.json"
+    shutil.copy(src, path)
+    with pytest.warns(LegacyHyperparameterWarning, match="old.json") as record:
+        hp = load_hyperparameters(path)
+    assert len(record) == 1
+    assert "constant prior mean" in str(record[0].message)
+    assert hp.gp.prior_mean == "constant"
+    assert hp.gp.mean == pytest.approx(38.0227570820788)
+    assert hp.gp.lengthscale == pytest.approx(1.0828492636937384)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")  # the second load of the same file says nothing
+        assert load_hyperparameters(path) == hp
+    # and a version-1 file predicts with its constant mean, far from the samples
+    X = torch.zeros(1, 2, dtype=torch.float64)
+    far = torch.full((1, 2), 100.0, dtype=torch.float64)
+    mean, _ = GPSurrogate(hp.gp).fit(X, torch.zeros(1, dtype=torch.float64)).predict(far)
+    assert float(mean) == pytest.approx(hp.gp.mean)
 
 
 def _write_default(tmp_path, mutate):
@@ -93,12 +147,16 @@ def _write_default(tmp_path, mutate):
 @pytest.mark.parametrize(
     ("mutate", "match"),
     [
-        (lambda d: d.update(version=2), "unsupported version 2"),
+        (lambda d: d.update(version=3), "unsupported version 3"),
+        (lambda d: d.update(version=True), "unsupported version True"),
+        (lambda d: d["gp"].pop("prior_mean"), "missing key 'prior_mean'"),
+        (lambda d: d["gp"].update(prior_mean="linear"), "prior_mean must be one of"),
+        (lambda d: d["gp"].update(mean=5.0), "mean must be 0 with prior_mean='zero'"),
         (lambda d: d.update(format="other"), "not a torch_explore hyperparameter file"),
         (lambda d: d["gp"].pop("lengthscale"), "missing key 'lengthscale'"),
         (lambda d: d.pop("svr"), "missing key 'svr'"),
-        (lambda d: d["gp"].update(lengthscale=-1), "invalid value"),
-        (lambda d: d["gp"].update(nu=0.7), "invalid value"),
+        (lambda d: d["gp"].update(lengthscale=-1), "invalid gp .* lengthscale must be positive"),
+        (lambda d: d["gp"].update(nu=0.7), "invalid gp hyperparameters: nu must be one of"),
         (lambda d: d["gp"].update(noise="x"), "invalid value"),
         (lambda d: d["svr"].update(C=0), "svr C must be"),
     ],
@@ -126,6 +184,7 @@ def test_truncated_and_missing_files(tmp_path):
 def test_default_file_is_shipped_and_usable():
     hp = default_hyperparameters()
     assert hp.gp.nu in (0.5, 1.5, 2.5) and hp.svr_C > 0
+    assert hp.gp.prior_mean == "zero"  # eq. (4)
     X = torch.rand(10, 2, dtype=torch.float64)
     mean, var = GPSurrogate(hp.gp).fit(X, torch.ones(10, dtype=torch.float64)).predict(X)
     assert bool(torch.isfinite(mean).all() and torch.isfinite(var).all())
@@ -140,7 +199,11 @@ def test_cli_fit(tmp_path, capsys):
         == 0
     )
     hp = load_hyperparameters(out)
-    assert json.loads(out.read_text())["fit"]["command"].startswith("torch-explore fit")
-    assert hp.gp.lengthscale > 0
+    command = json.loads(out.read_text())["fit"]["command"]
+    assert command.startswith("torch-explore fit") and "--prior-mean zero" in command
+    assert hp.gp.lengthscale > 0 and hp.gp.prior_mean == "zero"
+    args = ["fit", "--out", str(out), "--states", "8", "--seed", "1", "--samples", "10"]
+    assert main([*args, "--quiet", "--prior-mean", "constant"]) == 0
+    assert load_hyperparameters(out).gp.prior_mean == "constant"
     assert main(["fit", "--out", str(out), "--states", "2"]) == 2
     assert "--states" in capsys.readouterr().err

@@ -103,11 +103,13 @@ def _cmd_fit(args: argparse.Namespace) -> int:
         data = collect_training_data(maps=args.maps, states=args.states, seed=args.seed,
                                      samples=args.samples, progress=bar.update)  # fmt: skip
     with tqdm(total=4, desc="fitting", disable=disable, file=sys.stderr) as bar:
-        result = fit_hyperparameters(data, seed=args.seed, progress=bar.update)
+        result = fit_hyperparameters(data, seed=args.seed, progress=bar.update,
+                                     prior_mean=args.prior_mean)  # fmt: skip
     command = "torch-explore fit " + " ".join(
         f"--{k} {' '.join(v) if isinstance(v, list) else v}"
         for k, v in (("out", args.out), ("maps", args.maps), ("states", args.states),
-                     ("seed", args.seed), ("samples", args.samples))
+                     ("seed", args.seed), ("samples", args.samples),
+                     ("prior-mean", args.prior_mean))
     )  # fmt: skip
     save_hyperparameters(args.out, result, command=command)
     if not args.quiet:
@@ -221,7 +223,7 @@ def _cmd_experiment(args: argparse.Namespace) -> int:
     written = write_reports(args.out)
     if not args.no_figures:
         for m in sorted({c.split("/")[0] for c in cases}):
-            written.append(write_decision_figure(args.out, m))
+            written.append(write_decision_figure(args.out, m, world=config.world(m)))
     if not args.quiet:
         names = ", ".join(p.name for p in written)
         print(f"{info['new_trials']} new trials ({done} already there) in "
@@ -277,6 +279,9 @@ def build_parser() -> argparse.ArgumentParser:
     fit.add_argument("--states", type=int, default=240, help="exploration states to record")
     fit.add_argument("--seed", type=int, default=0, help="collection and split seed")
     fit.add_argument("--samples", type=int, default=20, help="Sobol samples per state")
+    fit.add_argument("--prior-mean", choices=["zero", "constant"], default="zero",
+                     help="the GP's prior mean: zero (eq. 4 of the paper, default) or a "
+                          "fitted constant")  # fmt: skip
     fit.add_argument("--quiet", action="store_true", help="no progress bar or summary")
     fit.set_defaults(func=_cmd_fit)
     return parser

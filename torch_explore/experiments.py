@@ -15,6 +15,19 @@ An experiment is a YAML file (``experiments/paper.yaml``)::
     info_threshold: 1.0
     entropy_fraction: 0.9
 
+Maps from files (real floor plans, ROS maps) are named under ``map_files`` and then listed in
+``maps`` like the built-in ones (``experiments/floorplans.yaml``)::
+
+    map_files:
+      train_1: {image: ../../shared/maps/dungeon/train_1.png, resolution: 0.05,
+                occupied_thresh: 0.45, free_thresh: 0.45, start_color: [255, 216, 0]}
+      office: {ros: maps/office.yaml}
+    maps: [train_1, office]
+    marker_start: true             # trial 0 starts at the map's start marker, if it has one
+
+Paths are relative to the YAML file; ``image`` entries take :func:`load_image_map`'s
+arguments, ``ros`` entries a map_server YAML (:func:`load_ros_map`).
+
 Trial ``t`` of every case on a map starts at the ``t``-th of ``trials`` seeded free positions
 and uses seed ``seed * 100003 + t``, so all cases see the same starts and the same Sobol
 streams per step. Each finished trial is appended to ``results.csv`` at once, after its
@@ -33,15 +46,17 @@ from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field, fields
 from pathlib import Path
 
+import torch
 import yaml
 
 from torch_explore.exceptions import ConfigurationError
 from torch_explore.explorer import STRATEGIES, ExplorationConfig, StepRecord
-from torch_explore.maps import BUILTIN_MAPS
+from torch_explore.maps import BUILTIN_MAPS, GridMap, load_image_map, load_ros_map
 from torch_explore.simulation import TrialResult, run_trials
 from torch_explore.training import load_hyperparameters
 
 __all__ = [
+    "NULL_MOVE_BITS",
     "RESULT_COLUMNS",
     "STEP_COLUMNS",
     "Case",
@@ -57,7 +72,11 @@ RESULT_COLUMNS = (
     "map", "strategy", "samples", "trial", "seed", "start_x", "start_y", "steps",
     "final_entropy", "initial_entropy", "entropy_threshold", "mean_step_seconds",
     "path_length", "terminated", "backtracks", "oracle", "mean_regret", "mean_surrogate_rmse",
+    "null_moves", "low_gain_moves",
 )  # fmt: skip
+#: A move after which the map entropy fell by at most this many bits observed nothing new
+#: (a ``null_moves`` entry in ``results.csv``): revisits of cells already at the clamp.
+NULL_MOVE_BITS = 1e-6
 STEP_COLUMNS = (
     "map", "strategy", "samples", "trial", "step", "entropy", "predicted_mi", "computed_mi",
     "oracle_mi", "surrogate_rmse", "backtrack", "path_length",
@@ -94,14 +113,25 @@ class ExperimentConfig:
     hyperparameters: str | None = None
     info_threshold: float = 1.0
     entropy_fraction: float = 0.9
+    map_files: dict[str, dict] = field(default_factory=dict)
+    marker_start: bool = False
     source: str = field(default="", compare=False)
 
     def __post_init__(self) -> None:
         where = f"{self.source}: " if self.source else ""
-        for m in self.maps:
-            if m not in BUILTIN_MAPS:
+        for name, spec in self.map_files.items():
+            if name in BUILTIN_MAPS:
+                raise ConfigurationError(f"{where}map_files may not redefine built-in {name!r}")
+            if not isinstance(spec, dict) or len({"image", "ros"} & set(spec)) != 1:
                 raise ConfigurationError(
-                    f"{where}maps must be built-in maps {sorted(BUILTIN_MAPS)}, got {m!r}"
+                    f"{where}map_files[{name!r}] must be a mapping with one of 'image' or "
+                    f"'ros', got {spec!r}"
+                )
+        for m in self.maps:
+            if m not in BUILTIN_MAPS and m not in self.map_files:
+                raise ConfigurationError(
+                    f"{where}maps must be built-in maps {sorted(BUILTIN_MAPS)} or names in "
+                    f"map_files {sorted(self.map_files)}, got {m!r}"
                 )
         for s in self.strategies:
             if s not in STRATEGIES:
@@ -114,6 +144,37 @@ class ExperimentConfig:
             raise ConfigurationError(f"{where}samples must be positive ints, got {self.samples!r}")
         if not (isinstance(self.oracle_trials, int) and self.oracle_trials >= 0):
             raise ConfigurationError(f"{where}oracle_trials must be an int >= 0")
+
+    def world(self, name: str) -> GridMap:
+        """The ground truth called ``name``: a built-in map (generator seed ``map_seed``) or
+        one of ``map_files``, loaded through the library's own loaders.
+
+        Raises:
+            MapFileError: a map file is missing or malformed.
+            ConfigurationError: an image entry with unknown loader arguments.
+        """
+        if name in BUILTIN_MAPS:
+            return BUILTIN_MAPS[name](seed=self.map_seed)
+        spec = dict(self.map_files[name])
+        if "ros" in spec:
+            return load_ros_map(spec.pop("ros"), **spec)
+        path = spec.pop("image")
+        if "start_color" in spec and spec["start_color"] is not None:
+            spec["start_color"] = tuple(spec["start_color"])
+        if "origin" in spec:
+            spec["origin"] = tuple(spec["origin"])
+        try:
+            return load_image_map(path, name=name, **spec)
+        except TypeError as err:
+            raise ConfigurationError(f"map_files[{name!r}]: {err}") from None
+
+    def starts(self, world: GridMap) -> torch.Tensor:
+        """`trials x 2` start positions on ``world``: seeded random free cell centres, with
+        trial 0 at the map's start marker when ``marker_start`` is set and it has one."""
+        starts = world.random_free_positions(self.trials, seed=self.seed)
+        if self.marker_start and world.start is not None:
+            starts[0] = torch.tensor(world.start, dtype=starts.dtype)
+        return starts
 
     def cases(self) -> list[Case]:
         """Every case, maps outermost."""
@@ -158,6 +219,19 @@ def load_experiment_config(path: str | Path) -> ExperimentConfig:
     if doc.get("hyperparameters"):
         hp = Path(doc["hyperparameters"])
         doc["hyperparameters"] = str(hp if hp.is_absolute() else p.parent / hp)
+    files = doc.get("map_files") or {}
+    if not isinstance(files, dict):
+        raise ConfigurationError(f"{p}: map_files must be a mapping of names to map files")
+    resolved = {}
+    for name, spec in files.items():
+        if isinstance(spec, dict):
+            spec = dict(spec)
+            for key in ("image", "ros"):
+                if isinstance(spec.get(key), str):
+                    f = Path(spec[key])
+                    spec[key] = str(f if f.is_absolute() else p.parent / f)
+        resolved[str(name)] = spec
+    doc["map_files"] = resolved
     return ExperimentConfig(**doc, source=str(p))
 
 
@@ -180,8 +254,12 @@ def _mean(values: Sequence[float]) -> float:
     return sum(vals) / len(vals) if vals else math.nan
 
 
-def _result_row(case: Case, trial: int, res: TrialResult, oracle: bool) -> dict:
+def _result_row(
+    case: Case, trial: int, res: TrialResult, oracle: bool, info_threshold: float
+) -> dict:
     steps = res.steps
+    ent = res.entropies()
+    drops = [a - b for a, b in zip(ent[:-1], ent[1:], strict=True)]
     return {
         "map": case.map, "strategy": case.strategy, "samples": case.samples, "trial": trial,
         "seed": res.seed, "start_x": res.start[0], "start_y": res.start[1], "steps": len(steps),
@@ -191,6 +269,8 @@ def _result_row(case: Case, trial: int, res: TrialResult, oracle: bool) -> dict:
         "backtracks": sum(s.backtrack for s in steps), "oracle": int(oracle),
         "mean_regret": _mean([s.regret for s in steps]) if oracle else math.nan,
         "mean_surrogate_rmse": _mean([s.surrogate_rmse for s in steps]) if oracle else math.nan,
+        "null_moves": sum(d <= NULL_MOVE_BITS for d in drops),
+        "low_gain_moves": sum(d < info_threshold for d in drops),
     }  # fmt: skip
 
 
@@ -225,15 +305,18 @@ def run_batch_rows(
     The unit of work of distributed sweeps (:mod:`torch_explore.distributed`): it depends on
     its arguments only, so any worker computes the same rows.
     """
-    world = BUILTIN_MAPS[case.map](seed=config.map_seed)
-    starts = world.random_free_positions(config.trials, seed=config.seed)
+    world = config.world(case.map)
+    starts = config.starts(world)
     results = run_trials(
         [world] * len(trials), starts[list(trials)], config.exploration(case),
         [trial_seed(config.seed, t) for t in trials],
         oracle=[t < config.oracle_trials for t in trials],
     )  # fmt: skip
     return [
-        (_result_row(case, t, r, t < config.oracle_trials), _step_rows(case, t, r))
+        (
+            _result_row(case, t, r, t < config.oracle_trials, config.info_threshold),
+            _step_rows(case, t, r),
+        )
         for t, r in zip(trials, results, strict=True)
     ]
 
@@ -243,8 +326,24 @@ def _key(row: dict[str, str]) -> tuple[str, str, int, int]:
 
 
 def _prepare_out(out: Path) -> set[tuple[str, str, int, int]]:
-    """Finished (map, strategy, samples, trial) keys; drop step rows of unfinished trials."""
+    """Finished (map, strategy, samples, trial) keys; drop step rows of unfinished trials.
+
+    Raises:
+        ConfigurationError: the folder holds results with other columns (an older version's);
+            nothing in it is changed.
+    """
     out.mkdir(parents=True, exist_ok=True)
+    for name, cols in (("results.csv", RESULT_COLUMNS), ("steps.csv", STEP_COLUMNS)):
+        path = out / name
+        if path.exists() and path.stat().st_size:
+            with open(path, newline="") as fh:
+                header = tuple(next(csv.reader(fh), ()))
+            if header != cols:
+                raise ConfigurationError(
+                    f"{path}: its columns {', '.join(header)} are not this version's "
+                    f"({', '.join(cols)}); resume it with the version that wrote it, or "
+                    "choose another --out"
+                )
     done = {
         (r["map"], r["strategy"], int(r["samples"]), int(r["trial"])) for r in read_results(out)
     }
@@ -314,10 +413,8 @@ def run_experiment(
         new = run_on_client(client, config, chosen, n_trials, done, out, progress)
         return {"new_trials": new, "wall_seconds": time.perf_counter() - t0}
     new = 0
-    worlds = {m: BUILTIN_MAPS[m](seed=config.map_seed) for m in {c.map for c in chosen}}
-    starts = {
-        m: w.random_free_positions(config.trials, seed=config.seed) for m, w in worlds.items()
-    }
+    worlds = {m: config.world(m) for m in dict.fromkeys(c.map for c in chosen)}
+    starts = {m: config.starts(w) for m, w in worlds.items()}
 
     class _StopError(Exception):
         pass
@@ -334,9 +431,8 @@ def run_experiment(
                 nonlocal new
                 trial = batch[j]
                 oracle = trial < config.oracle_trials
-                _write_trial(
-                    out, _result_row(case, trial, res, oracle), _step_rows(case, trial, res)
-                )
+                row = _result_row(case, trial, res, oracle, config.info_threshold)
+                _write_trial(out, row, _step_rows(case, trial, res))
                 done.add((case.map, case.strategy, case.samples, trial))
                 new += 1
                 if progress is not None:

@@ -185,12 +185,15 @@ def write_reports(out: str | Path) -> list[Path]:
     return [write_table1(out, summary), write_oracle(out, summary), *write_fig5(out)]
 
 
-def write_decision_figure(out: str | Path, map_name: str, steps: int = 15, seed: int = 0) -> Path:
+def write_decision_figure(
+    out: str | Path, map_name: str, steps: int = 15, seed: int = 0, world=None
+) -> Path:
     """``decision_<map>.png`` (Figs. 1, 2, 6): one GP decision after ``steps`` GP steps.
 
     The state comes from a GP trial from the map's first seeded start; the figure shows the
     samples' MI, the GP field and variance over C_action, and the dense exact MI with the GP's
-    choice against the best sample.
+    choice against the best sample. ``world`` is the map (default: the built-in map
+    ``map_name`` with generator seed 0).
     """
     from torch_explore.actions import action_space, dense_information, sample_actions
     from torch_explore.explorer import ExplorationConfig, step_seed
@@ -201,7 +204,7 @@ def write_decision_figure(out: str | Path, map_name: str, steps: int = 15, seed:
     from torch_explore.plotting import plot_decision, plt
     from torch_explore.simulation import run_trial
 
-    world = BUILTIN_MAPS[map_name](seed=0)
+    world = world if world is not None else BUILTIN_MAPS[map_name](seed=0)
     start = world.random_free_positions(1, seed=seed)[0]
     config = ExplorationConfig(strategy="gp", samples=10, max_steps=steps)
     res = run_trial(world, start, config, seed=seed)

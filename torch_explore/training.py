@@ -9,20 +9,27 @@ here.
    (MI of every action).
 2. :func:`fit_gp` maximises the exact marginal likelihood of the Sobol samples with GPyTorch
    (``ExactMarginalLogLikelihood``), one set of hyperparameters shared by all training states
-   (a batch of data sets), Adam with a stopping rule.
+   (a batch of data sets), Adam with a stopping rule. The GP's prior mean is zero by default,
+   as eq. (4) of the paper; ``prior_mean="constant"`` fits a constant mean as well.
 3. :func:`fit_hyperparameters` does that for each ``nu`` in (0.5, 1.5, 2.5), picks the one with
    the smallest held-out RMSE of the GP's prediction of the dense oracle from the samples, and
    chooses the SVR's ``C`` and ``epsilon`` on a grid by the same criterion (training states
    choose, held-out states report).
 4. :func:`save_hyperparameters` / :func:`load_hyperparameters` write and read a versioned JSON
    file. The package ships one made by the trainer (:func:`default_hyperparameters`).
+
+File versions: version 2 records the GP's ``prior_mean``; a version-1 file (written before
+the prior mean could be zero) still loads, with the constant mean it holds, and a
+:class:`LegacyHyperparameterWarning` naming the file says so once per file.
 """
 
 from __future__ import annotations
 
+import inspect
 import json
 import math
 import time
+import warnings
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from importlib import resources
@@ -32,9 +39,9 @@ import gpytorch
 import torch
 
 from torch_explore.actions import action_space, dense_information, sample_actions
-from torch_explore.exceptions import HyperparameterFileError, InvalidValueError
+from torch_explore.exceptions import ConfigurationError, HyperparameterFileError, InvalidValueError
 from torch_explore.maps import BUILTIN_MAPS
-from torch_explore.models.base import MaternHyperparameters
+from torch_explore.models.base import PRIOR_MEANS, MaternHyperparameters
 from torch_explore.models.gp import GPSurrogate, MaternExactGP, make_likelihood
 from torch_explore.models.kernels import NU_VALUES
 from torch_explore.models.svr import SVRSurrogate
@@ -46,6 +53,7 @@ __all__ = [
     "TRAINING_MAP_SEED_OFFSET",
     "FitResult",
     "Hyperparameters",
+    "LegacyHyperparameterWarning",
     "TrainingData",
     "collect_training_data",
     "default_hyperparameters",
@@ -59,7 +67,15 @@ __all__ = [
 #: Training maps use generator seeds from here on; experiments use seeds below it.
 TRAINING_MAP_SEED_OFFSET = 10_000
 FILE_FORMAT = "torch_explore.hyperparameters"
-FILE_VERSION = 1
+#: Version 2 records the GP's prior mean; version 1 files (constant mean) still load.
+FILE_VERSION = 2
+_READABLE_VERSIONS = (1, 2)
+_WARNED: set[str] = set()
+
+
+class LegacyHyperparameterWarning(UserWarning):
+    """A version-1 hyperparameter file was loaded: its GP keeps the constant prior mean it was
+    fitted with, unlike eq. (4)'s zero mean; refit with ``torch-explore fit``."""
 
 
 @dataclass(frozen=True, eq=False)
@@ -120,6 +136,8 @@ class FitResult:
         runtime_s: wall time of the fit in seconds (collection excluded).
         num_train_states: states used to fit.
         num_heldout_states: states used to choose and report.
+        converged: ``nu -> True`` when the fit stopped by its rule, False when it ran out of
+            iterations.
     """
 
     hyperparameters: Hyperparameters
@@ -130,6 +148,7 @@ class FitResult:
     runtime_s: float
     num_train_states: int
     num_heldout_states: int
+    converged: dict[float, bool] = field(default_factory=dict)
 
 
 # ---------------------------------------------------------------------- data
@@ -223,11 +242,12 @@ def fit_gp(
     X: torch.Tensor,
     y: torch.Tensor,
     nu: float,
-    max_iterations: int = 300,
+    max_iterations: int = 3000,
     lr: float = 0.05,
     rel_tol: float = 1e-5,
     patience: int = 10,
     init: MaternHyperparameters | None = None,
+    prior_mean: str = "zero",
 ) -> tuple[MaternHyperparameters, tuple[float, ...]]:
     """Maximise the exact marginal likelihood of a batch of data sets, hyperparameters shared.
 
@@ -239,25 +259,35 @@ def fit_gp(
         X: `S x n x 2` inputs (all samples valid).
         y: `S x n` targets.
         nu: the Matérn smoothness (fixed).
-        max_iterations: most Adam steps.
+        max_iterations: most Adam steps (a safeguard: the zero-mean fits on the packaged
+            training data stop by the rule after about 500; at the former 300 they stopped
+            unconverged).
         lr: Adam's learning rate.
         rel_tol: the stopping rule's relative improvement.
         patience: the stopping rule's window.
-        init: initial hyperparameters (default: data-driven).
+        init: initial hyperparameters (default: data-driven; their ``prior_mean`` must be
+            ``prior_mean``).
+        prior_mean: ``"zero"`` (eq. 4, default) or ``"constant"`` (the constant is fitted too).
 
     Returns:
         ``(hyperparameters, loss history)``; the loss is the negative log marginal likelihood
         per sample.
     """
+    if prior_mean not in PRIOR_MEANS:
+        raise InvalidValueError(f"prior_mean must be one of {PRIOR_MEANS}, got {prior_mean!r}")
     X = X.to(torch.float64)
     y = y.to(torch.float64)
-    var = float(y.var()) if y.numel() > 1 else 1.0
+    constant = prior_mean == "constant"
+    # the kernel's initial variance: of the targets about the mean the model will have
+    second = y.var() if constant else y.pow(2).mean()
+    var = float(second) if y.numel() > 1 else 1.0
     var = var if var > 0 else 1.0
     init = init or MaternHyperparameters(
-        nu=nu, lengthscale=0.2, outputscale=var, noise=max(var / 100.0, 1e-6), mean=float(y.mean())
-    )
+        nu=nu, lengthscale=0.2, outputscale=var, noise=max(var / 100.0, 1e-6),
+        mean=float(y.mean()) if constant else 0.0, prior_mean=prior_mean,
+    )  # fmt: skip
     lik = make_likelihood()
-    model = MaternExactGP(X, y, lik, nu).to(torch.float64)
+    model = MaternExactGP(X, y, lik, nu, prior_mean=prior_mean).to(torch.float64)
     model.set_hyperparameters(init)
     model.train()
     lik.train()
@@ -282,6 +312,10 @@ def fit_gp(
     return model.hyperparameters(), tuple(history)
 
 
+def _default_iterations() -> int:
+    return int(inspect.signature(fit_gp).parameters["max_iterations"].default)
+
+
 def surrogate_rmse(surrogate, data: TrainingData) -> float:
     """RMSE (bits) of a surrogate's prediction of the dense oracle from the samples."""
     mean, _ = surrogate.fit(data.X, data.y, data.mask).predict(data.X_dense)
@@ -297,6 +331,7 @@ def fit_hyperparameters(
     svr_C: Sequence[float] = (0.1, 1.0, 10.0, 100.0, 1000.0),
     svr_epsilon: Sequence[float] = (0.01, 0.1, 0.5, 2.0),
     progress: Callable[[int], None] | None = None,
+    prior_mean: str = "zero",
     **fit_kwargs,
 ) -> FitResult:
     """Fit the GP per ``nu``, choose ``nu`` on held-out states, then the SVR's C and epsilon.
@@ -309,6 +344,7 @@ def fit_hyperparameters(
         svr_C: the SVR ``C`` grid (bits).
         svr_epsilon: the SVR ``epsilon`` grid (bits).
         progress: called with 1 after each fit (a progress bar's ``update``).
+        prior_mean: the GP's prior mean, ``"zero"`` (eq. 4, default) or ``"constant"``.
         fit_kwargs: passed to :func:`fit_gp`.
 
     Returns:
@@ -325,9 +361,12 @@ def fit_hyperparameters(
     fits: dict[float, MaternHyperparameters] = {}
     history: dict[float, tuple[float, ...]] = {}
     rmse: dict[float, float] = {}
+    converged: dict[float, bool] = {}
+    budget = fit_kwargs.get("max_iterations", _default_iterations())
     for nu in nus:
-        hp, hist = fit_gp(Xf, yf, nu, **fit_kwargs)
+        hp, hist = fit_gp(Xf, yf, nu, prior_mean=prior_mean, **fit_kwargs)
         fits[nu], history[nu] = hp, hist
+        converged[nu] = len(hist) < budget
         rmse[nu] = surrogate_rmse(GPSurrogate(hp), held)
         if progress is not None:
             progress(1)
@@ -351,6 +390,7 @@ def fit_hyperparameters(
         runtime_s=time.perf_counter() - t0,
         num_train_states=train.num_states,
         num_heldout_states=held.num_states,
+        converged=converged,
     )
 
 
@@ -383,6 +423,7 @@ def save_hyperparameters(
             "svr_grid_rmse_bits": result.svr_grid_rmse,
             "iterations": {f"{k:g}": len(v) for k, v in result.loss_history.items()},
             "final_loss": {f"{k:g}": v[-1] for k, v in result.loss_history.items() if v},
+            "converged": {f"{k:g}": v for k, v in result.converged.items()},
             "runtime_s": result.runtime_s,
             "train_states": result.num_train_states,
             "heldout_states": result.num_heldout_states,
@@ -396,8 +437,12 @@ def load_hyperparameters(path: str | Path) -> Hyperparameters:
 
     Raises:
         HyperparameterFileError: the file is missing, unreadable, not JSON (e.g. truncated),
-            of another format or version, or holds missing or invalid values; the message names
-            the file and the problem.
+            of another format or version, or holds missing or invalid values (an unknown
+            ``prior_mean`` among them); the message names the file and the problem.
+
+    Warns:
+        LegacyHyperparameterWarning: once per file, when a version-1 file is loaded (its GP
+            keeps its constant prior mean).
     """
     p = Path(path)
     try:
@@ -416,25 +461,41 @@ def load_hyperparameters(path: str | Path) -> Hyperparameters:
         raise HyperparameterFileError(
             f"{p}: not a torch_explore hyperparameter file (format must be {FILE_FORMAT!r})"
         )
-    if doc.get("version") != FILE_VERSION:
+    version = doc.get("version")
+    if isinstance(version, bool) or version not in _READABLE_VERSIONS:
         raise HyperparameterFileError(
-            f"{p}: unsupported version {doc.get('version')!r} "
-            f"(this library reads version {FILE_VERSION})"
+            f"{p}: unsupported version {version!r} "
+            f"(this library reads versions {', '.join(map(str, _READABLE_VERSIONS))})"
         )
     try:
         gp = doc["gp"]
         svr = doc["svr"]
+        # version 1 predates the zero prior mean: every such file has a constant mean
+        prior = "constant" if version == 1 else gp["prior_mean"]
         hp = MaternHyperparameters(
             nu=float(gp["nu"]), lengthscale=float(gp["lengthscale"]),
-            outputscale=float(gp["outputscale"]), noise=float(gp["noise"]), mean=float(gp["mean"]),
+            outputscale=float(gp["outputscale"]), noise=float(gp["noise"]),
+            mean=float(gp["mean"]), prior_mean=prior,
         )  # fmt: skip
         c, eps = float(svr["C"]), float(svr["epsilon"])
     except KeyError as err:
         raise HyperparameterFileError(f"{p}: missing key {err}") from None
+    except ConfigurationError as err:
+        raise HyperparameterFileError(f"{p}: invalid gp hyperparameters: {err}") from None
     except (TypeError, ValueError) as err:
         raise HyperparameterFileError(f"{p}: invalid value ({err})") from None
     if not (math.isfinite(c) and c > 0 and math.isfinite(eps) and eps >= 0):
         raise HyperparameterFileError(f"{p}: svr C must be > 0 and epsilon >= 0, got {c}, {eps}")
+    key = str(p.resolve())
+    if version == 1 and key not in _WARNED:
+        _WARNED.add(key)
+        warnings.warn(
+            f"{p}: a version-1 hyperparameter file; its GP keeps the constant prior mean of "
+            f"{hp.mean:g} bits it was fitted with (eq. 4 of the paper, and this library's "
+            "default since version 2, is a zero mean): refit with `torch-explore fit`",
+            LegacyHyperparameterWarning,
+            stacklevel=2,
+        )
     return Hyperparameters(hp, c, eps)
 
 

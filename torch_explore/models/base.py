@@ -11,7 +11,10 @@ import torch
 from torch_explore.exceptions import ConfigurationError, InvalidShapeError, InvalidValueError
 from torch_explore.models.kernels import NU_VALUES
 
-__all__ = ["MaternHyperparameters", "Surrogate", "check_training_data"]
+__all__ = ["PRIOR_MEANS", "MaternHyperparameters", "Surrogate", "check_training_data"]
+
+#: The GP's prior means: ``"zero"`` (eq. 4 of the paper, the default) or a fitted ``"constant"``.
+PRIOR_MEANS = ("zero", "constant")
 
 
 @dataclass(frozen=True)
@@ -19,18 +22,31 @@ class MaternHyperparameters:
     """Hyperparameters of the Matérn kernel and the GP's likelihood and prior mean.
 
     The kernel is ``outputscale * Matern_nu(|x - x'| / lengthscale)``, the same for the GP and
-    the SVR. The GP adds Gaussian noise of variance ``noise`` and a constant prior mean.
+    the SVR. The GP adds Gaussian noise of variance ``noise``. Its prior mean is zero by
+    default, as in eq. (4) of the paper, ``y* = k(x*, X) [K + noise I]^-1 y``: far from the
+    samples the prediction falls to 0 bits. ``prior_mean="constant"`` with a ``mean`` in bits
+    is the other, explicit choice (the prediction then falls to ``mean`` far from the samples,
+    which predicts information in explored space). The SVR ignores both (it has its own
+    bias, eq. 7).
 
     Args:
         nu: smoothness, 0.5, 1.5 or 2.5.
         lengthscale: length scale in metres (> 0).
         outputscale: kernel variance, in bits^2 (> 0).
         noise: observation noise variance in bits^2 (> 0).
-        mean: constant prior mean in bits.
+        mean: the constant prior mean in bits; must be 0 unless ``prior_mean="constant"``.
+        prior_mean: ``"zero"`` (eq. 4, default) or ``"constant"``.
+
+    Raises:
+        ConfigurationError: a value out of range, an unknown ``prior_mean``, or a non-zero
+            ``mean`` with the zero prior mean.
 
     Example:
-        >>> MaternHyperparameters(nu=2.5, lengthscale=0.2, outputscale=100.0, noise=1.0, mean=20.0)
-        MaternHyperparameters(nu=2.5, lengthscale=0.2, outputscale=100.0, noise=1.0, mean=20.0)
+        >>> hp = MaternHyperparameters(nu=2.5, lengthscale=0.2, outputscale=100.0, noise=1.0)
+        >>> hp.prior_mean, hp.mean
+        ('zero', 0.0)
+        >>> MaternHyperparameters(mean=20.0, prior_mean="constant").mean
+        20.0
     """
 
     nu: float = 2.5
@@ -38,6 +54,7 @@ class MaternHyperparameters:
     outputscale: float = 100.0
     noise: float = 1.0
     mean: float = 0.0
+    prior_mean: str = "zero"
 
     def __post_init__(self) -> None:
         if self.nu not in NU_VALUES:
@@ -45,13 +62,22 @@ class MaternHyperparameters:
         for name in ("lengthscale", "outputscale", "noise"):
             v = getattr(self, name)
             if not (isinstance(v, int | float) and math.isfinite(v) and v > 0):
-                raise ConfigurationError(f"{name} must be a positive finite number, got {v!r}")
+                raise ConfigurationError(f"{name} must be positive and finite, got {v!r}")
         if not (isinstance(self.mean, int | float) and math.isfinite(self.mean)):
             raise ConfigurationError(f"mean must be a finite number, got {self.mean!r}")
+        if self.prior_mean not in PRIOR_MEANS:
+            raise ConfigurationError(
+                f"prior_mean must be one of {PRIOR_MEANS}, got {self.prior_mean!r}"
+            )
+        if self.prior_mean == "zero" and self.mean != 0:
+            raise ConfigurationError(
+                f"mean must be 0 with prior_mean='zero' (eq. 4), got mean={self.mean!r}; "
+                "pass prior_mean='constant' for a constant prior mean"
+            )
 
-    def to_dict(self) -> dict[str, float]:
+    def to_dict(self) -> dict[str, float | str]:
         """The fields as a plain dict (for JSON)."""
-        return {k: float(v) for k, v in asdict(self).items()}
+        return {k: v if isinstance(v, str) else float(v) for k, v in asdict(self).items()}
 
 
 @runtime_checkable

@@ -2,9 +2,9 @@
 
 Two backends compute the same posterior of the latent function with fixed hyperparameters:
 
-* ``"gpytorch"``: a GPyTorch ``ExactGP`` (``ConstantMean``, ``ScaleKernel(MaternKernel(nu))``,
-  ``GaussianLikelihood``) with ``batch_shape`` for many trials; the source of truth, and the
-  model the trainer fits by marginal likelihood.
+* ``"gpytorch"``: a GPyTorch ``ExactGP`` (``ZeroMean`` as in eq. (4), or ``ConstantMean`` when
+  asked for, ``ScaleKernel(MaternKernel(nu))``, ``GaussianLikelihood``) with ``batch_shape``
+  for many trials; the source of truth, and the model the trainer fits by marginal likelihood.
 * ``"cholesky"`` (default): the same equations solved directly with one batched Cholesky
   factorisation, without GPyTorch's per-call machinery (lazy tensors, caches, settings), which
   for 10-20 samples costs more than the solve itself. Tests hold it equal to the GPyTorch model
@@ -23,7 +23,7 @@ import gpytorch
 import torch
 
 from torch_explore.exceptions import InvalidShapeError, InvalidValueError
-from torch_explore.models.base import MaternHyperparameters, check_training_data
+from torch_explore.models.base import PRIOR_MEANS, MaternHyperparameters, check_training_data
 from torch_explore.models.kernels import matern_kernel
 
 __all__ = ["BACKENDS", "GPSurrogate", "MaternExactGP", "make_likelihood", "robust_cholesky"]
@@ -35,7 +35,8 @@ _NO_BATCH = torch.Size()
 
 
 class MaternExactGP(gpytorch.models.ExactGP):
-    """The GPyTorch model: constant mean, scaled Matérn kernel, Gaussian likelihood.
+    """The GPyTorch model: zero (eq. 4) or constant mean, scaled Matérn kernel, Gaussian
+    likelihood.
 
     Models don't fit themselves: this module only builds its mean and covariance; the trainer
     (``torch_explore.training``) owns the optimisation.
@@ -47,6 +48,8 @@ class MaternExactGP(gpytorch.models.ExactGP):
         nu: Matérn smoothness.
         batch_shape: hyperparameter batch shape; ``torch.Size()`` shares one set of
             hyperparameters across a batch of data sets (as the trainer does).
+        prior_mean: ``"zero"`` (``gpytorch.means.ZeroMean``, eq. 4) or ``"constant"``
+            (``gpytorch.means.ConstantMean``, a learnable constant).
     """
 
     def __init__(
@@ -56,9 +59,16 @@ class MaternExactGP(gpytorch.models.ExactGP):
         likelihood: gpytorch.likelihoods.GaussianLikelihood,
         nu: float,
         batch_shape: torch.Size = _NO_BATCH,
+        prior_mean: str = "zero",
     ) -> None:
+        if prior_mean not in PRIOR_MEANS:
+            raise InvalidValueError(f"prior_mean must be one of {PRIOR_MEANS}, got {prior_mean!r}")
         super().__init__(train_x, train_y, likelihood)
-        self.mean_module = gpytorch.means.ConstantMean(batch_shape=batch_shape)
+        self.prior_mean = prior_mean
+        if prior_mean == "zero":
+            self.mean_module = gpytorch.means.ZeroMean(batch_shape=batch_shape)
+        else:
+            self.mean_module = gpytorch.means.ConstantMean(batch_shape=batch_shape)
         self.covar_module = gpytorch.kernels.ScaleKernel(
             gpytorch.kernels.MaternKernel(nu=nu, batch_shape=batch_shape), batch_shape=batch_shape
         )
@@ -67,21 +77,29 @@ class MaternExactGP(gpytorch.models.ExactGP):
         return gpytorch.distributions.MultivariateNormal(self.mean_module(x), self.covar_module(x))
 
     def set_hyperparameters(self, hp: MaternHyperparameters) -> None:
-        """Set the kernel, mean and likelihood to ``hp``."""
+        """Set the kernel, mean and likelihood to ``hp`` (its prior mean must be this model's)."""
+        if hp.prior_mean != self.prior_mean:
+            raise InvalidValueError(
+                f"hyperparameters with prior_mean={hp.prior_mean!r} do not fit a model built "
+                f"with prior_mean={self.prior_mean!r}"
+            )
         self.covar_module.base_kernel.lengthscale = hp.lengthscale
         self.covar_module.outputscale = hp.outputscale
-        self.mean_module.constant = hp.mean
+        if self.prior_mean == "constant":
+            self.mean_module.constant = hp.mean
         self.likelihood.noise = hp.noise
 
     def hyperparameters(self) -> MaternHyperparameters:
         """The current hyperparameters (batch-averaged if batched)."""
         with torch.no_grad():
+            constant = self.prior_mean == "constant"
             return MaternHyperparameters(
                 nu=float(self.covar_module.base_kernel.nu),
                 lengthscale=float(self.covar_module.base_kernel.lengthscale.mean()),
                 outputscale=float(self.covar_module.outputscale.mean()),
                 noise=float(self.likelihood.noise.mean()),
-                mean=float(self.mean_module.constant.mean()),
+                mean=float(self.mean_module.constant.mean()) if constant else 0.0,
+                prior_mean=self.prior_mean,
             )
 
 
@@ -113,6 +131,9 @@ def robust_cholesky(K: torch.Tensor, scale: float) -> torch.Tensor:
 
 class GPSurrogate:
     """GP regression with fixed Matérn hyperparameters: ``fit(X, y).predict(Xs)``.
+
+    The prior mean is the hyperparameters' (``prior_mean``): zero by default, as eq. (4), so
+    that far from the samples the prediction is 0 bits; a constant when asked for.
 
     Args:
         hyperparameters: the :class:`MaternHyperparameters` (fitted by the trainer).
@@ -186,7 +207,8 @@ class GPSurrogate:
         )
         if not reuse:
             lik = make_likelihood(batch)
-            model = MaternExactGP(X, y, lik, self.hyperparameters.nu, batch).to(X)
+            hp = self.hyperparameters
+            model = MaternExactGP(X, y, lik, hp.nu, batch, hp.prior_mean).to(X)
             model.set_hyperparameters(self.hyperparameters)
             model.eval()
             lik.eval()
