@@ -165,7 +165,7 @@ def test_map_files_and_marker_start(tmp_path):
         with pytest.raises(te.ConfigurationError, match=match):
             load_experiment_config(bad)
     bad.write_text("map_files:\n  p: {image: absent.png, resolution: 0.05}\nmaps: [p]\n")
-    with pytest.raises(te.MapFileError, match="absent.png"):
+    with pytest.raises(te.MapFileError, match=r"absent\.png"):
         load_experiment_config(bad).world("p")
     bad.write_text("map_files:\n  p: {image: plan.png, resolution: 0.05, zoom: 2}\nmaps: [p]\n")
     with pytest.raises(te.ConfigurationError, match="zoom"):

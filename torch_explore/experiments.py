@@ -39,6 +39,7 @@ finished trial is lost or repeated.
 from __future__ import annotations
 
 import csv
+import itertools
 import math
 import os
 import time
@@ -259,7 +260,7 @@ def _result_row(
 ) -> dict:
     steps = res.steps
     ent = res.entropies()
-    drops = [a - b for a, b in zip(ent[:-1], ent[1:], strict=True)]
+    drops = [a - b for a, b in itertools.pairwise(ent)]
     return {
         "map": case.map, "strategy": case.strategy, "samples": case.samples, "trial": trial,
         "seed": res.seed, "start_x": res.start[0], "start_y": res.start[1], "steps": len(steps),

@@ -74,10 +74,8 @@ class TestGP:
     @pytest.mark.parametrize("backend", ["cholesky", "gpytorch"])
     @pytest.mark.parametrize("prior", ["zero", "constant"])
     def test_equals_sklearn(self, nu, backend, prior):
-        if prior == "zero":  # sklearn with normalize_y=False: a zero-mean GP, eq. (4)
-            hp = zero(nu, 0.25, 80.0, 0.7)
-        else:
-            hp = constant(nu, 0.25, 80.0, 0.7, 35.0)
+        # the zero mean against sklearn with normalize_y=False: a zero-mean GP, eq. (4)
+        hp = zero(nu, 0.25, 80.0, 0.7) if prior == "zero" else constant(nu, 0.25, 80.0, 0.7, 35.0)
         X, y, Xs = data((3,))
         mean, var = GPSurrogate(hp, backend).fit(X, y).predict(Xs)
         assert mean.shape == var.shape == (3, 40)
