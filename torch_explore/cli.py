@@ -34,6 +34,7 @@ from torch_explore import __version__
 from torch_explore.exceptions import InvalidValueError, TorchExploreError
 from torch_explore.maps import BUILTIN_MAPS, load_map
 from torch_explore.sensor import RangeSensor, cast_rays
+from torch_explore.strategies import available_strategies
 
 __all__ = ["main", "build_parser"]
 
@@ -248,7 +249,8 @@ def build_parser() -> argparse.ArgumentParser:
     demo.set_defaults(func=_cmd_demo)
     run = sub.add_parser("run", help="explore a map (Algorithm 1) and write summary, steps, figure")
     run.add_argument("--map", default="maze", help="maze, unstructured, or a ROS YAML / image file")
-    run.add_argument("--strategy", default="gp", choices=["da", "gp", "svr", "dense"])
+    run.add_argument("--strategy", default="gp", choices=available_strategies(),
+                     help="the exploration strategy (default gp)")  # fmt: skip
     run.add_argument("--samples", type=int, default=10, help="Sobol samples per step")
     run.add_argument("--seed", type=int, default=0, help="trial seed (start and Sobol samples)")
     run.add_argument("--map-seed", type=int, default=0, help="generator seed of a built-in map")

@@ -51,9 +51,10 @@ import torch
 import yaml
 
 from torch_explore.exceptions import ConfigurationError
-from torch_explore.explorer import STRATEGIES, ExplorationConfig, StepRecord
+from torch_explore.explorer import ExplorationConfig, StepRecord
 from torch_explore.maps import BUILTIN_MAPS, GridMap, load_image_map, load_ros_map
 from torch_explore.simulation import TrialResult, run_trials
+from torch_explore.strategies import available_strategies
 from torch_explore.training import load_hyperparameters
 
 __all__ = [
@@ -135,8 +136,10 @@ class ExperimentConfig:
                     f"map_files {sorted(self.map_files)}, got {m!r}"
                 )
         for s in self.strategies:
-            if s not in STRATEGIES:
-                raise ConfigurationError(f"{where}strategies must be among {STRATEGIES}, got {s!r}")
+            if s not in available_strategies():
+                raise ConfigurationError(
+                    f"{where}strategies must be among {available_strategies()}, got {s!r}"
+                )
         for name in ("trials", "max_steps", "batch_size"):
             v = getattr(self, name)
             if isinstance(v, bool) or not isinstance(v, int) or v < 1:

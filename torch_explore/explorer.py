@@ -40,6 +40,7 @@ from torch_explore.grid import binary_entropy, world_to_cell
 from torch_explore.information import MODELS
 from torch_explore.maps import GridMap
 from torch_explore.sensor import RangeSensor
+from torch_explore.strategies import Strategy, make_strategy
 from torch_explore.training import Hyperparameters, default_hyperparameters
 
 __all__ = [
@@ -51,7 +52,8 @@ __all__ = [
     "step_seed",
 ]
 
-#: The exploration strategies: the paper's three and the dense oracle.
+#: The built-in strategies: the paper's three and the dense oracle (every registered name:
+#: :func:`torch_explore.strategies.available_strategies`).
 STRATEGIES = ("da", "gp", "svr", "dense")
 
 
@@ -60,8 +62,10 @@ class ExplorationConfig:
     """Every parameter of an exploration run.
 
     Args:
-        strategy: ``"da"`` (best Sobol sample), ``"gp"``, ``"svr"`` (best predicted action over
-            ``C_action``) or ``"dense"`` (best action by the exact MI of every action).
+        strategy: a registered strategy name, ``"da"`` (best Sobol sample), ``"gp"``,
+            ``"svr"`` (best predicted action over ``C_action``), ``"dense"`` (best action by
+            the exact MI of every action) or any other registered one, or a strategy instance
+            (:class:`~torch_explore.strategies.Strategy`).
         samples: Sobol samples per step (paper: 10 or 20).
         info_threshold: MI in bits an action must exceed to join the ActionSet. Default 1 bit:
             about 34 unknown cells observed free, or one unknown cell seen occupied and 25
@@ -75,7 +79,7 @@ class ExplorationConfig:
         hyperparameters: the surrogates' hyperparameters (default: the packaged file).
     """
 
-    strategy: str = "gp"
+    strategy: str | Strategy = "gp"
     samples: int = 10
     info_threshold: float = 1.0
     entropy_fraction: float = 0.9
@@ -86,10 +90,7 @@ class ExplorationConfig:
     hyperparameters: Hyperparameters | None = None
 
     def __post_init__(self) -> None:
-        if self.strategy not in STRATEGIES:
-            raise ConfigurationError(
-                f"strategy must be one of {', '.join(STRATEGIES)}, got {self.strategy!r}"
-            )
+        make_strategy(self.strategy)  # a known name or a strategy instance
         if isinstance(self.samples, bool) or not isinstance(self.samples, int) or self.samples < 1:
             raise ConfigurationError(f"samples must be a positive int, got {self.samples!r}")
         if not (math.isfinite(self.info_threshold) and self.info_threshold >= 0):
@@ -114,6 +115,15 @@ class ExplorationConfig:
             raise ConfigurationError(
                 f"model must be one of {', '.join(MODELS)}, got {self.model!r}"
             )
+
+    @property
+    def strategy_name(self) -> str:
+        """The strategy's name (``config.strategy`` itself when it is a name)."""
+        return self.strategy if isinstance(self.strategy, str) else self.strategy.name
+
+    def strategy_instance(self) -> Strategy:
+        """The strategy to use: a new instance of a registered name, or the instance given."""
+        return make_strategy(self.strategy)
 
     def resolved_hyperparameters(self) -> Hyperparameters:
         """The hyperparameters to use (the packaged ones when none were given)."""

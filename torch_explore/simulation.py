@@ -16,14 +16,13 @@ from dataclasses import dataclass
 
 import torch
 
-from torch_explore.actions import _action_space, dense_information, sample_actions
+from torch_explore.actions import dense_information
 from torch_explore.exceptions import ConfigurationError, InvalidShapeError, InvalidValueError
-from torch_explore.explorer import ExplorationConfig, StepRecord, entropy_threshold, step_seed
+from torch_explore.explorer import ExplorationConfig, StepRecord, entropy_threshold
 from torch_explore.grid import OccupancyGrid, binary_entropy, world_to_cell
 from torch_explore.information import _predict, _stencil
 from torch_explore.maps import GridMap
-from torch_explore.models.gp import GPSurrogate
-from torch_explore.models.svr import SVRSurrogate
+from torch_explore.planner import Planner
 from torch_explore.raycaster import RayCaster
 from torch_explore.sensor import RangeSensor, cast_rays_unchecked, centred_offset
 
@@ -81,47 +80,6 @@ class TrialResult:
     def entropies(self) -> list[float]:
         """Entropy after the first scan and after every step, bits."""
         return [self.initial_entropy] + [s.entropy for s in self.steps]
-
-
-def _choose(config, grid, space, sample, mi_s, hp):
-    """The candidates' values and the best: (best value, best position, regression s, values).
-
-    ``values`` is `B x A` over the action space (gp, svr, dense; -inf where masked) or `B x n`
-    over the samples (da)."""
-    neg = torch.tensor(-math.inf, dtype=mi_s.dtype, device=mi_s.device)
-    t0 = time.perf_counter()
-    if config.strategy == "da":
-        values = torch.where(sample.mask, mi_s, neg)
-        positions = sample.positions
-    elif config.strategy == "dense":
-        values = torch.where(
-            space.mask, dense_information(grid, space, config.sensor, config.model), neg
-        )
-        positions = space.positions
-    else:
-        if config.strategy == "gp":
-            model = GPSurrogate(hp.gp)
-        else:
-            model = SVRSurrogate(hp.gp, hp.svr_C, hp.svr_epsilon)
-        X = sample.positions.double()
-        fitted = model.fit(X, mi_s.double(), sample.mask, validate=False)  # built here
-        if isinstance(fitted, GPSurrogate):
-            pred, _ = fitted.predict(space.positions.double(), variance=False)
-        else:
-            pred, _ = fitted.predict(space.positions.double())
-        pred = pred.to(mi_s.dtype)
-        if pred.shape[-1]:  # a sampled action keeps its computed value
-            keep = torch.where(sample.mask, mi_s, torch.gather(pred, 1, sample.index))
-            pred = pred.scatter(1, sample.index, keep)
-        values = torch.where(space.mask, pred, neg)
-        positions = space.positions
-    reg = time.perf_counter() - t0 if config.strategy in ("gp", "svr") else 0.0
-    if values.shape[-1] == 0:
-        best = torch.full(values.shape[:-1], -math.inf, dtype=values.dtype)
-        return best, positions.new_zeros((*values.shape[:-1], 2)), reg, values
-    best, j = values.max(dim=-1)
-    pos = torch.gather(positions, 1, j.view(-1, 1, 1).expand(-1, 1, 2)).squeeze(1)
-    return best, pos, reg, values
 
 
 def observe_true_scans(
@@ -273,7 +231,6 @@ def run_trials(
     res, origin = ref.resolution, ref.origin
     sensor = config.sensor
     scan, occ, which = _world_scanner(worlds, sensor)
-    hp = config.resolved_hyperparameters()
     dtype = torch.float32
     pose = starts.to(dtype).clone()
     grid = OccupancyGrid.unknown((b, *ref.shape), res, origin, dtype=dtype)
@@ -288,9 +245,9 @@ def run_trials(
         ],
         dtype=torch.float64,
     )
-    hist = torch.zeros(b, config.max_steps + 2, 2, dtype=dtype)
-    hist[:, 0] = pose
-    hist_len = torch.ones(b, dtype=torch.long)
+    planner = Planner(config, (b,), [int(v) for v in seeds], config.max_steps + 2)
+    planner._ensure_history(dtype, pose.device)  # a normal tensor, updated in inference mode
+    values_predicted = not planner.strategy.exact  # the surrogate error applies to predictions
     path = torch.zeros(b, dtype=torch.float64)
     records: list[list[StepRecord]] = [[] for _ in range(b)]
     terminated = ["" for _ in range(b)]
@@ -325,32 +282,10 @@ def run_trials(
         with torch.inference_mode():
             g = OccupancyGrid.trusted(logodds[act], res, origin)
             p = pose[act]
-            # --- MI of the Sobol samples (Algorithm 2)
-            t0 = time.perf_counter()
-            space = _action_space(g, p, sensor, config.action_radius, 0.5)
-            sample = sample_actions(
-                space, config.samples, [step_seed(seeds[i], step) for i in act.tolist()]
-            )
-            mi_s = _predict(g, sample.positions, sensor, config.model)
-            mi_s = torch.where(sample.mask, mi_s, torch.zeros_like(mi_s))
-            t_mi = time.perf_counter() - t0
-            # --- regression and the choice
-            t0 = time.perf_counter()
-            best, target, t_reg, values = _choose(config, g, space, sample, mi_s, hp)
-            if config.strategy == "dense":
-                t_mi += time.perf_counter() - t0
-            ok = best > config.info_threshold
-            # --- backtracking on the history
-            can_back = hist_len[act] >= 2
-            back = ~ok & can_back
-            stuck = ~ok & ~can_back
-            prev = hist[act, (hist_len[act] - 2).clamp_min(0)]
-            new = torch.where(ok.unsqueeze(1), target, torch.where(back.unsqueeze(1), prev, p))
-            hl = hist_len[act]
-            hl = torch.where(back, hl - 1, hl)
-            hist[act[ok], hl[ok]] = new[ok]
-            hl = torch.where(ok, hl + 1, hl)
-            hist_len[act] = hl
+            dec = planner._decide(g, p, act)  # Algorithm 1's decision step
+            space, new, best = dec.space, dec.target, dec.value
+            ok, back, stuck = dec.informative, dec.backtracked, dec.exhausted
+            t_mi, t_reg = dec.mi_seconds, dec.strategy_seconds
             oracle_best = torch.full((n_act,), math.nan, dtype=torch.float64)
             rmse = torch.full((n_act,), math.nan, dtype=torch.float64)
             watch = torch.tensor([bool(oracle[i]) for i in act.tolist()]) if oracle else None
@@ -361,8 +296,9 @@ def run_trials(
                 dense = dense_information(sub_g, sub_space, sensor, config.model).double()
                 neg = torch.tensor(-math.inf, dtype=torch.float64)
                 oracle_best[idx] = torch.where(sub_space.mask, dense, neg).amax(dim=1)
-                if config.strategy in ("gp", "svr") and dense.shape[1]:
-                    diff = torch.where(sub_space.mask, values[idx].double() - dense, 0.0)
+                if values_predicted and dec.values.index is None and dense.shape[1]:
+                    values = dec.values.values[idx].double()
+                    diff = torch.where(sub_space.mask, values - dense, 0.0)
                     err = diff.pow(2)
                     rmse[idx] = (err.sum(1) / sub_space.mask.sum(1).clamp_min(1)).sqrt()
             computed = torch.full((n_act,), math.nan, dtype=torch.float64)

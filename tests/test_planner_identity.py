@@ -1,0 +1,38 @@
+"""The lockstep driver on the Planner reproduces the results of the code before it, bit for bit.
+
+``tests/data/lockstep_reference.json`` was written by ``tests/make_lockstep_reference.py`` at
+commit d10e34e (run_trials with the decision step inline), for every built-in strategy on
+both paper maps, with a continuous start among the trials.
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import pytest
+
+from make_lockstep_reference import CASES, lockstep_cases
+
+REFERENCE = json.loads((Path(__file__).parent / "data" / "lockstep_reference.json").read_text())
+
+
+#: checked in the default suite; the other cases (the costlier dense strategy and 20 samples)
+#: run with ``make test-slow``
+FAST = {("maze", "da", 10), ("maze", "gp", 10), ("unstructured", "svr", 10),
+        ("unstructured", "gp", 20)}  # fmt: skip
+
+
+@pytest.mark.parametrize(
+    "case",
+    [
+        pytest.param(c, marks=() if c in FAST else pytest.mark.slow, id="/".join(map(str, c)))
+        for c in CASES
+    ],
+)
+def test_lockstep_results_bit_identical(case):
+    key = "/".join(map(str, case))
+    want, got = REFERENCE[key], lockstep_cases([case])[key]
+    assert got["terminated"] == want["terminated"]
+    assert got["actions"] == want["actions"]
+    assert got["entropy"] == want["entropy"]  # floats compared exactly

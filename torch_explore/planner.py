@@ -1,0 +1,366 @@
+"""The decision step of Algorithm 1 as a part any robot or simulator can call.
+
+``Planner.decide(belief, pose)`` answers "given this belief and this pose, where should the
+robot sense next?" for a batch of robots at once:
+
+1. ``C_action`` is built at each pose (:func:`~torch_explore.action_space`; the pose may lie
+   anywhere in its cell) and ``samples`` scrambled Sobol actions are drawn from it, seeded by the
+   robot's seed and its decision count (:func:`~torch_explore.explorer.step_seed`); their MI is
+   computed (Algorithm 2).
+2. The configured strategy values its candidates (:mod:`torch_explore.strategies`).
+3. If the best value exceeds ``info_threshold`` the robot is sent there and the target joins
+   its ActionHistory; otherwise it is sent back to the previous pose of its history, which
+   forgets the current one (backtracking); with no history left it is ``exhausted``.
+
+The planner keeps each robot's ActionHistory as tensors (``state_dict`` / ``load_state_dict``
+save and restore it, ``reset`` clears it). It assumes the robot reaches the target it was
+given (the history records targets, as Algorithm 1 does); the next call's ``pose`` is wherever
+the robot actually is. :func:`~torch_explore.run_trials` is a driver of planners against
+ground-truth maps; a real robot's loop is ``examples/robot_loop.py``.
+
+Example:
+    >>> import torch, torch_explore as te
+    >>> world = te.maze(seed=0)
+    >>> sensor = te.RangeSensor()
+    >>> pose = world.random_free_position(seed=0)
+    >>> belief = world.unknown_grid()
+    >>> planner = te.Planner(te.ExplorationConfig(strategy="gp"), seed=0)
+    >>> for _ in range(3):
+    ...     ranges = te.cast_rays(world.occupied, pose.view(1, 2), sensor, 0.05)[0]
+    ...     belief = belief.integrate_scan(pose, ranges, sensor)
+    ...     decision = planner.decide(belief, pose)
+    ...     pose = decision.target
+    >>> decision.target.shape, bool(decision.informative)
+    (torch.Size([2]), True)
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import torch
+
+from torch_explore._checks import check_batch_shape, check_finite, check_tensor, shape_str
+from torch_explore.actions import ActionSample, ActionSpace, _action_space, sample_actions
+from torch_explore.exceptions import InvalidDtypeError, InvalidShapeError, InvalidValueError
+from torch_explore.explorer import ExplorationConfig, step_seed
+from torch_explore.grid import OccupancyGrid
+from torch_explore.information import _predict
+from torch_explore.sensor import check_poses_in_map
+from torch_explore.strategies import DecisionProblem, StrategyValues
+
+__all__ = ["Decision", "Planner"]
+
+#: Beliefs at or above this occupancy probability are not free for the action space.
+FREE_THRESHOLD = 0.5
+
+
+@dataclass(frozen=True, eq=False)
+class Decision:
+    """One decision for every robot of a batch (``*B`` is the planner's batch shape).
+
+    Attributes:
+        target: `*B x 2` where to go and sense next, metres: the best action, the previous
+            pose of the history when backtracking, or the pose itself when exhausted.
+        value: `*B` the best candidate's value in bits (-inf where there was no candidate).
+        informative: `*B` bool, the best value exceeds ``info_threshold`` (the ActionSet was
+            not empty and the target is a new action).
+        backtracked: `*B` bool, the target is the previous pose of the history.
+        exhausted: `*B` bool, nothing informative and no history left: exploration is over.
+        space: the action space ``C_action`` at the pose (`*B x A`).
+        sample: the Sobol samples drawn from it (`*B x n`).
+        sample_mi: `*B x n` their MI in bits (Algorithm 2; 0 where masked).
+        values: the strategy's :class:`~torch_explore.strategies.StrategyValues` over its
+            candidates (`*B x C`: the samples for ``da``, the action space for the others).
+        mi_seconds: time of the action space, the sampling and the samples' MI (plus the
+            strategy's for strategies whose values are exact MI, such as ``dense``).
+        strategy_seconds: time of the strategy and the choice (0 for exact-MI strategies,
+            whose time is MI time).
+        seconds: the whole decision.
+        info_threshold: the ActionSet's threshold in bits (the configuration's).
+    """
+
+    target: torch.Tensor
+    value: torch.Tensor
+    informative: torch.Tensor
+    backtracked: torch.Tensor
+    exhausted: torch.Tensor
+    space: ActionSpace
+    sample: ActionSample
+    sample_mi: torch.Tensor
+    values: StrategyValues
+    mi_seconds: float
+    strategy_seconds: float
+    seconds: float
+    info_threshold: float = 1.0
+
+    @property
+    def action_values(self) -> torch.Tensor:
+        """`*B x A` the strategy's values over the action space (-inf where an action is not
+        a candidate: for ``da`` every action that was not sampled)."""
+        v = self.values
+        if v.index is None:
+            return v.values
+        a = self.space.mask.shape[-1]
+        batch = v.values.shape[:-1]
+        flat = v.values.reshape(-1, v.values.shape[-1])
+        out = flat.new_full((flat.shape[0], a), -math.inf)
+        if a and flat.shape[-1]:
+            idx = v.index.reshape(flat.shape)
+            out.scatter_reduce_(1, idx, flat, "amax")
+        return out.reshape(*batch, a)
+
+    @property
+    def action_set(self) -> torch.Tensor:
+        """`*B x A` bool, the ActionSet: actions whose value exceeds the threshold (sampled
+        actions by their MI, predicted ones by their prediction)."""
+        return self.action_values > self.info_threshold
+
+
+def _reshape_space(space: ActionSpace, batch: torch.Size) -> ActionSpace:
+    a = space.mask.shape[-1]
+    return ActionSpace(space.positions.reshape(*batch, a, 2), space.cells.reshape(*batch, a, 2),
+                       space.mask.reshape(*batch, a), space.robot.reshape(*batch, 2),
+                       space.radius)  # fmt: skip
+
+
+def _reshape_sample(sample: ActionSample, batch: torch.Size) -> ActionSample:
+    n = sample.mask.shape[-1]
+    return ActionSample(
+        sample.index.reshape(*batch, n), sample.positions.reshape(*batch, n, 2),
+        sample.mask.reshape(*batch, n), sample.exhausted.reshape(batch),
+    )  # fmt: skip
+
+
+class Planner:
+    """Algorithm 1's decision step for a batch of robots, with their ActionHistories.
+
+    Args:
+        config: the :class:`~torch_explore.ExplorationConfig` (strategy, samples, threshold,
+            action radius, sensor, beam model, hyperparameters).
+        batch_shape: the robots' batch shape ``*B`` (``()``: one robot).
+        seed: an int (robot ``i`` of the flattened batch gets ``seed + i``) or one int per
+            robot; the same seeds give the same decisions, bit for bit.
+        history_capacity: poses of history to allocate per robot at first (it grows as
+            needed).
+
+    Raises:
+        ConfigurationError: a bad configuration.
+        InvalidValueError: the number of seeds does not match the batch.
+    """
+
+    def __init__(
+        self,
+        config: ExplorationConfig | None = None,
+        batch_shape: Sequence[int] | torch.Size = (),
+        seed: int | Sequence[int] = 0,
+        history_capacity: int = 64,
+    ) -> None:
+        self.config = config if config is not None else ExplorationConfig()
+        self.batch_shape = torch.Size(batch_shape)
+        n = math.prod(self.batch_shape)
+        if isinstance(seed, bool):
+            raise InvalidValueError(f"seed must be an int or one int per robot, got {seed!r}")
+        seeds = [int(seed) + i for i in range(n)] if isinstance(seed, int) else list(seed)
+        if len(seeds) != n or not all(isinstance(s, int) for s in seeds):
+            raise InvalidValueError(
+                f"seed must be an int or {n} ints (one per robot of batch shape "
+                f"{shape_str(self.batch_shape)}), got {seed!r}"
+            )
+        self.seeds = seeds
+        self.strategy = self.config.strategy_instance()
+        self.hyperparameters = self.config.resolved_hyperparameters()
+        self._capacity = max(2, int(history_capacity))
+        self._history: torch.Tensor | None = None  # n x L x 2, allocated on the first call
+        self._length = torch.zeros(n, dtype=torch.long)
+        self._steps = torch.zeros(n, dtype=torch.long)
+
+    @property
+    def num_robots(self) -> int:
+        """The number of robots (``prod(*B)``)."""
+        return len(self.seeds)
+
+    # ------------------------------------------------------------------ state
+    def history(self, robot: int = 0) -> torch.Tensor:
+        """`K x 2` the ActionHistory of robot ``robot`` (flattened index), oldest first."""
+        if self._history is None:
+            return torch.zeros(0, 2)
+        return self._history[robot, : int(self._length[robot])].clone()
+
+    @property
+    def decisions(self) -> torch.Tensor:
+        """`*B` int64, decisions made per robot since its last reset."""
+        return self._steps.reshape(self.batch_shape).clone()
+
+    def reset(self, robots: torch.Tensor | Sequence[int] | None = None) -> None:
+        """Forget the histories and decision counts of ``robots`` (flattened indices; all by
+        default): their next decision starts a new exploration."""
+        idx = slice(None) if robots is None else torch.as_tensor(robots, dtype=torch.long)
+        self._length[idx] = 0
+        self._steps[idx] = 0
+
+    def state_dict(self) -> dict[str, torch.Tensor]:
+        """The planner's state as tensors: ``history`` `n x L x 2`, ``length`` `n`, ``steps``
+        `n`, ``seeds`` `n` (``n`` robots)."""
+        hist = self._history if self._history is not None else torch.zeros(self.num_robots, 0, 2)
+        return {"history": hist.clone(), "length": self._length.clone(),
+                "steps": self._steps.clone(),
+                "seeds": torch.tensor(self.seeds, dtype=torch.long)}  # fmt: skip
+
+    def load_state_dict(self, state: dict[str, torch.Tensor]) -> None:
+        """Restore a :meth:`state_dict` (of a planner with the same number of robots).
+
+        Raises:
+            InvalidShapeError: the state does not fit this planner.
+        """
+        n = self.num_robots
+        try:
+            hist, length = state["history"], state["length"]
+            steps, seeds = state["steps"], state["seeds"]
+        except KeyError as err:
+            raise InvalidValueError(f"state is missing {err}") from None
+        if (
+            hist.ndim != 3
+            or hist.shape[0] != n
+            or hist.shape[2] != 2
+            or length.shape != (n,)
+            or steps.shape != (n,)
+            or seeds.shape != (n,)
+        ):
+            raise InvalidShapeError(
+                f"state must hold history n x L x 2, length, steps and seeds of n = {n} robots, "
+                f"got history {shape_str(hist.shape)}, length {shape_str(length.shape)}"
+            )
+        if bool((length > hist.shape[1]).any()) or bool((length < 0).any()):
+            raise InvalidValueError("state length must lie in [0, L]")
+        self._history = hist.clone() if hist.shape[1] else None
+        self._capacity = max(self._capacity, hist.shape[1])
+        self._length = length.clone().long()
+        self._steps = steps.clone().long()
+        self.seeds = [int(s) for s in seeds.tolist()]
+
+    # ------------------------------------------------------------------ deciding
+    def decide(
+        self,
+        belief: OccupancyGrid,
+        pose: torch.Tensor,
+        robots: torch.Tensor | Sequence[int] | None = None,
+    ) -> Decision:
+        """Decide where each robot senses next, and record it in its history.
+
+        Args:
+            belief: the robots' beliefs, `*B x H x W` log-odds (an
+                :class:`~torch_explore.OccupancyGrid`; see ``OccupancyGrid.from_ros``).
+            pose: `*B x 2` the robots' positions in metres, anywhere in a cell of the grid.
+            robots: decide only for these robots (`n` flattened indices; ``belief`` and
+                ``pose`` then hold those `n` robots, `n x H x W` and `n x 2`). Default: all.
+
+        Returns:
+            The :class:`Decision`.
+
+        Raises:
+            InvalidDtypeError: ``belief`` is not an OccupancyGrid or ``pose`` not floating.
+            InvalidShapeError: shapes do not match the planner's batch (or ``robots``).
+            InvalidValueError: NaN or inf in the pose, or bad robot indices.
+            OutOfMapError: a pose lies outside the grid.
+        """
+        if not isinstance(belief, OccupancyGrid):
+            raise InvalidDtypeError(f"belief must be an OccupancyGrid, got {type(belief).__name__}")
+        if robots is None:
+            batch = self.batch_shape
+            idx = torch.arange(self.num_robots)
+        else:
+            idx = torch.as_tensor(robots, dtype=torch.long).reshape(-1)
+            if idx.numel() and (int(idx.min()) < 0 or int(idx.max()) >= self.num_robots):
+                raise InvalidValueError(
+                    f"robots must be indices in [0, {self.num_robots}), got {idx.tolist()}"
+                )
+            batch = torch.Size((idx.numel(),))
+        check_batch_shape("belief", belief.logodds, batch, 2, "*B x H x W")
+        check_tensor("pose", pose, trailing=(2,), expected="*B x 2", kind="float")
+        check_batch_shape("pose", pose, batch, 1, "*B x 2")
+        check_finite("pose", pose)
+        check_poses_in_map("pose", pose, belief.shape, belief.resolution, belief.origin)
+        h, w = belief.shape
+        flat = OccupancyGrid.trusted(belief.logodds.reshape(-1, h, w), belief.resolution,
+                                     belief.origin)  # fmt: skip
+        p = pose.reshape(-1, 2).to(belief.logodds.dtype)
+        d = self._decide(flat, p, idx)
+        return Decision(
+            target=d.target.reshape(*batch, 2), value=d.value.reshape(batch),
+            informative=d.informative.reshape(batch), backtracked=d.backtracked.reshape(batch),
+            exhausted=d.exhausted.reshape(batch), space=_reshape_space(d.space, batch),
+            sample=_reshape_sample(d.sample, batch),
+            sample_mi=d.sample_mi.reshape(*batch, -1),
+            values=StrategyValues(
+                d.values.values.reshape(*batch, -1), d.values.positions.reshape(*batch, -1, 2),
+                None if d.values.index is None else d.values.index.reshape(*batch, -1),
+            ),
+            mi_seconds=d.mi_seconds, strategy_seconds=d.strategy_seconds, seconds=d.seconds,
+            info_threshold=self.config.info_threshold,
+        )  # fmt: skip
+
+    def _ensure_history(self, dtype: torch.dtype, device: torch.device) -> torch.Tensor:
+        if self._history is None:
+            self._history = torch.zeros(self.num_robots, self._capacity, 2, dtype=dtype,
+                                        device=device)  # fmt: skip
+        return self._history
+
+    def _decide(self, g: OccupancyGrid, p: torch.Tensor, act: torch.Tensor) -> Decision:
+        """:meth:`decide` for flattened beliefs `n x H x W`, poses `n x 2` of robots ``act``,
+        without the checks (the lockstep driver's entry)."""
+        config = self.config
+        sensor = config.sensor
+        t_start = time.perf_counter()
+        hist = self._ensure_history(p.dtype, p.device)
+        hl = self._length[act]
+        first = hl == 0
+        if bool(first.any()):  # a new exploration: the pose starts the history
+            hist[act[first], 0] = p[first]
+            hl = torch.where(first, 1, hl)
+        steps = self._steps[act] + 1
+        self._steps[act] = steps
+        # --- MI of the Sobol samples (Algorithm 2)
+        t0 = time.perf_counter()
+        space = _action_space(g, p, sensor, config.action_radius, FREE_THRESHOLD)
+        seeds = [step_seed(self.seeds[i], s) for i, s in zip(act.tolist(), steps.tolist(),
+                                                             strict=True)]  # fmt: skip
+        sample = sample_actions(space, config.samples, seeds)
+        mi_s = _predict(g, sample.positions, sensor, config.model)
+        mi_s = torch.where(sample.mask, mi_s, torch.zeros_like(mi_s))
+        t_mi = time.perf_counter() - t0
+        # --- the strategy and the choice
+        t0 = time.perf_counter()
+        problem = DecisionProblem(g, p, space, sample, mi_s, sensor, config.model,
+                                  self.hyperparameters, config.info_threshold)  # fmt: skip
+        values = self.strategy(problem)
+        v, positions = values.values, values.positions
+        if v.shape[-1] == 0:
+            best = torch.full(v.shape[:-1], -math.inf, dtype=v.dtype, device=v.device)
+            target = positions.new_zeros((*v.shape[:-1], 2))
+        else:
+            best, j = v.max(dim=-1)
+            target = torch.gather(positions, 1, j.view(-1, 1, 1).expand(-1, 1, 2)).squeeze(1)
+        t_strategy = time.perf_counter() - t0
+        if self.strategy.exact:
+            t_mi, t_strategy = t_mi + t_strategy, 0.0
+        ok = best > config.info_threshold
+        # --- backtracking on the history
+        can_back = hl >= 2
+        back = ~ok & can_back
+        stuck = ~ok & ~can_back
+        prev = hist[act, (hl - 2).clamp_min(0)]
+        new = torch.where(ok.unsqueeze(1), target, torch.where(back.unsqueeze(1), prev, p))
+        hl = torch.where(back, hl - 1, hl)
+        if bool(ok.any()) and int(hl.max()) + 1 > hist.shape[1]:  # grow the history
+            hist = torch.cat((hist, torch.zeros_like(hist)), dim=1)
+            self._history = hist
+        hist[act[ok], hl[ok]] = new[ok]
+        hl = torch.where(ok, hl + 1, hl)
+        self._length[act] = hl
+        return Decision(new, best, ok, back, stuck, space, sample, mi_s, values, t_mi,
+                        t_strategy, time.perf_counter() - t_start,
+                        config.info_threshold)  # fmt: skip

@@ -1,0 +1,40 @@
+"""Exploration strategies, one per module, behind one protocol (:mod:`.base`).
+
+Every module of this package is imported here, so a strategy module that registers its class
+(``@register_strategy``) is available by name without touching anything else. The built-ins:
+``da``, ``gp``, ``svr`` (the paper's three) and ``dense`` (the exact-MI upper reference).
+"""
+
+from __future__ import annotations
+
+import importlib
+import pkgutil
+
+from torch_explore.strategies.base import (
+    DecisionProblem,
+    Strategy,
+    StrategyValues,
+    available_strategies,
+    make_strategy,
+    register_strategy,
+)
+from torch_explore.strategies.da import DirectStrategy
+from torch_explore.strategies.dense import DenseStrategy
+from torch_explore.strategies.gp import GPStrategy
+from torch_explore.strategies.svr import SVRStrategy
+
+for _module in pkgutil.iter_modules(__path__):
+    importlib.import_module(f"{__name__}.{_module.name}")
+
+__all__ = [
+    "DecisionProblem",
+    "DenseStrategy",
+    "DirectStrategy",
+    "GPStrategy",
+    "SVRStrategy",
+    "Strategy",
+    "StrategyValues",
+    "available_strategies",
+    "make_strategy",
+    "register_strategy",
+]
