@@ -11,7 +11,6 @@ import json
 from pathlib import Path
 
 import pytest
-
 from make_lockstep_reference import CASES, lockstep_cases
 
 REFERENCE = json.loads((Path(__file__).parent / "data" / "lockstep_reference.json").read_text())
