@@ -19,6 +19,7 @@ MODULES = [
     "torch_explore.models.base",
     "torch_explore.models.gp",
     "torch_explore.models.svr",
+    "torch_explore.planner",
 ]
 
 

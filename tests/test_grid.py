@@ -204,3 +204,82 @@ def test_windowed_integration_equals_whole_map_integration():
     assert torch.equal(windowed, ref.logodds)
     expected = te.OccupancyGrid(lo, 0.05, origin).entropy() - ref.entropy()
     torch.testing.assert_close(drop, expected, rtol=1e-9, atol=1e-9)
+
+
+class TestRos:
+    """``OccupancyGrid.from_ros`` / ``to_ros``: nav_msgs/OccupancyGrid-style data."""
+
+    def message(self):
+        """A hand-made 3 x 4 message: row 0 at the origin (no flip), -1 unknown, percent."""
+        return [
+            -1, 0, 0, 100,   # row 0 (y in [oy, oy + res))
+            -1, 0, 30, 100,  # row 1
+            -1, -1, 65, 90,  # row 2
+        ]  # fmt: skip
+
+    def test_hand_made_message(self):
+        g = te.OccupancyGrid.from_ros(self.message(), 4, 3, 0.1, (-1.0, 2.0, 0.0), clamp=None)
+        assert g.shape == (3, 4) and g.resolution == 0.1 and g.origin == (-1.0, 2.0)
+        p = g.probability()
+        assert float(p[0, 3]) == 1.0 and float(p[0, 1]) == 0.0  # certain without clamps
+        assert float(p[1, 2]) == pytest.approx(0.3) and float(p[2, 3]) == pytest.approx(0.9)
+        assert float(g.logodds[0, 0]) == 0.0 and float(g.logodds[2, 1]) == 0.0  # unknown
+        # row 0 is at the origin: the world point just above the origin is cell (0, 0)
+        assert g.world_to_cell(torch.tensor([-0.95, 2.05])).tolist() == [0, 0]
+        assert g.world_to_cell(torch.tensor([-0.65, 2.25])).tolist() == [2, 3]
+
+    def test_round_trip(self):
+        msg = self.message()
+        g = te.OccupancyGrid.from_ros(msg, 4, 3, 0.1, (-1.0, 2.0), clamp=None)
+        back = g.to_ros()
+        assert back.data.dtype == torch.int8 and back.data.tolist() == msg
+        assert (back.width, back.height, back.resolution, back.origin) == (4, 3, 0.1, (-1.0, 2.0))
+        again = te.OccupancyGrid.from_ros(back.data, back.width, back.height, back.resolution,
+                                          back.origin, clamp=None)  # fmt: skip
+        assert torch.equal(again.logodds, g.logodds)
+        # every percent survives the round trip (50 is the unknown belief, read back as -1)
+        every = list(range(101))
+        out = te.OccupancyGrid.from_ros(every, 101, 1, 0.05, clamp=None).to_ros().data.tolist()
+        assert out == [-1 if v == 50 else v for v in every]
+
+    def test_default_clamps_to_the_sensor_model(self):
+        sensor = te.RangeSensor()
+        g = te.OccupancyGrid.from_ros(self.message(), 4, 3, 0.1)
+        assert float(g.logodds.max()) == pytest.approx(sensor.logodds_max, rel=1e-6)
+        assert float(g.logodds.min()) == pytest.approx(sensor.logodds_min, rel=1e-6)
+        assert g.to_ros().data.tolist()[3] == 97
+
+    def test_a_scan_updates_a_ros_map_like_an_own_belief(self):
+        world = te.maze(seed=0)
+        sensor = te.RangeSensor()
+        h, w = world.shape
+        unknown = te.OccupancyGrid.from_ros([-1] * (h * w), w, h, 0.05)
+        assert torch.equal(unknown.logodds, world.unknown_grid().logodds)
+        pose = world.random_free_position(seed=0)
+        ranges = te.cast_rays(world.occupied, pose.view(1, 2), sensor, 0.05)[0]
+        a = unknown.integrate_scan(pose, ranges, sensor)
+        b = world.unknown_grid().integrate_scan(pose, ranges, sensor)
+        assert torch.equal(a.logodds, b.logodds)
+
+    @pytest.mark.parametrize(
+        ("kwargs", "error", "match"),
+        [
+            ({"data": [0] * 11}, te.InvalidShapeError, "height \\* width"),
+            ({"data": [0] * 11 + [101]}, te.InvalidValueError, "0..100"),
+            ({"data": [0] * 11 + [-2]}, te.InvalidValueError, "0..100"),
+            ({"width": 0}, te.InvalidValueError, "width"),
+            ({"origin": (0.0, 0.0, 0.5)}, te.InvalidValueError, "rotated"),
+            ({"origin": (0.0,)}, te.InvalidValueError, "origin"),
+            ({"clamp": (0.6, 0.9)}, te.InvalidValueError, "clamp"),
+            ({"resolution": -1.0}, te.InvalidValueError, "resolution"),
+        ],
+    )
+    def test_bad_messages(self, kwargs, error, match):
+        args = {"data": [0] * 12, "width": 4, "height": 3, "resolution": 0.1,
+                "origin": (0.0, 0.0)} | kwargs  # fmt: skip
+        with pytest.raises(error, match=match):
+            te.OccupancyGrid.from_ros(**args)
+
+    def test_to_ros_needs_one_grid(self):
+        with pytest.raises(te.InvalidShapeError, match="unbatched"):
+            te.OccupancyGrid.unknown((2, 3, 4)).to_ros()

@@ -33,12 +33,33 @@ from torch_explore.exceptions import (
     OutOfMapError,
     TorchExploreError,
 )
-from torch_explore.grid import OccupancyGrid, binary_entropy, cell_to_world, world_to_cell
+from torch_explore.explorer import ExplorationConfig, StepRecord
+from torch_explore.grid import (
+    OccupancyGrid,
+    RosOccupancyGrid,
+    binary_entropy,
+    cell_to_world,
+    world_to_cell,
+)
 from torch_explore.information import MODELS, predict_information
 from torch_explore.maps import GridMap, load_image_map, load_map, load_ros_map, maze, unstructured
 from torch_explore.models import GPSurrogate, MaternHyperparameters, SVRSurrogate
+from torch_explore.planner import Decision, Planner
 from torch_explore.raycaster import RayCaster, clearance_tables
 from torch_explore.sensor import BeamTraversal, RangeSensor, cast_rays, traverse_beams
+from torch_explore.simulation import TrialResult, run_trial, run_trials
+from torch_explore.strategies import (
+    DecisionProblem,
+    DenseStrategy,
+    DirectStrategy,
+    GPStrategy,
+    Strategy,
+    StrategyValues,
+    SVRStrategy,
+    available_strategies,
+    make_strategy,
+    register_strategy,
+)
 from torch_explore.training import (
     FitResult,
     Hyperparameters,
@@ -59,6 +80,7 @@ __all__ = [
     "sample_actions",
     # grid
     "OccupancyGrid",
+    "RosOccupancyGrid",
     "binary_entropy",
     "cell_to_world",
     "world_to_cell",
@@ -79,6 +101,25 @@ __all__ = [
     "load_image_map",
     "load_ros_map",
     "load_map",
+    # the decision step and the strategies
+    "ExplorationConfig",
+    "StepRecord",
+    "Planner",
+    "Decision",
+    "Strategy",
+    "DecisionProblem",
+    "StrategyValues",
+    "DirectStrategy",
+    "GPStrategy",
+    "SVRStrategy",
+    "DenseStrategy",
+    "available_strategies",
+    "make_strategy",
+    "register_strategy",
+    # lockstep trials against ground-truth maps
+    "TrialResult",
+    "run_trial",
+    "run_trials",
     # errors
     "TorchExploreError",
     "InvalidShapeError",

@@ -9,8 +9,10 @@ Coordinates follow DESIGN.md: a grid has ``resolution`` (metres per cell) and ``
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass
 
+import numpy as np
 import torch
 import torch.nn.functional as F
 
@@ -23,18 +25,21 @@ from torch_explore._checks import (
     check_tensor,
 )
 from torch_explore._geometry import floor_coordinates
-from torch_explore.exceptions import InvalidValueError
+from torch_explore.exceptions import InvalidShapeError, InvalidValueError
 from torch_explore.sensor import (
+    RANGE_SNAP_CELLS,
     BeamTraversal,
     RangeSensor,
     centred_offset,
     check_poses_in_map,
     endpoint_offsets,
+    snap_ranges,
     traverse_beams,
 )
 
 __all__ = [
     "OccupancyGrid",
+    "RosOccupancyGrid",
     "world_to_cell",
     "cell_to_world",
     "binary_entropy",
@@ -155,6 +160,26 @@ def scan_codes(
 
 
 @dataclass(frozen=True, eq=False)
+class RosOccupancyGrid:
+    """A map in the layout of ``nav_msgs/OccupancyGrid`` (what :meth:`OccupancyGrid.to_ros`
+    returns and :meth:`OccupancyGrid.from_ros` reads).
+
+    Attributes:
+        data: `H * W` int8, row-major with row 0 at the origin; -1 unknown, 0..100 percent.
+        width: columns (``info.width``).
+        height: rows (``info.height``).
+        resolution: metres per cell (``info.resolution``).
+        origin: ``(x, y)`` of cell ``(0, 0)``'s outer corner (``info.origin.position``).
+    """
+
+    data: torch.Tensor
+    width: int
+    height: int
+    resolution: float
+    origin: tuple[float, float]
+
+
+@dataclass(frozen=True, eq=False)
 class OccupancyGrid:
     """A batch of occupancy grids stored as log-odds; operations return new grids.
 
@@ -225,6 +250,107 @@ class OccupancyGrid:
         if bool(((probability < 0) | (probability > 1)).any()):
             raise InvalidValueError("probability must lie in [0, 1]")
         return cls(torch.logit(probability), resolution, origin)
+
+    @classmethod
+    def from_ros(
+        cls,
+        data: Sequence[int] | np.ndarray | torch.Tensor,
+        width: int,
+        height: int,
+        resolution: float,
+        origin: Sequence[float] = (0.0, 0.0),
+        clamp: tuple[float, float] | None = (0.12, 0.97),
+        dtype: torch.dtype = torch.float32,
+    ) -> OccupancyGrid:
+        """A belief from ``nav_msgs/OccupancyGrid``-style data (a robot's own map).
+
+        The message's convention: ``data`` is row-major int8 with row 0 at the origin (the
+        lowest ``y``; no flip, unlike map_server images), ``-1`` unknown and ``0..100`` the
+        occupancy probability in percent. A value ``v`` becomes the log-odds of ``v / 100``,
+        clamped to ``clamp`` (default OctoMap's 0.12 / 0.97, the :class:`RangeSensor`
+        defaults), so that a SLAM map's certain 0 and 100 stay updatable by later scans the way
+        the library's own beliefs are; ``-1`` becomes log-odds 0 (probability 0.5). A value
+        of 50 is the same belief as unknown (1 bit) and reads back as ``-1``.
+        ``clamp=None`` keeps 0 and 100 certain (log-odds -inf and +inf).
+
+        Args:
+            data: ``height * width`` values in ``{-1, 0, ..., 100}`` (a flat sequence, or
+                `H x W`).
+            width: columns (``info.width``).
+            height: rows (``info.height``).
+            resolution: metres per cell (``info.resolution``).
+            origin: ``(x, y)`` or ``(x, y, yaw)`` of cell ``(0, 0)``'s outer corner
+                (``info.origin``); yaw must be 0.
+            clamp: ``(p_min, p_max)`` probabilities to clamp to, or None.
+            dtype: floating dtype of the log-odds.
+
+        Returns:
+            An unbatched `H x W` grid.
+
+        Raises:
+            InvalidShapeError: ``data`` does not hold ``height * width`` values.
+            InvalidValueError: a value outside ``{-1, ..., 100}``, a rotated origin, or bad
+                sizes or clamps.
+
+        Example:
+            >>> g = OccupancyGrid.from_ros([-1, 0, 100, 70, -1, 0], 3, 2, 0.05, (1.0, 2.0, 0.0))
+            >>> g.shape, g.origin
+            ((2, 3), (1.0, 2.0))
+            >>> g.to_ros().data.tolist()  # 0 and 100 at the clamps
+            [-1, 12, 97, 70, -1, 12]
+        """
+        for name, v in (("width", width), ("height", height)):
+            if isinstance(v, bool) or not isinstance(v, int) or v < 1:
+                raise InvalidValueError(f"{name} must be a positive int, got {v!r}")
+        if len(origin) not in (2, 3):
+            raise InvalidValueError(f"origin must be (x, y) or (x, y, yaw), got {origin!r}")
+        if len(origin) == 3 and float(origin[2]) != 0.0:
+            raise InvalidValueError(f"rotated origins are not supported (yaw = {origin[2]})")
+        values = torch.as_tensor(np.asarray(data), dtype=torch.int64).reshape(-1)
+        if values.numel() != width * height:
+            raise InvalidShapeError(
+                f"data must hold height * width = {height} * {width} = {height * width} "
+                f"values, got {values.numel()}"
+            )
+        if bool(((values < -1) | (values > 100)).any()):
+            bad = values[(values < -1) | (values > 100)][0]
+            raise InvalidValueError(
+                f"data values must be -1 (unknown) or 0..100 percent, got {int(bad)}"
+            )
+        p = values.to(torch.float64) / 100.0
+        if clamp is not None:
+            lo, hi = (float(v) for v in clamp)
+            if not 0.0 < lo < 0.5 < hi < 1.0:
+                raise InvalidValueError(
+                    f"clamp must satisfy 0 < p_min < 0.5 < p_max < 1, got {clamp}"
+                )
+            p = p.clamp(lo, hi)
+        logodds = torch.where(values < 0, 0.0, torch.logit(p)).to(dtype)
+        return cls(logodds.reshape(height, width), resolution, (float(origin[0]), float(origin[1])))
+
+    def to_ros(self) -> RosOccupancyGrid:
+        """This grid as ``nav_msgs/OccupancyGrid``-style data: the inverse of :meth:`from_ros`.
+
+        A cell at log-odds exactly 0 (never observed) becomes ``-1``; every other cell the
+        occupancy probability in percent, rounded (``round(100 sigmoid(l))``, so a cell the
+        evidence left at exactly 0.5 also reads unknown). Row 0 stays at the origin.
+
+        Returns:
+            The :class:`RosOccupancyGrid` of an unbatched grid.
+
+        Raises:
+            InvalidShapeError: the grid is batched (convert ``grid[i]`` one at a time).
+        """
+        if self.logodds.ndim != 2:
+            raise InvalidShapeError(
+                f"to_ros converts an unbatched H x W grid, got batch shape "
+                f"{tuple(self.batch_shape)}: use grid[i]"
+            )
+        lo = self.logodds.detach().double()
+        percent = torch.round(100.0 * torch.sigmoid(lo)).to(torch.int8)
+        data = torch.where(lo == 0, torch.tensor(-1, dtype=torch.int8), percent).reshape(-1)
+        h, w = self.shape
+        return RosOccupancyGrid(data.cpu(), w, h, self.resolution, self.origin)
 
     # ------------------------------------------------------------------ views
     @property
@@ -307,7 +433,11 @@ class OccupancyGrid:
 
         A cell a beam enters at a distance below its range is observed free; the cell containing
         the beam's end point is observed occupied when the range is below ``max_range``. Each
-        cell gets one code per scan, occupied winning over free.
+        cell gets one code per scan, occupied winning over free. A hit's range within
+        :data:`~torch_explore.sensor.RANGE_SNAP_CELLS` cells of a boundary crossing counts as
+        that crossing (:func:`~torch_explore.sensor.snap_ranges`), so ranges from any source,
+        rounded or with micrometre noise, put the hit in the cell the beam enters at (or just
+        beyond) the range; the library's own ranges are unchanged by it.
 
         Args:
             poses: `*B x N x 2` sensor positions in metres (inside the grid).
@@ -324,7 +454,8 @@ class OccupancyGrid:
         h, w = self.shape
         hp, wp = h + 2 * k, w + 2 * k
         start, idx_x, idx_y = tr.flat_index(wp)
-        r = ranges.to(tr.tx.dtype)
+        r = snap_ranges(tr.tx, tr.ty, ranges.to(tr.tx.dtype), sensor,
+                        RANGE_SNAP_CELLS * self.resolution)  # fmt: skip
         lead = poses.shape[:-1]  # *B x N
         codes = scan_codes(start, ((tr.tx, idx_x), (tr.ty, idx_y)), tr, r, wp, hp * wp, sensor)
         return codes.reshape(*lead, hp, wp)[..., k : k + h, k : k + w]

@@ -491,6 +491,50 @@ def endpoint_offsets(
     return torch.sign(d[:, 1]).to(torch.int64) * ny, torch.sign(d[:, 0]).to(torch.int64) * nx
 
 
+#: Ranges of hits within this many cells of a cell-boundary crossing are taken to end at it
+#: (see :func:`snap_ranges`): ranges from other sources (another caster, a float64 or float32
+#: computation, micrometre noise) then put the hit in the cell the beam enters there.
+RANGE_SNAP_CELLS = 1e-3
+
+
+def snap_ranges(
+    tx: torch.Tensor, ty: torch.Tensor, ranges: torch.Tensor, sensor: RangeSensor, tolerance: float
+) -> torch.Tensor:
+    """Ranges of hits moved onto the nearest cell-boundary crossing within ``tolerance``.
+
+    A range below ``max_range`` is the distance at which the beam enters the blocking cell,
+    which is a crossing distance; computed elsewhere it can fall a few ulps (or a micrometre)
+    short of it, and the hit would land in the cell before. A hit's range within
+    ``tolerance`` of a crossing becomes that crossing (the nearest; on a tie the nearer one),
+    so the hit is the cell entered there. The library's own ranges *are* crossing distances
+    and come back unchanged, bit for bit; max-range readings are never moved.
+
+    Args:
+        tx: `... x R x K` vertical-boundary crossing distances (broadcasting against ranges).
+        ty: `... x R x K` horizontal-boundary crossing distances.
+        ranges: `... x R` ranges in metres.
+        sensor: gives ``max_range``.
+        tolerance: the largest move in metres.
+
+    Returns:
+        `... x R` ranges.
+    """
+    r = ranges.unsqueeze(-1)
+    best_d = best_t = None
+    for t in (tx, ty):
+        d = (t - r).abs()  # ... x R x K
+        dmin = d.amin(dim=-1, keepdim=True)
+        cand = torch.where(d == dmin, t, math.inf).amin(dim=-1)  # the nearer of tied ones
+        dmin = dmin.squeeze(-1)
+        if best_d is None:
+            best_d, best_t = dmin, cand
+        else:
+            take = (dmin < best_d) | ((dmin == best_d) & (cand < best_t))
+            best_d, best_t = torch.where(take, dmin, best_d), torch.where(take, cand, best_t)
+    move = (ranges < sensor.max_range) & (best_d <= tolerance)
+    return torch.where(move, best_t.to(ranges.dtype), ranges)
+
+
 def check_poses_in_map(
     name: str,
     poses: torch.Tensor,
