@@ -37,3 +37,31 @@ def test_console_script_runs():
         [sys.executable, "-m", "torch_explore.cli", "--version"], capture_output=True, text=True
     )
     assert out.returncode == 0 and "torch-explore" in out.stdout
+
+
+@pytest.mark.parametrize("command", ["run", "demo", "experiment"])
+def test_out_naming_a_file_is_a_clear_error(tmp_path, capsys, command):
+    existing = tmp_path / "a-file"
+    existing.write_text("not a folder")
+    args = {
+        "run": ["run", "--max-steps", "2"],
+        "demo": ["demo"],
+        "experiment": ["experiment", "--config", "experiments/paper.yaml"],
+    }[command]
+    assert main([*args, "--out", str(existing), "--quiet"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "is an existing file" in err[0] and "Traceback" not in err[0]
+    assert existing.read_text() == "not a folder"  # untouched
+
+
+def test_distributed_does_not_import_experiments():
+    """One direction only: experiments drive distributed, never the reverse."""
+    import ast
+    from pathlib import Path
+
+    import torch_explore.distributed as dist
+
+    tree = ast.parse(Path(dist.__file__).read_text())
+    names = {n.module for n in ast.walk(tree) if isinstance(n, ast.ImportFrom)}
+    names |= {a.name for n in ast.walk(tree) if isinstance(n, ast.Import) for a in n.names}
+    assert not any(m and m.startswith("torch_explore.experiments") for m in names)

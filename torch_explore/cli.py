@@ -42,8 +42,7 @@ __all__ = ["main", "build_parser"]
 def _cmd_demo(args: argparse.Namespace) -> int:
     from torch_explore.plotting import plot_belief, plot_map, plot_scan, plt
 
-    out = Path(args.out)
-    out.mkdir(parents=True, exist_ok=True)
+    out = _out_folder(args.out)
     sensor = RangeSensor()
     names = args.maps or sorted(BUILTIN_MAPS)
     fig, axes = plt.subplots(len(names), 2, figsize=(11, 4.2 * len(names)), squeeze=False)
@@ -79,6 +78,20 @@ def _cmd_demo(args: argparse.Namespace) -> int:
     if not args.quiet:
         print(f"wrote {out / 'demo.png'} and {out / 'summary.json'}")
     return 0
+
+
+def _out_folder(path: str) -> Path:
+    """The output folder ``--out``, created; a clear error when it cannot be one."""
+    out = Path(path)
+    if out.exists() and not out.is_dir():
+        raise InvalidValueError(f"--out must be a folder, but {out} is an existing file")
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+    except OSError as err:
+        raise InvalidValueError(
+            f"--out {out}: cannot create the folder ({err.strerror or err})"
+        ) from None
+    return out
 
 
 class _Parser(argparse.ArgumentParser):
@@ -144,8 +157,7 @@ def _cmd_run(args: argparse.Namespace) -> int:
         start = torch.tensor(world.start, dtype=torch.float32)
     else:
         start = world.random_free_position(seed=args.seed)
-    out = Path(args.out)
-    out.mkdir(parents=True, exist_ok=True)
+    out = _out_folder(args.out)
     with tqdm(total=config.max_steps, desc=f"{world.name} {args.strategy}", unit="step",
               disable=args.quiet, file=sys.stderr) as bar:  # fmt: skip
         result = run_trial(world, start, config, seed=args.seed, on_step=bar.update)
@@ -201,6 +213,7 @@ def _cmd_experiment(args: argparse.Namespace) -> int:
     from torch_explore.reports import write_decision_figure, write_reports
 
     config = load_experiment_config(args.config)
+    _out_folder(args.out)
     cases = args.cases or [c.key for c in config.cases()]
     trials = config.trials if args.trials is None else args.trials
     if trials < 1:

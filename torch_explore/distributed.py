@@ -16,21 +16,18 @@ tcp://host:8786`` (workers must have torch_explore installed), or start a local 
 
 from __future__ import annotations
 
-from collections.abc import Callable, Sequence
-from pathlib import Path
+from collections.abc import Callable, Hashable, Sequence
 
 from torch_explore.exceptions import ConfigurationError
 
 __all__ = ["connect", "run_on_client"]
 
 
-def _task(config, case, trials):
+def _task(work: Callable, *args):
     import torch
 
-    from torch_explore.experiments import run_batch_rows
-
     torch.set_num_threads(1)  # one core per worker process
-    return run_batch_rows(config, case, trials)
+    return work(*args)
 
 
 def connect(scheduler: str | None = None, workers: int | None = None):
@@ -64,35 +61,39 @@ def connect(scheduler: str | None = None, workers: int | None = None):
 
 def run_on_client(
     client,
-    config,
-    cases: Sequence,
-    n_trials: int,
+    work: Callable[..., list[tuple[dict, list[dict]]]],
+    batches: Sequence[tuple],
+    write: Callable[[dict, list[dict]], None],
+    key: Callable[[dict], Hashable],
     done: set,
-    out: Path,
     progress: Callable[[int], None] | None = None,
 ) -> int:
-    """Submit the unfinished batches, write them as they arrive; return the trials written."""
+    """Run ``work(*args)`` for every ``args`` of ``batches`` on the client's workers and write
+    each returned ``(result row, step rows)`` as its batch arrives; return the rows written.
+
+    The experiment runner (:func:`torch_explore.experiments.run_experiment`) passes its batch
+    function and writer: this module knows nothing of experiments (dependencies point one way).
+
+    Args:
+        client: a ``dask.distributed.Client``.
+        work: the batch function, importable on the workers (it is pickled by reference).
+        batches: the arguments of each call.
+        write: ``write(result_row, step_rows)`` appends one finished trial.
+        key: a row's identity; rows whose key is in ``done`` are never written (twice).
+        done: the keys written so far, updated.
+        progress: called with 1 per written row.
+    """
     from dask.distributed import as_completed
 
-    from torch_explore.experiments import _write_trial
-
-    futures = []
-    for case in cases:
-        todo = [
-            t for t in range(n_trials) if (case.map, case.strategy, case.samples, t) not in done
-        ]
-        for i in range(0, len(todo), config.batch_size):
-            batch = todo[i : i + config.batch_size]
-            futures.append(client.submit(_task, config, case, batch, pure=False))
+    futures = [client.submit(_task, work, *args, pure=False) for args in batches]
     new = 0
     for future in as_completed(futures):
         for result_row, step_rows in future.result():
-            key = (result_row["map"], result_row["strategy"], int(result_row["samples"]),
-                   int(result_row["trial"]))  # fmt: skip
-            if key in done:  # never written twice, whatever the scheduler did
+            k = key(result_row)
+            if k in done:  # never written twice, whatever the scheduler did
                 continue
-            _write_trial(out, result_row, step_rows)
-            done.add(key)
+            write(result_row, step_rows)
+            done.add(k)
             new += 1
             if progress is not None:
                 progress(1)

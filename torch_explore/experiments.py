@@ -414,7 +414,17 @@ def run_experiment(
     if client is not None:
         from torch_explore.distributed import run_on_client
 
-        new = run_on_client(client, config, chosen, n_trials, done, out, progress)
+        batches = []
+        for case in chosen:
+            todo = [t for t in range(n_trials) if (case.map, case.strategy, case.samples, t)
+                    not in done]  # fmt: skip
+            for i in range(0, len(todo), config.batch_size):
+                batches.append((config, case, todo[i : i + config.batch_size]))
+        new = run_on_client(
+            client, run_batch_rows, batches, lambda row, steps: _write_trial(out, row, steps),
+            lambda row: (row["map"], row["strategy"], int(row["samples"]), int(row["trial"])),
+            done, progress,
+        )  # fmt: skip
         return {"new_trials": new, "wall_seconds": time.perf_counter() - t0}
     new = 0
     worlds = {m: config.world(m) for m in dict.fromkeys(c.map for c in chosen)}
