@@ -37,8 +37,53 @@ def diff(a: list[float], b: list[float]) -> str:
     return f"{d:+.1f} [{d - half:+.1f}, {d + half:+.1f}] ({verdict})"
 
 
+#: The paper's Table 1 (unstructured map): steps mu, sigma per (strategy, samples).
+PAPER = {
+    ("da", 10): (222.7, 5.65), ("gp", 10): (177.2, 4.87), ("svr", 10): (177.4, 5.06),
+    ("da", 20): (199.9, 5.58), ("gp", 20): (175.3, 5.11), ("svr", 20): (174.9, 5.14),
+}  # fmt: skip
+
+
+def table1(rows: list[dict[str, str]]) -> None:
+    """Our mean +- standard error beside the paper's mu +- sigma, and the effect sizes."""
+    steps = defaultdict(list)
+    for r in rows:
+        steps[(r["map"], r["strategy"], int(r["samples"]))].append(float(r["steps"]))
+    maps = sorted({k[0] for k in steps})
+    print("## Table 1: steps per trial, mean ± standard error\n")
+    print("The paper's sigma (4.9-5.7 steps over 100 starts) matches a standard error: our "
+          "standard deviations are ~10x it, as sqrt(100) x sigma would be.\n")  # fmt: skip
+    print("| case | " + " | ".join(maps) + " | paper (unstructured), mu ± sigma |")
+    print("|---|" + "---:|" * (len(maps) + 1))
+    for n in (10, 20):
+        for strat in ("da", "gp", "svr"):
+            cells = []
+            for m in maps:
+                v = steps.get((m, strat, n))
+                if not v:
+                    cells.append("-")
+                    continue
+                mu, var, k = mean_ci(v)
+                cells.append(f"{mu:.1f} ± {math.sqrt(var / k):.1f} (sd {math.sqrt(var):.1f})")
+            mu_p, sd_p = PAPER[(strat, n)]
+            print(f"| {LABEL[strat]} {n} | " + " | ".join(cells) + f" | {mu_p} ± {sd_p} |")
+    print()
+    print("Effect sizes, DA minus regression with the same samples (steps; positive: regression "
+          "needs fewer), 95 % intervals (Welch):\n")  # fmt: skip
+    print("| comparison | " + " | ".join(maps) + " | paper |")
+    print("|---|" + "---:|" * (len(maps) + 1))
+    for n in (10, 20):
+        for reg in ("gp", "svr"):
+            paper = PAPER[("da", n)][0] - PAPER[(reg, n)][0]
+            cells = [diff(steps[(m, "da", n)], steps[(m, reg, n)]) if (m, reg, n) in steps
+                     else "-" for m in maps]  # fmt: skip
+            print(f"| DA {n} - {LABEL[reg]} {n} | " + " | ".join(cells) + f" | {paper:+.1f} |")
+    print()
+
+
 def main(out: Path) -> None:
     rows = read_results(out)
+    table1(rows)
     steps_by = defaultdict(list)
     for r in rows:
         steps_by[(r["map"], r["strategy"], int(r["samples"]))].append(float(r["steps"]))
