@@ -20,6 +20,7 @@ MODULES = [
     "torch_explore.models.gp",
     "torch_explore.models.svr",
     "torch_explore.planner",
+    "torch_explore.models.bki",
 ]
 
 

@@ -77,6 +77,11 @@ def test_fit_hyperparameters(small_data):
     assert res.hyperparameters.gp.mean == 0.0
     assert set(res.converged) == {0.5, 1.5, 2.5}
     assert all(res.converged[nu] == (len(h) < 60) for nu, h in res.loss_history.items())
+    # BKI: the length with the smallest training RMSE, the variance its squared error
+    hp = res.hyperparameters
+    assert res.bki_grid_rmse[f"{hp.bki_lengthscale:g}"] == min(res.bki_grid_rmse.values())
+    assert hp.bki_variance == pytest.approx(min(res.bki_grid_rmse.values()) ** 2)
+    assert math.isfinite(res.bki_heldout_rmse)
     assert set(res.heldout_rmse) == {0.5, 1.5, 2.5}
     assert res.hyperparameters.gp.nu == min(res.heldout_rmse, key=res.heldout_rmse.get)
     key = f"{res.hyperparameters.svr_C:g},{res.hyperparameters.svr_epsilon:g}"
@@ -159,6 +164,8 @@ def _write_default(tmp_path, mutate):
         (lambda d: d["gp"].update(nu=0.7), "invalid gp hyperparameters: nu must be one of"),
         (lambda d: d["gp"].update(noise="x"), "invalid value"),
         (lambda d: d["svr"].update(C=0), "svr C must be"),
+        (lambda d: d["bki"].update(lengthscale=0), "invalid bki hyperparameters"),
+        (lambda d: d.update(bki=3), "bki must be a mapping"),
     ],
 )
 def test_corrupted_files_raise(tmp_path, mutate, match):
@@ -166,6 +173,13 @@ def test_corrupted_files_raise(tmp_path, mutate, match):
     with pytest.raises(te.HyperparameterFileError, match=match) as info:
         load_hyperparameters(path)
     assert str(path) in str(info.value)
+
+
+def test_file_without_bki_gets_the_defaults(tmp_path):
+    path = _write_default(tmp_path, lambda d: d.pop("bki"))
+    hp = load_hyperparameters(path)
+    assert (hp.bki_lengthscale, hp.bki_variance) == (
+        Hyperparameters.bki_lengthscale, Hyperparameters.bki_variance)  # fmt: skip
 
 
 def test_truncated_and_missing_files(tmp_path):

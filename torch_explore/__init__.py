@@ -43,16 +43,20 @@ from torch_explore.grid import (
 )
 from torch_explore.information import MODELS, predict_information
 from torch_explore.maps import GridMap, load_image_map, load_map, load_ros_map, maze, unstructured
-from torch_explore.models import GPSurrogate, MaternHyperparameters, SVRSurrogate
+from torch_explore.models import BKISurrogate, GPSurrogate, MaternHyperparameters, SVRSurrogate
 from torch_explore.planner import Decision, Planner
 from torch_explore.raycaster import RayCaster, clearance_tables
 from torch_explore.sensor import BeamTraversal, RangeSensor, cast_rays, traverse_beams
 from torch_explore.simulation import TrialResult, run_trial, run_trials
 from torch_explore.strategies import (
+    BKIStrategy,
+    BKIUCBStrategy,
     DecisionProblem,
     DenseStrategy,
     DirectStrategy,
     GPStrategy,
+    GPUCBStrategy,
+    RandomStrategy,
     Strategy,
     StrategyValues,
     SVRStrategy,
@@ -113,6 +117,10 @@ __all__ = [
     "GPStrategy",
     "SVRStrategy",
     "DenseStrategy",
+    "RandomStrategy",
+    "GPUCBStrategy",
+    "BKIStrategy",
+    "BKIUCBStrategy",
     "available_strategies",
     "make_strategy",
     "register_strategy",
@@ -132,6 +140,7 @@ __all__ = [
     # surrogates and the trainer
     "GPSurrogate",
     "SVRSurrogate",
+    "BKISurrogate",
     "MaternHyperparameters",
     "Hyperparameters",
     "FitResult",

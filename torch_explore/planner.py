@@ -335,7 +335,8 @@ class Planner:
         # --- the strategy and the choice
         t0 = time.perf_counter()
         problem = DecisionProblem(g, p, space, sample, mi_s, sensor, config.model,
-                                  self.hyperparameters, config.info_threshold)  # fmt: skip
+                                  self.hyperparameters, config.info_threshold,
+                                  tuple(seeds))  # fmt: skip
         values = self.strategy(problem)
         v, positions = values.values, values.positions
         if v.shape[-1] == 0:

@@ -42,6 +42,7 @@ from torch_explore.actions import action_space, dense_information, sample_action
 from torch_explore.exceptions import ConfigurationError, HyperparameterFileError, InvalidValueError
 from torch_explore.maps import BUILTIN_MAPS
 from torch_explore.models.base import PRIOR_MEANS, MaternHyperparameters
+from torch_explore.models.bki import BKISurrogate
 from torch_explore.models.gp import GPSurrogate, MaternExactGP, make_likelihood
 from torch_explore.models.kernels import NU_VALUES
 from torch_explore.models.svr import SVRSurrogate
@@ -116,11 +117,20 @@ class TrainingData:
 
 @dataclass(frozen=True)
 class Hyperparameters:
-    """Everything the explorer's surrogates need: the GP's kernel and the SVR's C, epsilon."""
+    """Everything the explorer's surrogates need: the GP's kernel, the SVR's C and epsilon,
+    and the BKI surrogate's sparse-kernel length and sample variance."""
 
     gp: MaternHyperparameters = field(default_factory=MaternHyperparameters)
     svr_C: float = 10.0  # noqa: N815 (the SVR's C, as everywhere)
     svr_epsilon: float = 0.1
+    bki_lengthscale: float = 0.5
+    bki_variance: float = 25.0
+
+    def __post_init__(self) -> None:
+        for name in ("bki_lengthscale", "bki_variance"):
+            v = getattr(self, name)
+            if not (isinstance(v, int | float) and math.isfinite(v) and v > 0):
+                raise ConfigurationError(f"{name} must be positive and finite, got {v!r}")
 
 
 @dataclass(frozen=True)
@@ -138,6 +148,8 @@ class FitResult:
         num_heldout_states: states used to choose and report.
         converged: ``nu -> True`` when the fit stopped by its rule, False when it ran out of
             iterations.
+        bki_grid_rmse: ``"lengthscale" -> RMSE on the training states`` of the BKI estimate.
+        bki_heldout_rmse: held-out RMSE of the BKI estimate with the chosen length.
     """
 
     hyperparameters: Hyperparameters
@@ -149,6 +161,8 @@ class FitResult:
     num_train_states: int
     num_heldout_states: int
     converged: dict[float, bool] = field(default_factory=dict)
+    bki_grid_rmse: dict[str, float] = field(default_factory=dict)
+    bki_heldout_rmse: float = math.nan
 
 
 # ---------------------------------------------------------------------- data
@@ -330,11 +344,13 @@ def fit_hyperparameters(
     nus: Sequence[float] = NU_VALUES,
     svr_C: Sequence[float] = (0.1, 1.0, 10.0, 100.0, 1000.0),
     svr_epsilon: Sequence[float] = (0.01, 0.1, 0.5, 2.0),
+    bki_lengthscale: Sequence[float] = (0.1, 0.2, 0.3, 0.5, 0.75, 1.0, 1.5),
     progress: Callable[[int], None] | None = None,
     prior_mean: str = "zero",
     **fit_kwargs,
 ) -> FitResult:
-    """Fit the GP per ``nu``, choose ``nu`` on held-out states, then the SVR's C and epsilon.
+    """Fit the GP per ``nu``, choose ``nu`` on held-out states, then the SVR's C and epsilon and
+    the BKI kernel's length (grids scored on the training states).
 
     Args:
         data: the :class:`TrainingData`.
@@ -343,6 +359,7 @@ def fit_hyperparameters(
         nus: the smoothness values to try.
         svr_C: the SVR ``C`` grid (bits).
         svr_epsilon: the SVR ``epsilon`` grid (bits).
+        bki_lengthscale: the BKI sparse kernel's length grid (metres).
         progress: called with 1 after each fit (a progress bar's ``update``).
         prior_mean: the GP's prior mean, ``"zero"`` (eq. 4, default) or ``"constant"``.
         fit_kwargs: passed to :func:`fit_gp`.
@@ -381,8 +398,15 @@ def fit_hyperparameters(
     best = min(grid, key=lambda k: grid[k])
     c_best, eps_best = (float(v) for v in best.split(","))
     svr_held = surrogate_rmse(SVRSurrogate(gp_hp, c_best, eps_best), held)
+    # BKI: the sparse kernel's length on a grid by the same criterion; its sample variance the
+    # chosen estimate's mean squared error on the training states
+    bki_grid = {f"{ls:g}": surrogate_rmse(BKISurrogate(ls, 1.0), train) for ls in bki_lengthscale}
+    bki_best = min(bki_grid, key=lambda k: bki_grid[k])
+    bki_ls = float(bki_best)
+    bki_var = max(bki_grid[bki_best] ** 2, 1e-6)
+    bki_held = surrogate_rmse(BKISurrogate(bki_ls, bki_var), held)
     return FitResult(
-        hyperparameters=Hyperparameters(gp_hp, c_best, eps_best),
+        hyperparameters=Hyperparameters(gp_hp, c_best, eps_best, bki_ls, bki_var),
         loss_history=history,
         heldout_rmse=rmse,
         svr_heldout_rmse=svr_held,
@@ -391,6 +415,8 @@ def fit_hyperparameters(
         num_train_states=train.num_states,
         num_heldout_states=held.num_states,
         converged=converged,
+        bki_grid_rmse=bki_grid,
+        bki_heldout_rmse=bki_held,
     )
 
 
@@ -414,6 +440,7 @@ def save_hyperparameters(
         "version": FILE_VERSION,
         "gp": hp.gp.to_dict(),
         "svr": {"C": hp.svr_C, "epsilon": hp.svr_epsilon},
+        "bki": {"lengthscale": hp.bki_lengthscale, "variance": hp.bki_variance},
     }
     if isinstance(result, FitResult):
         doc["fit"] = {
@@ -424,6 +451,8 @@ def save_hyperparameters(
             "iterations": {f"{k:g}": len(v) for k, v in result.loss_history.items()},
             "final_loss": {f"{k:g}": v[-1] for k, v in result.loss_history.items() if v},
             "converged": {f"{k:g}": v for k, v in result.converged.items()},
+            "bki_grid_rmse_bits": result.bki_grid_rmse,
+            "bki_heldout_rmse_bits": result.bki_heldout_rmse,
             "runtime_s": result.runtime_s,
             "train_states": result.num_train_states,
             "heldout_states": result.num_heldout_states,
@@ -478,6 +507,11 @@ def load_hyperparameters(path: str | Path) -> Hyperparameters:
             mean=float(gp["mean"]), prior_mean=prior,
         )  # fmt: skip
         c, eps = float(svr["C"]), float(svr["epsilon"])
+        bki = doc.get("bki", {})  # optional: files without it get the documented defaults
+        if not isinstance(bki, dict):
+            raise HyperparameterFileError(f"{p}: bki must be a mapping, got {bki!r}")
+        bki_ls = float(bki.get("lengthscale", Hyperparameters.bki_lengthscale))
+        bki_var = float(bki.get("variance", Hyperparameters.bki_variance))
     except KeyError as err:
         raise HyperparameterFileError(f"{p}: missing key {err}") from None
     except ConfigurationError as err:
@@ -496,7 +530,10 @@ def load_hyperparameters(path: str | Path) -> Hyperparameters:
             LegacyHyperparameterWarning,
             stacklevel=2,
         )
-    return Hyperparameters(hp, c, eps)
+    try:
+        return Hyperparameters(hp, c, eps, bki_ls, bki_var)
+    except ConfigurationError as err:
+        raise HyperparameterFileError(f"{p}: invalid bki hyperparameters: {err}") from None
 
 
 def default_hyperparameters() -> Hyperparameters:

@@ -6,7 +6,7 @@ import math
 
 import torch
 
-__all__ = ["NU_VALUES", "matern_kernel"]
+__all__ = ["NU_VALUES", "matern_kernel", "sparse_kernel"]
 
 #: The smoothness values with closed forms (the half-integers GPyTorch and sklearn support).
 NU_VALUES = (0.5, 1.5, 2.5)
@@ -58,3 +58,28 @@ def matern_kernel(
         s = math.sqrt(5.0) * d
         k = (1.0 + s + s * s / 3.0) * torch.exp(-s)
     return outputscale * k
+
+
+def sparse_kernel(x1: torch.Tensor, x2: torch.Tensor, lengthscale: float) -> torch.Tensor:
+    """The sparse kernel of Melkumyan and Ramos (2009), used by Bayesian kernel inference.
+
+    With ``d = |x - x'| / lengthscale``: ``((2 + cos(2 pi d)) / 3) (1 - d) + sin(2 pi d) /
+    (2 pi)`` for ``d < 1`` and 0 beyond; 1 at ``d = 0``, smooth, positive semi-definite.
+
+    Args:
+        x1: `*B x n x D` inputs.
+        x2: `*B x m x D` inputs.
+        lengthscale: the support radius (same units as the inputs, metres here).
+
+    Returns:
+        `*B x n x m` kernel matrix.
+
+    Example:
+        >>> x = torch.tensor([[0.0, 0.0], [0.5, 0.0], [2.0, 0.0]])
+        >>> [round(float(v), 4) for v in sparse_kernel(x[:1], x, 1.0)[0]]
+        [1.0, 0.1667, 0.0]
+    """
+    d = torch.cdist(x1, x2, compute_mode="donot_use_mm_for_euclid_dist") / lengthscale
+    two_pi_d = 2.0 * math.pi * d
+    k = (2.0 + torch.cos(two_pi_d)) / 3.0 * (1.0 - d) + torch.sin(two_pi_d) / (2.0 * math.pi)
+    return torch.where(d < 1.0, k, torch.zeros_like(k))

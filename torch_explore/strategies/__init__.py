@@ -2,7 +2,9 @@
 
 Every module of this package is imported here, so a strategy module that registers its class
 (``@register_strategy``) is available by name without touching anything else. The built-ins:
-``da``, ``gp``, ``svr`` (the paper's three) and ``dense`` (the exact-MI upper reference).
+``da``, ``gp``, ``svr`` (the paper's three), ``dense`` (the exact-MI upper reference), and the
+field's baselines ``random``, ``gp-ucb`` (Bai et al. 2016), ``bki`` and ``bki-ucb``
+(BKIO-Exploration, 2023).
 """
 
 from __future__ import annotations
@@ -18,19 +20,26 @@ from torch_explore.strategies.base import (
     make_strategy,
     register_strategy,
 )
+from torch_explore.strategies.bki import BKIStrategy, BKIUCBStrategy
 from torch_explore.strategies.da import DirectStrategy
 from torch_explore.strategies.dense import DenseStrategy
 from torch_explore.strategies.gp import GPStrategy
+from torch_explore.strategies.gp_ucb import GPUCBStrategy
+from torch_explore.strategies.random import RandomStrategy
 from torch_explore.strategies.svr import SVRStrategy
 
 for _module in pkgutil.iter_modules(__path__):
     importlib.import_module(f"{__name__}.{_module.name}")
 
 __all__ = [
+    "BKIStrategy",
+    "BKIUCBStrategy",
     "DecisionProblem",
     "DenseStrategy",
     "DirectStrategy",
     "GPStrategy",
+    "GPUCBStrategy",
+    "RandomStrategy",
     "SVRStrategy",
     "Strategy",
     "StrategyValues",

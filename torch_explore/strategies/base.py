@@ -23,6 +23,7 @@ import torch
 from torch_explore.actions import ActionSample, ActionSpace
 from torch_explore.exceptions import ConfigurationError
 from torch_explore.grid import OccupancyGrid
+from torch_explore.information import _predict
 from torch_explore.sensor import RangeSensor
 from torch_explore.training import Hyperparameters
 
@@ -50,6 +51,8 @@ class DecisionProblem:
         model: the beam model of the MI (``"deterministic"`` or ``"expected"``).
         hyperparameters: the surrogates' hyperparameters (from the trainer).
         info_threshold: the ActionSet's threshold in bits.
+        seeds: each robot's seed for this decision (the Sobol samples' seed): strategies that
+            draw random numbers seed their generators from it, so decisions stay reproducible.
     """
 
     belief: OccupancyGrid
@@ -61,6 +64,12 @@ class DecisionProblem:
     model: str
     hyperparameters: Hyperparameters
     info_threshold: float
+    seeds: tuple[int, ...] = ()
+
+    def information(self, poses: torch.Tensor) -> torch.Tensor:
+        """`B x m` exact MI in bits (the problem's beam model) of `B x m x 2` poses at cell
+        centres of the belief, e.g. actions of the space (no checks)."""
+        return _predict(self.belief, poses.to(self.belief.logodds.dtype), self.sensor, self.model)
 
     def over_samples(self, values: torch.Tensor) -> StrategyValues:
         """``values`` (`B x n`) as the samples' values (-inf at masked samples)."""

@@ -1,0 +1,82 @@
+"""Bayesian kernel inference (BKI) of MI over the action space (BKIO-Exploration, RA-L 2023).
+
+The estimate at ``x`` pools the samples ``(x_i, y_i)`` with the sparse kernel of Melkumyan and
+Ramos (Vega-Brown, Doniec and Roy 2014): with ``kappa(x) = sum_i k(x, x_i)``,
+
+    mean(x) = sum_i k(x, x_i) y_i / (prior_weight + kappa(x))
+    var(x)  = variance / (prior_weight + kappa(x))
+
+a zero prior mean worth ``prior_weight`` pseudo-samples (so unsupported actions predict 0 bits,
+as eq. (4)'s GP does far from its samples, and their variance is large) and ``variance`` the
+spread of one sample (fitted by the trainer). Costs ``O(n m)``: no matrix to factor.
+"""
+
+from __future__ import annotations
+
+import math
+
+import torch
+
+from torch_explore.exceptions import ConfigurationError, InvalidShapeError, InvalidValueError
+from torch_explore.models.base import check_training_data
+from torch_explore.models.kernels import sparse_kernel
+
+__all__ = ["BKISurrogate"]
+
+
+class BKISurrogate:
+    """BKI regression with a sparse kernel: ``fit(X, y, mask).predict(Xs)``.
+
+    Args:
+        lengthscale: the kernel's support radius in metres (> 0; fitted by the trainer).
+        variance: the variance of one sample in bits^2 (> 0): ``var = variance / (w + kappa)``.
+        prior_weight: ``w``, the zero prior mean's weight in pseudo-samples (> 0; default
+            1e-3, BGKOctoMap's prior pseudo-count).
+
+    Example:
+        >>> X = torch.tensor([[0.0, 0.0], [0.1, 0.0]], dtype=torch.float64)
+        >>> y = torch.tensor([10.0, 10.0], dtype=torch.float64)
+        >>> bki = BKISurrogate(0.5, 4.0).fit(X, y)
+        >>> mean, var = bki.predict(torch.tensor([[0.0, 0.0], [5.0, 5.0]], dtype=torch.float64))
+        >>> [round(float(v), 2) for v in mean]  # near the samples, and unsupported: the prior
+        [9.99, 0.0]
+    """
+
+    def __init__(self, lengthscale: float, variance: float, prior_weight: float = 1e-3) -> None:
+        for name, v in (("lengthscale", lengthscale), ("variance", variance),
+                        ("prior_weight", prior_weight)):  # fmt: skip
+            if not (isinstance(v, int | float) and math.isfinite(v) and v > 0):
+                raise ConfigurationError(f"{name} must be positive and finite, got {v!r}")
+        self.lengthscale = float(lengthscale)
+        self.variance = float(variance)
+        self.prior_weight = float(prior_weight)
+        self._fitted: tuple[torch.Tensor, torch.Tensor] | None = None
+
+    def fit(
+        self,
+        X: torch.Tensor,
+        y: torch.Tensor,
+        mask: torch.Tensor | None = None,
+        *,
+        validate: bool = True,
+    ) -> BKISurrogate:
+        """Condition on `*B x n x 2` samples with `*B x n` MI (``mask`` `*B x n`)."""
+        mask = check_training_data(X, y, mask, validate)
+        self._fitted = (X, torch.where(mask, y, torch.zeros_like(y)), mask.to(X.dtype))
+        return self
+
+    def predict(
+        self, Xs: torch.Tensor, variance: bool = True
+    ) -> tuple[torch.Tensor, torch.Tensor | None]:
+        """`*B x m` mean and variance at `*B x m x 2` queries (variance None if not asked)."""
+        if self._fitted is None:
+            raise InvalidValueError("call fit before predict")
+        X, y, m = self._fitted
+        if not isinstance(Xs, torch.Tensor) or Xs.ndim != X.ndim or Xs.shape[:-2] != X.shape[:-2]:
+            got = tuple(Xs.shape) if isinstance(Xs, torch.Tensor) else type(Xs).__name__
+            raise InvalidShapeError(f"Xs must be *B x m x 2 with batch {tuple(X.shape[:-2])}, "
+                                    f"got {got}")  # fmt: skip
+        k = sparse_kernel(X, Xs, self.lengthscale) * m.unsqueeze(-1)  # *B x n x m
+        kappa = self.prior_weight + k.sum(dim=-2)
+        mean = (k * y.unsqueeze(-1)).sum(dim=-2) / kappa
+        return mean, (self.variance / kappa if variance else None)
