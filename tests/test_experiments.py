@@ -96,7 +96,7 @@ def test_config_file_errors(tmp_path):
         ("trials: 0\n", "positive"),
         ("colour: red\n", "unknown key"),
         ("maps: [\n", "malformed"),
-        ("strategies: [random]\n", "strategies"),
+        ("strategies: [magic]\n", "strategies"),
     ]:
         bad.write_text(text)
         with pytest.raises(te.ConfigurationError, match=match) as info:

@@ -34,7 +34,7 @@ class TestConfig:
     @pytest.mark.parametrize(
         "kwargs",
         [
-            {"strategy": "random"},
+            {"strategy": "magic"},
             {"samples": 0},
             {"info_threshold": -1.0},
             {"entropy_fraction": 0.0},
