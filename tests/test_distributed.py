@@ -30,7 +30,7 @@ CONFIG = ExperimentConfig(
     batch_size=1,
     oracle_trials=1,
 )
-TIMING = {"mean_step_seconds"}
+TIMING = {"mean_step_seconds", "mean_decision_seconds"}  # wall-clock columns
 
 
 def rows_without_timing(out):

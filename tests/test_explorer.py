@@ -204,6 +204,11 @@ class TestCLI:
             assert key in summary
         assert len(summary["entropy"]) == summary["steps"] + 1
         assert summary["final_entropy"] == summary["entropy"][-1]
+        assert len(summary["coverage"]) == summary["steps"] + 1
+        assert summary["final_coverage"] == summary["coverage"][-1]
+        assert 0 < summary["coverage"][0] < summary["final_coverage"] <= 1
+        assert summary["scans"] == summary["steps"] + 1 and summary["decisions"] >= summary["steps"]
+        assert summary["mean_decision_seconds"] > 0 and summary["fallback"] == "backtrack"
         lines = (out / "steps.csv").read_text().strip().splitlines()
         assert lines[0].startswith("step,x,y") and len(lines) == summary["steps"] + 1
         assert (out / "trajectory.png").read_bytes()[:4] == b"\x89PNG"

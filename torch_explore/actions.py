@@ -104,6 +104,11 @@ class ActionSample:
         """`*B` int64 number of real samples."""
         return self.mask.sum(dim=-1)
 
+    def select(self, index: torch.Tensor) -> ActionSample:
+        """The samples of the batch items ``index`` (a 1-D batch)."""
+        return ActionSample(self.index[index], self.positions[index], self.mask[index],
+                            self.exhausted[index])  # fmt: skip
+
 
 def _check_robot(grid: OccupancyGrid, robot: torch.Tensor) -> None:
     check_tensor("robot", robot, trailing=(2,), expected="*B x 2", kind="float")

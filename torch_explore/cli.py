@@ -149,7 +149,8 @@ def _cmd_run(args: argparse.Namespace) -> int:
     hp = load_hyperparameters(args.hyperparameters) if args.hyperparameters else None
     config = ExplorationConfig(strategy=args.strategy, samples=args.samples,
                                max_steps=args.max_steps, hyperparameters=hp,
-                               info_threshold=args.info_threshold)  # fmt: skip
+                               info_threshold=args.info_threshold,
+                               fallback=args.fallback)  # fmt: skip
     if args.start is not None:
         start = torch.tensor(args.start, dtype=torch.float32)
         world.check_free("--start", start)
@@ -177,6 +178,13 @@ def _cmd_run(args: argparse.Namespace) -> int:
         "path_length": result.path_length,
         "mean_step_seconds": result.mean_step_seconds,
         "backtracks": sum(s.backtrack for s in steps),
+        "decisions": result.decisions,
+        "scans": result.scans,
+        "coverage": result.coverages(),
+        "final_coverage": result.final_coverage,
+        "mean_decision_seconds": result.mean_decision_seconds,
+        "frontier_moves": sum(s.frontier for s in steps),
+        "fallback": config.fallback,
         "config": {"info_threshold": config.info_threshold,
                    "entropy_fraction": config.entropy_fraction,
                    "max_steps": config.max_steps, "action_radius": config.action_radius},
@@ -185,12 +193,12 @@ def _cmd_run(args: argparse.Namespace) -> int:
     with open(out / "steps.csv", "w", newline="") as fh:
         writer = csv.writer(fh)
         writer.writerow(["step", "x", "y", "action_x", "action_y", "predicted_mi", "computed_mi",
-                         "entropy", "path_length", "backtrack", "mi_seconds",
-                         "regression_seconds", "update_seconds"])  # fmt: skip
+                         "entropy", "coverage", "path_length", "backtrack", "frontier",
+                         "mi_seconds", "regression_seconds", "update_seconds"])  # fmt: skip
         for s in steps:
             writer.writerow([s.step, *s.pose, *s.action, s.predicted_mi, s.computed_mi, s.entropy,
-                             s.path_length, int(s.backtrack), s.mi_seconds,
-                             s.regression_seconds, s.update_seconds])  # fmt: skip
+                             s.coverage, s.path_length, int(s.backtrack), int(s.frontier),
+                             s.mi_seconds, s.regression_seconds, s.update_seconds])  # fmt: skip
     fig = plot_trajectory(world, result, f"{args.strategy.upper()}, {args.samples} samples, "
                           f"{len(steps)} steps ({result.terminated})")  # fmt: skip
     fig.savefig(out / "trajectory.png", dpi=110)
@@ -200,7 +208,8 @@ def _cmd_run(args: argparse.Namespace) -> int:
             f"{world.name} / {args.strategy}: {len(steps)} steps, terminated by "
             f"{result.terminated}, entropy {result.initial_entropy:.0f} -> "
             f"{result.final_entropy:.0f} bits (threshold {result.entropy_threshold:.0f}), "
-            f"path {result.path_length:.1f} m, {result.mean_step_seconds * 1e3:.2f} ms/step; "
+            f"coverage {100 * result.final_coverage:.1f} %, path {result.path_length:.1f} m, "
+            f"{result.mean_step_seconds * 1e3:.2f} ms/step; "
             f"wrote {out}/summary.json, steps.csv, trajectory.png"
         )
     return 0
@@ -265,6 +274,9 @@ def build_parser() -> argparse.ArgumentParser:
     run.add_argument("--strategy", default="gp", choices=available_strategies(),
                      help="the exploration strategy (default gp)")  # fmt: skip
     run.add_argument("--samples", type=int, default=10, help="Sobol samples per step")
+    run.add_argument("--fallback", default="backtrack", choices=["backtrack", "frontier"],
+                     help="when nothing is informative: backtrack (Algorithm 1, default) or "
+                          "drive to the best frontier")  # fmt: skip
     run.add_argument("--seed", type=int, default=0, help="trial seed (start and Sobol samples)")
     run.add_argument("--map-seed", type=int, default=0, help="generator seed of a built-in map")
     run.add_argument("--start", type=float, nargs=2, metavar=("X", "Y"), help="start in metres")

@@ -4,7 +4,8 @@ An experiment is a YAML file (``experiments/paper.yaml``)::
 
     maps: [maze, unstructured]     # built-in maps (generator seed: map_seed)
     map_seed: 0
-    strategies: [da, gp, svr]      # cases = maps x strategies x samples
+    strategies: [da, gp, svr]      # cases = maps x strategies x samples (gp+frontier: the
+                                   # gp strategy with fallback="frontier")
     samples: [10, 20]
     trials: 100                    # per case, from seeded random free starts
     seed: 0                        # starts and trial seeds; the same across cases
@@ -58,6 +59,7 @@ from torch_explore.strategies import available_strategies
 from torch_explore.training import load_hyperparameters
 
 __all__ = [
+    "FRONTIER_SUFFIX",
     "NULL_MOVE_BITS",
     "RESULT_COLUMNS",
     "STEP_COLUMNS",
@@ -74,15 +76,19 @@ RESULT_COLUMNS = (
     "map", "strategy", "samples", "trial", "seed", "start_x", "start_y", "steps",
     "final_entropy", "initial_entropy", "entropy_threshold", "mean_step_seconds",
     "path_length", "terminated", "backtracks", "oracle", "mean_regret", "mean_surrogate_rmse",
-    "null_moves", "low_gain_moves",
+    "null_moves", "low_gain_moves", "decisions", "scans", "final_coverage",
+    "mean_decision_seconds", "frontier_moves",
 )  # fmt: skip
 #: A move after which the map entropy fell by at most this many bits observed nothing new
 #: (a ``null_moves`` entry in ``results.csv``): revisits of cells already at the clamp.
 NULL_MOVE_BITS = 1e-6
 STEP_COLUMNS = (
     "map", "strategy", "samples", "trial", "step", "entropy", "predicted_mi", "computed_mi",
-    "oracle_mi", "surrogate_rmse", "backtrack", "path_length",
+    "oracle_mi", "surrogate_rmse", "backtrack", "path_length", "coverage", "frontier",
 )  # fmt: skip
+#: A strategy name with this suffix in an experiment (``gp+frontier``) runs that strategy with
+#: ``fallback="frontier"``.
+FRONTIER_SUFFIX = "+frontier"
 
 
 @dataclass(frozen=True)
@@ -136,9 +142,10 @@ class ExperimentConfig:
                     f"map_files {sorted(self.map_files)}, got {m!r}"
                 )
         for s in self.strategies:
-            if s not in available_strategies():
+            if s.removesuffix(FRONTIER_SUFFIX) not in available_strategies():
                 raise ConfigurationError(
-                    f"{where}strategies must be among {available_strategies()}, got {s!r}"
+                    f"{where}strategies must be among {available_strategies()} (optionally with "
+                    f"the suffix {FRONTIER_SUFFIX!r}), got {s!r}"
                 )
         for name in ("trials", "max_steps", "batch_size"):
             v = getattr(self, name)
@@ -187,8 +194,10 @@ class ExperimentConfig:
     def exploration(self, case: Case) -> ExplorationConfig:
         """The :class:`ExplorationConfig` of a case."""
         hp = load_hyperparameters(self.hyperparameters) if self.hyperparameters else None
+        fallback = "frontier" if case.strategy.endswith(FRONTIER_SUFFIX) else "backtrack"
         return ExplorationConfig(
-            strategy=case.strategy, samples=case.samples, max_steps=self.max_steps,
+            strategy=case.strategy.removesuffix(FRONTIER_SUFFIX), fallback=fallback,
+            samples=case.samples, max_steps=self.max_steps,
             info_threshold=self.info_threshold, entropy_fraction=self.entropy_fraction,
             hyperparameters=hp,
         )  # fmt: skip
@@ -275,6 +284,9 @@ def _result_row(
         "mean_surrogate_rmse": _mean([s.surrogate_rmse for s in steps]) if oracle else math.nan,
         "null_moves": sum(d <= NULL_MOVE_BITS for d in drops),
         "low_gain_moves": sum(d < info_threshold for d in drops),
+        "decisions": res.decisions, "scans": res.scans, "final_coverage": res.final_coverage,
+        "mean_decision_seconds": res.mean_decision_seconds,
+        "frontier_moves": sum(s.frontier for s in steps),
     }  # fmt: skip
 
 
@@ -282,14 +294,16 @@ def _step_rows(case: Case, trial: int, res: TrialResult) -> list[dict]:
     rows = [{"map": case.map, "strategy": case.strategy, "samples": case.samples, "trial": trial,
              "step": 0, "entropy": res.initial_entropy, "predicted_mi": math.nan,
              "computed_mi": math.nan, "oracle_mi": math.nan, "surrogate_rmse": math.nan,
-             "backtrack": 0, "path_length": 0.0}]  # fmt: skip
+             "backtrack": 0, "path_length": 0.0, "coverage": res.initial_coverage,
+             "frontier": 0}]  # fmt: skip
     s: StepRecord
     for s in res.steps:
         rows.append({"map": case.map, "strategy": case.strategy, "samples": case.samples,
                      "trial": trial, "step": s.step, "entropy": s.entropy,
                      "predicted_mi": s.predicted_mi, "computed_mi": s.computed_mi,
                      "oracle_mi": s.oracle_mi, "surrogate_rmse": s.surrogate_rmse,
-                     "backtrack": int(s.backtrack), "path_length": s.path_length})  # fmt: skip
+                     "backtrack": int(s.backtrack), "path_length": s.path_length,
+                     "coverage": s.coverage, "frontier": int(s.frontier)})  # fmt: skip
     return rows
 
 

@@ -44,6 +44,8 @@ from torch_explore.strategies import Strategy, make_strategy
 from torch_explore.training import Hyperparameters, default_hyperparameters
 
 __all__ = [
+    "FALLBACKS",
+    "KNOWN_LOGODDS",
     "STRATEGIES",
     "ExplorationConfig",
     "StepRecord",
@@ -55,6 +57,8 @@ __all__ = [
 #: The built-in strategies: the paper's three and the dense oracle (every registered name:
 #: :func:`torch_explore.strategies.available_strategies`).
 STRATEGIES = ("da", "gp", "svr", "dense")
+#: What a robot does when nothing is informative (``ExplorationConfig.fallback``).
+FALLBACKS = ("backtrack", "frontier")
 
 
 @dataclass(frozen=True)
@@ -77,6 +81,9 @@ class ExplorationConfig:
         model: the beam model of the MI computation (``"deterministic"``: Algorithm 2).
         sensor: the range sensor (paper: 360 beams, 1 m).
         hyperparameters: the surrogates' hyperparameters (default: the packaged file).
+        fallback: what a robot does when nothing is informative: ``"backtrack"`` (Algorithm
+            1, default) or ``"frontier"`` (drive towards the best frontier, see
+            :mod:`torch_explore.strategies.frontier`; exhausted when none is reachable).
     """
 
     strategy: str | Strategy = "gp"
@@ -88,9 +95,14 @@ class ExplorationConfig:
     model: str = "deterministic"
     sensor: RangeSensor = field(default_factory=RangeSensor)
     hyperparameters: Hyperparameters | None = None
+    fallback: str = "backtrack"
 
     def __post_init__(self) -> None:
         make_strategy(self.strategy)  # a known name or a strategy instance
+        if self.fallback not in FALLBACKS:
+            raise ConfigurationError(
+                f"fallback must be one of {', '.join(FALLBACKS)}, got {self.fallback!r}"
+            )
         if isinstance(self.samples, bool) or not isinstance(self.samples, int) or self.samples < 1:
             raise ConfigurationError(f"samples must be a positive int, got {self.samples!r}")
         if not (math.isfinite(self.info_threshold) and self.info_threshold >= 0):
@@ -151,6 +163,10 @@ class StepRecord:
             the trial was run with the oracle.
         surrogate_rmse: RMSE (bits) of the gp / svr values over the action space against the
             oracle; NaN otherwise.
+        coverage: the share of the trial's observable cells that have left the unknown band
+            (:data:`KNOWN_LOGODDS`) after the scan at the new pose.
+        frontier: the move was a frontier waypoint (``fallback="frontier"`` or the frontier
+            strategy's own moves).
     """
 
     step: int
@@ -166,11 +182,25 @@ class StepRecord:
     update_seconds: float
     oracle_mi: float = math.nan
     surrogate_rmse: float = math.nan
+    coverage: float = math.nan
+    frontier: bool = False
+
+    @property
+    def decision_seconds(self) -> float:
+        """Compute time of the decision (MI and strategy), seconds (batch share)."""
+        return self.mi_seconds + self.regression_seconds
 
     @property
     def regret(self) -> float:
         """Oracle best MI minus the chosen action's computed MI, bits (NaN when unknown)."""
         return self.oracle_mi - self.computed_mi
+
+
+#: A cell has left the unknown band once ``|logodds| >= KNOWN_LOGODDS`` (occupancy outside
+#: (0.45, 0.55)): one observation moves a cell by -0.405 (free) or +0.847 (occupied) with the
+#: default sensor model, so a cell observed once counts. Coverage is the share of a trial's
+#: observable cells (:func:`observable_cells`) that have left it.
+KNOWN_LOGODDS = 0.2
 
 
 def step_seed(seed: int, step: int) -> int:
@@ -192,16 +222,21 @@ def observable_cells(world: GridMap, start: torch.Tensor) -> torch.Tensor:
 
 
 def entropy_threshold(
-    world: GridMap, start: torch.Tensor, sensor: RangeSensor, fraction: float = 0.9
+    world: GridMap,
+    start: torch.Tensor,
+    sensor: RangeSensor,
+    fraction: float = 0.9,
+    seen: torch.Tensor | None = None,
 ) -> float:
     """The map entropy, in bits, at which a trial from ``start`` on ``world`` is done.
 
     ``H_0 - fraction * (H_0 - H_known)``, with ``H_0`` the entropy of the unknown map and
     ``H_known`` that of the map whose observable cells are all known as well as the sensor
     model allows (free cells at ``clamp_min``, obstacle cells at ``clamp_max``): ``fraction``
-    of the attainable entropy reduction.
+    of the attainable entropy reduction. ``seen`` is :func:`observable_cells` if the caller has
+    it already.
     """
-    seen = observable_cells(world, start)
+    seen = observable_cells(world, start) if seen is None else seen
     occ = world.occupied.cpu()
     h0 = float(seen.numel())
     ends = torch.tensor([sensor.logodds_min, sensor.logodds_max], dtype=torch.float64)

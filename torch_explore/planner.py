@@ -10,7 +10,10 @@ robot sense next?" for a batch of robots at once:
 2. The configured strategy values its candidates (:mod:`torch_explore.strategies`).
 3. If the best value exceeds ``info_threshold`` the robot is sent there and the target joins
    its ActionHistory; otherwise it is sent back to the previous pose of its history, which
-   forgets the current one (backtracking); with no history left it is ``exhausted``.
+   forgets the current one (backtracking); with no history left it is ``exhausted``. With
+   ``ExplorationConfig(fallback="frontier")`` a robot with nothing informative nearby drives
+   towards the best frontier instead (the hybrid most deployed systems use), and is exhausted
+   when no frontier is reachable either.
 
 The planner keeps each robot's ActionHistory as tensors (``state_dict`` / ``load_state_dict``
 save and restore it, ``reset`` clears it). It assumes the robot reaches the target it was
@@ -81,6 +84,8 @@ class Decision:
             whose time is MI time).
         seconds: the whole decision.
         info_threshold: the ActionSet's threshold in bits (the configuration's).
+        frontier: `*B` bool, the target is a frontier waypoint of ``fallback="frontier"``
+            (nothing local was informative); None when that fallback is off.
     """
 
     target: torch.Tensor
@@ -96,6 +101,7 @@ class Decision:
     strategy_seconds: float
     seconds: float
     info_threshold: float = 1.0
+    frontier: torch.Tensor | None = None
 
     @property
     def action_values(self) -> torch.Tensor:
@@ -110,7 +116,9 @@ class Decision:
         out = flat.new_full((flat.shape[0], a), -math.inf)
         if a and flat.shape[-1]:
             idx = v.index.reshape(flat.shape)
-            out.scatter_reduce_(1, idx, flat, "amax")
+            inside = idx >= 0  # candidates outside the space (waypoints) have no slot
+            vals = torch.where(inside, flat, -math.inf)
+            out.scatter_reduce_(1, idx.clamp_min(0), vals, "amax")
         return out.reshape(*batch, a)
 
     @property
@@ -172,6 +180,12 @@ class Planner:
             )
         self.seeds = seeds
         self.strategy = self.config.strategy_instance()
+        self._backtracks = bool(getattr(self.strategy, "backtracks", True))
+        self._fallback = None
+        if self.config.fallback == "frontier":
+            from torch_explore.strategies.frontier import FrontierStrategy
+
+            self._fallback = FrontierStrategy()
         self.hyperparameters = self.config.resolved_hyperparameters()
         self._capacity = max(2, int(history_capacity))
         self._history: torch.Tensor | None = None  # n x L x 2, allocated on the first call
@@ -301,6 +315,7 @@ class Planner:
             ),
             mi_seconds=d.mi_seconds, strategy_seconds=d.strategy_seconds, seconds=d.seconds,
             info_threshold=self.config.info_threshold,
+            frontier=None if self._fallback is None else d.frontier.reshape(batch),
         )  # fmt: skip
 
     def _ensure_history(self, dtype: torch.dtype, device: torch.device) -> torch.Tensor:
@@ -345,12 +360,26 @@ class Planner:
         else:
             best, j = v.max(dim=-1)
             target = torch.gather(positions, 1, j.view(-1, 1, 1).expand(-1, 1, 2)).squeeze(1)
+        ok = best > config.info_threshold if values.informative is None else values.informative
+        frontier = torch.zeros_like(ok)
+        if self._fallback is not None and bool((~ok).any()):  # drive to the best frontier
+            idx = torch.nonzero(~ok).squeeze(1)
+            sub = DecisionProblem(
+                OccupancyGrid.trusted(g.logodds[idx], g.resolution, g.origin), p[idx],
+                space.select(idx), sample.select(idx), mi_s[idx], sensor, config.model,
+                self.hyperparameters, config.info_threshold, tuple(seeds[i] for i in idx.tolist()),
+            )  # fmt: skip
+            way = self._fallback(sub)
+            go = way.informative
+            frontier[idx[go]] = True
+            target[idx[go]] = way.positions[go, 0].to(target.dtype)
+            best[idx[go]] = way.values[go, 0].to(best.dtype)
+            ok = ok | frontier
         t_strategy = time.perf_counter() - t0
         if self.strategy.exact:
             t_mi, t_strategy = t_mi + t_strategy, 0.0
-        ok = best > config.info_threshold
         # --- backtracking on the history
-        can_back = hl >= 2
+        can_back = (hl >= 2) & self._backtracks
         back = ~ok & can_back
         stuck = ~ok & ~can_back
         prev = hist[act, (hl - 2).clamp_min(0)]
@@ -364,4 +393,4 @@ class Planner:
         self._length[act] = hl
         return Decision(new, best, ok, back, stuck, space, sample, mi_s, values, t_mi,
                         t_strategy, time.perf_counter() - t_start,
-                        config.info_threshold)  # fmt: skip
+                        config.info_threshold, frontier)  # fmt: skip

@@ -19,6 +19,7 @@ from torch_explore.experiments import read_results
 __all__ = [
     "PAPER_TABLE1",
     "summarise",
+    "write_coverage_figures",
     "write_decision_figure",
     "write_fig5",
     "write_oracle",
@@ -34,6 +35,11 @@ PAPER_TABLE1 = {
               ("gp", 20): (175.3, 5.11), ("svr", 20): (174.9, 5.14), ("da", 20): (199.9, 5.58)},
 }  # fmt: skip
 _LABEL = {"gp": "GP", "svr": "SV", "da": "DA", "dense": "dense"}
+
+
+def _label(strategy: str) -> str:
+    """A strategy's short label in tables and legends (its name when it has none)."""
+    return _LABEL.get(strategy, strategy)
 
 
 def _stats(values: list[float]) -> tuple[float, float, float, int]:
@@ -69,7 +75,9 @@ def summarise(rows: list[dict[str, str]]) -> dict[tuple[str, str, int], dict]:
 
 def _cases(summary, map_name):
     order = {"gp": 0, "svr": 1, "da": 2, "dense": 3}
-    return sorted((k for k in summary if k[0] == map_name), key=lambda k: (k[2], order[k[1]]))
+    return sorted(
+        (k for k in summary if k[0] == map_name), key=lambda k: (k[2], order.get(k[1], 9), k[1])
+    )
 
 
 def write_table1(out: Path, summary: dict) -> Path:
@@ -80,7 +88,7 @@ def write_table1(out: Path, summary: dict) -> Path:
              "unstructured map only) are shown beside ours.", ""]  # fmt: skip
     for m in sorted({k[0] for k in summary}):
         keys = _cases(summary, m)
-        head = [f"{k[2]} {_LABEL[k[1]]}" for k in keys]
+        head = [f"{k[2]} {_label(k[1])}" for k in keys]
         lines += [f"## {m}", "", "| | " + " | ".join(head) + " |",
                   "|---|" + "---:|" * len(keys)]  # fmt: skip
         for what, scale, unit in (("time", 1e3, "ms"), ("steps", 1.0, "")):
@@ -138,7 +146,7 @@ def write_fig5(out: Path) -> list[Path]:
             mean, sd = t.mean(0), t.std(0) if t.shape[0] > 1 else torch.zeros(length)
             x = torch.arange(length)
             style = "-" if key[2] == max(k[2] for k in keys) else "--"
-            line = ax.plot(x, mean, style, label=f"{_LABEL[key[1]]} {key[2]}")[0]
+            line = ax.plot(x, mean, style, label=f"{_label(key[1])} {key[2]}")[0]
             ax.fill_between(x, mean - sd, mean + sd, color=line.get_color(), alpha=0.12)
         ax.set_xlabel("sensing actions")
         ax.set_ylabel("map entropy [bits]")
@@ -147,6 +155,56 @@ def write_fig5(out: Path) -> list[Path]:
         fig.tight_layout()
         path = out / f"fig5_{m}.png"
         fig.savefig(path, dpi=110)
+        plt.close(fig)
+        paths.append(path)
+    return paths
+
+
+def write_coverage_figures(out: Path) -> list[Path]:
+    """``coverage_<map>.png``: mean coverage against path length, and mean entropy against
+    scans, per case: the axes on which strategies that move differently compare fairly.
+
+    Each trial's curve is interpolated onto a common grid of path lengths; a trial that has
+    finished keeps its final value.
+    """
+    import numpy as np
+
+    from torch_explore.plotting import plt
+
+    runs: dict[tuple, dict[int, list[tuple[float, float, float]]]] = defaultdict(dict)
+    with open(out / "steps.csv", newline="") as fh:
+        for r in csv.DictReader(fh):
+            if r.get("coverage", "") in ("", "nan"):
+                continue
+            key = (r["map"], r["strategy"], int(r["samples"]))
+            runs[key].setdefault(int(r["trial"]), []).append(
+                (float(r["path_length"]), float(r["coverage"]), float(r["entropy"]))
+            )
+    paths = []
+    for m in sorted({k[0] for k in runs}):
+        keys = sorted((k for k in runs if k[0] == m), key=lambda k: (k[2], k[1]))
+        longest = max(rec[-1][0] for k in keys for rec in runs[k].values())
+        grid = np.linspace(0.0, longest, 200)
+        fig, (ax1, ax2) = plt.subplots(1, 2, figsize=(11, 4.2))
+        for key in keys:
+            trials = list(runs[key].values())
+            cov = np.mean([np.interp(grid, [p for p, _, _ in t], [c for _, c, _ in t])
+                           for t in trials], axis=0)  # fmt: skip
+            n = max(len(t) for t in trials)
+            ent = np.mean([[t[min(i, len(t) - 1)][2] for i in range(n)] for t in trials], axis=0)
+            label = f"{_label(key[1])} {key[2]}"
+            ax1.plot(grid, 100.0 * cov, label=label)
+            ax2.plot(np.arange(1, n + 1), ent, label=label)
+        ax1.set_xlabel("path length [m]")
+        ax1.set_ylabel("coverage of observable cells [%]")
+        ax2.set_xlabel("scans")
+        ax2.set_ylabel("map entropy [bits]")
+        ax1.set_title(f"{m}: coverage against distance travelled")
+        ax2.set_title(f"{m}: entropy against scans")
+        ax1.legend(fontsize=7)
+        fig.tight_layout()
+        path = out / f"coverage_{m}.png"
+        fig.savefig(path, dpi=100)
         plt.close(fig)
         paths.append(path)
     return paths
@@ -169,7 +227,7 @@ def write_oracle(out: Path, summary: dict) -> Path:
                 continue
             rm = "-" if math.isnan(rmse[0]) else f"{rmse[0]:.2f}"
             lines.append(
-                f"| {m} | {_LABEL[k[1]]} {k[2]} | {reg[3]} | {reg[0]:.2f} | ±{reg[2]:.2f} | {rm} |"
+                f"| {m} | {_label(k[1])} {k[2]} | {reg[3]} | {reg[0]:.2f} | ±{reg[2]:.2f} | {rm} |"
             )
     path = out / "oracle.md"
     path.write_text("\n".join(lines) + "\n")
@@ -177,12 +235,14 @@ def write_oracle(out: Path, summary: dict) -> Path:
 
 
 def write_reports(out: str | Path) -> list[Path]:
-    """Write ``table1.md``, ``oracle.md`` and ``fig5_<map>.png`` from an output folder."""
+    """Write ``table1.md``, ``oracle.md``, ``fig5_<map>.png`` and ``coverage_<map>.png`` from an
+    output folder."""
     out = Path(out)
     summary = summarise(read_results(out))
     if not summary:
         return []
-    return [write_table1(out, summary), write_oracle(out, summary), *write_fig5(out)]
+    return [write_table1(out, summary), write_oracle(out, summary), *write_fig5(out),
+            *write_coverage_figures(out)]  # fmt: skip
 
 
 def write_decision_figure(

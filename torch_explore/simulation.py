@@ -18,7 +18,13 @@ import torch
 
 from torch_explore.actions import dense_information
 from torch_explore.exceptions import ConfigurationError, InvalidShapeError, InvalidValueError
-from torch_explore.explorer import ExplorationConfig, StepRecord, entropy_threshold
+from torch_explore.explorer import (
+    KNOWN_LOGODDS,
+    ExplorationConfig,
+    StepRecord,
+    entropy_threshold,
+    observable_cells,
+)
 from torch_explore.grid import OccupancyGrid, binary_entropy, world_to_cell
 from torch_explore.information import _predict, _stencil
 from torch_explore.maps import GridMap
@@ -42,6 +48,8 @@ class TrialResult:
         entropy_threshold: the trial's entropy threshold, bits.
         belief: the final belief, `H x W` log-odds.
         map_name: the ground truth's name.
+        initial_coverage: coverage after the first scan (see ``StepRecord.coverage``).
+        observable_cells: the number of cells the trial can observe (coverage's denominator).
     """
 
     seed: int
@@ -52,6 +60,8 @@ class TrialResult:
     entropy_threshold: float
     belief: torch.Tensor
     map_name: str
+    initial_coverage: float = math.nan
+    observable_cells: int = 0
 
     @property
     def final_entropy(self) -> float:
@@ -62,6 +72,32 @@ class TrialResult:
     def path_length(self) -> float:
         """Distance travelled, metres."""
         return self.steps[-1].path_length if self.steps else 0.0
+
+    @property
+    def final_coverage(self) -> float:
+        """Coverage at the end (share of observable cells out of the unknown band)."""
+        return self.steps[-1].coverage if self.steps else self.initial_coverage
+
+    @property
+    def scans(self) -> int:
+        """Scans integrated: the first, and one after every move."""
+        return 1 + len(self.steps)
+
+    @property
+    def decisions(self) -> int:
+        """Decisions made: one per move, and the last one of an exhausted trial."""
+        return len(self.steps) + (self.terminated == "exhausted")
+
+    @property
+    def mean_decision_seconds(self) -> float:
+        """Mean compute time of a decision (MI and strategy, not the map update), seconds."""
+        if not self.steps:
+            return 0.0
+        return sum(s.decision_seconds for s in self.steps) / len(self.steps)
+
+    def coverages(self) -> list[float]:
+        """Coverage after the first scan and after every step."""
+        return [self.initial_coverage] + [s.coverage for s in self.steps]
 
     @property
     def mean_step_seconds(self) -> float:
@@ -91,7 +127,8 @@ def observe_true_scans(
     sensor: RangeSensor,
     resolution: float,
     origin: tuple[float, float],
-) -> torch.Tensor:
+    observable: torch.Tensor | None = None,
+) -> torch.Tensor | tuple[torch.Tensor, torch.Tensor]:
     """Scan the true worlds from cell-centred poses and integrate the scans, in place.
 
     For a pose at a cell centre, the true scan needs no ray casting: along each beam of the
@@ -109,9 +146,12 @@ def observe_true_scans(
         sensor: the sensor.
         resolution: cell size in metres.
         origin: the grids' origin.
+        observable: `B x H x W` bool cells each trial can observe, to count coverage.
 
     Returns:
-        `n` float64 entropy drop of each updated belief, in bits.
+        `n` float64 entropy drop of each updated belief, in bits; with ``observable``, also
+        `n` int64 the change in observable cells out of the unknown band
+        (:data:`~torch_explore.explorer.KNOWN_LOGODDS`).
     """
     n = trials.numel()
     _, h, w = logodds.shape
@@ -138,12 +178,17 @@ def observe_true_scans(
     new = window.apply_codes(codes.reshape(n, ww, ww), sensor).reshape(n, -1)
     # unobserved cells (and those outside the map) keep their value: their terms cancel
     drop = binary_entropy(crop).double() - binary_entropy(new).double()
+    gained = None
+    if observable is not None:
+        obs = observable.reshape(-1)[at] & inside
+        known = (new.abs() >= KNOWN_LOGODDS).to(torch.int64) - (crop.abs() >= KNOWN_LOGODDS).long()
+        gained = (known * obs).sum(dim=1)
     if bool(inside.all()):  # the window lies in the map: write it back whole
         logodds.view(-1)[at] = new
     else:  # clamped indices repeat border cells: write only the observed ones
         touched = codes > 0
         logodds.view(-1)[at[touched]] = new[touched]
-    return drop.sum(dim=1)
+    return drop.sum(dim=1) if gained is None else (drop.sum(dim=1), gained)
 
 
 #: Below this many poses per step the true scans use ``cast_rays`` (fewer, larger tensor ops
@@ -238,13 +283,16 @@ def run_trials(
     grid = grid.integrate_scan(pose, ranges, sensor)
     logodds = grid.logodds.clone()
     entropy = binary_entropy(logodds.double()).sum(dim=(-2, -1))  # float64, updated per step
+    observable = torch.stack([observable_cells(w, starts[i]) for i, w in enumerate(worlds)])
     thresholds = torch.tensor(
         [
-            entropy_threshold(w, starts[i], sensor, config.entropy_fraction)
+            entropy_threshold(w, starts[i], sensor, config.entropy_fraction, observable[i])
             for i, w in enumerate(worlds)
         ],
         dtype=torch.float64,
     )
+    n_obs = observable.sum(dim=(1, 2)).clamp_min(1)
+    covered = ((logodds.abs() >= KNOWN_LOGODDS) & observable).sum(dim=(1, 2))
     planner = Planner(config, (b,), [int(v) for v in seeds], config.max_steps + 2)
     planner._ensure_history(dtype, pose.device)  # a normal tensor, updated in inference mode
     values_predicted = not planner.strategy.exact  # the surrogate error applies to predictions
@@ -252,6 +300,7 @@ def run_trials(
     records: list[list[StepRecord]] = [[] for _ in range(b)]
     terminated = ["" for _ in range(b)]
     initial = entropy.double().clone()
+    initial_cover = (covered.double() / n_obs.double()).tolist()
     results: dict[int, TrialResult] = {}
 
     def _finish(i: int) -> None:
@@ -264,6 +313,8 @@ def run_trials(
             entropy_threshold=float(thresholds[i]),
             belief=logodds[i].clone(),
             map_name=worlds[i].name,
+            initial_coverage=float(initial_cover[i]),
+            observable_cells=int(n_obs[i]),
         )
         if on_finish is not None:
             on_finish(i, results[i])
@@ -315,28 +366,36 @@ def run_trials(
                 ids = act[moving]
                 at = new[moving]
                 if centred_offset(at, res, origin) is not None:  # only the scan's window changes
-                    drop = observe_true_scans(
-                        logodds, occ, ids, which[ids], at, sensor, res, origin
+                    drop, gained = observe_true_scans(
+                        logodds, occ, ids, which[ids], at, sensor, res, origin, observable
                     )
                     entropy[ids] -= drop
+                    covered[ids] += gained
                 else:  # a continuous pose (a start given by the user): the whole-map update
                     r = scan(ids, at)
                     sub = OccupancyGrid.trusted(logodds[ids], res, origin)
                     sub = sub.integrate_scan_unchecked(at, r, sensor)
                     logodds[ids] = sub.logodds
                     entropy[ids] = binary_entropy(sub.logodds.double()).sum(dim=(-2, -1))
+                    known = (sub.logodds.abs() >= KNOWN_LOGODDS) & observable[ids]
+                    covered[ids] = known.sum(dim=(1, 2))
             t_up = time.perf_counter() - t0
             step_len = (new.double() - p.double()).norm(dim=1)
             path[act] += torch.where(stuck, 0.0, step_len)
             pose[act] = new
+            cover = (covered[act].double() / n_obs[act].double()).tolist()
+            went = dec.frontier if dec.frontier is not None else torch.zeros_like(ok)
+            if not planner._backtracks:  # the frontier strategy's every move is a waypoint
+                went = ok
             rows = zip(
                 act.tolist(), p.tolist(), new.tolist(), best.double().tolist(), computed.tolist(),
                 entropy[act].double().tolist(), path[act].tolist(), back.tolist(), stuck.tolist(),
-                ok.tolist(), oracle_best.tolist(), rmse.tolist(), strict=True,
+                ok.tolist(), oracle_best.tolist(), rmse.tolist(), cover, went.tolist(),
+                strict=True,
             )  # fmt: skip
         share = 1.0 / n_act
         finished = 0
-        for i, p0, p1, val, comp, ent, pl, bk, st, good, orc, err in rows:
+        for i, p0, p1, val, comp, ent, pl, bk, st, good, orc, err, cov, fr in rows:
             if st:
                 terminated[i] = "exhausted"
                 finished += 1
@@ -345,7 +404,7 @@ def run_trials(
             records[i].append(
                 StepRecord(step, tuple(p0), tuple(p1), val if good else math.nan,
                            comp if good else math.nan, ent, pl, bk, t_mi * share,
-                           t_reg * share, t_up * share, orc, err)
+                           t_reg * share, t_up * share, orc, err, cov, fr)
             )  # fmt: skip
             if ent <= float(thresholds[i]):
                 terminated[i] = "entropy"

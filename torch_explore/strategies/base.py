@@ -91,13 +91,18 @@ class StrategyValues:
     Attributes:
         values: `B x C` bits per candidate, -inf where a slot is not a candidate.
         positions: `B x C x 2` the candidates' positions in metres.
-        index: `B x C` int64 index of each candidate into the action space's ``A`` actions, or
-            None when the candidates are the action space itself (``C = A``).
+        index: `B x C` int64 index of each candidate into the action space's ``A`` actions
+            (-1 for a candidate outside it, such as a frontier strategy's waypoint), or None
+            when the candidates are the action space itself (``C = A``).
+        informative: `B` bool, whether the best candidate is worth moving to, for strategies
+            whose values are not bits (``frontier``: a frontier is reachable); None: the best
+            value must exceed ``info_threshold`` (Algorithm 1).
     """
 
     values: torch.Tensor
     positions: torch.Tensor
     index: torch.Tensor | None = None
+    informative: torch.Tensor | None = None
 
 
 @runtime_checkable
@@ -108,6 +113,8 @@ class Strategy(Protocol):
         name: the registry name (``"gp"``).
         exact: True when the values are exact MI (not predictions), like ``dense``'s: the
             planner counts the strategy's time as MI time, and no surrogate error is recorded.
+        backtracks: optional (default True): False for strategies that are done, rather than
+            backtracking, when nothing is informative (``frontier``).
     """
 
     name: ClassVar[str]

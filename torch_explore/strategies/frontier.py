@@ -1,0 +1,154 @@
+"""``frontier``: frontier-based exploration (Yamauchi 1997; the cost of ROS's ``explore_lite``).
+
+Frontier cells are believed-free cells (occupancy probability below 0.5, observed) with an
+unknown 4-neighbour (log-odds exactly 0: never observed); 8-connected frontier cells form one
+frontier. The robot plans shortest paths over believed-free cells at least ``clearance``
+metres from every believed-occupied cell (scipy's Euclidean distance transform for the
+clearance, scikit-image's geometric minimum-cost path for the search), and goes to the frontier
+of lowest cost
+
+    cost = path distance (m) - gain * size (cells) * resolution (m),
+
+explore_lite's frontier cost with its ``gain_scale`` (default 1) and a unit weight on the path
+distance (explore_lite's ``potential_scale`` of 1e-3 multiplies a Euclidean distance that its
+code already scales by the resolution twice; we weigh the path itself). Each decision is the
+point of that path at most ``action_radius`` metres of travel ahead, so the robot scans at least
+every ``action_radius`` metres, the local strategies' sensing rate; the path is replanned at
+every decision, so a goal that stops being a frontier is dropped at once. With no reachable
+frontier left the robot is done (it does not backtrack).
+"""
+
+from __future__ import annotations
+
+import math
+from typing import ClassVar
+
+import numpy as np
+import torch
+from scipy import ndimage
+
+from torch_explore.exceptions import ConfigurationError
+from torch_explore.grid import cell_to_world, world_to_cell
+from torch_explore.strategies.base import DecisionProblem, StrategyValues, register_strategy
+
+__all__ = ["FrontierStrategy", "frontier_plan"]
+
+_FOUR = ndimage.generate_binary_structure(2, 1)
+_EIGHT = ndimage.generate_binary_structure(2, 2)
+
+
+def frontier_plan(
+    logodds: np.ndarray,
+    start: tuple[int, int],
+    resolution: float,
+    clearance: float,
+    gain: float,
+) -> tuple[list[tuple[int, int]], float, int] | None:
+    """The path to the lowest-cost reachable frontier of one belief.
+
+    Args:
+        logodds: `H x W` log-odds (0 exactly: unknown).
+        start: the robot's cell ``(row, col)``.
+        resolution: metres per cell.
+        clearance: metres a path keeps from believed-occupied cells (the robot's own cell is
+            always allowed).
+        gain: the weight of a frontier's size in the cost.
+
+    Returns:
+        ``(path cells from the start to the goal, cost, frontier size)``, or None when no
+        frontier is reachable.
+    """
+    from skimage.graph import MCP_Geometric
+
+    free = logodds < 0
+    unknown = logodds == 0
+    occupied = logodds > 0
+    frontier = free & ndimage.binary_dilation(unknown, structure=_FOUR)
+    frontier[start] = False  # standing on it: the scan there has seen its neighbours
+    if not frontier.any():
+        return None
+    room = ndimage.distance_transform_edt(~occupied) * resolution  # metres to the nearest wall
+    passable = free & (room >= clearance)
+    passable[start] = True
+    costs = np.where(passable, 1.0, np.inf)
+    mcp = MCP_Geometric(costs, fully_connected=True)
+    dist, _ = mcp.find_costs([start])
+    reach = frontier & np.isfinite(dist)
+    if not reach.any():
+        return None
+    labels, count = ndimage.label(frontier, structure=_EIGHT)
+    flat = labels.ravel()
+    sizes = np.bincount(flat, minlength=count + 1)
+    d = np.where(reach, dist, np.inf).ravel()
+    # per frontier: its nearest reachable cell (lexsort: by label, then by distance)
+    cells = np.flatnonzero(reach.ravel())
+    order = np.lexsort((d[cells], flat[cells]))
+    cells = cells[order]
+    first = np.concatenate(([True], flat[cells][1:] != flat[cells][:-1]))
+    goals = cells[first]
+    cost = d[goals] * resolution - gain * sizes[flat[goals]] * resolution
+    best = int(np.argmin(cost))
+    goal = np.unravel_index(goals[best], logodds.shape)
+    path = [tuple(int(v) for v in p) for p in mcp.traceback(goal)]
+    return path, float(cost[best]), int(sizes[flat[goals[best]]])
+
+
+@register_strategy
+class FrontierStrategy:
+    """Frontier-based exploration as a strategy (see the module docstring).
+
+    Args:
+        clearance: metres a path keeps from believed-occupied cells (default 0.1 m).
+        gain: explore_lite's ``gain_scale``, the weight of a frontier's size (default 1).
+
+    The decision's value is the chosen frontier's negative cost in metres (larger is better),
+    and it is informative whenever a frontier is reachable.
+    """
+
+    name: ClassVar[str] = "frontier"
+    exact: ClassVar[bool] = False
+    backtracks: ClassVar[bool] = False  # done when no frontier is left
+
+    def __init__(self, clearance: float = 0.1, gain: float = 1.0) -> None:
+        if not (math.isfinite(clearance) and clearance >= 0):
+            raise ConfigurationError(f"clearance must be >= 0 metres, got {clearance!r}")
+        if not (math.isfinite(gain) and gain >= 0):
+            raise ConfigurationError(f"gain must be >= 0, got {gain!r}")
+        self.clearance, self.gain = float(clearance), float(gain)
+
+    def __call__(self, problem: DecisionProblem, radius: float | None = None) -> StrategyValues:
+        """The next waypoint per robot, `B x 1` (informative where a frontier is reachable).
+
+        Args:
+            problem: the decision problem.
+            radius: metres of travel per decision (default: the action space's radius).
+        """
+        grid = problem.belief
+        res, origin = grid.resolution, grid.origin
+        lo = grid.logodds.detach().cpu().numpy()
+        cells = world_to_cell(problem.robot, res, origin).cpu().numpy()
+        step = problem.space.radius if radius is None else radius
+        b = lo.shape[0]
+        way = cells.copy()
+        value = np.full(b, -math.inf)
+        found = np.zeros(b, dtype=bool)
+        for i in range(b):  # one graph search per robot
+            plan = frontier_plan(lo[i], (int(cells[i, 0]), int(cells[i, 1])), res,
+                                 self.clearance, self.gain)  # fmt: skip
+            if plan is None:
+                continue
+            path, cost, _ = plan
+            p = np.asarray(path, dtype=np.float64)
+            travel = np.concatenate(([0.0], np.cumsum(np.hypot(*np.diff(p, axis=0).T)) * res))
+            k = int(np.searchsorted(travel, step + 1e-9, side="right")) - 1
+            way[i] = path[max(k, 1) if len(path) > 1 else 0]
+            value[i], found[i] = -cost, True
+        dtype = problem.sample_mi.dtype
+        pos = cell_to_world(torch.from_numpy(way), res, origin, problem.robot.dtype)
+        pos = torch.where(torch.from_numpy(found).unsqueeze(1), pos, problem.robot)
+        return StrategyValues(
+            torch.from_numpy(value).to(dtype).unsqueeze(1),
+            pos.unsqueeze(1),
+            torch.full((b, 1), -1, dtype=torch.long),
+            informative=torch.from_numpy(found),
+        )
