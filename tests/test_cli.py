@@ -65,3 +65,21 @@ def test_distributed_does_not_import_experiments():
     names = {n.module for n in ast.walk(tree) if isinstance(n, ast.ImportFrom)}
     names |= {a.name for n in ast.walk(tree) if isinstance(n, ast.Import) for a in n.names}
     assert not any(m and m.startswith("torch_explore.experiments") for m in names)
+
+
+@pytest.mark.parametrize("strategy", ["frontier", "gp-ucb", "bki", "bki-ucb", "random"])
+def test_every_baseline_runs_from_the_cli_on_a_floor_plan(tmp_path, strategy):
+    from conftest import DUNGEON
+
+    plan = DUNGEON / "train_1.png"
+    if not plan.exists():
+        pytest.skip(f"shared dungeon maps not found at {DUNGEON}")
+    out = tmp_path / strategy
+    args = ["run", "--map", str(plan), "--resolution", "0.05", "--occupied-thresh", "0.45",
+            "--free-thresh", "0.45", "--start-color", "255", "216", "0", "--strategy", strategy,
+            "--max-steps", "4", "--out", str(out), "--quiet"]  # fmt: skip
+    assert main(args) == 0
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["map"] == "train_1" and summary["steps"] == 4
+    assert summary["start"] == pytest.approx([22.0, 10.8])  # the marker
+    assert summary["final_coverage"] > summary["coverage"][0]

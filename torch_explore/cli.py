@@ -145,7 +145,9 @@ def _cmd_run(args: argparse.Namespace) -> int:
     from torch_explore.simulation import run_trial
     from torch_explore.training import load_hyperparameters
 
-    world = load_map(args.map, resolution=args.resolution, seed=args.map_seed)
+    world = load_map(args.map, resolution=args.resolution, seed=args.map_seed,
+                     occupied_thresh=args.occupied_thresh, free_thresh=args.free_thresh,
+                     start_color=tuple(args.start_color) if args.start_color else None)  # fmt: skip
     hp = load_hyperparameters(args.hyperparameters) if args.hyperparameters else None
     config = ExplorationConfig(strategy=args.strategy, samples=args.samples,
                                max_steps=args.max_steps, hyperparameters=hp,
@@ -285,6 +287,17 @@ def build_parser() -> argparse.ArgumentParser:
     run.add_argument("--hyperparameters", help="a hyperparameter JSON file (default: packaged)")
     run.add_argument("--resolution", type=float, default=None,
                      help="metres per pixel of an image map (built-in maps: 0.05)")  # fmt: skip
+    run.add_argument("--occupied-thresh", type=float, default=0.65,
+                     help="an image map's occupancy threshold (map_server's 0.65)")  # fmt: skip
+    run.add_argument("--free-thresh", type=float, default=0.196,
+                     help="an image map's free threshold (map_server's 0.196)")  # fmt: skip
+    run.add_argument(
+        "--start-color",
+        type=int,
+        nargs=3,
+        metavar=("R", "G", "B"),
+        help="an image map's start-marker colour (the start unless --start)",
+    )
     run.add_argument("--out", required=True, help="output folder")
     run.add_argument("--quiet", action="store_true", help="no progress bar or summary line")
     run.set_defaults(func=_cmd_run)

@@ -575,7 +575,14 @@ def load_ros_map(path: str | Path, unknown_as_occupied: bool = True) -> GridMap:
     )
 
 
-def load_map(spec: str | Path, resolution: float | None = None, seed: int = 0) -> GridMap:
+def load_map(
+    spec: str | Path,
+    resolution: float | None = None,
+    seed: int = 0,
+    occupied_thresh: float = 0.65,
+    free_thresh: float = 0.196,
+    start_color: tuple[int, int, int] | None = None,
+) -> GridMap:
     """A map by name (``maze``, ``unstructured``) or from a file (ROS YAML or image).
 
     Args:
@@ -583,6 +590,11 @@ def load_map(spec: str | Path, resolution: float | None = None, seed: int = 0) -
         resolution: cell size in metres: for built-in maps (default 0.05) and required for
             plain images.
         seed: the generator seed of a built-in map.
+        occupied_thresh: a plain image's occupancy threshold (map_server's default 0.65; the
+            dungeon plans need 0.45).
+        free_thresh: a plain image's free threshold (map_server's default 0.196; the dungeon
+            plans need 0.45).
+        start_color: a plain image's start-marker colour (the dungeon plans: 255 216 0).
 
     Raises:
         MapFileError: the file is missing or malformed, or an image is given without a
@@ -600,4 +612,5 @@ def load_map(spec: str | Path, resolution: float | None = None, seed: int = 0) -
         )
     if resolution is None:
         raise MapFileError(f"{p}: an image map needs a resolution in metres per pixel")
-    return load_image_map(p, resolution)
+    return load_image_map(p, resolution, occupied_thresh=occupied_thresh, free_thresh=free_thresh,
+                          start_color=start_color)  # fmt: skip

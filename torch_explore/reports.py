@@ -152,12 +152,18 @@ def write_fig5(out: Path) -> list[Path]:
         ax.set_ylabel("map entropy [bits]")
         ax.set_title(f"{m}: mean entropy over {len(next(iter(curves.values())))} trials per case")
         ax.legend(fontsize=8)
-        fig.tight_layout()
-        path = out / f"fig5_{m}.png"
-        fig.savefig(path, dpi=110)
-        plt.close(fig)
-        paths.append(path)
+        paths.append(_save(fig, out / f"fig5_{m}.png", 110))
     return paths
+
+
+def _save(fig, path: Path, dpi: int) -> Path:
+    """Lay out, write and close a figure; return its path."""
+    from torch_explore.plotting import plt
+
+    fig.tight_layout()
+    fig.savefig(path, dpi=dpi)
+    plt.close(fig)
+    return path
 
 
 def write_coverage_figures(out: Path) -> list[Path]:
@@ -202,11 +208,7 @@ def write_coverage_figures(out: Path) -> list[Path]:
         ax1.set_title(f"{m}: coverage against distance travelled")
         ax2.set_title(f"{m}: entropy against scans")
         ax1.legend(fontsize=7)
-        fig.tight_layout()
-        path = out / f"coverage_{m}.png"
-        fig.savefig(path, dpi=100)
-        plt.close(fig)
-        paths.append(path)
+        paths.append(_save(fig, out / f"coverage_{m}.png", 100))
     return paths
 
 
