@@ -150,7 +150,8 @@ class StepRecord:
         step: iteration number, from 1.
         pose: ``(x, y)`` before the move, metres.
         action: ``(x, y)`` the robot moved to (the previous pose when backtracking).
-        predicted_mi: the chosen action's value in the ActionSet, bits (NaN when backtracking).
+        predicted_mi: the chosen action's value in the ActionSet, bits (NaN when backtracking
+            and for frontier waypoints, whose value is a cost in metres).
         computed_mi: the chosen action's MI computed by Algorithm 2, bits (NaN when
             backtracking).
         entropy: map entropy after the scan at the new pose, bits.

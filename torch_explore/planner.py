@@ -181,6 +181,7 @@ class Planner:
         self.seeds = seeds
         self.strategy = self.config.strategy_instance()
         self._backtracks = bool(getattr(self.strategy, "backtracks", True))
+        self._exact = bool(getattr(self.strategy, "exact", False))
         self._fallback = None
         if self.config.fallback == "frontier":
             from torch_explore.strategies.frontier import FrontierStrategy
@@ -376,7 +377,7 @@ class Planner:
             best[idx[go]] = way.values[go, 0].to(best.dtype)
             ok = ok | frontier
         t_strategy = time.perf_counter() - t0
-        if self.strategy.exact:
+        if self._exact:
             t_mi, t_strategy = t_mi + t_strategy, 0.0
         # --- backtracking on the history
         can_back = (hl >= 2) & self._backtracks

@@ -295,7 +295,7 @@ def run_trials(
     covered = ((logodds.abs() >= KNOWN_LOGODDS) & observable).sum(dim=(1, 2))
     planner = Planner(config, (b,), [int(v) for v in seeds], config.max_steps + 2)
     planner._ensure_history(dtype, pose.device)  # a normal tensor, updated in inference mode
-    values_predicted = not planner.strategy.exact  # the surrogate error applies to predictions
+    values_predicted = not planner._exact  # the surrogate error applies to predictions
     path = torch.zeros(b, dtype=torch.float64)
     records: list[list[StepRecord]] = [[] for _ in range(b)]
     terminated = ["" for _ in range(b)]
@@ -402,7 +402,7 @@ def run_trials(
                 _finish(i)
                 continue
             records[i].append(
-                StepRecord(step, tuple(p0), tuple(p1), val if good else math.nan,
+                StepRecord(step, tuple(p0), tuple(p1), val if good and not fr else math.nan,
                            comp if good else math.nan, ent, pl, bk, t_mi * share,
                            t_reg * share, t_up * share, orc, err, cov, fr)
             )  # fmt: skip

@@ -111,8 +111,9 @@ class Strategy(Protocol):
 
     Attributes:
         name: the registry name (``"gp"``).
-        exact: True when the values are exact MI (not predictions), like ``dense``'s: the
-            planner counts the strategy's time as MI time, and no surrogate error is recorded.
+        exact: optional (default False): True when the values are exact MI (not predictions),
+            like ``dense``'s: the planner counts the strategy's time as MI time, and no
+            surrogate error is recorded.
         backtracks: optional (default True): False for strategies that are done, rather than
             backtracking, when nothing is informative (``frontier``).
     """
