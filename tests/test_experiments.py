@@ -64,7 +64,8 @@ def test_small_experiment_with_resume(tmp_path):
     )
     paths = write_reports(out)
     names = {p.name for p in paths}
-    assert {"table1.md", "oracle.md", "fig5_maze.png", "fig5_unstructured.png"} <= names
+    assert {"table1.md", "oracle.md", "fig5_maze.png", "fig5_unstructured.png",
+            "coverage_maze.png", "coverage_unstructured.png"} <= names  # fmt: skip
     table = (out / "table1.md").read_text()
     assert "10 GP" in table and "20 DA" in table and "paper steps per trial" in table
     assert (out / "fig5_maze.png").read_bytes()[:4] == b"\x89PNG"

@@ -167,10 +167,11 @@ def _save(fig, path: Path, dpi: int) -> Path:
 
 
 def write_coverage_figures(out: Path) -> list[Path]:
-    """``coverage_<map>.png``: mean coverage against path length, and mean entropy against
-    scans, per case: the axes on which strategies that move differently compare fairly.
+    """``coverage_<map>.png``: mean coverage and mean entropy per case, each against path
+    length and against scans: the axes on which strategies that move differently (a frontier
+    explorer's half-metre hops, a local strategy's backtracking) compare fairly.
 
-    Each trial's curve is interpolated onto a common grid of path lengths; a trial that has
+    Against path length each trial's curve is interpolated onto a common grid; a trial that has
     finished keeps its final value.
     """
     import numpy as np
@@ -184,31 +185,33 @@ def write_coverage_figures(out: Path) -> list[Path]:
                 continue
             key = (r["map"], r["strategy"], int(r["samples"]))
             runs[key].setdefault(int(r["trial"]), []).append(
-                (float(r["path_length"]), float(r["coverage"]), float(r["entropy"]))
+                (float(r["path_length"]), 100.0 * float(r["coverage"]), float(r["entropy"]))
             )
     paths = []
     for m in sorted({k[0] for k in runs}):
         keys = sorted((k for k in runs if k[0] == m), key=lambda k: (k[2], k[1]))
         longest = max(rec[-1][0] for k in keys for rec in runs[k].values())
         grid = np.linspace(0.0, longest, 200)
-        fig, (ax1, ax2) = plt.subplots(1, 2, figsize=(11, 4.2))
+        fig, axes = plt.subplots(2, 2, figsize=(11, 7.5))
         for key in keys:
             trials = list(runs[key].values())
-            cov = np.mean([np.interp(grid, [p for p, _, _ in t], [c for _, c, _ in t])
-                           for t in trials], axis=0)  # fmt: skip
-            n = max(len(t) for t in trials)
-            ent = np.mean([[t[min(i, len(t) - 1)][2] for i in range(n)] for t in trials], axis=0)
             label = f"{_label(key[1])} {key[2]}"
-            ax1.plot(grid, 100.0 * cov, label=label)
-            ax2.plot(np.arange(1, n + 1), ent, label=label)
-        ax1.set_xlabel("path length [m]")
-        ax1.set_ylabel("coverage of observable cells [%]")
-        ax2.set_xlabel("scans")
-        ax2.set_ylabel("map entropy [bits]")
-        ax1.set_title(f"{m}: coverage against distance travelled")
-        ax2.set_title(f"{m}: entropy against scans")
-        ax1.legend(fontsize=7)
-        paths.append(_save(fig, out / f"coverage_{m}.png", 100))
+            n = max(len(t) for t in trials)
+            for row, col in ((0, 1), (1, 2)):  # coverage, entropy
+                by_path = np.mean([np.interp(grid, [v[0] for v in t], [v[col] for v in t])
+                                   for t in trials], axis=0)  # fmt: skip
+                by_scan = np.mean([[t[min(i, len(t) - 1)][col] for i in range(n)]
+                                   for t in trials], axis=0)  # fmt: skip
+                axes[row, 0].plot(grid, by_path, label=label)
+                axes[row, 1].plot(np.arange(1, n + 1), by_scan, label=label)
+        for row, name in ((0, "coverage of observable cells [%]"), (1, "map entropy [bits]")):
+            axes[row, 0].set_ylabel(name)
+            axes[row, 0].set_xlabel("path length [m]")
+            axes[row, 1].set_xlabel("scans")
+        axes[0, 0].set_title(f"{m}: against distance travelled")
+        axes[0, 1].set_title(f"{m}: against scans")
+        axes[0, 0].legend(fontsize=7)
+        paths.append(_save(fig, out / f"coverage_{m}.png", 90))
     return paths
 
 
