@@ -60,4 +60,5 @@ def floorplans() -> Row:
 
 if __name__ == "__main__":
     for r in run():
-        print(f"{r.figure}: {r.ours_ms / 1e3:.1f} s; {r.target}")
+        value = f"{r.ours_ms / 1e3:.1f} s" if r.unit == "ms" else f"{r.ours_ms:.1f} {r.unit}"
+        print(f"{r.figure}: {value}; {r.target} {r.note}")
