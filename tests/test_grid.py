@@ -272,6 +272,8 @@ class TestRos:
             ({"origin": (0.0,)}, te.InvalidValueError, "origin"),
             ({"clamp": (0.6, 0.9)}, te.InvalidValueError, "clamp"),
             ({"resolution": -1.0}, te.InvalidValueError, "resolution"),
+            ({"data": [0.5] * 12}, te.InvalidValueError, "integers"),
+            ({"data": ["a"] * 12}, te.InvalidValueError, "integers"),
         ],
     )
     def test_bad_messages(self, kwargs, error, match):

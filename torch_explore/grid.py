@@ -306,7 +306,15 @@ class OccupancyGrid:
             raise InvalidValueError(f"origin must be (x, y) or (x, y, yaw), got {origin!r}")
         if len(origin) == 3 and float(origin[2]) != 0.0:
             raise InvalidValueError(f"rotated origins are not supported (yaw = {origin[2]})")
-        values = torch.as_tensor(np.asarray(data), dtype=torch.int64).reshape(-1)
+        try:
+            raw = np.asarray(data)
+            if raw.dtype.kind not in "iub":
+                raise TypeError(f"dtype {raw.dtype}")
+            values = torch.as_tensor(raw, dtype=torch.int64).reshape(-1)
+        except (TypeError, ValueError) as err:
+            raise InvalidValueError(
+                f"data must be integers (-1 or 0..100 percent), got {type(data).__name__} ({err})"
+            ) from None
         if values.numel() != width * height:
             raise InvalidShapeError(
                 f"data must hold height * width = {height} * {width} = {height * width} "

@@ -5,6 +5,10 @@
 in map (of one size), start and seed. A finished trial stops changing and is dropped from the
 batch, so it costs no more work. Each trial's randomness depends on its own seed only, so a
 trial follows the same trajectory alone as in any batch (tested).
+
+The decision step is the :class:`~torch_explore.Planner`'s (one planner for the batch); this
+module only drives it: it scans the ground truth at the planner's targets, integrates the
+scans, tracks entropy and coverage, and keeps the records.
 """
 
 from __future__ import annotations
