@@ -94,21 +94,33 @@ class RangeLibcScanner:
         return torch.from_numpy(np.clip(out * res, 0.0, self.sensor.max_range)).double()
 
 
-def make_scanner(world, sensor, noise, seed):
-    """range_libc when installed, else the exact float64 scanner with noise."""
-    try:
-        return RangeLibcScanner(world, sensor), "range_libc ray marching"
-    except ImportError:
-        return ExactScanner(world, sensor, noise, seed), f"exact float64 + {noise:g} m noise"
+def make_scanner(world, sensor, noise, seed, kind="auto"):
+    """``kind="auto"``: range_libc when installed, else the exact float64 scanner with noise;
+    ``"exact"`` or ``"range_libc"`` to choose."""
+    if kind in ("auto", "range_libc"):
+        try:
+            return RangeLibcScanner(world, sensor), "range_libc ray marching"
+        except ImportError:
+            if kind == "range_libc":
+                raise
+    return ExactScanner(world, sensor, noise, seed), f"exact float64 + {noise:g} m noise"
 
 
 def robot_loop(
-    steps: int = 200, seed: int = 0, strategy: str = "gp", ros: bool = False, noise: float = 1e-6
+    steps: int = 200,
+    seed: int = 0,
+    strategy: str = "gp",
+    ros: bool = False,
+    noise: float = 1e-6,
+    scanner: str = "auto",
 ) -> dict:
-    """Explore the built-in maze with a scanner that is not the library's; return a summary."""
+    """Explore the built-in maze with a scanner that is not the library's; return a summary.
+
+    ``scanner``: ``"auto"`` (range_libc when installed), ``"exact"`` or ``"range_libc"``.
+    """
     world = te.maze(seed=0)  # the real world: only the scanner reads it
     sensor = te.RangeSensor()
-    scanner, source = make_scanner(world, sensor, noise, seed)
+    scanner, source = make_scanner(world, sensor, noise, seed, scanner)
     h, w = world.shape
     # an empty map as a mapping node would publish it: every cell -1 (unknown)
     belief = te.OccupancyGrid.from_ros([-1] * (h * w), w, h, world.resolution, world.origin)
@@ -164,9 +176,10 @@ def main(argv=None) -> int:
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--strategy", default="gp", choices=te.available_strategies())
     parser.add_argument("--ros", action="store_true", help="pass the belief through to_ros")
+    parser.add_argument("--scanner", default="auto", choices=["auto", "exact", "range_libc"])
     parser.add_argument("--out", default=None, help="write summary.json and belief.png here")
     args = parser.parse_args(argv)
-    res = robot_loop(args.steps, args.seed, args.strategy, args.ros)
+    res = robot_loop(args.steps, args.seed, args.strategy, args.ros, scanner=args.scanner)
     gained = res["entropy"][0] - res["entropy"][-1]
     print(f"{res['moves']} moves ({res['backtracks']} back), path {res['path_length']:.1f} m, "
           f"{gained:.0f} bits gained; ranges from {res['scanner']}")  # fmt: skip

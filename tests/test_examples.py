@@ -20,7 +20,8 @@ def load(name):
 
 @pytest.mark.parametrize("ros", [False, True])
 def test_robot_loop_builds_a_right_map_from_foreign_ranges(ros):
-    res = load("robot_loop").robot_loop(steps=20, seed=1, ros=ros)
+    res = load("robot_loop").robot_loop(steps=20, seed=1, ros=ros, scanner="exact")
+    assert res["scanner"].startswith("exact")
     assert res["moves"] >= 15 and res["path_length"] > 2.0
     ent = res["entropy"]
     assert ent[-1] < ent[0] - 1000
@@ -38,6 +39,13 @@ def test_robot_loop_builds_a_right_map_from_foreign_ranges(ros):
     mine = scanner.scan(pose)
     theirs = te.cast_rays(world.occupied, pose.view(1, 2), te.RangeSensor(), 0.05)[0]
     assert float((mine - theirs).abs().max()) < 1e-9
+
+
+def test_robot_loop_with_range_libc():
+    pytest.importorskip("range_libc")
+    res = load("robot_loop").robot_loop(steps=10, seed=2, scanner="range_libc")
+    assert res["scanner"] == "range_libc ray marching" and res["moves"] >= 5
+    assert res["entropy"][-1] < res["entropy"][0] - 500
 
 
 def test_robot_loop_command_line(tmp_path, capsys):
