@@ -25,7 +25,6 @@ the prior mean could be zero) still loads, with the constant mean it holds, and 
 
 from __future__ import annotations
 
-import inspect
 import json
 import math
 import time
@@ -41,7 +40,7 @@ import torch
 from torch_explore.actions import action_space, dense_information, sample_actions
 from torch_explore.exceptions import ConfigurationError, HyperparameterFileError, InvalidValueError
 from torch_explore.maps import BUILTIN_MAPS
-from torch_explore.models.base import PRIOR_MEANS, MaternHyperparameters
+from torch_explore.models.base import PRIOR_MEANS, MaternHyperparameters, check_positive_setting
 from torch_explore.models.bki import BKISurrogate
 from torch_explore.models.gp import GPSurrogate, MaternExactGP, make_likelihood
 from torch_explore.models.kernels import NU_VALUES
@@ -71,6 +70,9 @@ FILE_FORMAT = "torch_explore.hyperparameters"
 #: Version 2 records the GP's prior mean; version 1 files (constant mean) still load.
 FILE_VERSION = 2
 _READABLE_VERSIONS = (1, 2)
+#: Adam steps a marginal-likelihood fit may take at most (a safeguard; the stopping rule ends
+#: the fits on the packaged training data after 500-2000).
+MAX_ITERATIONS = 3000
 _WARNED: set[str] = set()
 
 
@@ -128,9 +130,7 @@ class Hyperparameters:
 
     def __post_init__(self) -> None:
         for name in ("bki_lengthscale", "bki_variance"):
-            v = getattr(self, name)
-            if not (isinstance(v, int | float) and math.isfinite(v) and v > 0):
-                raise ConfigurationError(f"{name} must be positive and finite, got {v!r}")
+            check_positive_setting(name, getattr(self, name))
 
 
 @dataclass(frozen=True)
@@ -256,7 +256,7 @@ def fit_gp(
     X: torch.Tensor,
     y: torch.Tensor,
     nu: float,
-    max_iterations: int = 3000,
+    max_iterations: int = MAX_ITERATIONS,
     lr: float = 0.05,
     rel_tol: float = 1e-5,
     patience: int = 10,
@@ -326,10 +326,6 @@ def fit_gp(
     return model.hyperparameters(), tuple(history)
 
 
-def _default_iterations() -> int:
-    return int(inspect.signature(fit_gp).parameters["max_iterations"].default)
-
-
 def surrogate_rmse(surrogate, data: TrainingData) -> float:
     """RMSE (bits) of a surrogate's prediction of the dense oracle from the samples."""
     mean, _ = surrogate.fit(data.X, data.y, data.mask).predict(data.X_dense)
@@ -379,7 +375,7 @@ def fit_hyperparameters(
     history: dict[float, tuple[float, ...]] = {}
     rmse: dict[float, float] = {}
     converged: dict[float, bool] = {}
-    budget = fit_kwargs.get("max_iterations", _default_iterations())
+    budget = fit_kwargs.get("max_iterations", MAX_ITERATIONS)
     for nu in nus:
         hp, hist = fit_gp(Xf, yf, nu, prior_mean=prior_mean, **fit_kwargs)
         fits[nu], history[nu] = hp, hist

@@ -11,7 +11,14 @@ import torch
 from torch_explore.exceptions import ConfigurationError, InvalidShapeError, InvalidValueError
 from torch_explore.models.kernels import NU_VALUES
 
-__all__ = ["PRIOR_MEANS", "MaternHyperparameters", "Surrogate", "check_training_data"]
+__all__ = [
+    "PRIOR_MEANS",
+    "MaternHyperparameters",
+    "Surrogate",
+    "check_positive_setting",
+    "check_queries",
+    "check_training_data",
+]
 
 #: The GP's prior means: ``"zero"`` (eq. 4 of the paper, the default) or a fitted ``"constant"``.
 PRIOR_MEANS = ("zero", "constant")
@@ -60,9 +67,7 @@ class MaternHyperparameters:
         if self.nu not in NU_VALUES:
             raise ConfigurationError(f"nu must be one of {NU_VALUES}, got {self.nu!r}")
         for name in ("lengthscale", "outputscale", "noise"):
-            v = getattr(self, name)
-            if not (isinstance(v, int | float) and math.isfinite(v) and v > 0):
-                raise ConfigurationError(f"{name} must be positive and finite, got {v!r}")
+            check_positive_setting(name, getattr(self, name))
         if not (isinstance(self.mean, int | float) and math.isfinite(self.mean)):
             raise ConfigurationError(f"mean must be a finite number, got {self.mean!r}")
         if self.prior_mean not in PRIOR_MEANS:
@@ -117,3 +122,28 @@ def check_training_data(
     if tuple(mask.shape) != tuple(y.shape) or mask.dtype != torch.bool:
         raise InvalidShapeError(f"mask must be a bool *B x n = {tuple(y.shape)} tensor")
     return mask
+
+
+def check_positive_setting(name: str, value: object) -> None:
+    """Raise :class:`ConfigurationError` unless ``value`` is a positive finite number (a model's
+    or configuration's setting)."""
+    if not (isinstance(value, int | float) and math.isfinite(value) and value > 0):
+        raise ConfigurationError(f"{name} must be positive and finite, got {value!r}")
+
+
+def check_queries(fitted: tuple | None, Xs: object) -> None:
+    """Check a surrogate's ``predict`` call: fitted, and `*B x m x 2` queries with the batch of
+    the `*B x n x 2` inputs it was fitted to (``fitted[0]``)."""
+    if fitted is None:
+        raise InvalidValueError("call fit before predict")
+    X = fitted[0]
+    if (
+        not isinstance(Xs, torch.Tensor)
+        or Xs.ndim != X.ndim
+        or Xs.shape[-1] != 2
+        or Xs.shape[:-2] != X.shape[:-2]
+    ):
+        got = tuple(Xs.shape) if isinstance(Xs, torch.Tensor) else type(Xs).__name__
+        raise InvalidShapeError(
+            f"Xs must be *B x m x 2 with batch {tuple(X.shape[:-2])}, got {got}"
+        )

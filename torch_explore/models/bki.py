@@ -13,12 +13,9 @@ spread of one sample (fitted by the trainer). Costs ``O(n m)``: no matrix to fac
 
 from __future__ import annotations
 
-import math
-
 import torch
 
-from torch_explore.exceptions import ConfigurationError, InvalidShapeError, InvalidValueError
-from torch_explore.models.base import check_training_data
+from torch_explore.models.base import check_positive_setting, check_queries, check_training_data
 from torch_explore.models.kernels import sparse_kernel
 
 __all__ = ["BKISurrogate"]
@@ -45,12 +42,11 @@ class BKISurrogate:
     def __init__(self, lengthscale: float, variance: float, prior_weight: float = 1e-3) -> None:
         for name, v in (("lengthscale", lengthscale), ("variance", variance),
                         ("prior_weight", prior_weight)):  # fmt: skip
-            if not (isinstance(v, int | float) and math.isfinite(v) and v > 0):
-                raise ConfigurationError(f"{name} must be positive and finite, got {v!r}")
+            check_positive_setting(name, v)
         self.lengthscale = float(lengthscale)
         self.variance = float(variance)
         self.prior_weight = float(prior_weight)
-        self._fitted: tuple[torch.Tensor, torch.Tensor] | None = None
+        self._fitted: tuple[torch.Tensor, torch.Tensor, torch.Tensor] | None = None  # X, y, mask
 
     def fit(
         self,
@@ -69,13 +65,8 @@ class BKISurrogate:
         self, Xs: torch.Tensor, variance: bool = True
     ) -> tuple[torch.Tensor, torch.Tensor | None]:
         """`*B x m` mean and variance at `*B x m x 2` queries (variance None if not asked)."""
-        if self._fitted is None:
-            raise InvalidValueError("call fit before predict")
+        check_queries(self._fitted, Xs)
         X, y, m = self._fitted
-        if not isinstance(Xs, torch.Tensor) or Xs.ndim != X.ndim or Xs.shape[:-2] != X.shape[:-2]:
-            got = tuple(Xs.shape) if isinstance(Xs, torch.Tensor) else type(Xs).__name__
-            raise InvalidShapeError(f"Xs must be *B x m x 2 with batch {tuple(X.shape[:-2])}, "
-                                    f"got {got}")  # fmt: skip
         k = sparse_kernel(X, Xs, self.lengthscale) * m.unsqueeze(-1)  # *B x n x m
         kappa = self.prior_weight + k.sum(dim=-2)
         mean = (k * y.unsqueeze(-1)).sum(dim=-2) / kappa

@@ -22,8 +22,13 @@ from __future__ import annotations
 import gpytorch
 import torch
 
-from torch_explore.exceptions import InvalidShapeError, InvalidValueError
-from torch_explore.models.base import PRIOR_MEANS, MaternHyperparameters, check_training_data
+from torch_explore.exceptions import InvalidValueError
+from torch_explore.models.base import (
+    PRIOR_MEANS,
+    MaternHyperparameters,
+    check_queries,
+    check_training_data,
+)
 from torch_explore.models.kernels import matern_kernel
 
 __all__ = ["BACKENDS", "GPSurrogate", "MaternExactGP", "make_likelihood", "robust_cholesky"]
@@ -231,19 +236,8 @@ class GPSurrogate:
         Returns:
             ``(mean, variance)``, each `*B x m`; the variance excludes the noise and is >= 0.
         """
-        if self._fitted is None:
-            raise InvalidValueError("call fit before predict")
+        check_queries(self._fitted, Xs)
         X = self._fitted[0]
-        if (
-            not isinstance(Xs, torch.Tensor)
-            or Xs.ndim != X.ndim
-            or Xs.shape[-1] != 2
-            or (Xs.shape[:-2] != X.shape[:-2])
-        ):
-            got = tuple(Xs.shape) if isinstance(Xs, torch.Tensor) else type(Xs).__name__
-            raise InvalidShapeError(
-                f"Xs must be *B x m x 2 with batch {tuple(X.shape[:-2])}, got {got}"
-            )
         hp = self.hyperparameters
         if self.backend == "gpytorch":
             assert self._model is not None

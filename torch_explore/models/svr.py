@@ -28,8 +28,8 @@ import math
 import numpy as np
 import torch
 
-from torch_explore.exceptions import ConfigurationError, InvalidShapeError, InvalidValueError
-from torch_explore.models.base import MaternHyperparameters, check_training_data
+from torch_explore.exceptions import ConfigurationError, InvalidValueError
+from torch_explore.models.base import MaternHyperparameters, check_queries, check_training_data
 from torch_explore.models.kernels import matern_kernel
 
 __all__ = ["SVR_BACKENDS", "SVRSurrogate", "solve_svr_dual"]
@@ -215,13 +215,7 @@ class SVRSurrogate:
 
     def predict(self, Xs: torch.Tensor) -> tuple[torch.Tensor, None]:
         """`*B x m` predictions at `*B x m x 2` positions, and None (no variance)."""
-        if self._fitted is None:
-            raise InvalidValueError("call fit before predict")
+        check_queries(self._fitted, Xs)
         X, beta, b = self._fitted
-        if not isinstance(Xs, torch.Tensor) or Xs.ndim != X.ndim or Xs.shape[:-2] != X.shape[:-2]:
-            got = tuple(Xs.shape) if isinstance(Xs, torch.Tensor) else type(Xs).__name__
-            raise InvalidShapeError(
-                f"Xs must be *B x m x 2 with batch {tuple(X.shape[:-2])}, got {got}"
-            )
         Ks = self._kernel(X, Xs)  # *B x n x m
         return (Ks * beta.unsqueeze(-1)).sum(dim=-2) + b.unsqueeze(-1), None
