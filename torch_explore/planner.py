@@ -84,8 +84,8 @@ class Decision:
             whose time is MI time).
         seconds: the whole decision.
         info_threshold: the ActionSet's threshold in bits (the configuration's).
-        frontier: `*B` bool, the target is a frontier waypoint of ``fallback="frontier"``
-            (nothing local was informative); None when that fallback is off.
+        frontier: `*B` bool, the target is a waypoint outside the action space: a frontier
+            strategy's move, or ``fallback="frontier"``'s when nothing local was informative.
     """
 
     target: torch.Tensor
@@ -101,7 +101,7 @@ class Decision:
     strategy_seconds: float
     seconds: float
     info_threshold: float = 1.0
-    frontier: torch.Tensor | None = None
+    frontier: torch.Tensor | None = None  # always set by the planner
 
     @property
     def action_values(self) -> torch.Tensor:
@@ -313,10 +313,11 @@ class Planner:
             values=StrategyValues(
                 d.values.values.reshape(*batch, -1), d.values.positions.reshape(*batch, -1, 2),
                 None if d.values.index is None else d.values.index.reshape(*batch, -1),
+                None if d.values.informative is None else d.values.informative.reshape(batch),
             ),
             mi_seconds=d.mi_seconds, strategy_seconds=d.strategy_seconds, seconds=d.seconds,
             info_threshold=self.config.info_threshold,
-            frontier=None if self._fallback is None else d.frontier.reshape(batch),
+            frontier=d.frontier.reshape(batch),
         )  # fmt: skip
 
     def _ensure_history(self, dtype: torch.dtype, device: torch.device) -> torch.Tensor:
@@ -362,7 +363,10 @@ class Planner:
             best, j = v.max(dim=-1)
             target = torch.gather(positions, 1, j.view(-1, 1, 1).expand(-1, 1, 2)).squeeze(1)
         ok = best > config.info_threshold if values.informative is None else values.informative
-        frontier = torch.zeros_like(ok)
+        if values.index is not None and v.shape[-1]:  # a waypoint outside the action space
+            frontier = ok & (torch.gather(values.index, 1, j.view(-1, 1)).squeeze(1) < 0)
+        else:
+            frontier = torch.zeros_like(ok)
         if self._fallback is not None and bool((~ok).any()):  # drive to the best frontier
             idx = torch.nonzero(~ok).squeeze(1)
             sub = DecisionProblem(

@@ -388,9 +388,7 @@ def run_trials(
             path[act] += torch.where(stuck, 0.0, step_len)
             pose[act] = new
             cover = (covered[act].double() / n_obs[act].double()).tolist()
-            went = dec.frontier if dec.frontier is not None else torch.zeros_like(ok)
-            if not planner._backtracks:  # the frontier strategy's every move is a waypoint
-                went = ok
+            went = dec.frontier
             rows = zip(
                 act.tolist(), p.tolist(), new.tolist(), best.double().tolist(), computed.tolist(),
                 entropy[act].double().tolist(), path[act].tolist(), back.tolist(), stuck.tolist(),
