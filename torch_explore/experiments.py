@@ -343,6 +343,19 @@ def _key(row: dict[str, str]) -> tuple[str, str, int, int]:
     return (row["map"], row["strategy"], int(row["samples"]), int(row["trial"]))
 
 
+def _pending(
+    config: ExperimentConfig, cases: Sequence[Case], n_trials: int, done: set
+) -> list[tuple[Case, list[int]]]:
+    """The unfinished trials of each case, in lockstep batches of ``config.batch_size``."""
+    out = []
+    for case in cases:
+        todo = [t for t in range(n_trials) if (case.map, case.strategy, case.samples, t)
+                not in done]  # fmt: skip
+        out += [(case, todo[i : i + config.batch_size])
+                for i in range(0, len(todo), config.batch_size)]  # fmt: skip
+    return out
+
+
 def _prepare_out(out: Path) -> set[tuple[str, str, int, int]]:
     """Finished (map, strategy, samples, trial) keys; drop step rows of unfinished trials.
 
@@ -428,16 +441,11 @@ def run_experiment(
     if client is not None:
         from torch_explore.distributed import run_on_client
 
-        batches = []
-        for case in chosen:
-            todo = [t for t in range(n_trials) if (case.map, case.strategy, case.samples, t)
-                    not in done]  # fmt: skip
-            for i in range(0, len(todo), config.batch_size):
-                batches.append((config, case, todo[i : i + config.batch_size]))
+        pending = _pending(config, chosen, n_trials, done)
+        batches = [(config, case, batch) for case, batch in pending]
         new = run_on_client(
             client, run_batch_rows, batches, lambda row, steps: _write_trial(out, row, steps),
-            lambda row: (row["map"], row["strategy"], int(row["samples"]), int(row["trial"])),
-            done, progress,
+            _key, done, progress,
         )  # fmt: skip
         return {"new_trials": new, "wall_seconds": time.perf_counter() - t0}
     new = 0
@@ -447,36 +455,31 @@ def run_experiment(
     class _StopError(Exception):
         pass
 
-    for case in chosen:
-        todo = [
-            t for t in range(n_trials) if (case.map, case.strategy, case.samples, t) not in done
-        ]
-        explore = config.exploration(case)
-        for i in range(0, len(todo), config.batch_size):
-            batch = todo[i : i + config.batch_size]
+    explore = {c.key: config.exploration(c) for c in chosen}
+    for case, batch in _pending(config, chosen, n_trials, done):
 
-            def finish(j: int, res: TrialResult, batch=batch, case=case) -> None:
-                nonlocal new
-                trial = batch[j]
-                oracle = trial < config.oracle_trials
-                row = _result_row(case, trial, res, oracle, config.info_threshold)
-                _write_trial(out, row, _step_rows(case, trial, res))
-                done.add((case.map, case.strategy, case.samples, trial))
-                new += 1
-                if progress is not None:
-                    progress(1)
-                if stop_after is not None and new >= stop_after:
-                    raise _StopError
+        def finish(j: int, res: TrialResult, batch=batch, case=case) -> None:
+            nonlocal new
+            trial = batch[j]
+            oracle = trial < config.oracle_trials
+            row = _result_row(case, trial, res, oracle, config.info_threshold)
+            _write_trial(out, row, _step_rows(case, trial, res))
+            done.add((case.map, case.strategy, case.samples, trial))
+            new += 1
+            if progress is not None:
+                progress(1)
+            if stop_after is not None and new >= stop_after:
+                raise _StopError
 
-            try:
-                run_trials(
-                    [worlds[case.map]] * len(batch),
-                    starts[case.map][batch],
-                    explore,
-                    [trial_seed(config.seed, t) for t in batch],
-                    oracle=[t < config.oracle_trials for t in batch],
-                    on_finish=finish,
-                )
-            except _StopError:
-                return {"new_trials": new, "wall_seconds": time.perf_counter() - t0}
+        try:
+            run_trials(
+                [worlds[case.map]] * len(batch),
+                starts[case.map][batch],
+                explore[case.key],
+                [trial_seed(config.seed, t) for t in batch],
+                oracle=[t < config.oracle_trials for t in batch],
+                on_finish=finish,
+            )
+        except _StopError:
+            return {"new_trials": new, "wall_seconds": time.perf_counter() - t0}
     return {"new_trials": new, "wall_seconds": time.perf_counter() - t0}
