@@ -232,6 +232,110 @@ def _world_scanner(
     return scan, occ, which
 
 
+class _Trials:
+    """The state of ``B`` trials against their ground truths, stepped in lockstep.
+
+    Holds the beliefs ``logodds`` `B x H x W`, poses `B x 2`, entropies and coverage counts, and
+    applies MapUpdate (a true scan at new poses, integrated) to any subset of trials. Shared by
+    :func:`run_trials` and the Gymnasium environments (:mod:`torch_explore.envs`), so both
+    compute the same beliefs bit for bit.
+
+    Args:
+        worlds: one ground-truth map per trial (same shape, resolution and origin).
+        starts: `B x 2` start positions in metres, in free cells (checked).
+        sensor: the range sensor.
+        entropy_fraction: the share of the attainable entropy reduction that ends a trial.
+    """
+
+    def __init__(
+        self,
+        worlds: Sequence[GridMap],
+        starts: torch.Tensor,
+        sensor: RangeSensor,
+        entropy_fraction: float,
+    ) -> None:
+        b = len(worlds)
+        ref = worlds[0]
+        self.worlds = list(worlds)
+        self.sensor = sensor
+        self.entropy_fraction = entropy_fraction
+        self.resolution, self.origin = ref.resolution, ref.origin
+        self.scan, self.occ, self.which = _world_scanner(worlds, sensor)
+        dtype = torch.float32
+        self.pose = torch.zeros(b, 2, dtype=dtype)
+        self.logodds = torch.zeros(b, *ref.shape, dtype=dtype)
+        self.entropy = torch.zeros(b, dtype=torch.float64)
+        self.observable = torch.zeros(b, *ref.shape, dtype=torch.bool)
+        self.thresholds = torch.zeros(b, dtype=torch.float64)
+        self.n_obs = torch.ones(b, dtype=torch.long)
+        self.covered = torch.zeros(b, dtype=torch.long)
+        self.path = torch.zeros(b, dtype=torch.float64)
+        self.restart(torch.arange(b), starts)
+
+    def restart(self, ids: torch.Tensor, starts: torch.Tensor) -> None:
+        """Start trials ``ids`` (`n` int64) anew at `n x 2` ``starts``: an unknown belief, the
+        first scan integrated, the path at 0.
+
+        Raises:
+            OutOfMapError: a start lies outside its map or in an obstacle.
+        """
+        for k, i in enumerate(ids.tolist()):
+            self.worlds[i].check_free(f"starts[{i}]", starts[k])
+        res, origin, sensor = self.resolution, self.origin, self.sensor
+        pose = starts.to(self.pose.dtype)
+        grid = OccupancyGrid.unknown((ids.numel(), *self.logodds.shape[1:]), res, origin,
+                                     dtype=self.logodds.dtype)  # fmt: skip
+        grid = grid.integrate_scan(pose, self.scan(ids, pose), sensor)
+        logodds = grid.logodds
+        observable = torch.stack(
+            [observable_cells(self.worlds[i], starts[k]) for k, i in enumerate(ids.tolist())]
+        )
+        self.pose[ids] = pose
+        self.logodds[ids] = logodds
+        self.entropy[ids] = binary_entropy(logodds.double()).sum(dim=(-2, -1))
+        self.observable[ids] = observable
+        self.thresholds[ids] = torch.tensor(
+            [
+                entropy_threshold(self.worlds[i], starts[k], sensor, self.entropy_fraction,
+                                  observable[k])
+                for k, i in enumerate(ids.tolist())
+            ],
+            dtype=torch.float64,
+        )  # fmt: skip
+        self.n_obs[ids] = observable.sum(dim=(1, 2)).clamp_min(1)
+        self.covered[ids] = ((logodds.abs() >= KNOWN_LOGODDS) & observable).sum(dim=(1, 2))
+        self.path[ids] = 0.0
+
+    def coverage(self, ids: torch.Tensor | slice = slice(None)) -> torch.Tensor:
+        """`n` float64 share of the observable cells of trials ``ids`` out of the unknown band."""
+        return self.covered[ids].double() / self.n_obs[ids].double()
+
+    def move(self, ids: torch.Tensor, targets: torch.Tensor) -> None:
+        """MapUpdate: trials ``ids`` (`n` int64, distinct) move to `n x 2` ``targets``, scan
+        their true worlds there and integrate the scans; entropy, coverage, path and pose
+        follow."""
+        if ids.numel() == 0:
+            return
+        res, origin, sensor = self.resolution, self.origin, self.sensor
+        logodds = self.logodds
+        if centred_offset(targets, res, origin) is not None:  # only the scan's window changes
+            drop, gained = observe_true_scans(logodds, self.occ, ids, self.which[ids], targets,
+                                              sensor, res, origin, self.observable)  # fmt: skip
+            self.entropy[ids] -= drop
+            self.covered[ids] += gained
+        else:  # a continuous pose (a start given by the user): the whole-map update
+            r = self.scan(ids, targets)
+            sub = OccupancyGrid.trusted(logodds[ids], res, origin)
+            sub = sub.integrate_scan_unchecked(targets, r, sensor)
+            logodds[ids] = sub.logodds
+            self.entropy[ids] = binary_entropy(sub.logodds.double()).sum(dim=(-2, -1))
+            known = (sub.logodds.abs() >= KNOWN_LOGODDS) & self.observable[ids]
+            self.covered[ids] = known.sum(dim=(1, 2))
+        step = (targets.double() - self.pose[ids].double()).norm(dim=1)
+        self.path[ids] += step
+        self.pose[ids] = targets.to(self.pose.dtype)
+
+
 def run_trials(
     worlds: Sequence[GridMap],
     starts: torch.Tensor,
@@ -274,37 +378,19 @@ def run_trials(
         )
     if b == 0:
         return []
-    for i, w in enumerate(worlds):
-        w.check_free(f"starts[{i}]", starts[i])
-    ref = worlds[0]
-    res, origin = ref.resolution, ref.origin
     sensor = config.sensor
-    scan, occ, which = _world_scanner(worlds, sensor)
+    state = _Trials(worlds, starts, sensor, config.entropy_fraction)
+    res, origin = state.resolution, state.origin
     dtype = torch.float32
-    pose = starts.to(dtype).clone()
-    grid = OccupancyGrid.unknown((b, *ref.shape), res, origin, dtype=dtype)
-    ranges = scan(torch.arange(b), pose)
-    grid = grid.integrate_scan(pose, ranges, sensor)
-    logodds = grid.logodds.clone()
-    entropy = binary_entropy(logodds.double()).sum(dim=(-2, -1))  # float64, updated per step
-    observable = torch.stack([observable_cells(w, starts[i]) for i, w in enumerate(worlds)])
-    thresholds = torch.tensor(
-        [
-            entropy_threshold(w, starts[i], sensor, config.entropy_fraction, observable[i])
-            for i, w in enumerate(worlds)
-        ],
-        dtype=torch.float64,
-    )
-    n_obs = observable.sum(dim=(1, 2)).clamp_min(1)
-    covered = ((logodds.abs() >= KNOWN_LOGODDS) & observable).sum(dim=(1, 2))
+    pose, logodds, entropy, path = state.pose, state.logodds, state.entropy, state.path
+    thresholds, n_obs = state.thresholds, state.n_obs
     planner = Planner(config, (b,), [int(v) for v in seeds], config.max_steps + 2)
     planner._ensure_history(dtype, pose.device)  # a normal tensor, updated in inference mode
     values_predicted = not planner._exact  # the surrogate error applies to predictions
-    path = torch.zeros(b, dtype=torch.float64)
     records: list[list[StepRecord]] = [[] for _ in range(b)]
     terminated = ["" for _ in range(b)]
     initial = entropy.double().clone()
-    initial_cover = (covered.double() / n_obs.double()).tolist()
+    initial_cover = state.coverage().tolist()
     results: dict[int, TrialResult] = {}
 
     def _finish(i: int) -> None:
@@ -366,28 +452,9 @@ def run_trials(
             # --- MapUpdate at the new pose
             t0 = time.perf_counter()
             moving = torch.nonzero(~stuck).squeeze(1)
-            if moving.numel():
-                ids = act[moving]
-                at = new[moving]
-                if centred_offset(at, res, origin) is not None:  # only the scan's window changes
-                    drop, gained = observe_true_scans(
-                        logodds, occ, ids, which[ids], at, sensor, res, origin, observable
-                    )
-                    entropy[ids] -= drop
-                    covered[ids] += gained
-                else:  # a continuous pose (a start given by the user): the whole-map update
-                    r = scan(ids, at)
-                    sub = OccupancyGrid.trusted(logodds[ids], res, origin)
-                    sub = sub.integrate_scan_unchecked(at, r, sensor)
-                    logodds[ids] = sub.logodds
-                    entropy[ids] = binary_entropy(sub.logodds.double()).sum(dim=(-2, -1))
-                    known = (sub.logodds.abs() >= KNOWN_LOGODDS) & observable[ids]
-                    covered[ids] = known.sum(dim=(1, 2))
+            state.move(act[moving], new[moving])
             t_up = time.perf_counter() - t0
-            step_len = (new.double() - p.double()).norm(dim=1)
-            path[act] += torch.where(stuck, 0.0, step_len)
-            pose[act] = new
-            cover = (covered[act].double() / n_obs[act].double()).tolist()
+            cover = state.coverage(act).tolist()
             went = dec.frontier
             rows = zip(
                 act.tolist(), p.tolist(), new.tolist(), best.double().tolist(), computed.tolist(),
