@@ -21,6 +21,9 @@ MODULES = [
     "torch_explore.models.svr",
     "torch_explore.planner",
     "torch_explore.models.bki",
+    "torch_explore.envs.exploration",
+    "torch_explore.envs.vector",
+    "torch_explore.envs.policy",
 ]
 
 

@@ -108,6 +108,18 @@ class TestLoaders:
         # with map_server's default thresholds both grey levels would be unknown -> occupied
         assert bool(te.load_image_map(dungeon_png, 0.05).occupied.all())
 
+    def test_packaged_floor_plans_equal_the_shared_ones(self, dungeon_png):
+        assert tuple(f"train_{i}" for i in range(1, 9)) == te.FLOOR_PLANS
+        for name in te.FLOOR_PLANS:
+            shared = dungeon_png.parent / f"{name}.png"
+            want = te.load_image_map(shared, 0.05, occupied_thresh=0.45, free_thresh=0.45,
+                                     start_color=(255, 216, 0))  # fmt: skip
+            got = te.floor_plan(name)
+            assert torch.equal(got.occupied, want.occupied) and got.start == want.start
+            assert got.name == name and te.load_map(name).name == name
+        with pytest.raises(te.MapFileError, match="train_1"):
+            te.floor_plan("train_0")
+
     def test_ros_yaml_pgm_round_trip(self, tmp_path):
         g = np.random.default_rng(0)
         truth = g.random((15, 22)) < 0.3  # grid convention: row 0 = bottom

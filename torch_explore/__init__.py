@@ -42,7 +42,16 @@ from torch_explore.grid import (
     world_to_cell,
 )
 from torch_explore.information import MODELS, predict_information
-from torch_explore.maps import GridMap, load_image_map, load_map, load_ros_map, maze, unstructured
+from torch_explore.maps import (
+    FLOOR_PLANS,
+    GridMap,
+    floor_plan,
+    load_image_map,
+    load_map,
+    load_ros_map,
+    maze,
+    unstructured,
+)
 from torch_explore.models import BKISurrogate, GPSurrogate, MaternHyperparameters, SVRSurrogate
 from torch_explore.planner import Decision, Planner
 from torch_explore.raycaster import RayCaster, clearance_tables
@@ -105,6 +114,8 @@ __all__ = [
     "load_image_map",
     "load_ros_map",
     "load_map",
+    "floor_plan",
+    "FLOOR_PLANS",
     # the decision step and the strategies
     "ExplorationConfig",
     "StepRecord",
@@ -148,3 +159,16 @@ __all__ = [
     "load_hyperparameters",
     "save_hyperparameters",
 ]
+
+
+def _register_gymnasium_envs() -> None:
+    """Register the ``torch_explore/`` Gymnasium ids when Gymnasium is installed (the ``gym``
+    extra), so ``gymnasium.make("torch_explore/Maze-v0")`` works after ``import
+    torch_explore``."""
+    import importlib.util
+
+    if importlib.util.find_spec("gymnasium") is not None:
+        import torch_explore.envs  # noqa: F401  (registers on import)
+
+
+_register_gymnasium_envs()

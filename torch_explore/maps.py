@@ -17,6 +17,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from importlib import resources
 from pathlib import Path
 
 import numpy as np
@@ -36,7 +37,9 @@ __all__ = [
     "load_ros_map",
     "load_image_map",
     "load_map",
+    "floor_plan",
     "BUILTIN_MAPS",
+    "FLOOR_PLANS",
 ]
 
 _FOUR = ndimage.generate_binary_structure(2, 1)
@@ -382,6 +385,38 @@ def unstructured(
 BUILTIN_MAPS = {"maze": maze, "unstructured": unstructured}
 
 
+#: The floor plans packaged with the library: the eight DRL dungeon plans of the Robust Field
+#: Autonomy Lab's exploration data set (BSD-3-Clause, its licence beside the images in
+#: ``torch_explore/data/maps/dungeon``), 640 x 480 px at 0.05 m (32 x 24 m) each.
+FLOOR_PLANS = tuple(f"train_{i}" for i in range(1, 9))
+
+
+def floor_plan(name: str) -> GridMap:
+    """A packaged floor plan (:data:`FLOOR_PLANS`), loaded as the experiments load it.
+
+    0.05 m per pixel, pixel 127 obstacle and 195 free (thresholds 0.45), the yellow block's
+    centre as ``GridMap.start``.
+
+    Args:
+        name: one of :data:`FLOOR_PLANS` (``"train_1"`` ... ``"train_8"``).
+
+    Raises:
+        MapFileError: ``name`` is not a packaged plan.
+
+    Example:
+        >>> import torch_explore as te
+        >>> plan = te.floor_plan("train_3")
+        >>> plan.shape, plan.resolution, plan.start is not None
+        ((480, 640), 0.05, True)
+    """
+    if name not in FLOOR_PLANS:
+        raise MapFileError(f"floor plan must be one of {', '.join(FLOOR_PLANS)}, got {name!r}")
+    path = resources.files("torch_explore") / "data" / "maps" / "dungeon" / f"{name}.png"
+    with resources.as_file(path) as file:
+        return load_image_map(file, 0.05, occupied_thresh=0.45, free_thresh=0.45,
+                              start_color=(255, 216, 0), name=name)  # fmt: skip
+
+
 # ---------------------------------------------------------------------- loaders
 
 _MODES = ("trinary", "scale", "raw")
@@ -583,10 +618,11 @@ def load_map(
     free_thresh: float = 0.196,
     start_color: tuple[int, int, int] | None = None,
 ) -> GridMap:
-    """A map by name (``maze``, ``unstructured``) or from a file (ROS YAML or image).
+    """A map by name (``maze``, ``unstructured``, a packaged floor plan) or from a file.
 
     Args:
-        spec: a built-in name, a ``.yaml``/``.yml`` file, or an image file.
+        spec: a built-in name, a packaged floor plan (:data:`FLOOR_PLANS`, see
+            :func:`floor_plan`), a ROS ``.yaml``/``.yml`` file, or an image file.
         resolution: cell size in metres: for built-in maps (default 0.05) and required for
             plain images.
         seed: the generator seed of a built-in map.
@@ -603,12 +639,15 @@ def load_map(
     s = str(spec)
     if s in BUILTIN_MAPS:
         return BUILTIN_MAPS[s](seed=seed, resolution=0.05 if resolution is None else resolution)
+    if s in FLOOR_PLANS:
+        return floor_plan(s)
     p = Path(s)
     if p.suffix.lower() in (".yaml", ".yml"):
         return load_ros_map(p)
     if not p.exists():
         raise MapFileError(
-            f"{p}: no such map file (built-in maps: {', '.join(sorted(BUILTIN_MAPS))})"
+            f"{p}: no such map file (built-in maps: {', '.join(sorted(BUILTIN_MAPS))}; floor "
+            f"plans: {', '.join(FLOOR_PLANS)})"
         )
     if resolution is None:
         raise MapFileError(f"{p}: an image map needs a resolution in metres per pixel")

@@ -1,0 +1,226 @@
+"""The batched episode engine behind the Gymnasium environments (torch only, no Gymnasium).
+
+One :class:`Episodes` holds ``n`` exploration episodes on one ground-truth map and steps any
+subset of them as one tensor program: the action rule (snap a requested offset to the nearest
+legal target), MapUpdate (through the lockstep simulator's state, so beliefs equal
+:func:`~torch_explore.run_trials`'s bit for bit), the ActionHistory, rewards, termination and
+the egocentric observation crops. :class:`~torch_explore.envs.ExplorationEnv` is an
+``Episodes`` of one, :class:`~torch_explore.envs.ExplorationVectorEnv` one of ``num_envs``.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+import torch
+
+from torch_explore.actions import _action_space
+from torch_explore.exceptions import ConfigurationError, InvalidShapeError, InvalidValueError
+from torch_explore.explorer import ExplorationConfig
+from torch_explore.grid import OccupancyGrid, world_to_cell
+from torch_explore.maps import GridMap
+from torch_explore.planner import FREE_THRESHOLD
+from torch_explore.simulation import _Trials
+
+__all__ = ["CHANNELS", "Episodes", "StepOutcome"]
+
+#: The observation crop's channels: the belief's occupancy probability (0.5 outside the map),
+#: and 1 inside the map, 0 outside.
+CHANNELS = ("probability", "inside")
+
+
+@dataclass(frozen=True, eq=False)
+class StepOutcome:
+    """The outcome of one step of ``n`` episodes (tensors of length ``n``).
+
+    Attributes:
+        target: `n x 2` where each robot went, metres (its pose when it could not move).
+        entropy_drop: `n` float64 map entropy before minus after, bits.
+        moved: `n` bool, a legal target existed (otherwise the robot stayed and did not scan).
+        backtrack: `n` bool, the target was the previous pose of the ActionHistory.
+        terminated: `n` bool, the entropy threshold was reached, or no legal target existed.
+        truncated: `n` bool, ``max_steps`` steps were taken without termination.
+    """
+
+    target: torch.Tensor
+    entropy_drop: torch.Tensor
+    moved: torch.Tensor
+    backtrack: torch.Tensor
+    terminated: torch.Tensor
+    truncated: torch.Tensor
+
+
+class Episodes:
+    """``n`` exploration episodes on one map, stepped in lockstep.
+
+    Args:
+        world: the ground truth.
+        config: sensor, action radius, entropy fraction and (unless ``max_steps`` is given) the
+            step limit come from it; its strategy is not used.
+        n: the number of episodes.
+        crop_cells: the side of the square observation crop, in cells (even, >= 2).
+        max_steps: steps after which an episode is truncated (default ``config.max_steps``).
+    """
+
+    def __init__(
+        self,
+        world: GridMap,
+        config: ExplorationConfig,
+        n: int,
+        crop_cells: int,
+        max_steps: int | None = None,
+    ) -> None:
+        if isinstance(n, bool) or not isinstance(n, int) or n < 1:
+            raise ConfigurationError(f"the number of environments must be >= 1, got {n!r}")
+        if (
+            isinstance(crop_cells, bool)
+            or not isinstance(crop_cells, int)
+            or crop_cells < 2
+            or crop_cells % 2
+        ):
+            raise ConfigurationError(f"crop_cells must be an even int >= 2, got {crop_cells!r}")
+        steps = config.max_steps if max_steps is None else max_steps
+        if isinstance(steps, bool) or not isinstance(steps, int) or steps < 1:
+            raise ConfigurationError(f"max_steps must be a positive int, got {max_steps!r}")
+        self.world, self.config, self.n = world, config, n
+        self.crop_cells, self.max_steps = crop_cells, steps
+        free = torch.nonzero(world.free.reshape(-1)).squeeze(1)
+        if free.numel() == 0:
+            raise ConfigurationError(f"map {world.name!r} has no free cell to start in")
+        self._free = free  # flat indices of the free cells, to draw starts
+        starts = self.start_from_index(torch.zeros(n, dtype=torch.long))
+        self.state = _Trials([world] * n, starts, config.sensor, config.entropy_fraction)
+        self.history = torch.zeros(n, 64, 2, dtype=self.state.pose.dtype)
+        self.length = torch.zeros(n, dtype=torch.long)
+        self.steps = torch.zeros(n, dtype=torch.long)
+        self.episode = torch.zeros(n, dtype=torch.long)  # resets so far, per episode slot
+        self.trajectory: list[list[tuple[float, float]]] = [[] for _ in range(n)]
+
+    # ------------------------------------------------------------------ starts
+    @property
+    def num_free(self) -> int:
+        """The number of free cells a start is drawn from."""
+        return int(self._free.numel())
+
+    def start_from_index(self, index: torch.Tensor) -> torch.Tensor:
+        """`k x 2` centres of the free cells of `k` indices into the map's free cells."""
+        w = self.world.shape[1]
+        flat = self._free[index]
+        cells = torch.stack((flat // w, flat % w), dim=-1)
+        res, (ox, oy) = self.world.resolution, self.world.origin
+        x = ox + (cells[:, 1].double() + 0.5) * res
+        y = oy + (cells[:, 0].double() + 0.5) * res
+        return torch.stack((x, y), dim=-1).float()
+
+    def check_start(self, start: object) -> torch.Tensor:
+        """A user's start ``(x, y)`` as a `2` tensor, checked to lie in a free cell."""
+        try:
+            t = torch.as_tensor(np.asarray(start, dtype=np.float64)).float()
+        except (TypeError, ValueError):
+            raise InvalidValueError(
+                f"options['start'] must be (x, y) metres, got {start!r}"
+            ) from None
+        if t.shape != (2,):
+            raise InvalidShapeError(f"options['start'] must be (x, y), got shape {tuple(t.shape)}")
+        if not bool(torch.isfinite(t).all()):
+            raise InvalidValueError(f"options['start'] must be finite, got {start!r}")
+        self.world.check_free("options['start']", t)
+        return t
+
+    # ------------------------------------------------------------------ episodes
+    def reset(self, ids: torch.Tensor, starts: torch.Tensor) -> None:
+        """Start episodes ``ids`` (`k` int64) at `k x 2` ``starts`` (free cells, checked)."""
+        self.state.restart(ids, starts)
+        self.history[ids, 0] = self.state.pose[ids]
+        self.length[ids] = 1
+        self.steps[ids] = 0
+        self.episode[ids] += 1
+        for i, p in zip(ids.tolist(), self.state.pose[ids].tolist(), strict=True):
+            self.trajectory[i] = [(p[0], p[1])]
+
+    def done_at_start(self, ids: torch.Tensor) -> torch.Tensor:
+        """`k` bool: the first scan alone reached the entropy threshold (a degenerate map)."""
+        return self.state.entropy[ids] <= self.state.thresholds[ids]
+
+    def step(self, ids: torch.Tensor, offsets: torch.Tensor) -> StepOutcome:
+        """One step of episodes ``ids`` (`k` int64, distinct) with `k x 2` float offsets.
+
+        The target is the legal target nearest ``pose + offset`` (Euclidean; ties to the first
+        in ``C_action``'s order, the history's pose last). Legal targets are the actions of
+        ``C_action`` (:func:`~torch_explore.action_space` at the pose) and the previous pose of
+        the ActionHistory (stepping back, Algorithm 1's backtracking). A robot with neither
+        (enclosed at its start) stays, does not scan, and its episode terminates.
+        """
+        st, cfg = self.state, self.config
+        pose = st.pose[ids]
+        g = OccupancyGrid.trusted(st.logodds[ids], st.resolution, st.origin)
+        space = _action_space(g, pose, cfg.sensor, cfg.action_radius, FREE_THRESHOLD)
+        hl = self.length[ids]
+        prev = self.history[ids, (hl - 2).clamp_min(0)]  # k x 2
+        has_prev = hl >= 2
+        cand = torch.cat((space.positions, prev.unsqueeze(1)), dim=1)  # k x (A + 1) x 2
+        mask = torch.cat((space.mask, has_prev.unsqueeze(1)), dim=1)
+        want = pose.double() + offsets.double()
+        dist = (cand.double() - want.unsqueeze(1)).pow(2).sum(dim=-1)
+        dist = torch.where(mask, dist, math.inf)
+        j = dist.argmin(dim=1)
+        moved = mask.any(dim=1)
+        target = torch.gather(cand, 1, j.view(-1, 1, 1).expand(-1, 1, 2)).squeeze(1)
+        target = torch.where(moved.unsqueeze(1), target, pose)
+        back = has_prev & moved & (target == prev).all(dim=1)
+        before = st.entropy[ids].clone()
+        go = torch.nonzero(moved).squeeze(1)
+        st.move(ids[go], target[go])
+        drop = before - st.entropy[ids]
+        # the ActionHistory: a step back forgets the current pose, any other move is recorded
+        hl = torch.where(back, hl - 1, hl)
+        push = moved & ~back
+        if bool(push.any()) and int(hl.max()) + 1 > self.history.shape[1]:
+            self.history = torch.cat((self.history, torch.zeros_like(self.history)), dim=1)
+        self.history[ids[push], hl[push]] = target[push]
+        self.length[ids] = torch.where(push, hl + 1, hl)
+        steps = self.steps[ids] + 1
+        self.steps[ids] = steps
+        terminated = (st.entropy[ids] <= st.thresholds[ids]) | ~moved
+        truncated = (steps >= self.max_steps) & ~terminated
+        for i, p in zip(ids[go].tolist(), target[go].tolist(), strict=True):
+            self.trajectory[i].append((p[0], p[1]))
+        return StepOutcome(target, drop, moved, back, terminated, truncated)
+
+    # ------------------------------------------------------------------ observations
+    def crops(self, ids: torch.Tensor) -> torch.Tensor:
+        """`k x 2 x S x S` float32 egocentric crops (:data:`CHANNELS`) centred on each robot's
+        cell (at row and column ``S // 2``; rows follow the grid's, increasing with ``y``)."""
+        st = self.state
+        k, s = ids.numel(), self.crop_cells
+        h, w = st.logodds.shape[1:]
+        cells = world_to_cell(st.pose[ids], st.resolution, st.origin)  # k x 2
+        span = torch.arange(s) - s // 2
+        rows, cols = cells[:, 0:1] + span, cells[:, 1:2] + span  # k x S
+        rows_in, cols_in = rows.clamp(0, h - 1), cols.clamp(0, w - 1)
+        inside = (rows_in == rows).unsqueeze(2) & (cols_in == cols).unsqueeze(1)  # k x S x S
+        at = ids.view(-1, 1, 1) * (h * w) + rows_in.unsqueeze(2) * w + cols_in.unsqueeze(1)
+        prob = torch.sigmoid(st.logodds.reshape(-1)[at].float())
+        prob = torch.where(inside, prob, 0.5)
+        return torch.stack((prob, inside.float()), dim=1).reshape(k, 2, s, s)
+
+    def frame(self, i: int) -> np.ndarray:
+        """`H' x W' x 3` uint8 picture of episode ``i``: the belief (white free, black
+        occupied, grey unknown), its trajectory (blue) and the robot (red); image row 0 is the
+        map's top, each cell at least one pixel, small maps enlarged."""
+        st = self.state
+        p = torch.sigmoid(st.logodds[i].float()).numpy()
+        grey = np.round(255.0 * (1.0 - p)).astype(np.uint8)
+        img = np.repeat(grey[:, :, None], 3, axis=2)
+        h, w = grey.shape
+        pts = torch.tensor(self.trajectory[i] or [tuple(st.pose[i].tolist())])
+        rc = world_to_cell(pts, st.resolution, st.origin).numpy()
+        rc[:, 0] = rc[:, 0].clip(0, h - 1)
+        rc[:, 1] = rc[:, 1].clip(0, w - 1)
+        img[rc[:, 0], rc[:, 1]] = (40, 90, 220)
+        img[rc[-1, 0], rc[-1, 1]] = (220, 30, 30)
+        scale = max(1, 480 // max(h, w))
+        img = img[::-1]
+        return np.ascontiguousarray(img.repeat(scale, axis=0).repeat(scale, axis=1))
