@@ -26,7 +26,7 @@ import torch
 
 from torch_explore._caching import tensor_cache
 from torch_explore._checks import check_batch_shape, check_finite, check_tensor
-from torch_explore._geometry import cells_and_centred
+from torch_explore._geometry import all_last, cells_and_centred
 from torch_explore.exceptions import InvalidDtypeError, InvalidValueError
 from torch_explore.grid import OccupancyGrid, cell_to_world
 from torch_explore.information import MODELS, _predict
@@ -185,7 +185,7 @@ def _action_space(
         dist = (centres - rob.unsqueeze(1)).norm(dim=-1)
         ok = (dist <= reach + 1e-9 * res) & free_w[:, st.target]
         seen = free_w[:, st.path.reshape(-1)].reshape(bf, *st.path.shape)
-        ok &= (seen | st.off_seg).all(dim=-1)  # line of sight
+        ok &= all_last(seen | st.off_seg)  # line of sight
     else:
         a = torch.arange(-m, m + 1, device=device)
         off = torch.stack(torch.meshgrid(a, a, indexing="ij"), dim=-1).reshape(-1, 2)  # A0 x 2
@@ -209,7 +209,7 @@ def _action_space(
         for t, idx in ((tr.tx, idx_x), (tr.ty, idx_y)):
             on_seg = t.squeeze(1) < lengths.unsqueeze(-1)  # Bf x A0 x K
             seen = torch.gather(free_flat, 1, idx.reshape(bf, -1)).reshape(on_seg.shape)
-            ok &= (seen | ~on_seg).all(dim=-1)
+            ok &= all_last(seen | ~on_seg)
     # compact: valid actions first, in stencil (row-major offset) order
     order = torch.argsort((~ok).to(torch.int8), dim=1, stable=True)
     n_max = int(ok.sum(dim=1).max()) if bf else 0

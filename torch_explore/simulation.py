@@ -164,11 +164,12 @@ def observe_true_scans(
     cells = world_to_cell(poses, resolution, origin)  # n x 2 (row, col)
     rows, cols = cells[:, 0:1] + off, cells[:, 1:2] + off  # n x Ww
     rows_in, cols_in = rows.clamp(0, h - 1), cols.clamp(0, w - 1)
-    inside = ((rows_in == rows).unsqueeze(2) & (cols_in == cols).unsqueeze(1)).reshape(n, -1)
+    row_ok, col_ok = rows_in == rows, cols_in == cols
+    inside = (row_ok.unsqueeze(2) & col_ok.unsqueeze(1)).reshape(n, -1)
     local = (rows_in.unsqueeze(2) * w + cols_in.unsqueeze(1)).reshape(n, -1)  # n x Ww^2
     at = trials.unsqueeze(1) * (h * w) + local
-    crop = logodds.view(-1)[at]  # n x Ww^2
-    truth = occupied.reshape(-1)[maps.unsqueeze(1) * (h * w) + local] & inside
+    crop = torch.take(logodds, at)  # n x Ww^2 (take: a plain gather, faster than indexing)
+    truth = torch.take(occupied, maps.unsqueeze(1) * (h * w) + local) & inside
     blocked_w = torch.nn.functional.pad(truth.view(torch.uint8), (0, 1))  # + a slot past
     index = st.local.reshape(1, -1).expand(n, -1)
     eb = torch.gather(blocked_w, 1, index).reshape(n, *st.local.shape)  # along each beam
@@ -184,11 +185,11 @@ def observe_true_scans(
     drop = binary_entropy(crop).double() - binary_entropy(new).double()
     gained = None
     if observable is not None:
-        obs = observable.reshape(-1)[at] & inside
+        obs = torch.take(observable, at) & inside
         known = (new.abs() >= KNOWN_LOGODDS).to(torch.int64) - (crop.abs() >= KNOWN_LOGODDS).long()
         gained = (known * obs).sum(dim=1)
-    if bool(inside.all()):  # the window lies in the map: write it back whole
-        logodds.view(-1)[at] = new
+    if bool(row_ok.all()) and bool(col_ok.all()):  # the window lies in the map: write it whole
+        logodds.view(-1).index_copy_(0, at.view(-1), new.view(-1))
     else:  # clamped indices repeat border cells: write only the observed ones
         touched = codes > 0
         logodds.view(-1)[at[touched]] = new[touched]
