@@ -8,6 +8,7 @@ from pathlib import Path
 HERE = Path(__file__).resolve().parent
 sys.path.insert(0, str(HERE))
 
+import bench_envs  # noqa: E402
 import bench_experiment  # noqa: E402
 import bench_explorer  # noqa: E402
 import bench_information  # noqa: E402
@@ -18,7 +19,7 @@ import bench_strategies  # noqa: E402
 from common import machine  # noqa: E402
 
 MODULES = [bench_raycast, bench_information, bench_scaling, bench_models, bench_explorer,
-           bench_strategies, bench_experiment]  # fmt: skip
+           bench_strategies, bench_envs, bench_experiment]  # fmt: skip
 
 
 def main() -> None:

@@ -325,6 +325,10 @@ def test_planner_policy_retraces_run_trial(strategy, max_steps):
     assert ep.coverage == pytest.approx(trial.final_coverage, abs=1e-12)
     drop = trial.initial_entropy - trial.final_entropy
     assert ep.episode_return == pytest.approx(0.01 * drop, abs=1e-6)
+    assert len(ep.rewards) == ep.length and ep.discounted_return(1.0) == ep.episode_return
+    assert ep.discounted_return(0.5) == pytest.approx(
+        sum(r * 0.5**t for t, r in enumerate(ep.rewards))
+    )
 
 
 def test_planner_policy_flags_and_backtracks_like_run_trial():

@@ -137,6 +137,11 @@ class Episode:
         path_length: metres travelled.
         entropy: the final map entropy, bits.
         trajectory: ``(x, y)`` of the start and of every target.
+        rewards: the reward of every step.
+
+    An undiscounted return of an episode that reaches the entropy threshold is about the
+    threshold's drop whatever the strategy (the map's information is the same); the lengths,
+    and :meth:`discounted_return`, tell strategies apart.
     """
 
     seed: int
@@ -147,6 +152,11 @@ class Episode:
     path_length: float
     entropy: float
     trajectory: tuple[tuple[float, float], ...]
+    rewards: tuple[float, ...] = ()
+
+    def discounted_return(self, gamma: float) -> float:
+        """``sum_t gamma^t r_t`` over the episode's rewards."""
+        return float(sum(r * gamma**t for t, r in enumerate(self.rewards)))
 
 
 def evaluate_planner(
@@ -196,16 +206,16 @@ def _run(env, base, config, seeds: list[int], p_seeds: list[int]) -> list[Episod
     single = isinstance(base, ExplorationEnv)
     env.reset(seed=seeds[0] if single else seeds)
     eps = base.episodes
-    ret = np.zeros(n)
+    rewards: list[list[float]] = [[] for _ in range(n)]
     ended: dict[int, Episode] = {}
 
     def _end(i: int, why: str) -> None:  # record episode i now (an autoreset may follow)
         st = eps.state
         ended[i] = Episode(
-            seed=seeds[i], episode_return=float(ret[i]), length=int(eps.steps[i]),
+            seed=seeds[i], episode_return=float(sum(rewards[i])), length=int(eps.steps[i]),
             termination=why, coverage=float(st.coverage(torch.tensor([i]))[0]),
             path_length=float(st.path[i]), entropy=float(st.entropy[i]),
-            trajectory=tuple(eps.trajectory[i]),
+            trajectory=tuple(eps.trajectory[i]), rewards=tuple(rewards[i]),
         )  # fmt: skip
 
     for i in np.nonzero(eps.done_at_start(torch.arange(n)).numpy())[0]:
@@ -223,7 +233,7 @@ def _run(env, base, config, seeds: list[int], p_seeds: list[int]) -> list[Episod
         for i in range(n):
             if i in ended:
                 continue
-            ret[i] += reward[i]
+            rewards[i].append(float(reward[i]))
             if term[i] or trunc[i]:
                 _end(i, "max_steps" if trunc[i] else ("entropy" if moved[i] else "exhausted"))
     return [ended[i] for i in range(n)]
