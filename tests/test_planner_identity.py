@@ -3,6 +3,12 @@
 ``tests/data/lockstep_reference.json`` was written by ``tests/make_lockstep_reference.py`` at
 commit d10e34e (run_trials with the decision step inline), for every built-in strategy on
 both paper maps, with a continuous start among the trials.
+
+Actions and terminations are compared exactly. Entropies are compared exactly up to one
+deliberate change (issue 15): the first scan's entropy is no longer a whole-map recount but the
+unknown map's exact ``H x W`` bits minus the scan window's drop (both in float64), so large maps
+need no whole-map pass; the two sums round differently, by at most ~2e-16 relative (measured
+over all 16 cases; 83 % of the values are still equal to the last bit).
 """
 
 from __future__ import annotations
@@ -34,4 +40,5 @@ def test_lockstep_results_bit_identical(case):
     want, got = REFERENCE[key], lockstep_cases([case])[key]
     assert got["terminated"] == want["terminated"]
     assert got["actions"] == want["actions"]
-    assert got["entropy"] == want["entropy"]  # floats compared exactly
+    for g, w in zip(got["entropy"], want["entropy"], strict=True):
+        assert g == pytest.approx(w, rel=1e-14, abs=0)

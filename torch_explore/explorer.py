@@ -213,10 +213,22 @@ def observable_cells(world: GridMap, start: torch.Tensor) -> torch.Tensor:
     """`H x W` bool: free cells 4-connected to the start's cell, and obstacle cells next to one
     (8-neighbourhood): what a robot exploring from ``start`` can ever see."""
     world.check_free("start", start)
+    labels = free_components(world)
+    row, col = (int(v) for v in world_to_cell(start, world.resolution, world.origin))
+    return component_cells(world, labels, int(labels[row, col]))
+
+
+def free_components(world: GridMap) -> np.ndarray:
+    """`H x W` int labels of the 4-connected free components (0 on obstacles)."""
     free = world.free.cpu().numpy()
     labels, _ = ndimage.label(free, structure=ndimage.generate_binary_structure(2, 1))
-    row, col = (int(v) for v in world_to_cell(start, world.resolution, world.origin))
-    reach = labels == labels[row, col]
+    return labels
+
+
+def component_cells(world: GridMap, labels: np.ndarray, label: int) -> torch.Tensor:
+    """:func:`observable_cells` of any start in free component ``label`` of ``labels``."""
+    free = world.free.cpu().numpy()
+    reach = labels == label
     near = ndimage.binary_dilation(reach, structure=np.ones((3, 3), dtype=bool))
     seen = reach | (near & ~free)
     return torch.from_numpy(seen)

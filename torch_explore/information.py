@@ -276,9 +276,10 @@ class _Crops:
 
 def _crops(
     lo: torch.Tensor, rows: torch.Tensor, cols: torch.Tensor, k: int, sensor: RangeSensor,
-    model: str, seen_only: bool = False,
+    model: str, seen_only: bool = False, select: torch.Tensor | None = None,
 ) -> tuple[_Crops, torch.Tensor]:  # fmt: skip
-    """Crop `Bf x H x W` log-odds around the cells `Bf x n` (rows, cols) of the poses.
+    """Crop `Bf x H x W` log-odds around the cells `Bf x n` (rows, cols) of the poses (with
+    ``select``, `Bf` int64: crop rows ``select`` of a larger `B x H x W` ``lo``).
 
     With ``seen_only`` (the deterministic model from cell centres) only ``blocked`` and
     ``gain_seen`` are computed (``gain_free`` / ``gain_occ`` are None): two entropy
@@ -287,7 +288,8 @@ def _crops(
     Returns:
         The :class:`_Crops` and the `Bf x n` flat index of each pose's cell in its crop.
     """
-    bf, h, w = lo.shape
+    _, h, w = lo.shape
+    bf = rows.shape[0]
     rc = torch.stack((rows, cols))  # 2 x Bf x n
     low, high = torch.aminmax(rc, dim=2)  # 2 x Bf
     hc, wc = (int(v) + 2 * k + 1 for v in (high - low).amax(dim=1).tolist())
@@ -299,7 +301,11 @@ def _crops(
     rr_in, cc_in = rr.clamp(0, h - 1), cc.clamp(0, w - 1)
     inside = (rr_in == rr).unsqueeze(2) & (cc_in == cc).unsqueeze(1)  # Bf x Hc x Wc
     idx = rr_in.unsqueeze(2) * w + cc_in.unsqueeze(1)  # Bf x Hc x Wc
-    crop = torch.gather(lo.reshape(bf, h * w), 1, idx.reshape(bf, -1)).reshape(bf, hc, wc)
+    if select is None:
+        crop = torch.gather(lo.reshape(bf, h * w), 1, idx.reshape(bf, -1)).reshape(bf, hc, wc)
+    else:
+        at = select.view(-1, 1) * (h * w) + idx.reshape(bf, -1)
+        crop = torch.take(lo, at).reshape(bf, hc, wc)
 
     def flat(x: torch.Tensor) -> torch.Tensor:
         # the crop's cells (0 outside the map) and one extra zero slot
@@ -370,20 +376,31 @@ def predict_information(
     return _predict(grid, poses.to(grid.logodds.dtype), sensor, model)
 
 
-def _predict(grid: OccupancyGrid, poses: torch.Tensor, sensor: RangeSensor, model: str):
-    """:func:`predict_information` without the checks (poses in the grid's dtype)."""
+def _predict(
+    grid: OccupancyGrid,
+    poses: torch.Tensor,
+    sensor: RangeSensor,
+    model: str,
+    rows: torch.Tensor | None = None,
+):
+    """:func:`predict_information` without the checks (poses in the grid's dtype).
+
+    With ``rows`` (`n` int64), the poses `n x N x 2` are those of the grid's batch rows
+    ``rows`` (of a `B x H x W` grid): the same result as on ``grid.logodds[rows]``, without
+    copying those beliefs."""
     h, w = grid.shape
     res, origin = grid.resolution, grid.origin
     k = sensor.max_crossings(res)
-    batch, n = grid.batch_shape, poses.shape[-2]
+    batch = grid.batch_shape if rows is None else torch.Size((rows.numel(),))
+    n = poses.shape[-2]
     bf = math.prod(batch)
     if n == 0 or bf == 0:
         return grid.logodds.new_zeros((*batch, n))
-    lo = grid.logodds.reshape(bf, h, w)
+    lo = grid.logodds.reshape(-1, h, w)
     p = poses.reshape(bf, n, 2)
     cells, centred = cells_and_centred(p, res, origin)
-    rows, cols = cells[..., 0], cells[..., 1]
-    maps, start = _crops(lo, rows, cols, k, sensor, model, seen_only=centred)
+    crows, ccols = cells[..., 0], cells[..., 1]
+    maps, start = _crops(lo, crows, ccols, k, sensor, model, seen_only=centred, select=rows)
     out = []
     if centred:
         st = _stencil(sensor, res, lo.dtype, lo.device)

@@ -18,6 +18,7 @@ import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 
+import numpy as np
 import torch
 
 from torch_explore.actions import dense_information
@@ -26,8 +27,9 @@ from torch_explore.explorer import (
     KNOWN_LOGODDS,
     ExplorationConfig,
     StepRecord,
+    component_cells,
     entropy_threshold,
-    observable_cells,
+    free_components,
 )
 from torch_explore.grid import OccupancyGrid, binary_entropy, world_to_cell
 from torch_explore.information import _predict, _stencil
@@ -132,6 +134,8 @@ def observe_true_scans(
     resolution: float,
     origin: tuple[float, float],
     observable: torch.Tensor | None = None,
+    observable_index: torch.Tensor | None = None,
+    float64_entropy: bool = False,
 ) -> torch.Tensor | tuple[torch.Tensor, torch.Tensor]:
     """Scan the true worlds from cell-centred poses and integrate the scans, in place.
 
@@ -150,7 +154,11 @@ def observe_true_scans(
         sensor: the sensor.
         resolution: cell size in metres.
         origin: the grids' origin.
-        observable: `B x H x W` bool cells each trial can observe, to count coverage.
+        observable: `B x H x W` bool cells each trial can observe, to count coverage (or
+            `Bo x H x W` masks shared by trials, with ``observable_index``).
+        observable_index: `n` int64 the mask of each updated trial (default ``trials``).
+        float64_entropy: evaluate the cells' entropies in float64 (default: in the beliefs'
+            dtype, then summed in float64).
 
     Returns:
         `n` float64 entropy drop of each updated belief, in bits; with ``observable``, also
@@ -182,10 +190,14 @@ def observe_true_scans(
     window = OccupancyGrid.trusted(crop.reshape(n, ww, ww), resolution, origin)
     new = window.apply_codes(codes.reshape(n, ww, ww), sensor).reshape(n, -1)
     # unobserved cells (and those outside the map) keep their value: their terms cancel
-    drop = binary_entropy(crop).double() - binary_entropy(new).double()
+    if float64_entropy:
+        drop = binary_entropy(crop.double()) - binary_entropy(new.double())
+    else:
+        drop = binary_entropy(crop).double() - binary_entropy(new).double()
     gained = None
     if observable is not None:
-        obs = torch.take(observable, at) & inside
+        which_obs = trials if observable_index is None else observable_index
+        obs = torch.take(observable, which_obs.unsqueeze(1) * (h * w) + local) & inside
         known = (new.abs() >= KNOWN_LOGODDS).to(torch.int64) - (crop.abs() >= KNOWN_LOGODDS).long()
         gained = (known * obs).sum(dim=1)
     if bool(row_ok.all()) and bool(col_ok.all()):  # the window lies in the map: write it whole
@@ -219,16 +231,19 @@ def _world_scanner(
     distinct = {id(w): w for w in worlds}
     which = torch.tensor([slot[id(w)] for w in worlds], dtype=torch.long)
     occ = GridMap.stack(list(distinct.values()))
-    try:
-        caster = RayCaster(occ, sensor, res, origin)
-    except ConfigurationError:
-        caster = None
+    caster: list[RayCaster | None] = []  # built at the first large batch (its tables cost ~1 s
+    # per 2000 x 2000 map; lockstep runs from cell centres never need it)
 
     def scan(trials: torch.Tensor, poses: torch.Tensor) -> torch.Tensor:
         maps = which[trials]
-        if caster is None or poses.shape[0] < SCAN_CASTER_POSES:
+        if poses.shape[0] >= SCAN_CASTER_POSES and not caster:
+            try:
+                caster.append(RayCaster(occ, sensor, res, origin))
+            except ConfigurationError:
+                caster.append(None)
+        if not caster or caster[0] is None or poses.shape[0] < SCAN_CASTER_POSES:
             return cast_rays_unchecked(occ[maps], poses.unsqueeze(1), sensor, res, origin)[:, 0]
-        return caster.cast_unchecked(poses.unsqueeze(1), maps)[:, 0]
+        return caster[0].cast_unchecked(poses.unsqueeze(1), maps)[:, 0]
 
     return scan, occ, which
 
@@ -236,10 +251,12 @@ def _world_scanner(
 class _Trials:
     """The state of ``B`` trials against their ground truths, stepped in lockstep.
 
-    Holds the beliefs ``logodds`` `B x H x W`, poses `B x 2`, entropies and coverage counts, and
-    applies MapUpdate (a true scan at new poses, integrated) to any subset of trials. Shared by
-    :func:`run_trials` and the Gymnasium environments (:mod:`torch_explore.envs`), so both
-    compute the same beliefs bit for bit.
+    Holds the beliefs ``logodds`` `B x H x W` (one tensor, the only per-trial map), poses
+    `B x 2`, entropies and coverage counts, and applies MapUpdate (a true scan at new poses,
+    integrated) to any subset of rows. The observable cells are kept once per free component of
+    each distinct world (`M x H x W` ``masks``, row ``mask_of[i]`` for trial ``i``), so memory
+    is the beliefs' plus a few maps. Shared by :func:`run_trials` and the Gymnasium environments
+    (:mod:`torch_explore.envs`), so both compute the same beliefs bit for bit.
 
     Args:
         worlds: one ground-truth map per trial (same shape, resolution and origin).
@@ -266,16 +283,37 @@ class _Trials:
         self.pose = torch.zeros(b, 2, dtype=dtype)
         self.logodds = torch.zeros(b, *ref.shape, dtype=dtype)
         self.entropy = torch.zeros(b, dtype=torch.float64)
-        self.observable = torch.zeros(b, *ref.shape, dtype=torch.bool)
         self.thresholds = torch.zeros(b, dtype=torch.float64)
         self.n_obs = torch.ones(b, dtype=torch.long)
         self.covered = torch.zeros(b, dtype=torch.long)
         self.path = torch.zeros(b, dtype=torch.float64)
+        self.mask_of = torch.zeros(b, dtype=torch.long)
+        self.masks = torch.zeros(0, *ref.shape, dtype=torch.bool)
+        self._labels: dict[int, np.ndarray] = {}  # free components of each distinct world
+        self._mask_slot: dict[tuple[int, int], int] = {}  # (world, component) -> mask row
+        self._mask_stats: list[tuple[float, int]] = []  # (entropy threshold, cells) per mask
         self.restart(torch.arange(b), starts)
 
+    def _mask(self, trial: int, start: torch.Tensor) -> int:
+        """The mask row of trial ``trial``'s observable cells from ``start``, made if new."""
+        world_slot = int(self.which[trial])
+        world = self.worlds[trial]
+        labels = self._labels.get(world_slot)
+        if labels is None:
+            labels = self._labels[world_slot] = free_components(world)
+        row, col = (int(v) for v in world_to_cell(start, self.resolution, self.origin))
+        key = (world_slot, int(labels[row, col]))
+        if key not in self._mask_slot:
+            seen = component_cells(world, labels, key[1])
+            thr = entropy_threshold(world, start, self.sensor, self.entropy_fraction, seen)
+            self._mask_slot[key] = len(self._mask_stats)
+            self._mask_stats.append((thr, max(1, int(seen.sum()))))
+            self.masks = torch.cat((self.masks, seen.unsqueeze(0)))
+        return self._mask_slot[key]
+
     def restart(self, ids: torch.Tensor, starts: torch.Tensor) -> None:
-        """Start trials ``ids`` (`n` int64) anew at `n x 2` ``starts``: an unknown belief, the
-        first scan integrated, the path at 0.
+        """Start trials ``ids`` (`n` int64 rows) anew at `n x 2` ``starts``: an unknown belief,
+        the first scan integrated, the path at 0.
 
         Raises:
             OutOfMapError: a start lies outside its map or in an obstacle.
@@ -284,57 +322,98 @@ class _Trials:
             self.worlds[i].check_free(f"starts[{i}]", starts[k])
         res, origin, sensor = self.resolution, self.origin, self.sensor
         pose = starts.to(self.pose.dtype)
-        grid = OccupancyGrid.unknown((ids.numel(), *self.logodds.shape[1:]), res, origin,
-                                     dtype=self.logodds.dtype)  # fmt: skip
-        grid = grid.integrate_scan(pose, self.scan(ids, pose), sensor)
-        logodds = grid.logodds
-        observable = torch.stack(
-            [observable_cells(self.worlds[i], starts[k]) for k, i in enumerate(ids.tolist())]
-        )
+        masks = [self._mask(i, starts[k]) for k, i in enumerate(ids.tolist())]
+        self.mask_of[ids] = torch.tensor(masks, dtype=torch.long)
+        self.thresholds[ids] = torch.tensor([self._mask_stats[m][0] for m in masks],
+                                            dtype=torch.float64)  # fmt: skip
+        self.n_obs[ids] = torch.tensor([self._mask_stats[m][1] for m in masks])
         self.pose[ids] = pose
-        self.logodds[ids] = logodds
-        self.entropy[ids] = binary_entropy(logodds.double()).sum(dim=(-2, -1))
-        self.observable[ids] = observable
-        self.thresholds[ids] = torch.tensor(
-            [
-                entropy_threshold(self.worlds[i], starts[k], sensor, self.entropy_fraction,
-                                  observable[k])
-                for k, i in enumerate(ids.tolist())
-            ],
-            dtype=torch.float64,
-        )  # fmt: skip
-        self.n_obs[ids] = observable.sum(dim=(1, 2)).clamp_min(1)
-        self.covered[ids] = ((logodds.abs() >= KNOWN_LOGODDS) & observable).sum(dim=(1, 2))
         self.path[ids] = 0.0
+        for i in ids.tolist():  # row by row: no batch-sized temporaries
+            self.logodds[i].zero_()
+        h, w = self.logodds.shape[1:]
+        self.entropy[ids] = float(h * w)  # an unknown cell holds exactly 1 bit
+        self.covered[ids] = 0
+        centred = torch.tensor([centred_offset(p, res, origin) is not None for p in pose])
+        at = ids[centred]
+        if at.numel():  # the first scan's window only (observe_true_scans), its entropy
+            # evaluated in float64 as a whole-map recount would
+            drop, gained = observe_true_scans(
+                self.logodds, self.occ, at, self.which[at], pose[centred], sensor, res, origin,
+                self.masks, self.mask_of[at], float64_entropy=True,
+            )  # fmt: skip
+            self.entropy[at] -= drop
+            self.covered[at] += gained
+        off = ids[~centred]
+        if off.numel():  # continuous starts: the whole-map update
+            self._integrate_whole(off, pose[~centred])
+
+    def _integrate_whole(self, ids: torch.Tensor, poses: torch.Tensor) -> None:
+        """MapUpdate of rows ``ids`` at continuous `n x 2` poses on the whole map (recounting
+        their entropy and coverage), one row at a time."""
+        r = self.scan(ids, poses)
+        for k, i in enumerate(ids.tolist()):
+            sub = OccupancyGrid.trusted(self.logodds[i : i + 1], self.resolution, self.origin)
+            sub = sub.integrate_scan_unchecked(poses[k : k + 1], r[k : k + 1], self.sensor)
+            self.logodds[i] = sub.logodds[0]
+            self.entropy[i] = binary_entropy(sub.logodds[0].double()).sum()
+            known = (sub.logodds[0].abs() >= KNOWN_LOGODDS) & self.masks[self.mask_of[i]]
+            self.covered[i] = known.sum()
 
     def coverage(self, ids: torch.Tensor | slice = slice(None)) -> torch.Tensor:
-        """`n` float64 share of the observable cells of trials ``ids`` out of the unknown band."""
+        """`n` float64 share of the observable cells of rows ``ids`` out of the unknown band."""
         return self.covered[ids].double() / self.n_obs[ids].double()
 
     def move(self, ids: torch.Tensor, targets: torch.Tensor) -> None:
-        """MapUpdate: trials ``ids`` (`n` int64, distinct) move to `n x 2` ``targets``, scan
+        """MapUpdate: rows ``ids`` (`n` int64, distinct) move to `n x 2` ``targets``, scan
         their true worlds there and integrate the scans; entropy, coverage, path and pose
         follow."""
         if ids.numel() == 0:
             return
         res, origin, sensor = self.resolution, self.origin, self.sensor
-        logodds = self.logodds
         if centred_offset(targets, res, origin) is not None:  # only the scan's window changes
-            drop, gained = observe_true_scans(logodds, self.occ, ids, self.which[ids], targets,
-                                              sensor, res, origin, self.observable)  # fmt: skip
+            drop, gained = observe_true_scans(
+                self.logodds, self.occ, ids, self.which[ids], targets, sensor, res, origin,
+                self.masks, self.mask_of[ids],
+            )  # fmt: skip
             self.entropy[ids] -= drop
             self.covered[ids] += gained
         else:  # a continuous pose (a start given by the user): the whole-map update
-            r = self.scan(ids, targets)
-            sub = OccupancyGrid.trusted(logodds[ids], res, origin)
-            sub = sub.integrate_scan_unchecked(targets, r, sensor)
-            logodds[ids] = sub.logodds
-            self.entropy[ids] = binary_entropy(sub.logodds.double()).sum(dim=(-2, -1))
-            known = (sub.logodds.abs() >= KNOWN_LOGODDS) & self.observable[ids]
-            self.covered[ids] = known.sum(dim=(1, 2))
+            self._integrate_whole(ids, targets)
         step = (targets.double() - self.pose[ids].double()).norm(dim=1)
         self.path[ids] += step
         self.pose[ids] = targets.to(self.pose.dtype)
+
+    def retire(self, rows: list[int], active: int) -> list[int]:
+        """Move rows ``rows`` (among the first ``active``, the rows in use) behind the others:
+        afterwards the rows in use are the first ``active - len(rows)`` in their old order, and
+        the retired ones follow in ascending order of their old rows (their new rows returned,
+        in the order given). In place, by following the permutation's cycles with one row of
+        temporary memory; the per-trial vectors and worlds move alike."""
+        gone = set(rows)
+        order = [r for r in range(active) if r not in gone] + sorted(gone)
+        done = [False] * active
+        for j in range(active):
+            if done[j] or order[j] == j:
+                done[j] = True
+                continue
+            temp = self.logodds[j].clone()
+            k = j
+            while True:
+                done[k] = True
+                src = order[k]
+                if src == j:
+                    self.logodds[k] = temp
+                    break
+                self.logodds[k] = self.logodds[src]
+                k = src
+        perm = torch.tensor(order, dtype=torch.long)
+        for t in (self.pose, self.entropy, self.thresholds, self.n_obs, self.covered, self.path,
+                  self.mask_of, self.which):  # fmt: skip
+            t[:active] = t[:active][perm]
+        self.worlds[:active] = [self.worlds[r] for r in order]
+        where = {r: j for j, r in enumerate(order)}
+        return [where[r] for r in rows]
 
 
 def run_trials(
@@ -384,7 +463,6 @@ def run_trials(
     res, origin = state.resolution, state.origin
     dtype = torch.float32
     pose, logodds, entropy, path = state.pose, state.logodds, state.entropy, state.path
-    thresholds, n_obs = state.thresholds, state.n_obs
     planner = Planner(config, (b,), [int(v) for v in seeds], config.max_steps + 2)
     planner._ensure_history(dtype, pose.device)  # a normal tensor, updated in inference mode
     values_predicted = not planner._exact  # the surrogate error applies to predictions
@@ -393,37 +471,55 @@ def run_trials(
     initial = entropy.double().clone()
     initial_cover = state.coverage().tolist()
     results: dict[int, TrialResult] = {}
+    # The running trials hold the first `active` rows of the state, in trial order (so each
+    # step's batch is the same as gathering them); a finished trial's row is retired behind
+    # them, where its final belief stays (TrialResult.belief is a view of it, no copy).
+    trial_of = list(range(b))
+    active = b
 
-    def _finish(i: int) -> None:
+    def _finish(i: int, row: int) -> None:
         results[i] = TrialResult(
             seed=int(seeds[i]),
             start=tuple(float(v) for v in starts[i].tolist()),
             steps=tuple(records[i]),
             terminated=terminated[i],
             initial_entropy=float(initial[i]),
-            entropy_threshold=float(thresholds[i]),
-            belief=logodds[i].clone(),
+            entropy_threshold=float(state.thresholds[row]),
+            belief=logodds[row],
             map_name=worlds[i].name,
             initial_coverage=float(initial_cover[i]),
-            observable_cells=int(n_obs[i]),
+            observable_cells=int(state.n_obs[row]),
         )
         if on_finish is not None:
             on_finish(i, results[i])
 
-    for i in range(b):
-        if float(entropy[i]) <= float(thresholds[i]):
-            terminated[i] = "entropy"
-            _finish(i)
+    def _retire(done: list[tuple[int, int]]) -> int:
+        """Retire the rows of finished trials ``(trial, row)``; the new number of rows in use."""
+        if not done:
+            return active
+        rows = state.retire([r for _, r in done], active)
+        for (i, _), r in zip(done, rows, strict=True):
+            trial_of[r] = i
+        kept = [t for t in trial_of[:active] if t not in {i for i, _ in done}]
+        trial_of[: len(kept)] = kept
+        for (i, _), r in zip(done, rows, strict=True):
+            _finish(i, r)
+        return active - len(done)
+
+    start_done = [(i, i) for i in range(b) if float(entropy[i]) <= float(state.thresholds[i])]
+    for i, _ in start_done:
+        terminated[i] = "entropy"
+    active = _retire(start_done)
     for step in range(1, config.max_steps + 1):
-        act = torch.tensor([i for i in range(b) if not terminated[i]], dtype=torch.long)
-        if act.numel() == 0:
+        if active == 0:
             break
-        n_act = act.numel()
+        n_act = active
+        act = torch.tensor(trial_of[:active], dtype=torch.long)
         # the step itself needs no autograd: inference mode drops its bookkeeping (~15 %
         # of a decision step); the persistent state stays normal tensors, updated in place
         with torch.inference_mode():
-            g = OccupancyGrid.trusted(logodds[act], res, origin)
-            p = pose[act]
+            g = OccupancyGrid.trusted(logodds[:active], res, origin)  # a view: no copy
+            p = pose[:active].clone()
             dec = planner._decide(g, p, act)  # Algorithm 1's decision step
             space, new, best = dec.space, dec.target, dec.value
             ok, back, stuck = dec.informative, dec.backtracked, dec.exhausted
@@ -446,50 +542,49 @@ def run_trials(
             computed = torch.full((n_act,), math.nan, dtype=torch.float64)
             if record_computed_mi and bool(ok.any()):
                 idx = torch.nonzero(ok).squeeze(1)
-                sub = OccupancyGrid.trusted(g.logodds[idx], res, origin)
-                computed[idx] = (
-                    _predict(sub, new[idx].unsqueeze(1), sensor, config.model).squeeze(1).double()
-                )
+                mi = _predict(g, new[idx].unsqueeze(1), sensor, config.model, rows=idx)
+                computed[idx] = mi.squeeze(1).double()
             # --- MapUpdate at the new pose
             t0 = time.perf_counter()
             moving = torch.nonzero(~stuck).squeeze(1)
-            state.move(act[moving], new[moving])
+            state.move(moving, new[moving])
             t_up = time.perf_counter() - t0
-            cover = state.coverage(act).tolist()
+            cover = state.coverage(slice(0, active)).tolist()
             went = dec.frontier
             rows = zip(
                 act.tolist(), p.tolist(), new.tolist(), best.double().tolist(), computed.tolist(),
-                entropy[act].double().tolist(), path[act].tolist(), back.tolist(), stuck.tolist(),
+                entropy[:active].tolist(), path[:active].tolist(), back.tolist(), stuck.tolist(),
                 ok.tolist(), oracle_best.tolist(), rmse.tolist(), cover, went.tolist(),
-                strict=True,
+                state.thresholds[:active].tolist(), strict=True,
             )  # fmt: skip
         share = 1.0 / n_act
-        finished = 0
-        for i, p0, p1, val, comp, ent, pl, bk, st, good, orc, err, cov, fr in rows:
+        done: list[tuple[int, int]] = []
+        for row, (i, p0, p1, val, comp, ent, pl, bk, st, good, orc, err, cov, fr, thr) in enumerate(
+            rows
+        ):
             if st:
                 terminated[i] = "exhausted"
-                finished += 1
-                _finish(i)
+                done.append((i, row))
                 continue
             records[i].append(
                 StepRecord(step, tuple(p0), tuple(p1), val if good and not fr else math.nan,
                            comp if good else math.nan, ent, pl, bk, t_mi * share,
                            t_reg * share, t_up * share, orc, err, cov, fr)
             )  # fmt: skip
-            if ent <= float(thresholds[i]):
+            if ent <= thr:
                 terminated[i] = "entropy"
-                finished += 1
-                _finish(i)
+                done.append((i, row))
+        active = _retire(done)
         if progress is not None:
-            progress(finished)
+            progress(len(done))
         if on_step is not None:
             on_step(1)
-    for i in range(b):
-        if not terminated[i]:
-            terminated[i] = "max_steps"
-            _finish(i)
-            if progress is not None:
-                progress(1)
+    for row in range(active):
+        i = trial_of[row]
+        terminated[i] = "max_steps"
+        _finish(i, row)
+        if progress is not None:
+            progress(1)
     return [results[i] for i in range(b)]
 
 
