@@ -136,6 +136,31 @@ class TestAlgorithm1:
             assert trajectory_key(batch[i]) == trajectory_key(single)
             assert batch[i].terminated == single.terminated
 
+    def test_trials_finishing_at_different_steps_keep_their_results(self):
+        # trials end one by one and several at once (entropy reached, exhausted, max_steps):
+        # the running ones move up the state's rows, the finished ones retire behind them
+        maze = te.maze(seed=4)
+        dead_end = corridor(12, 4, open_right=False)
+        cfg = ExplorationConfig(strategy="gp", entropy_fraction=0.15, max_steps=30)
+        starts = [maze.random_free_position(seed=i) for i in range(9)]
+        worlds = [maze] * 9
+        batch = run_trials(worlds, torch.stack(starts), cfg, list(range(9)))
+        ends = {r.terminated for r in batch}
+        assert len({len(r.steps) for r in batch}) >= 5 and ends >= {"entropy", "max_steps"}
+        for i in range(9):
+            single = run_trial(worlds[i], starts[i], cfg, seed=i)
+            assert trajectory_key(batch[i]) == trajectory_key(single)
+            assert batch[i].terminated == single.terminated
+            assert torch.equal(batch[i].belief, single.belief)
+            assert batch[i].entropy_threshold == single.entropy_threshold
+        short = run_trials([dead_end] * 3, torch.stack([centre(2, 3), centre(2, 8), centre(3, 5)]),
+                           ExplorationConfig(strategy="da", max_steps=40), [0, 1, 2])  # fmt: skip
+        for i, r in enumerate(short):
+            alone = run_trial(dead_end, torch.tensor(r.start), ExplorationConfig(
+                strategy="da", max_steps=40), seed=i)  # fmt: skip
+            assert trajectory_key(r) == trajectory_key(alone) and r.terminated == alone.terminated
+            assert torch.equal(r.belief, alone.belief)
+
     def test_bad_starts(self):
         w = corridor(20, 4)
         with pytest.raises(te.OutOfMapError, match="free cell"):

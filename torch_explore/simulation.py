@@ -500,10 +500,11 @@ def run_trials(
         if not done:
             return active
         rows = state.retire([r for _, r in done], active)
-        for (i, _), r in zip(done, rows, strict=True):
-            trial_of[r] = i
-        kept = [t for t in trial_of[:active] if t not in {i for i, _ in done}]
-        trial_of[: len(kept)] = kept
+        old = trial_of[:active]
+        for r_old, r_new in zip((r for _, r in done), rows, strict=True):
+            trial_of[r_new] = old[r_old]
+        gone = {r for _, r in done}
+        trial_of[: active - len(done)] = [t for r, t in enumerate(old) if r not in gone]
         for (i, _), r in zip(done, rows, strict=True):
             _finish(i, r)
         return active - len(done)
