@@ -14,12 +14,13 @@ import bench_explorer  # noqa: E402
 import bench_information  # noqa: E402
 import bench_models  # noqa: E402
 import bench_raycast  # noqa: E402
+import bench_scale  # noqa: E402
 import bench_scaling  # noqa: E402
 import bench_strategies  # noqa: E402
 from common import machine  # noqa: E402
 
-MODULES = [bench_raycast, bench_information, bench_scaling, bench_models, bench_explorer,
-           bench_strategies, bench_envs, bench_experiment]  # fmt: skip
+MODULES = [bench_raycast, bench_information, bench_scaling, bench_scale, bench_models,
+           bench_explorer, bench_strategies, bench_envs, bench_experiment]  # fmt: skip
 
 
 def main() -> None:
