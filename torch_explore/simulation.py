@@ -544,9 +544,19 @@ def run_trials(
                     rmse[idx] = (err.sum(1) / sub_space.mask.sum(1).clamp_min(1)).sqrt()
             computed = torch.full((n_act,), math.nan, dtype=torch.float64)
             if record_computed_mi and bool(ok.any()):
-                idx = torch.nonzero(ok).squeeze(1)
-                mi = _predict(g, new[idx].unsqueeze(1), sensor, config.model, rows=idx)
-                computed[idx] = mi.squeeze(1).double()
+                # a target that is one of the step's samples has its MI (Algorithm 2 on this
+                # belief) already; the others are computed
+                smp = dec.sample
+                hit = (smp.positions == new.unsqueeze(1)).all(dim=-1) & smp.mask  # n x s
+                known = ok & hit.any(dim=1)
+                if bool(known.any()):
+                    j = hit.to(torch.uint8).argmax(dim=1, keepdim=True)
+                    got = torch.gather(dec.sample_mi, 1, j).squeeze(1).double()
+                    computed = torch.where(known, got, computed)
+                idx = torch.nonzero(ok & ~known).squeeze(1)
+                if idx.numel():
+                    mi = _predict(g, new[idx].unsqueeze(1), sensor, config.model, rows=idx)
+                    computed[idx] = mi.squeeze(1).double()
             # --- MapUpdate at the new pose
             t0 = time.perf_counter()
             moving = torch.nonzero(~stuck).squeeze(1)
