@@ -83,3 +83,10 @@ def test_every_baseline_runs_from_the_cli_on_a_floor_plan(tmp_path, strategy):
     assert summary["map"] == "train_1" and summary["steps"] == 4
     assert summary["start"] == pytest.approx([22.0, 10.8])  # the marker
     assert summary["final_coverage"] > summary["coverage"][0]
+
+
+def test_a_packaged_floor_plan_by_name(tmp_path):
+    assert main(["run", "--map", "train_1", "--max-steps", "2", "--out", str(tmp_path),
+                 "--quiet"]) == 0  # fmt: skip
+    summary = json.loads((tmp_path / "summary.json").read_text())
+    assert summary["map"] == "train_1" and summary["start"] == pytest.approx([22.0, 10.8])

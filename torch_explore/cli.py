@@ -272,7 +272,8 @@ def build_parser() -> argparse.ArgumentParser:
     demo.add_argument("--quiet", action="store_true", help="print nothing on success")
     demo.set_defaults(func=_cmd_demo)
     run = sub.add_parser("run", help="explore a map (Algorithm 1) and write summary, steps, figure")
-    run.add_argument("--map", default="maze", help="maze, unstructured, or a ROS YAML / image file")
+    run.add_argument("--map", default="maze", help="maze, unstructured, a packaged floor plan "
+                     "(train_1 ... train_8), or a ROS YAML / image file")  # fmt: skip
     run.add_argument("--strategy", default="gp", choices=available_strategies(),
                      help="the exploration strategy (default gp)")  # fmt: skip
     run.add_argument("--samples", type=int, default=10, help="Sobol samples per step")

@@ -9,6 +9,13 @@ trial follows the same trajectory alone as in any batch (tested).
 The decision step is the :class:`~torch_explore.Planner`'s (one planner for the batch); this
 module only drives it: it scans the ground truth at the planner's targets, integrates the
 scans, tracks entropy and coverage, and keeps the records.
+
+A step's cost does not grow with the map: every step reads and writes windows around the
+poses only (the decision's crops, the true scan's stencil), the running trials' beliefs are
+handed to the planner as a view (finished trials' rows are moved behind the running ones, in
+place), the observable cells are stored once per free component of each world, and the first
+scan from a cell centre updates its window only. 64 trials on a 100 x 100 m map (2000 x 2000
+cells) hold their beliefs (1 GiB) and little more (``benchmarks/bench_scale.py``).
 """
 
 from __future__ import annotations
@@ -336,7 +343,9 @@ class _Trials:
         h, w = self.logodds.shape[1:]
         self.entropy[ids] = float(h * w)  # an unknown cell holds exactly 1 bit
         self.covered[ids] = 0
-        centred = torch.tensor([centred_offset(p, res, origin) is not None for p in pose])
+        centred = torch.tensor(
+            [centred_offset(p, res, origin) is not None for p in pose], dtype=torch.bool
+        )
         at = ids[centred]
         if at.numel():  # the first scan's window only (observe_true_scans), its entropy
             # evaluated in float64 as a whole-map recount would
