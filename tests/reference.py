@@ -48,7 +48,13 @@ def ref_traverse(px, py, cos_a, sin_a, max_range, res, origin):
 
 
 def beam_dirs(sensor) -> list[tuple[float, float]]:
-    """The sensor's beam directions as Python floats (the library's own cos/sin values)."""
+    """The sensor's beam directions as Python floats: for a full circle the library's own
+    cos/sin values (built by exact reflections), for a partial field of view ``fov`` the
+    documented angles ``-fov/2 + fov (j + 1/2) / R``, computed here."""
+    if sensor.fov < 2.0 * math.pi:
+        n, fov = sensor.num_beams, sensor.fov
+        angles = [-fov / 2.0 + fov * (j + 0.5) / n for j in range(n)]
+        return [(math.cos(a), math.sin(a)) for a in angles]
     return [tuple(d) for d in sensor.beam_directions(torch.float64).tolist()]
 
 

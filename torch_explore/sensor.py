@@ -57,9 +57,13 @@ def _logit(p: float) -> float:
 
 @dataclass(frozen=True)
 class RangeSensor:
-    """A 360-degree planar range sensor and its inverse sensor model.
+    """A planar range sensor (360 degrees by default) and its inverse sensor model.
 
-    Beam ``j`` points at angle ``2 pi j / num_beams`` from +x, counter-clockwise. The inverse
+    Beam ``j`` points at angle ``2 pi j / num_beams`` from the pose's heading (+x for poses
+    ``(x, y)``), counter-clockwise. A sensor with a field of view ``fov < 2 pi`` spreads its
+    beams evenly over ``fov`` centred on the heading, at ``-fov / 2 + fov (j + 1/2) /
+    num_beams`` (a 90-degree depth camera: ``RangeSensor(num_beams=90, fov=math.pi / 2)``, one
+    beam per degree, none on the edges of the span). The inverse
     sensor model is given as probabilities and applied in log-odds: a cell observed occupied adds
     ``logit(prob_hit)``, a cell observed free adds ``logit(prob_miss)``, and the result is clamped
     to ``[logit(clamp_min), logit(clamp_max)]``. The defaults 0.7 / 0.4 / 0.12 / 0.97 are
@@ -67,7 +71,7 @@ class RangeSensor:
     (Section 5.1: 360 beams at 1 degree, 1 m).
 
     Args:
-        num_beams: number of beams ``R``, evenly spread over the full circle.
+        num_beams: number of beams ``R``, evenly spread over the field of view.
         max_range: the maximum range in metres; a beam that hits nothing returns it.
         prob_hit: occupancy probability of a cell observed occupied, in (0.5, 1).
         prob_miss: occupancy probability of a cell observed free, in (0, 0.5).
@@ -75,6 +79,7 @@ class RangeSensor:
         clamp_max: upper clamp of a cell's occupancy probability, in (0.5, 1).
         occupied_threshold: a belief cell blocks a *predicted* beam when its occupancy
             probability is above this value (0.5: unknown cells do not block).
+        fov: the field of view in radians, in ``(0, 2 pi]`` (default ``2 pi``: all around).
 
     Example:
         >>> sensor = RangeSensor(num_beams=360, max_range=1.0)
@@ -89,6 +94,7 @@ class RangeSensor:
     clamp_min: float = 0.12
     clamp_max: float = 0.97
     occupied_threshold: float = 0.5
+    fov: float = 2.0 * math.pi
 
     def __post_init__(self) -> None:
         if isinstance(self.num_beams, bool) or not isinstance(self.num_beams, int):
@@ -118,6 +124,13 @@ class RangeSensor:
             raise ConfigurationError(
                 f"occupied_threshold must lie in [0, 1), got {self.occupied_threshold!r}"
             )
+        if not (isinstance(self.fov, int | float) and 0.0 < self.fov <= 2.0 * math.pi):
+            raise ConfigurationError(f"fov must lie in (0, 2 pi] radians, got {self.fov!r}")
+
+    @property
+    def full_circle(self) -> bool:
+        """The beams cover the whole circle (``fov == 2 pi``)."""
+        return self.fov >= 2.0 * math.pi
 
     @property
     def logodds_hit(self) -> float:
@@ -149,11 +162,15 @@ class RangeSensor:
     def beam_angles(
         self, dtype: torch.dtype = torch.float64, device: torch.device | str | None = None
     ) -> torch.Tensor:
-        """The beam directions.
+        """The beam directions relative to the heading.
 
         Returns:
-            `R` tensor of angles in radians, ``2 pi j / R``.
+            `R` tensor of angles in radians, ``2 pi j / R`` (full circle) or
+            ``-fov / 2 + fov (j + 1/2) / R``.
         """
+        if not self.full_circle:
+            angles = _partial_angles(self.num_beams, self.fov)
+            return torch.tensor(angles, dtype=torch.float64, device=device).to(dtype)
         j = torch.arange(self.num_beams, dtype=torch.float64, device=device)
         return (2.0 * math.pi / self.num_beams * j).to(dtype)
 
@@ -173,11 +190,28 @@ class RangeSensor:
             and shared between calls, so do not modify it in place.
         """
         dev = torch.device("cpu") if device is None else torch.device(device)
+        if not self.full_circle:
+            return _partial_directions(self.num_beams, float(self.fov), dtype, dev)
         return _beam_directions(self.num_beams, dtype, dev)
 
     def max_crossings(self, resolution: float) -> int:
         """How many boundary crossings per axis a beam of ``max_range`` can make (``K``)."""
         return math.ceil(self.max_range / resolution) + 1
+
+
+def _partial_angles(n: int, fov: float) -> list[float]:
+    """The beam angles of a partial field of view, as Python floats."""
+    return [-fov / 2.0 + fov * (j + 0.5) / n for j in range(n)]
+
+
+@tensor_cache(maxsize=64)
+def _partial_directions(
+    n: int, fov: float, dtype: torch.dtype, device: torch.device
+) -> torch.Tensor:
+    """:meth:`RangeSensor.beam_directions` of a partial field of view: the correctly rounded
+    ``math.cos`` / ``math.sin`` of each angle (a table built once per sensor), cast."""
+    dirs = [(math.cos(a), math.sin(a)) for a in _partial_angles(n, fov)]
+    return torch.tensor(dirs, dtype=torch.float64, device=device).to(dtype)
 
 
 @tensor_cache(maxsize=64)
