@@ -47,22 +47,27 @@ def ref_traverse(px, py, cos_a, sin_a, max_range, res, origin):
         out.append(((row, col), t))
 
 
-def beam_dirs(sensor) -> list[tuple[float, float]]:
-    """The sensor's beam directions as Python floats: for a full circle the library's own
-    cos/sin values (built by exact reflections), for a partial field of view ``fov`` the
-    documented angles ``-fov/2 + fov (j + 1/2) / R``, computed here."""
-    if sensor.fov < 2.0 * math.pi:
-        n, fov = sensor.num_beams, sensor.fov
+def beam_dirs(sensor, pose=(0.0, 0.0)) -> list[tuple[float, float]]:
+    """The beam directions of a sensor at a pose ``(x, y)`` (heading 0) or ``(x, y, theta)``,
+    as Python floats: at heading 0 with a full circle the library's own cos/sin values (built
+    by exact reflections); otherwise the documented angles ``2 pi j / R`` (full circle) or
+    ``-fov/2 + fov (j + 1/2) / R``, plus the heading, through math.cos / math.sin here."""
+    heading = float(pose[2]) if len(pose) > 2 else 0.0
+    n, fov = sensor.num_beams, sensor.fov
+    if fov >= 2.0 * math.pi and heading == 0.0:
+        return [tuple(d) for d in sensor.beam_directions(torch.float64).tolist()]
+    if fov >= 2.0 * math.pi:
+        angles = [2.0 * math.pi / n * j for j in range(n)]
+    else:
         angles = [-fov / 2.0 + fov * (j + 0.5) / n for j in range(n)]
-        return [(math.cos(a), math.sin(a)) for a in angles]
-    return [tuple(d) for d in sensor.beam_directions(torch.float64).tolist()]
+    return [(math.cos(a + heading), math.sin(a + heading)) for a in angles]
 
 
 def ref_cast(occ: np.ndarray, pose, sensor, res, origin) -> list[float]:
     """Ranges of every beam from one pose against an `H x W` bool map."""
     h, w = occ.shape
     ranges = []
-    for ca, sa in beam_dirs(sensor):
+    for ca, sa in beam_dirs(sensor, pose):
         r = sensor.max_range
         for (row, col), t in ref_traverse(pose[0], pose[1], ca, sa, sensor.max_range, res, origin):
             if 0 <= row < h and 0 <= col < w and occ[row, col]:
@@ -80,7 +85,7 @@ def ref_scan_codes(shape, pose, ranges, sensor, res, origin) -> np.ndarray:
     """
     h, w = shape
     free, hit = set(), set()
-    for j, (ca, sa) in enumerate(beam_dirs(sensor)):
+    for j, (ca, sa) in enumerate(beam_dirs(sensor, pose)):
         r = float(ranges[j])
         last = None
         for cell, t in ref_traverse(pose[0], pose[1], ca, sa, sensor.max_range, res, origin):
@@ -169,7 +174,7 @@ def ref_mi_expected(logodds: np.ndarray, pose, sensor, res, origin) -> float:
     """The expected model, beam by beam: cells after the sensor's own, inside the map."""
     h, w = logodds.shape
     total = 0.0
-    for ca, sa in beam_dirs(sensor):
+    for ca, sa in beam_dirs(sensor, pose):
         cells = ref_traverse(pose[0], pose[1], ca, sa, sensor.max_range, res, origin)[1:]
         lo = [float(logodds[r, c]) for (r, c), _ in cells if 0 <= r < h and 0 <= c < w]
         total += ref_beam_expected(lo, sensor)

@@ -1,6 +1,8 @@
-"""A sensor with a limited field of view (``RangeSensor(fov=...)``), at heading 0 (issue 16's
-first part): beam angles as documented, every caster, the scan integration and both MI models
-exact against the slow references, and the default bit-identical to the full circle."""
+"""A sensor with a limited field of view (``RangeSensor(fov=...)``) and poses with a heading
+``(x, y, theta)`` (issue 16's first part): beam angles as documented, every caster, the scan
+integration and both MI models exact against the slow references (which turn each beam by the
+pose's heading), batched equal to per-pose, and heading 0 / the full circle bit-identical to
+poses ``(x, y)``."""
 
 from __future__ import annotations
 
@@ -83,21 +85,27 @@ def _belief(h, w, seed):
     return torch.where(torch.rand(h, w, generator=g) < 0.5, 0.0, lo)
 
 
+def _check_mi(sensor, seed, n, headings=None):
+    """MI of continuous and cell-centred poses (with headings from ``headings`` values, if
+    given) against both references; returns the grid and the last poses."""
+    h, w, res = 24, 24, 0.0625  # centres exact in binary
+    lo = _belief(h, w, seed)
+    grid = te.OccupancyGrid(lo, res)
+    cont = random_poses(n, h, w, res, seed + 1)
+    centres = te.cell_to_world(te.world_to_cell(cont, res), res, (0.0, 0.0), torch.float64)
+    for xy in (cont, centres):  # the general path and the shared stencil(s)
+        poses = xy if headings is None else _headed(xy, seed + 2, choices=headings)
+        for model, ref_mi in (("deterministic", ref_mi_deterministic),
+                              ("expected", ref_mi_expected)):  # fmt: skip
+            got = te.predict_information(grid, poses, sensor, model)
+            ref = [ref_mi(lo.numpy(), p.tolist(), sensor, res, (0, 0)) for p in poses]
+            np.testing.assert_allclose(got.numpy(), ref, rtol=1e-9, atol=1e-9)
+    return grid, poses
+
+
 @pytest.mark.parametrize("fov", FOVS)
 def test_mi_matches_the_references(fov):
-    h, w, res = 24, 24, 0.0625  # centres exact in binary
-    sensor = te.RangeSensor(num_beams=90, max_range=0.6, fov=fov)
-    lo = _belief(h, w, 7)
-    grid = te.OccupancyGrid(lo, res)
-    cont = random_poses(4, h, w, res, 8)
-    centres = te.cell_to_world(te.world_to_cell(cont, res), res, (0.0, 0.0), torch.float64)
-    for poses in (cont, centres):  # the general path and the shared stencil
-        got = te.predict_information(grid, poses, sensor)
-        ref = [ref_mi_deterministic(lo.numpy(), p.tolist(), sensor, res, (0, 0)) for p in poses]
-        np.testing.assert_allclose(got.numpy(), ref, rtol=1e-9, atol=1e-9)
-        got = te.predict_information(grid, poses, sensor, "expected")
-        ref = [ref_mi_expected(lo.numpy(), p.tolist(), sensor, res, (0, 0)) for p in poses]
-        np.testing.assert_allclose(got.numpy(), ref, rtol=1e-9, atol=1e-9)
+    _check_mi(te.RangeSensor(num_beams=90, max_range=0.6, fov=fov), 7, 4)
 
 
 def test_a_narrow_sensor_sees_less_and_explores():
@@ -109,3 +117,79 @@ def test_a_narrow_sensor_sees_less_and_explores():
                           seed=0)  # fmt: skip
     assert narrow.initial_entropy > wide.initial_entropy  # a quarter of the beams saw less
     assert narrow.final_entropy < narrow.initial_entropy
+
+
+def _headed(poses: torch.Tensor, seed: int, choices: int | None = None) -> torch.Tensor:
+    """`N x 3` poses: the positions with random headings (from ``choices`` values, or any)."""
+    g = torch.Generator().manual_seed(seed)
+    n = poses.shape[0]
+    if choices is None:
+        th = (torch.rand(n, generator=g, dtype=torch.float64) - 0.5) * 4 * math.pi
+    else:
+        th = torch.randint(choices, (n,), generator=g).double() * (2 * math.pi / choices)
+    return torch.cat((poses, th.unsqueeze(1)), dim=1)
+
+
+def test_turned_sensor_directions():
+    s = te.RangeSensor(num_beams=4)
+    t = te.sensor.turned(s, math.pi / 2)
+    assert te.sensor.turned(s, 0.0) is s
+    torch.testing.assert_close(t.beam_directions()[0], torch.tensor([0.0, 1.0],
+                               dtype=torch.float64), atol=1e-16, rtol=0)  # fmt: skip
+    assert t != s and hash(t) != hash(s)
+
+
+@pytest.mark.parametrize("fov", [2 * math.pi, math.pi / 2])
+@pytest.mark.parametrize("choices", [None, 4])
+def test_cast_rays_with_headings_match_the_reference(fov, choices):
+    h, w, res, origin = 34, 40, 0.05, (0.2, -0.1)
+    occ = random_map(h, w, 0.1, 3)
+    poses = _headed(random_poses(9, h, w, res, 4, origin), 5, choices)
+    sensor = te.RangeSensor(num_beams=48, fov=fov)
+    got = te.cast_rays(occ, poses, sensor, res, origin)
+    ref = np.array([ref_cast(occ.numpy(), p.tolist(), sensor, res, origin) for p in poses])
+    np.testing.assert_allclose(got.numpy(), ref, atol=1e-9, rtol=0)
+    for i in range(0, 9, 4):  # batched equals each pose alone
+        assert torch.equal(got[i], te.cast_rays(occ, poses[i : i + 1], sensor, res, origin)[0])
+    caster = te.RayCaster(occ, sensor, res, origin)
+    assert torch.equal(caster.cast(poses), got)
+    batch = torch.stack((poses, poses.flip(0)))  # *B x N x 3 against one map
+    assert torch.equal(te.cast_rays(occ, batch, sensor, res, origin)[1], got.flip(0))
+
+
+def test_heading_zero_is_the_pose_without_heading():
+    h, w, res = 30, 30, 0.05
+    occ = random_map(h, w, 0.1, 6)
+    xy = random_poses(5, h, w, res, 7)
+    xyt = torch.cat((xy, torch.zeros(5, 1, dtype=torch.float64)), dim=1)
+    sensor = te.RangeSensor()
+    assert torch.equal(te.cast_rays(occ, xyt, sensor, res), te.cast_rays(occ, xy, sensor, res))
+    grid = te.OccupancyGrid(_belief(h, w, 1), res)
+    assert torch.equal(te.predict_information(grid, xyt, sensor),
+                       te.predict_information(grid, xy, sensor))  # fmt: skip
+
+
+@pytest.mark.parametrize("fov", [2 * math.pi, 1.5 * math.pi])
+def test_integrate_scan_with_a_heading_matches_the_reference(fov):
+    h, w, res, origin = 30, 34, 0.05, (0.2, 0.1)
+    occ = random_map(h, w, 0.1, 8)
+    sensor = te.RangeSensor(num_beams=60, max_range=0.8, fov=fov)
+    poses = _headed(random_poses(3, h, w, res, 9, origin), 10)
+    ranges = te.cast_rays(occ, poses, sensor, res, origin)
+    lo = torch.randn(3, h, w, generator=torch.Generator().manual_seed(3), dtype=torch.float64)
+    new = te.OccupancyGrid(lo, res, origin).integrate_scan(poses, ranges, sensor)
+    for i in range(3):
+        ref = ref_integrate(lo[i].numpy(), poses[i].tolist(), ranges[i].tolist(), sensor, res,
+                            origin)  # fmt: skip
+        np.testing.assert_allclose(new.logodds[i].numpy(), ref, atol=1e-12)
+
+
+@pytest.mark.parametrize("fov", [2 * math.pi, math.pi / 2])
+def test_mi_with_headings_matches_the_references(fov):
+    sensor = te.RangeSensor(num_beams=60, max_range=0.6, fov=fov)
+    grid, poses = _check_mi(sensor, 9, 6, headings=3)  # repeated headings: a stencil each
+    lo = grid.logodds
+    batched = te.OccupancyGrid(torch.stack((lo, lo.flip(0))), grid.resolution)
+    both = torch.stack((poses, poses.flip(0)))
+    got = te.predict_information(batched, both, sensor)
+    assert torch.equal(got[0], te.predict_information(grid, poses, sensor))

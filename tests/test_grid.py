@@ -167,7 +167,7 @@ class TestIntegrateScan:
     @pytest.mark.parametrize(
         ("pose", "ranges", "err"),
         [
-            (torch.zeros(3), torch.zeros(360), te.InvalidShapeError),
+            (torch.zeros(4), torch.zeros(360), te.InvalidShapeError),
             (torch.zeros(2, 2), torch.zeros(2, 360), te.InvalidShapeError),
             (torch.tensor([0.1, 0.1]), torch.zeros(180), te.InvalidShapeError),
             (torch.tensor([0.1, 0.1]), torch.full((360,), 1.5), te.InvalidValueError),

@@ -255,7 +255,7 @@ class TestRayCaster:
         with pytest.raises(te.InvalidValueError, match="poses"):
             caster.cast(torch.tensor([[float("nan"), 0.1]]))
         with pytest.raises(te.InvalidShapeError, match="poses"):
-            caster.cast(torch.zeros(3, 3))
+            caster.cast(torch.zeros(3, 4))
         with pytest.raises(te.InvalidDtypeError, match="poses"):
             caster.cast(torch.zeros(3, 2, dtype=torch.long))
         batched = te.RayCaster(occ.expand(3, 10, 12), sensor, 0.05)

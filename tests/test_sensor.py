@@ -226,7 +226,7 @@ class TestCastRays:
         [
             (torch.zeros(10, 10), torch.zeros(1, 2), te.InvalidDtypeError),
             (torch.zeros(10, dtype=torch.bool), torch.zeros(1, 2), te.InvalidShapeError),
-            (torch.zeros(10, 10, dtype=torch.bool), torch.zeros(1, 3), te.InvalidShapeError),
+            (torch.zeros(10, 10, dtype=torch.bool), torch.zeros(1, 4), te.InvalidShapeError),
             (torch.zeros(10, 10, dtype=torch.bool), torch.zeros(2), te.InvalidShapeError),
             (
                 torch.zeros(10, 10, dtype=torch.bool),
@@ -254,7 +254,10 @@ class TestCastRays:
         assert isinstance(info.value, te.TorchExploreError)
 
     def test_messages_name_the_argument(self):
-        with pytest.raises(te.InvalidShapeError, match=r"poses must be \*B x N x 2, got 3 x 7"):
+        with pytest.raises(
+            te.InvalidShapeError,
+            match=r"poses must be \*B x N x 2 \(x, y\) or \*B x N x 3 \(x, y, theta\), got 3 x 7",
+        ):
             te.cast_rays(
                 torch.zeros(4, 4, dtype=torch.bool), torch.zeros(3, 7), te.RangeSensor(), 0.05
             )

@@ -23,6 +23,7 @@ __all__ = [
     "check_positive",
     "check_origin",
     "check_batch_shape",
+    "check_poses",
 ]
 
 
@@ -116,3 +117,16 @@ def check_batch_shape(
             f"{name} must be {expected} with batch shape {shape_str(batch) or 'scalar'}, "
             f"got {shape_str(value.shape)}"
         )
+
+
+def check_poses(name: str, value: object, lead: str = "*B x N") -> torch.Tensor:
+    """Check a floating tensor of poses `... x 2` ``(x, y)`` or `... x 3` ``(x, y, theta)``."""
+    fixed = sum(1 for part in lead.split(" x ") if not part.startswith("*"))
+    check_tensor(name, value, trailing=(None,), min_ndim=1 + fixed,
+                 expected=f"{lead} x 2 or {lead} x 3", kind="float")  # fmt: skip
+    if value.shape[-1] not in (2, 3):
+        raise InvalidShapeError(
+            f"{name} must be {lead} x 2 (x, y) or {lead} x 3 (x, y, theta), got "
+            f"{shape_str(value.shape)}"
+        )
+    return value

@@ -21,6 +21,7 @@ from torch_explore._checks import (
     check_batch_shape,
     check_finite,
     check_origin,
+    check_poses,
     check_positive,
     check_tensor,
 )
@@ -30,6 +31,7 @@ from torch_explore.sensor import (
     RANGE_SNAP_CELLS,
     BeamTraversal,
     RangeSensor,
+    by_heading,
     centred_offset,
     check_poses_in_map,
     endpoint_offsets,
@@ -448,7 +450,8 @@ class OccupancyGrid:
         beyond) the range; the library's own ranges are unchanged by it.
 
         Args:
-            poses: `*B x N x 2` sensor positions in metres (inside the grid).
+            poses: `*B x N x 2` sensor positions in metres (inside the grid), or `*B x N x 3`
+                poses ``(x, y, theta)`` (the beams turn with the heading).
             ranges: `*B x N x R` measured ranges in metres, in ``[0, max_range]``.
             sensor: the sensor that produced ``ranges``.
 
@@ -456,6 +459,8 @@ class OccupancyGrid:
             `*B x N x H x W` uint8 codes: 0 unobserved, :data:`CELL_FREE`,
             :data:`CELL_OCCUPIED`. Each of the ``N`` scans is separate (they are not merged).
         """
+        if poses.shape[-1] == 3:
+            return by_heading(poses, sensor, lambda p, s, r: self.observe(p, r, s), ranges)
         offset = centred_offset(poses, self.resolution, self.origin)
         tr = traverse_beams(poses, sensor, self.resolution, self.origin, shared_offset=offset)
         k = tr.num_crossings
@@ -497,8 +502,10 @@ class OccupancyGrid:
         cells are clamped to ``[logit(clamp_min), logit(clamp_max)]``.
 
         Args:
-            poses: `*B x 2` sensor positions in metres, inside the grid.
-            ranges: `*B x R` ranges in metres in ``[0, max_range]`` (``R = sensor.num_beams``).
+            poses: `*B x 2` sensor positions in metres, inside the grid, or `*B x 3` poses
+                ``(x, y, theta)``: the beams turn with the heading ``theta`` (radians).
+            ranges: `*B x R` ranges in metres in ``[0, max_range]`` (``R = sensor.num_beams``),
+                beam ``j`` at its angle from the heading (:meth:`RangeSensor.beam_angles`).
             sensor: the :class:`RangeSensor` that took the scan.
 
         Returns:
@@ -509,8 +516,8 @@ class OccupancyGrid:
             InvalidValueError: NaN/inf poses, or ranges outside ``[0, max_range]``.
             OutOfMapError: a pose lies outside the grid.
         """
-        check_tensor("poses", poses, trailing=(2,), expected="*B x 2", kind="float")
-        check_batch_shape("poses", poses, self.batch_shape, 1, "*B x 2")
+        check_poses("poses", poses, lead="*B")
+        check_batch_shape("poses", poses, self.batch_shape, 1, "*B x 2 (or 3)")
         check_tensor(
             "ranges",
             ranges,

@@ -42,13 +42,14 @@ from typing import Literal
 import torch
 
 from torch_explore._caching import normal_mode, tensor_cache
-from torch_explore._checks import check_batch_shape, check_finite, check_tensor
+from torch_explore._checks import check_batch_shape, check_finite, check_poses
 from torch_explore._geometry import cells_and_centred
 from torch_explore.exceptions import InvalidDtypeError, InvalidValueError
 from torch_explore.grid import CELL_FREE, CELL_OCCUPIED, OccupancyGrid, binary_entropy, scan_codes
 from torch_explore.sensor import (
     BeamTraversal,
     RangeSensor,
+    by_heading,
     check_poses_in_map,
     ranges_from_blocked,
     traverse_beams,
@@ -345,7 +346,9 @@ def predict_information(
     Args:
         grid: the current belief, `*B x H x W` log-odds.
         poses: `*B x N x 2` floating tensor of sensing positions ``(x, y)`` in metres inside the
-            grid, with the grid's batch shape.
+            grid, with the grid's batch shape, or `*B x N x 3` poses ``(x, y, theta)``: the
+            beams turn with the heading ``theta`` (radians; ``(x, y)`` is heading 0). Poses
+            of each distinct heading share one stencil per heading at cell centres.
         sensor: the :class:`RangeSensor` (beams, range, inverse sensor model, threshold).
         model: ``"deterministic"`` (Algorithm 2) or ``"expected"`` (independent beams).
 
@@ -369,8 +372,8 @@ def predict_information(
         raise InvalidDtypeError(f"grid must be an OccupancyGrid, got {type(grid).__name__}")
     if model not in MODELS:
         raise InvalidValueError(f"model must be one of {', '.join(MODELS)}, got {model!r}")
-    check_tensor("poses", poses, trailing=(None, 2), expected="*B x N x 2", kind="float")
-    check_batch_shape("poses", poses, grid.batch_shape, 2, "*B x N x 2")
+    check_poses("poses", poses)
+    check_batch_shape("poses", poses, grid.batch_shape, 2, "*B x N x 2 (or 3)")
     check_finite("poses", poses)
     check_poses_in_map("poses", poses, grid.shape, grid.resolution, grid.origin)
     return _predict(grid, poses.to(grid.logodds.dtype), sensor, model)
@@ -387,7 +390,10 @@ def _predict(
 
     With ``rows`` (`n` int64), the poses `n x N x 2` are those of the grid's batch rows
     ``rows`` (of a `B x H x W` grid): the same result as on ``grid.logodds[rows]``, without
-    copying those beliefs."""
+    copying those beliefs. Poses `... x 3` go through
+    :func:`~torch_explore.sensor.by_heading`."""
+    if poses.shape[-1] == 3:
+        return by_heading(poses, sensor, lambda p, s: _predict(grid, p, s, model, rows))
     h, w = grid.shape
     res, origin = grid.resolution, grid.origin
     k = sensor.max_crossings(res)

@@ -30,10 +30,16 @@ from dataclasses import dataclass
 import torch
 
 from torch_explore._caching import tensor_cache
-from torch_explore._checks import check_finite, check_origin, check_positive, check_tensor
+from torch_explore._checks import (
+    check_finite,
+    check_origin,
+    check_poses,
+    check_positive,
+    check_tensor,
+)
 from torch_explore._geometry import grid_coordinates
 from torch_explore.exceptions import ConfigurationError, InvalidShapeError
-from torch_explore.sensor import RangeSensor, centred_offset, check_poses_in_map
+from torch_explore.sensor import RangeSensor, by_heading, centred_offset, check_poses_in_map
 
 __all__ = ["RayCaster", "clearance_tables", "CLEARANCE_SHAPES"]
 
@@ -206,7 +212,8 @@ class RayCaster:
 
         Args:
             poses: `*B x N x 2` floating tensor of positions ``(x, y)`` in metres inside the
-                map; ``*B`` broadcasts against the maps' ``*Bm``.
+                map, or `*B x N x 3` poses ``(x, y, theta)`` (the beams turn with the heading);
+                ``*B`` broadcasts against the maps' ``*Bm``.
 
         Returns:
             `*B x N x R` ranges in metres, dtype of ``poses``, in ``[0, max_range]``.
@@ -218,7 +225,7 @@ class RayCaster:
             InvalidValueError: NaN or inf poses.
             OutOfMapError: a pose lies outside the map.
         """
-        check_tensor("poses", poses, trailing=(None, 2), expected="*B x N x 2", kind="float")
+        check_poses("poses", poses)
         check_finite("poses", poses)
         try:
             batch = torch.broadcast_shapes(self.batch_shape, poses.shape[:-2])
@@ -232,38 +239,47 @@ class RayCaster:
         bf = math.prod(batch)
         maps = torch.arange(self._maps, device=self.device)
         maps = maps.reshape(self.batch_shape).expand(batch).reshape(bf)
-        p = poses.to(self.device).expand(*batch, n, 2).reshape(bf, n, 2)
-        return self.cast_unchecked(p, maps).reshape(*batch, n, self.sensor.num_beams)
+        d = poses.shape[-1]
+        p = poses.to(self.device).expand(*batch, n, d).reshape(bf, n, d)
+        out = by_heading(p, self.sensor, lambda q, s: self.cast_unchecked(q, maps, s))
+        return out.reshape(*batch, n, self.sensor.num_beams)
 
-    def cast_unchecked(self, poses: torch.Tensor, maps: torch.Tensor) -> torch.Tensor:
+    def cast_unchecked(
+        self, poses: torch.Tensor, maps: torch.Tensor, sensor: RangeSensor | None = None
+    ) -> torch.Tensor:
         """:meth:`cast` without checks, for `Bf x N x 2` poses against maps ``maps`` (`Bf`).
 
         Args:
             poses: `Bf x N x 2` positions inside the map, on the caster's device.
             maps: `Bf` int64 index of the map (in the flattened ``*Bm``) each row casts against.
+            sensor: the caster's sensor turned to a heading (:func:`~torch_explore.sensor.
+                turned`); default the caster's own.
 
         Returns:
             `Bf x N x R` ranges.
         """
+        sensor = self.sensor if sensor is None else sensor
         bf, n = poses.shape[:2]
-        r = self.sensor.num_beams
+        r = sensor.num_beams
         if bf * n == 0:
             return poses.new_zeros(bf, n, r)
         flat = poses.reshape(-1, 2)
         owner = maps.repeat_interleave(n)
         step = max(1, CAST_CHUNK_RAYS // r)
         out = [
-            self._cast_poses(flat[i : i + step], owner[i : i + step])
+            self._cast_poses(flat[i : i + step], owner[i : i + step], sensor)
             for i in range(0, flat.shape[0], step)
         ]
         return torch.cat(out).reshape(bf, n, r)
 
-    def _cast_poses(self, poses: torch.Tensor, maps: torch.Tensor) -> torch.Tensor:
+    def _cast_poses(
+        self, poses: torch.Tensor, maps: torch.Tensor, sensor: RangeSensor
+    ) -> torch.Tensor:
         """`P x R` ranges for `P x 2` poses, each against map ``maps[p]``."""
         dtype, device, itype = poses.dtype, poses.device, self._itype
         res, k, wp, cells = self.resolution, self._pad, self._width, self._cells
-        max_range, nt = self.sensor.max_range, self._tables
-        beams = _beam_constants(self.sensor, res, wp, nt, dtype, device, itype)
+        max_range, nt = sensor.max_range, self._tables
+        beams = _beam_constants(sensor, res, wp, nt, dtype, device, itype)
         gx, gy = grid_coordinates(poses, res, self.origin)  # P
         c0, r0 = torch.floor(gx), torch.floor(gy)
         if centred_offset(poses, res, self.origin) is not None:  # as every caster does
@@ -279,7 +295,7 @@ class RayCaster:
         far = value.index_select(0, beams.need_table.view(-1)).view(*beams.need_table.shape, -1)
         short = (far < beams.need_value.unsqueeze(-1)).any(1)  # S x P
         inside = value[0] > 0  # P, the pose's cell is free
-        s, g = beams.need_table.shape[0], self.sensor.num_beams // beams.need_table.shape[0]
+        s, g = beams.need_table.shape[0], sensor.num_beams // beams.need_table.shape[0]
         ranges = inside.to(dtype).mul_(max_range).unsqueeze(1).expand(-1, s * g).contiguous()
         sector, pose = short.logical_and_(inside).nonzero().unbind(1)  # L rows
         if sector.numel() == 0:

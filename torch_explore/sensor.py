@@ -17,7 +17,9 @@ same. A visited cell is one the beam enters at a distance ``< max_range``.
 
 from __future__ import annotations
 
+import dataclasses
 import math
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import torch
@@ -26,6 +28,7 @@ from torch_explore._caching import tensor_cache
 from torch_explore._checks import (
     check_finite,
     check_origin,
+    check_poses,
     check_positive,
     check_tensor,
     shape_str,
@@ -36,6 +39,8 @@ from torch_explore.exceptions import ConfigurationError, InvalidShapeError, OutO
 
 __all__ = [
     "RangeSensor",
+    "turned",
+    "by_heading",
     "BeamTraversal",
     "traverse_beams",
     "cast_rays",
@@ -212,6 +217,104 @@ def _partial_directions(
     ``math.cos`` / ``math.sin`` of each angle (a table built once per sensor), cast."""
     dirs = [(math.cos(a), math.sin(a)) for a in _partial_angles(n, fov)]
     return torch.tensor(dirs, dtype=torch.float64, device=device).to(dtype)
+
+
+@dataclass(frozen=True)
+class _TurnedSensor(RangeSensor):
+    """A :class:`RangeSensor` turned by ``heading`` radians: the sensor of a pose
+    ``(x, y, theta)`` cast as ``(x, y)`` (internal; see :func:`turned`)."""
+
+    heading: float = 0.0
+
+    def beam_angles(
+        self, dtype: torch.dtype = torch.float64, device: torch.device | str | None = None
+    ) -> torch.Tensor:
+        angles = [a + self.heading for a in _relative_angles(self)]
+        return torch.tensor(angles, dtype=torch.float64, device=device).to(dtype)
+
+    def beam_directions(
+        self, dtype: torch.dtype = torch.float64, device: torch.device | str | None = None
+    ) -> torch.Tensor:
+        dev = torch.device("cpu") if device is None else torch.device(device)
+        return _turned_directions(self.num_beams, float(self.fov), self.heading, dtype, dev)
+
+
+def _relative_angles(sensor: RangeSensor) -> list[float]:
+    """The beam angles relative to the heading, as Python floats (:meth:`beam_angles`)."""
+    n = sensor.num_beams
+    if sensor.full_circle:
+        return [2.0 * math.pi / n * j for j in range(n)]
+    return _partial_angles(n, float(sensor.fov))
+
+
+def turned(sensor: RangeSensor, heading: float) -> RangeSensor:
+    """The sensor at heading ``heading`` (radians): ``sensor`` itself at 0, else the same
+    sensor with every beam turned (directions ``cos / sin`` of the angle plus the heading,
+    correctly rounded, built once per heading)."""
+    heading = float(heading)
+    if heading == 0.0:
+        return sensor
+    base = {f.name: getattr(sensor, f.name) for f in dataclasses.fields(RangeSensor)}
+    return _TurnedSensor(**base, heading=heading)
+
+
+@tensor_cache(maxsize=256)
+def _turned_directions(
+    n: int, fov: float, heading: float, dtype: torch.dtype, device: torch.device
+) -> torch.Tensor:
+    rel = RangeSensor(num_beams=n, fov=fov)
+    dirs = [(math.cos(a + heading), math.sin(a + heading)) for a in _relative_angles(rel)]
+    return torch.tensor(dirs, dtype=torch.float64, device=device).to(dtype)
+
+
+def by_heading(
+    poses: torch.Tensor,
+    sensor: RangeSensor,
+    fn: Callable[..., torch.Tensor],
+    *extras: torch.Tensor,
+) -> torch.Tensor:
+    """``fn(positions, sensor)`` for poses `*B x N x 3` ``(x, y, theta)``, one call per
+    distinct heading (no checks).
+
+    The poses of each heading are gathered to the front of every batch row (rows with fewer
+    are padded with other poses of the row, whose results are dropped), ``fn`` gets them as
+    `*B x m x 2` positions with the sensor :func:`turned` to that heading, and its results
+    `*B x m x ...` go back to their poses' places: `*B x N x ...`. ``extras`` (`*B x N x ...`
+    tensors, such as the ranges of each pose) are gathered alike and passed after the sensor.
+    Poses `*B x N x 2` are passed through with the sensor as it is (heading 0).
+    """
+    if poses.shape[-1] == 2:
+        return fn(poses, sensor, *extras)
+    batch, n = poses.shape[:-2], poses.shape[-2]
+    bf = math.prod(batch)
+    flat = poses.reshape(bf, n, 3)
+    heads = flat[..., 2]
+    values = torch.unique(heads).tolist() if heads.numel() else [0.0]
+    if len(values) == 1:
+        return fn(poses[..., :2], turned(sensor, values[0]), *extras)
+    xs = [e.reshape(bf, n, *e.shape[len(batch) + 1 :]) for e in extras]
+    out = None
+    for v in values:
+        sel = heads == v
+        m = int(sel.sum(dim=1).max())
+        order = torch.argsort((~sel).to(torch.int8), dim=1, stable=True)[:, :m]  # bf x m
+
+        sub = _pick(flat[..., :2], order).reshape(*batch, m, 2)
+        more = (_pick(x, order).reshape(*batch, m, *x.shape[2:]) for x in xs)
+        res = fn(sub, turned(sensor, v), *more)
+        res = res.reshape(bf, m, *res.shape[len(batch) + 1 :])
+        if out is None:
+            out = res.new_zeros((bf, n, *res.shape[2:]))
+        rows, slots = torch.gather(sel, 1, order).nonzero(as_tuple=True)
+        out[rows, order[rows, slots]] = res[rows, slots]
+    return out.reshape(*batch, n, *out.shape[2:])
+
+
+def _pick(t: torch.Tensor, order: torch.Tensor) -> torch.Tensor:
+    """`Bf x m x ...` rows ``order`` (`Bf x m`) of `Bf x N x ...` ``t`` along dimension 1."""
+    bf, m = order.shape
+    idx = order.reshape(bf, m, *([1] * (t.ndim - 2))).expand(bf, m, *t.shape[2:])
+    return torch.gather(t, 1, idx)
 
 
 @tensor_cache(maxsize=64)
@@ -590,7 +693,7 @@ def check_poses_in_map(
     inside = (gx >= 0) & (gx < w) & (gy >= 0) & (gy < h)
     x1, y1 = origin[0] + w * resolution, origin[1] + h * resolution
     if not bool(inside.all()):
-        first = poses.reshape(-1, 2)[~inside.reshape(-1)][0].tolist()
+        first = poses[..., :2].reshape(-1, 2)[~inside.reshape(-1)][0].tolist()
         raise OutOfMapError(
             f"{name} must lie inside the map x in [{origin[0]:g}, {x1:g}), y in "
             f"[{origin[1]:g}, {y1:g}) metres; got {int((~inside).sum())} outside, first "
@@ -662,7 +765,9 @@ def cast_rays(
         occupied: `*B x H x W` bool tensor, True where a cell blocks beams. Its batch shape
             broadcasts against that of ``poses`` (one map can serve many pose sets).
         poses: `*B x N x 2` floating tensor of sensor positions ``(x, y)`` in metres, anywhere
-            inside the map (continuous, not only cell centres).
+            inside the map (continuous, not only cell centres), or `*B x N x 3` poses
+            ``(x, y, theta)``: the beams turn with the heading ``theta`` (radians; ``(x, y)``
+            means heading 0).
         sensor: the :class:`RangeSensor` (``num_beams`` R, ``max_range``).
         resolution: cell size in metres (> 0).
         origin: world ``(x, y)`` of the outer corner of cell ``(0, 0)``.
@@ -683,7 +788,7 @@ def cast_rays(
         0.5
     """
     check_tensor("occupied", occupied, trailing=(None, None), expected="*B x H x W", kind="bool")
-    check_tensor("poses", poses, trailing=(None, 2), expected="*B x N x 2", kind="float")
+    check_poses("poses", poses)
     check_finite("poses", poses)
     res = check_positive("resolution", resolution)
     org = check_origin("origin", origin)
@@ -696,7 +801,9 @@ def cast_rays(
             f"({shape_str(poses.shape[:-2])}) must broadcast"
         ) from None
     check_poses_in_map("poses", poses, (h, w), res, org)
-    return cast_rays_unchecked(occupied, poses, sensor, res, org, batch)
+    if poses.shape[-1] == 2:
+        return cast_rays_unchecked(occupied, poses, sensor, res, org, batch)
+    return by_heading(poses, sensor, lambda p, s: cast_rays_unchecked(occupied, p, s, res, org))
 
 
 def cast_rays_unchecked(
