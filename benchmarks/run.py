@@ -11,6 +11,7 @@ sys.path.insert(0, str(HERE))
 import bench_envs  # noqa: E402
 import bench_experiment  # noqa: E402
 import bench_explorer  # noqa: E402
+import bench_heading  # noqa: E402
 import bench_information  # noqa: E402
 import bench_models  # noqa: E402
 import bench_raycast  # noqa: E402
@@ -19,8 +20,9 @@ import bench_scaling  # noqa: E402
 import bench_strategies  # noqa: E402
 from common import machine  # noqa: E402
 
-MODULES = [bench_raycast, bench_information, bench_scaling, bench_scale, bench_models,
-           bench_explorer, bench_strategies, bench_envs, bench_experiment]  # fmt: skip
+MODULES = [bench_raycast, bench_information, bench_scaling, bench_scale, bench_heading,
+           bench_models, bench_explorer, bench_strategies, bench_envs,
+           bench_experiment]  # fmt: skip
 
 
 def main() -> None:

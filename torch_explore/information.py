@@ -53,6 +53,7 @@ from torch_explore.sensor import (
     check_poses_in_map,
     ranges_from_blocked,
     traverse_beams,
+    turned,
 )
 
 __all__ = [
@@ -104,16 +105,21 @@ class _Stencil:
             centred on the pose's cell, slot 0 the pose's own cell; beams shorter than ``S``
             are padded with ``Ww * Ww``, a slot past the window that the callers keep empty.
         half: the window's half width ``(Ww - 1) / 2`` in cells.
+        cells: for stacked stencils (:func:`_stencils`), `Hh x L` the window cells (indices
+            into the ``Ww x Ww`` window, padded with ``Ww * Ww``) each heading's beams enter;
+            ``local`` then indexes that list (``L`` is its empty slot), so a pose reads only
+            the cells its field of view reaches.
     """
 
     local: torch.Tensor
     half: int
+    cells: torch.Tensor | None = None
 
     @functools.cached_property
     @normal_mode
     def beams(self) -> torch.Tensor:
         """`R x (S-1)`: ``local`` without slot 0 (the pose's own cell), contiguous."""
-        return self.local[:, 1:].contiguous()
+        return self.local[..., 1:].contiguous()
 
     @property
     def width(self) -> int:
@@ -146,32 +152,96 @@ def _stencil(
     return _Stencil(torch.cat((own, local), dim=1), half)
 
 
+@tensor_cache(maxsize=32)
+def _stencils(
+    sensor: RangeSensor,
+    resolution: float,
+    dtype: torch.dtype,
+    device: torch.device,
+    headings: tuple[float, ...],
+) -> _Stencil:
+    """The stencils of the sensor turned to each of ``headings``, stacked: ``local`` is
+    `Hh x R x S` in one window (the widest one's), short beams padded with its empty slot."""
+    sts = [_stencil(turned(sensor, h), resolution, dtype, device) for h in headings]
+    half = max(st.half for st in sts)
+    ww = 2 * half + 1
+    s = max(st.local.shape[1] for st in sts)
+    lists, locals_ = [], []
+    for st in sts:
+        w0 = st.width
+        pad = st.local == w0 * w0
+        row, col = st.local // w0 - st.half, st.local % w0 - st.half
+        local = torch.where(pad, ww * ww, (row + half) * ww + (col + half))  # in the window
+        cells, inverse = torch.unique(local, return_inverse=True)  # sorted: the pad is last
+        if int(cells[-1]) == ww * ww:
+            cells = cells[:-1]  # the pad slot maps to len(cells), the list's empty slot
+        lists.append(cells)
+        locals_.append(torch.nn.functional.pad(inverse, (0, s - local.shape[1]),
+                                               value=len(cells)))  # fmt: skip
+    n_cells = max(len(c) for c in lists)
+    table = torch.stack([torch.nn.functional.pad(c, (0, n_cells - len(c)), value=ww * ww)
+                         for c in lists])  # fmt: skip
+    # each heading's empty slot must be the same index: the end of the padded list
+    local = torch.stack([torch.where(loc == len(c), n_cells, loc)
+                         for loc, c in zip(locals_, lists, strict=True)])  # fmt: skip
+    return _Stencil(local, half, table)
+
+
 def _repeats(drow: torch.Tensor, dcol: torch.Tensor) -> torch.Tensor:
     """`... x S` bool: the entry repeats the previous one (both crossings of a corner)."""
     same = (drow[..., 1:] == drow[..., :-1]) & (dcol[..., 1:] == dcol[..., :-1])
     return torch.cat((torch.zeros_like(same[..., :1]), same), dim=-1)
 
 
-def _window_gather(maps: _Crops, start: torch.Tensor, half: int, names: tuple[str, ...]):
+def _window_gather(
+    maps: _Crops,
+    start: torch.Tensor,
+    half: int,
+    names: tuple[str, ...],
+    cells: torch.Tensor | None = None,
+):
     """`(Bf n) x (Ww^2 + 1)` windows of crop maps around each pose's cell.
 
     The last slot reads the crops' extra zero slot, so entries that point past the window read
-    0 (not blocked, no probability, no gain).
+    0 (not blocked, no probability, no gain). With ``cells`` (`Bf x n x L` window indices,
+    ``Ww^2`` for padding) only those cells are read: `(Bf n) x (L + 1)`.
     """
     bf, n = start.shape
-    idx = start.unsqueeze(-1) + _window_offsets(half, maps.width, start.device)
+    offsets = _window_offsets(half, maps.width, start.device)
+    if cells is None:
+        idx = start.unsqueeze(-1) + offsets
+    else:
+        pad = torch.full((*cells.shape[:-1], 1), offsets.shape[0] - 1, dtype=cells.dtype,
+                         device=cells.device)  # fmt: skip
+        cells = torch.cat((cells, pad), dim=-1)
+        idx = torch.where(cells == offsets.shape[0] - 1, maps.zero_slot,
+                          start.unsqueeze(-1) + offsets[cells])  # fmt: skip
     idx[..., -1] = maps.zero_slot
     flat = idx.reshape(bf, -1)
     return [torch.gather(getattr(maps, name), 1, flat).reshape(bf * n, -1) for name in names]
 
 
-def _stencil_chunk(maps: _Crops, start: torch.Tensor, st: _Stencil, model: str) -> torch.Tensor:
-    """MI of `Bf x n` cell-centred poses (flat ``start`` indices into the crops)."""
+def _stencil_chunk(
+    maps: _Crops,
+    start: torch.Tensor,
+    st: _Stencil,
+    model: str,
+    which: torch.Tensor | None = None,
+) -> torch.Tensor:
+    """MI of `Bf x n` cell-centred poses (flat ``start`` indices into the crops); with
+    ``which`` (`Bf x n` int64), pose ``(b, i)`` uses stencil ``which[b, i]`` of a stacked
+    `Hh x R x S` ``st`` (:func:`_stencils`)."""
     bf, n = start.shape
-    local = st.local.reshape(1, -1).expand(bf * n, -1)  # (Bf n) x (R S)
-    shape = (bf * n, *st.local.shape)
+    cells = None
+    if which is None:
+        local = st.local.reshape(1, -1).expand(bf * n, -1)  # (Bf n) x (R S)
+        shape = (bf * n, *st.local.shape)
+    else:
+        local = st.local[which.reshape(-1)].reshape(bf * n, -1)
+        shape = (bf * n, *st.local.shape[1:])
+        cells = st.cells[which]  # Bf x n x L: only what each pose's beams reach
     if model == "deterministic":
-        blocked_w, g_seen = _window_gather(maps, start, st.half, ("blocked", "gain_seen"))
+        blocked_w, g_seen = _window_gather(maps, start, st.half, ("blocked", "gain_seen"), cells)
         eb = torch.gather(blocked_w, 1, local).reshape(shape)  # uint8, along each beam
         # blocked cells before each entry (uint8 scans are several times faster than int32
         # ones here; S < 255 keeps the count exact): the beam reaches the entry when 0
@@ -182,9 +252,14 @@ def _stencil_chunk(maps: _Crops, start: torch.Tensor, st: _Stencil, model: str) 
         reached = torch.zeros_like(blocked_w)
         reached.scatter_reduce_(1, local, reach.reshape(bf * n, -1), "amax")
         return (reached * g_seen).sum(dim=-1).reshape(bf, n)
-    prob_w, g_free, g_occ = _window_gather(maps, start, st.half, ("prob", "gain_free", "gain_occ"))
-    beams = st.beams.reshape(1, -1).expand(bf * n, -1)  # the pose's own cell is no beam's
-    shape = (bf * n, *st.beams.shape)
+    prob_w, g_free, g_occ = _window_gather(maps, start, st.half,
+                                           ("prob", "gain_free", "gain_occ"), cells)  # fmt: skip
+    if which is None:  # the pose's own cell is no beam's
+        beams = st.beams.reshape(1, -1).expand(bf * n, -1)
+        shape = (bf * n, *st.beams.shape)
+    else:
+        beams = st.beams[which.reshape(-1)].reshape(bf * n, -1)
+        shape = (bf * n, *st.beams.shape[1:])
     o, gf, go = (torch.gather(m, 1, beams).reshape(shape) for m in (prob_w, g_free, g_occ))
     return _expected_beams(o, gf, go).sum(dim=-1).reshape(bf, n)
 
@@ -390,12 +465,16 @@ def _predict(
 
     With ``rows`` (`n` int64), the poses `n x N x 2` are those of the grid's batch rows
     ``rows`` (of a `B x H x W` grid): the same result as on ``grid.logodds[rows]``, without
-    copying those beliefs. Poses `... x 3` go through
+    copying those beliefs. Poses `... x 3` at cell centres use one stencil per distinct
+    heading, stacked (:func:`_stencils`), in one pass; elsewhere they go through
     :func:`~torch_explore.sensor.by_heading`."""
-    if poses.shape[-1] == 3:
-        return by_heading(poses, sensor, lambda p, s: _predict(grid, p, s, model, rows))
     h, w = grid.shape
     res, origin = grid.resolution, grid.origin
+    heading = None
+    if poses.shape[-1] == 3:
+        if not cells_and_centred(poses[..., :2], res, origin)[1]:
+            return by_heading(poses, sensor, lambda p, s: _predict(grid, p, s, model, rows))
+        heading, poses = poses[..., 2], poses[..., :2]
     k = sensor.max_crossings(res)
     batch = grid.batch_shape if rows is None else torch.Size((rows.numel(),))
     n = poses.shape[-2]
@@ -409,10 +488,19 @@ def _predict(
     maps, start = _crops(lo, crows, ccols, k, sensor, model, seen_only=centred, select=rows)
     out = []
     if centred:
-        st = _stencil(sensor, res, lo.dtype, lo.device)
-        chunk = max(1, MI_CHUNK_ELEMENTS // max(1, bf * (st.local.numel() + 3 * st.width**2)))
+        which = None
+        values = [0.0] if heading is None else torch.unique(heading).tolist()
+        if len(values) == 1:
+            st = _stencil(turned(sensor, values[0]), res, lo.dtype, lo.device)
+        else:
+            st = _stencils(sensor, res, lo.dtype, lo.device, tuple(values))
+            table = torch.tensor(values, dtype=heading.dtype, device=heading.device)
+            which = torch.searchsorted(table, heading.reshape(bf, n).contiguous())
+        per_pose = st.local[0].numel() if which is not None else st.local.numel()
+        chunk = max(1, MI_CHUNK_ELEMENTS // max(1, bf * (per_pose + 3 * st.width**2)))
         for i in range(0, n, chunk):
-            out.append(_stencil_chunk(maps, start[:, i : i + chunk], st, model))
+            pick = None if which is None else which[:, i : i + chunk]
+            out.append(_stencil_chunk(maps, start[:, i : i + chunk], st, model, pick))
     else:
         chunk = max(1, MI_CHUNK_ELEMENTS // max(1, bf * sensor.num_beams * 2 * k))
         for i in range(0, n, chunk):
