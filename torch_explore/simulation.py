@@ -61,7 +61,7 @@ class TrialResult:
         entropy_threshold: the trial's entropy threshold, bits.
         belief: the final belief, `H x W` log-odds: a view of the batch's one `B x H x W`
             belief tensor (no copy, so 64 trials on a 100 m map hold 1 GiB, not 2); ``clone()``
-            it to keep one belief without the others.
+            it to keep (or pickle) one belief without the others' storage.
         map_name: the ground truth's name.
         initial_coverage: coverage after the first scan (see ``StepRecord.coverage``).
         observable_cells: the number of cells the trial can observe (coverage's denominator).
