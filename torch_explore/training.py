@@ -497,10 +497,12 @@ def load_hyperparameters(path: str | Path) -> Hyperparameters:
         svr = doc["svr"]
         # version 1 predates the zero prior mean: every such file has a constant mean
         prior = "constant" if version == 1 else gp["prior_mean"]
+        heading = gp.get("heading_lengthscale")  # optional: fits over poses (x, y, theta)
         hp = MaternHyperparameters(
             nu=float(gp["nu"]), lengthscale=float(gp["lengthscale"]),
             outputscale=float(gp["outputscale"]), noise=float(gp["noise"]),
             mean=float(gp["mean"]), prior_mean=prior,
+            heading_lengthscale=None if heading is None else float(heading),
         )  # fmt: skip
         c, eps = float(svr["C"]), float(svr["epsilon"])
         bki = doc.get("bki", {})  # optional: files without it get the documented defaults

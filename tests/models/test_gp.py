@@ -185,7 +185,9 @@ class TestGP:
     def test_bad_input(self):
         hp = MaternHyperparameters()
         with pytest.raises(te.InvalidShapeError, match="X must be"):
-            GPSurrogate(hp).fit(torch.zeros(3, 3), torch.zeros(3))
+            GPSurrogate(hp).fit(torch.zeros(3, 4), torch.zeros(3))
+        with pytest.raises(te.ConfigurationError, match="heading_lengthscale"):
+            GPSurrogate(hp).fit(torch.zeros(3, 3), torch.zeros(3))  # poses, no heading scale
         with pytest.raises(te.InvalidShapeError, match="y must be"):
             GPSurrogate(hp).fit(torch.zeros(3, 2), torch.zeros(4))
         with pytest.raises(te.InvalidValueError, match="finite"):

@@ -29,7 +29,9 @@ class MaternHyperparameters:
     """Hyperparameters of the Matérn kernel and the GP's likelihood and prior mean.
 
     The kernel is ``outputscale * Matern_nu(|x - x'| / lengthscale)``, the same for the GP and
-    the SVR. The GP adds Gaussian noise of variance ``noise``. Its prior mean is zero by
+    the SVR; over poses ``(x, y, theta)`` it is multiplied by the Matérn kernel of the headings'
+    chordal distance over ``heading_lengthscale`` (:func:`~torch_explore.models.kernels.
+    matern_kernel`). The GP adds Gaussian noise of variance ``noise``. Its prior mean is zero by
     default, as in eq. (4) of the paper, ``y* = k(x*, X) [K + noise I]^-1 y``: far from the
     samples the prediction falls to 0 bits. ``prior_mean="constant"`` with a ``mean`` in bits
     is the other, explicit choice (the prediction then falls to ``mean`` far from the samples,
@@ -43,6 +45,8 @@ class MaternHyperparameters:
         noise: observation noise variance in bits^2 (> 0).
         mean: the constant prior mean in bits; must be 0 unless ``prior_mean="constant"``.
         prior_mean: ``"zero"`` (eq. 4, default) or ``"constant"``.
+        heading_lengthscale: the headings' length scale on the chord (> 0), for surrogates
+            over poses ``(x, y, theta)``; None (default) for positions only.
 
     Raises:
         ConfigurationError: a value out of range, an unknown ``prior_mean``, or a non-zero
@@ -62,12 +66,15 @@ class MaternHyperparameters:
     noise: float = 1.0
     mean: float = 0.0
     prior_mean: str = "zero"
+    heading_lengthscale: float | None = None
 
     def __post_init__(self) -> None:
         if self.nu not in NU_VALUES:
             raise ConfigurationError(f"nu must be one of {NU_VALUES}, got {self.nu!r}")
         for name in ("lengthscale", "outputscale", "noise"):
             check_positive_setting(name, getattr(self, name))
+        if self.heading_lengthscale is not None:
+            check_positive_setting("heading_lengthscale", self.heading_lengthscale)
         if not (isinstance(self.mean, int | float) and math.isfinite(self.mean)):
             raise ConfigurationError(f"mean must be a finite number, got {self.mean!r}")
         if self.prior_mean not in PRIOR_MEANS:
@@ -81,8 +88,9 @@ class MaternHyperparameters:
             )
 
     def to_dict(self) -> dict[str, float | str]:
-        """The fields as a plain dict (for JSON)."""
-        return {k: v if isinstance(v, str) else float(v) for k, v in asdict(self).items()}
+        """The fields as a plain dict (for JSON; ``heading_lengthscale`` only when set)."""
+        return {k: v if isinstance(v, str) else float(v) for k, v in asdict(self).items()
+                if v is not None}  # fmt: skip
 
 
 @runtime_checkable
@@ -101,16 +109,17 @@ class Surrogate(Protocol):
 def check_training_data(
     X: torch.Tensor, y: torch.Tensor, mask: torch.Tensor | None, validate: bool = True
 ) -> torch.Tensor:
-    """Check `*B x n x 2` inputs against `*B x n` targets; return the `*B x n` mask.
+    """Check `*B x n x 2` (or `*B x n x 3` poses) inputs against `*B x n` targets; return the
+    `*B x n` mask.
 
     With ``validate=False`` (callers that built the data themselves, such as the simulation's
     decision step) nothing is checked and only the mask is filled in.
     """
     if not validate:
         return torch.ones(y.shape, dtype=torch.bool, device=y.device) if mask is None else mask
-    if not isinstance(X, torch.Tensor) or X.ndim < 2 or X.shape[-1] != 2:
+    if not isinstance(X, torch.Tensor) or X.ndim < 2 or X.shape[-1] not in (2, 3):
         shape = tuple(X.shape) if isinstance(X, torch.Tensor) else type(X).__name__
-        raise InvalidShapeError(f"X must be *B x n x 2, got {shape}")
+        raise InvalidShapeError(f"X must be *B x n x 2 (or *B x n x 3 poses), got {shape}")
     if not isinstance(y, torch.Tensor) or tuple(y.shape) != tuple(X.shape[:-1]):
         shape = tuple(y.shape) if isinstance(y, torch.Tensor) else type(y).__name__
         raise InvalidShapeError(f"y must be *B x n = {tuple(X.shape[:-1])}, got {shape}")
@@ -140,10 +149,20 @@ def check_queries(fitted: tuple | None, Xs: object) -> None:
     if (
         not isinstance(Xs, torch.Tensor)
         or Xs.ndim != X.ndim
-        or Xs.shape[-1] != 2
+        or Xs.shape[-1] != X.shape[-1]
         or Xs.shape[:-2] != X.shape[:-2]
     ):
         got = tuple(Xs.shape) if isinstance(Xs, torch.Tensor) else type(Xs).__name__
         raise InvalidShapeError(
-            f"Xs must be *B x m x 2 with batch {tuple(X.shape[:-2])}, got {got}"
+            f"Xs must be *B x m x {X.shape[-1]} with batch {tuple(X.shape[:-2])}, got {got}"
+        )
+
+
+def check_heading_inputs(X: torch.Tensor, hp: MaternHyperparameters, who: str) -> None:
+    """Raise :class:`ConfigurationError` for poses ``(x, y, theta)`` without a heading length
+    scale in ``hp``."""
+    if X.shape[-1] == 3 and hp.heading_lengthscale is None:
+        raise ConfigurationError(
+            f"{who} over poses (x, y, theta) needs MaternHyperparameters.heading_lengthscale "
+            "(fit it with the trainer on a limited field of view), got None"
         )

@@ -26,10 +26,11 @@ from torch_explore.exceptions import InvalidValueError
 from torch_explore.models.base import (
     PRIOR_MEANS,
     MaternHyperparameters,
+    check_heading_inputs,
     check_queries,
     check_training_data,
 )
-from torch_explore.models.kernels import matern_kernel
+from torch_explore.models.kernels import heading_features, matern_kernel
 
 __all__ = ["BACKENDS", "GPSurrogate", "MaternExactGP", "make_likelihood", "robust_cholesky"]
 
@@ -55,6 +56,9 @@ class MaternExactGP(gpytorch.models.ExactGP):
             hyperparameters across a batch of data sets (as the trainer does).
         prior_mean: ``"zero"`` (``gpytorch.means.ZeroMean``, eq. 4) or ``"constant"``
             (``gpytorch.means.ConstantMean``, a learnable constant).
+        heading: inputs are poses `*B x n x 3` ``(x, y, theta)``: the kernel is the product of
+            a Matérn kernel on ``(x, y)`` and one on ``(cos theta, sin theta)`` (the chordal
+            distance; :func:`~torch_explore.models.kernels.matern_kernel`), one outputscale.
     """
 
     def __init__(
@@ -65,6 +69,7 @@ class MaternExactGP(gpytorch.models.ExactGP):
         nu: float,
         batch_shape: torch.Size = _NO_BATCH,
         prior_mean: str = "zero",
+        heading: bool = False,
     ) -> None:
         if prior_mean not in PRIOR_MEANS:
             raise InvalidValueError(f"prior_mean must be one of {PRIOR_MEANS}, got {prior_mean!r}")
@@ -74,11 +79,30 @@ class MaternExactGP(gpytorch.models.ExactGP):
             self.mean_module = gpytorch.means.ZeroMean(batch_shape=batch_shape)
         else:
             self.mean_module = gpytorch.means.ConstantMean(batch_shape=batch_shape)
-        self.covar_module = gpytorch.kernels.ScaleKernel(
-            gpytorch.kernels.MaternKernel(nu=nu, batch_shape=batch_shape), batch_shape=batch_shape
-        )
+        self.heading = heading
+        if heading:
+            base = gpytorch.kernels.ProductKernel(
+                gpytorch.kernels.MaternKernel(nu=nu, batch_shape=batch_shape, active_dims=(0, 1)),
+                gpytorch.kernels.MaternKernel(nu=nu, batch_shape=batch_shape, active_dims=(2, 3)),
+            )
+        else:
+            base = gpytorch.kernels.MaternKernel(nu=nu, batch_shape=batch_shape)
+        self.covar_module = gpytorch.kernels.ScaleKernel(base, batch_shape=batch_shape)
+
+    @property
+    def position_kernel(self) -> gpytorch.kernels.MaternKernel:
+        """The Matérn kernel of the positions."""
+        base = self.covar_module.base_kernel
+        return base.kernels[0] if self.heading else base
+
+    @property
+    def heading_kernel(self) -> gpytorch.kernels.MaternKernel:
+        """The Matérn kernel of the headings on the unit circle (heading models only)."""
+        return self.covar_module.base_kernel.kernels[1]
 
     def forward(self, x: torch.Tensor) -> gpytorch.distributions.MultivariateNormal:
+        if self.heading:
+            x = heading_features(x)
         return gpytorch.distributions.MultivariateNormal(self.mean_module(x), self.covar_module(x))
 
     def set_hyperparameters(self, hp: MaternHyperparameters) -> None:
@@ -88,7 +112,12 @@ class MaternExactGP(gpytorch.models.ExactGP):
                 f"hyperparameters with prior_mean={hp.prior_mean!r} do not fit a model built "
                 f"with prior_mean={self.prior_mean!r}"
             )
-        self.covar_module.base_kernel.lengthscale = hp.lengthscale
+        self.position_kernel.lengthscale = hp.lengthscale
+        if self.heading:
+            if hp.heading_lengthscale is None:
+                raise InvalidValueError("a heading model needs hyperparameters with a "
+                                        "heading_lengthscale")  # fmt: skip
+            self.heading_kernel.lengthscale = hp.heading_lengthscale
         self.covar_module.outputscale = hp.outputscale
         if self.prior_mean == "constant":
             self.mean_module.constant = hp.mean
@@ -98,13 +127,16 @@ class MaternExactGP(gpytorch.models.ExactGP):
         """The current hyperparameters (batch-averaged if batched)."""
         with torch.no_grad():
             constant = self.prior_mean == "constant"
+            heading = (float(self.heading_kernel.lengthscale.mean()) if self.heading
+                       else None)  # fmt: skip
             return MaternHyperparameters(
-                nu=float(self.covar_module.base_kernel.nu),
-                lengthscale=float(self.covar_module.base_kernel.lengthscale.mean()),
+                nu=float(self.position_kernel.nu),
+                lengthscale=float(self.position_kernel.lengthscale.mean()),
                 outputscale=float(self.covar_module.outputscale.mean()),
                 noise=float(self.likelihood.noise.mean()),
                 mean=float(self.mean_module.constant.mean()) if constant else 0.0,
                 prior_mean=self.prior_mean,
+                heading_lengthscale=heading,
             )
 
 
@@ -191,7 +223,8 @@ class GPSurrogate:
         hp = self.hyperparameters
         n = X.shape[-2]
         m = mask.to(X.dtype)
-        K = matern_kernel(X, X, hp.nu, hp.lengthscale, hp.outputscale)
+        check_heading_inputs(X, hp, "the GP")
+        K = matern_kernel(X, X, hp.nu, hp.lengthscale, hp.outputscale, hp.heading_lengthscale)
         K = K * (m.unsqueeze(-1) * m.unsqueeze(-2))
         eye = torch.eye(n, dtype=X.dtype, device=X.device)
         # observed samples: + noise on the diagonal; masked ones: an identity row
@@ -213,7 +246,9 @@ class GPSurrogate:
         if not reuse:
             lik = make_likelihood(batch)
             hp = self.hyperparameters
-            model = MaternExactGP(X, y, lik, hp.nu, batch, hp.prior_mean).to(X)
+            check_heading_inputs(X, hp, "the GP")
+            heading = X.shape[-1] == 3
+            model = MaternExactGP(X, y, lik, hp.nu, batch, hp.prior_mean, heading).to(X)
             model.set_hyperparameters(self.hyperparameters)
             model.eval()
             lik.eval()
@@ -249,7 +284,8 @@ class GPSurrogate:
                 post = self._model(Xs)
                 return post.mean, post.variance.clamp_min(0.0) if variance else None
         _, m, L, alpha = self._fitted
-        Ks = matern_kernel(X, Xs, hp.nu, hp.lengthscale, hp.outputscale) * m.unsqueeze(-1)
+        Ks = matern_kernel(X, Xs, hp.nu, hp.lengthscale, hp.outputscale, hp.heading_lengthscale)
+        Ks = Ks * m.unsqueeze(-1)
         mean = hp.mean + (Ks * alpha).sum(dim=-2)
         if not variance:
             return mean, None

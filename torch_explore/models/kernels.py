@@ -6,7 +6,7 @@ import math
 
 import torch
 
-__all__ = ["NU_VALUES", "matern_kernel", "sparse_kernel"]
+__all__ = ["NU_VALUES", "heading_features", "matern_kernel", "sparse_kernel"]
 
 #: The smoothness values with closed forms (the half-integers GPyTorch and sklearn support).
 NU_VALUES = (0.5, 1.5, 2.5)
@@ -18,6 +18,7 @@ def matern_kernel(
     nu: float,
     lengthscale: float,
     outputscale: float = 1.0,
+    heading_lengthscale: float | None = None,
 ) -> torch.Tensor:
     """``outputscale * Matern_nu(|x1 - x2| / lengthscale)``, eq. (6) of the paper.
 
@@ -29,12 +30,21 @@ def matern_kernel(
 
     the same forms as ``gpytorch.kernels.MaternKernel`` and ``sklearn...kernels.Matern``.
 
+    Poses ``(x, y, theta)`` (``D = 3``) take the product of the Matérn kernel of the positions
+    and the Matérn kernel (same ``nu``) of the headings' chordal distance
+    ``|(cos t, sin t) - (cos t', sin t')| = 2 |sin((t - t') / 2)|`` over
+    ``heading_lengthscale``: it wraps around (``t`` and ``t + 2 pi`` are the same heading), and
+    as a product of positive-definite kernels (the second a Matérn kernel restricted to the unit
+    circle in the plane) it is positive definite.
+
     Args:
-        x1: `*B x n x D` inputs.
+        x1: `*B x n x D` inputs (``D = 2`` positions; ``D = 3`` poses with a heading).
         x2: `*B x m x D` inputs.
         nu: smoothness, one of :data:`NU_VALUES`.
         lengthscale: the length scale (same units as the inputs, metres here).
         outputscale: the kernel's variance.
+        heading_lengthscale: the headings' length scale on the chord (required when
+            ``D = 3``; a chord of 1 is a turn of 60 degrees).
 
     Returns:
         `*B x n x m` kernel matrix.
@@ -43,21 +53,43 @@ def matern_kernel(
         >>> x = torch.tensor([[0.0, 0.0], [0.3, 0.4]])
         >>> round(float(matern_kernel(x, x, 0.5, 0.5)[0, 1]), 6)  # exp(-0.5 / 0.5)
         0.367879
+        >>> p = torch.tensor([[0.0, 0.0, 0.0], [0.0, 0.0, 2 * math.pi]])  # the same pose
+        >>> round(float(matern_kernel(p, p, 2.5, 0.5, 1.0, heading_lengthscale=1.0)[0, 1]), 6)
+        1.0
     """
     if nu not in NU_VALUES:
         raise ValueError(f"nu must be one of {NU_VALUES}, got {nu!r}")
+    if x1.shape[-1] == 3:
+        if heading_lengthscale is None:
+            raise ValueError("poses (x, y, theta) need a heading_lengthscale")
+        a, b = heading_features(x1), heading_features(x2)
+        return (outputscale * _matern(_distance(a[..., :2], b[..., :2]) / lengthscale, nu)
+                * _matern(_distance(a[..., 2:], b[..., 2:]) / heading_lengthscale, nu))  # fmt: skip
+    return outputscale * _matern(_distance(x1, x2) / lengthscale, nu)
+
+
+def heading_features(x: torch.Tensor) -> torch.Tensor:
+    """`... x 4` ``(x, y, cos theta, sin theta)`` of poses `... x 3`: the heading on the unit
+    circle, where Euclidean distance is the chordal distance of :func:`matern_kernel`."""
+    theta = x[..., 2:3]
+    return torch.cat((x[..., :2], torch.cos(theta), torch.sin(theta)), dim=-1)
+
+
+def _distance(x1: torch.Tensor, x2: torch.Tensor) -> torch.Tensor:
     # exact pairwise distances (cdist's matmul shortcut would lose digits), ~30x faster here
     # than materialising the *B x n x m x D differences
-    d = torch.cdist(x1, x2, compute_mode="donot_use_mm_for_euclid_dist") / lengthscale
+    return torch.cdist(x1, x2, compute_mode="donot_use_mm_for_euclid_dist")
+
+
+def _matern(d: torch.Tensor, nu: float) -> torch.Tensor:
+    """The Matérn correlation of scaled distances ``d``."""
     if nu == 0.5:
-        k = torch.exp(-d)
-    elif nu == 1.5:
+        return torch.exp(-d)
+    if nu == 1.5:
         s = math.sqrt(3.0) * d
-        k = (1.0 + s) * torch.exp(-s)
-    else:
-        s = math.sqrt(5.0) * d
-        k = (1.0 + s + s * s / 3.0) * torch.exp(-s)
-    return outputscale * k
+        return (1.0 + s) * torch.exp(-s)
+    s = math.sqrt(5.0) * d
+    return (1.0 + s + s * s / 3.0) * torch.exp(-s)
 
 
 def sparse_kernel(x1: torch.Tensor, x2: torch.Tensor, lengthscale: float) -> torch.Tensor:

@@ -29,7 +29,12 @@ import numpy as np
 import torch
 
 from torch_explore.exceptions import ConfigurationError, InvalidValueError
-from torch_explore.models.base import MaternHyperparameters, check_queries, check_training_data
+from torch_explore.models.base import (
+    MaternHyperparameters,
+    check_heading_inputs,
+    check_queries,
+    check_training_data,
+)
 from torch_explore.models.kernels import matern_kernel
 
 __all__ = ["SVR_BACKENDS", "SVRSurrogate", "solve_svr_dual"]
@@ -168,7 +173,7 @@ class SVRSurrogate:
 
     def _kernel(self, a: torch.Tensor, b: torch.Tensor) -> torch.Tensor:
         hp = self.hyperparameters
-        return matern_kernel(a, b, hp.nu, hp.lengthscale, hp.outputscale)
+        return matern_kernel(a, b, hp.nu, hp.lengthscale, hp.outputscale, hp.heading_lengthscale)
 
     def fit(
         self,
@@ -183,6 +188,7 @@ class SVRSurrogate:
         ``validate=False`` skips the input checks (for callers that built the data).
         """
         mask = check_training_data(X, y, mask, validate)
+        check_heading_inputs(X, self.hyperparameters, "the SVR")
         K = self._kernel(X, X)
         if self.backend == "torch":
             beta, b = solve_svr_dual(K, y, self.C, self.epsilon, mask)
