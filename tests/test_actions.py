@@ -158,7 +158,7 @@ class TestActionSpace:
     def test_bad_input(self):
         grid = te.OccupancyGrid.unknown((20, 20), 0.05)
         with pytest.raises(te.InvalidShapeError):
-            te.action_space(grid, torch.zeros(3), SENSOR)
+            te.action_space(grid, torch.zeros(4), SENSOR)
         with pytest.raises(te.OutOfMapError):
             te.action_space(grid, torch.tensor([2.0, 0.5]), SENSOR)
         with pytest.raises(te.InvalidValueError):

@@ -21,7 +21,9 @@ from torch_explore.actions import (
     ActionSpace,
     action_space,
     dense_information,
+    heading_values,
     sample_actions,
+    with_headings,
 )
 from torch_explore.exceptions import (
     ConfigurationError,
@@ -90,7 +92,9 @@ __all__ = [
     "ActionSpace",
     "action_space",
     "dense_information",
+    "heading_values",
     "sample_actions",
+    "with_headings",
     # grid
     "OccupancyGrid",
     "RosOccupancyGrid",

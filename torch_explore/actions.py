@@ -25,7 +25,7 @@ from typing import Literal
 import torch
 
 from torch_explore._caching import tensor_cache
-from torch_explore._checks import check_batch_shape, check_finite, check_tensor
+from torch_explore._checks import check_batch_shape, check_finite, check_poses
 from torch_explore._geometry import all_last, cells_and_centred
 from torch_explore.exceptions import InvalidDtypeError, InvalidValueError
 from torch_explore.grid import OccupancyGrid, cell_to_world
@@ -42,7 +42,9 @@ __all__ = [
     "ActionSpace",
     "action_space",
     "dense_information",
+    "heading_values",
     "sample_actions",
+    "with_headings",
 ]
 
 
@@ -52,11 +54,13 @@ class ActionSpace:
 
     Attributes:
         positions: `*B x A x 2` cell centres ``(x, y)`` in metres; padded slots hold the
-            centre of the robot's cell.
+            centre of the robot's cell. Over headings (``headings > 1``) `*B x A x 3` poses
+            ``(x, y, theta)``: each cell with each of the ``headings`` evenly spaced headings.
         cells: `*B x A x 2` int64 ``(row, col)`` of the actions.
         mask: `*B x A` bool, True for real actions.
-        robot: `*B x 2` robot positions in metres.
+        robot: `*B x 2` robot positions in metres (`*B x 3` poses over headings).
         radius: the action radius in metres.
+        headings: the number of headings per cell (1: positions only).
     """
 
     positions: torch.Tensor
@@ -64,6 +68,7 @@ class ActionSpace:
     mask: torch.Tensor
     robot: torch.Tensor
     radius: float
+    headings: int = 1
 
     @property
     def counts(self) -> torch.Tensor:
@@ -78,7 +83,7 @@ class ActionSpace:
     def select(self, index: torch.Tensor) -> ActionSpace:
         """The spaces of the batch items ``index`` (a 1-D batch)."""
         return ActionSpace(self.positions[index], self.cells[index], self.mask[index],
-                           self.robot[index], self.radius)  # fmt: skip
+                           self.robot[index], self.radius, self.headings)  # fmt: skip
 
 
 @dataclass(frozen=True, eq=False)
@@ -111,8 +116,8 @@ class ActionSample:
 
 
 def _check_robot(grid: OccupancyGrid, robot: torch.Tensor) -> None:
-    check_tensor("robot", robot, trailing=(2,), expected="*B x 2", kind="float")
-    check_batch_shape("robot", robot, grid.batch_shape, 1, "*B x 2")
+    check_poses("robot", robot, lead="*B")
+    check_batch_shape("robot", robot, grid.batch_shape, 1, "*B x 2 (or 3)")
     check_finite("robot", robot)
     check_poses_in_map("robot", robot, grid.shape, grid.resolution, grid.origin)
 
@@ -123,15 +128,22 @@ def action_space(
     sensor: RangeSensor,
     radius: float = 0.5,
     free_threshold: float = 0.5,
+    headings: int = 1,
 ) -> ActionSpace:
     """Every cell centre within ``radius`` of the robot that is believed free and visible.
 
+    Over ``headings > 1`` headings (the action space over ``(x, y, theta)``, for sensors with
+    a limited field of view), every such cell, and the robot's own cell (rotating in place),
+    with each heading ``2 pi h / headings``, except the robot's own cell at its own heading
+    (see :func:`with_headings`).
+
     Args:
         grid: the belief, `*B x H x W` log-odds.
-        robot: `*B x 2` robot positions in metres, inside the grid.
+        robot: `*B x 2` robot positions in metres, inside the grid (or `*B x 3` poses).
         sensor: the sensor; visibility is limited to its ``max_range``.
         radius: the action radius in metres (paper: 0.5 m).
         free_threshold: a cell is believed free when its occupancy probability is below this.
+        headings: headings per cell (1: positions only, as the paper).
 
     Returns:
         The :class:`ActionSpace`; an enclosed robot has an empty one (``empty`` is True).
@@ -146,8 +158,74 @@ def action_space(
         raise InvalidValueError(f"radius must be a positive number of metres, got {radius!r}")
     if not 0.0 < free_threshold <= 1.0:
         raise InvalidValueError(f"free_threshold must lie in (0, 1], got {free_threshold!r}")
+    if isinstance(headings, bool) or not isinstance(headings, int) or headings < 1:
+        raise InvalidValueError(f"headings must be a positive int, got {headings!r}")
     _check_robot(grid, robot)
-    return _action_space(grid, robot.to(grid.logodds.dtype), sensor, float(radius), free_threshold)
+    robot = robot.to(grid.logodds.dtype)
+    space = _action_space(grid, robot[..., :2], sensor, float(radius), free_threshold)
+    return space if headings == 1 else with_headings(space, headings, robot, grid)
+
+
+def heading_values(
+    headings: int, dtype: torch.dtype = torch.float64, device: torch.device | str | None = None
+) -> torch.Tensor:
+    """`headings` evenly spaced headings ``2 pi h / headings`` in ``[0, 2 pi)``, radians."""
+    h = torch.arange(headings, dtype=torch.float64, device=device)
+    return (2.0 * math.pi / headings * h).to(dtype)
+
+
+def with_headings(
+    space: ActionSpace, headings: int, robot: torch.Tensor, grid: OccupancyGrid
+) -> ActionSpace:
+    """The action space over ``(x, y, theta)`` of a space over positions.
+
+    Each action's cell, and the robot's own cell (rotating in place is an action), with each
+    of the ``headings`` values of :func:`heading_values`; the robot's own cell at the robot's
+    own heading (exactly one of the values; heading 0 for a robot ``(x, y)``) is not an action.
+    Real actions come first, cell by cell in the space's order (the own cell last), headings
+    in increasing order.
+
+    Args:
+        space: an :class:`ActionSpace` over positions (`*B x A`).
+        headings: headings per cell (>= 1).
+        robot: `*B x 2` positions or `*B x 3` poses of the robots.
+        grid: the belief the space was built from (its geometry).
+
+    Returns:
+        The :class:`ActionSpace` with `*B x A' x 3` positions and ``headings`` set.
+    """
+    batch = space.mask.shape[:-1]
+    bf, a = math.prod(batch), space.mask.shape[-1]
+    dtype, device = space.positions.dtype, space.positions.device
+    rob = robot.reshape(bf, -1).to(dtype)
+    own_heading = rob[:, 2] if rob.shape[1] == 3 else torch.zeros(bf, dtype=dtype, device=device)
+    res, origin = grid.resolution, grid.origin
+    own_cell, _ = cells_and_centred(rob[:, :2], res, origin)
+    own_pos = cell_to_world(own_cell, res, origin, dtype)
+    cells = torch.cat((space.cells.reshape(bf, a, 2), own_cell.unsqueeze(1)), dim=1)
+    pos = torch.cat((space.positions.reshape(bf, a, 2), own_pos.unsqueeze(1)), dim=1)
+    valid = torch.cat((space.mask.reshape(bf, a), torch.ones(bf, 1, dtype=torch.bool,
+                                                            device=device)), dim=1)  # fmt: skip
+    th = heading_values(headings, dtype, device)
+    k = headings
+    pos3 = torch.cat((pos.unsqueeze(2).expand(bf, a + 1, k, 2),
+                      th.view(1, 1, k, 1).expand(bf, a + 1, k, 1)), dim=-1)  # fmt: skip
+    mask = valid.unsqueeze(2).expand(bf, a + 1, k).clone()
+    mask[:, a] &= th.unsqueeze(0) != own_heading.unsqueeze(1)  # not staying as it is
+    pos3, mask = pos3.reshape(bf, -1, 3), mask.reshape(bf, -1)
+    cells = cells.unsqueeze(2).expand(bf, a + 1, k, 2).reshape(bf, -1, 2)
+    order = torch.argsort((~mask).to(torch.int8), dim=1, stable=True)
+    n_max = int(mask.sum(dim=1).max()) if bf else 0
+    order = order[:, :n_max]
+    mask = torch.gather(mask, 1, order)
+    pos3 = torch.gather(pos3, 1, order.unsqueeze(-1).expand(-1, -1, 3))
+    cells = torch.gather(cells, 1, order.unsqueeze(-1).expand(-1, -1, 2))
+    own3 = torch.cat((own_pos, own_heading.unsqueeze(1)), dim=1)
+    pos3 = torch.where(mask.unsqueeze(-1), pos3, own3.unsqueeze(1))  # padding: the robot
+    cells = torch.where(mask.unsqueeze(-1), cells, own_cell.unsqueeze(1))
+    return ActionSpace(pos3.reshape(*batch, n_max, 3), cells.reshape(*batch, n_max, 2),
+                       mask.reshape(*batch, n_max), robot.reshape(*batch, -1).to(dtype),
+                       space.radius, headings)  # fmt: skip
 
 
 def _action_space(
@@ -363,16 +441,20 @@ def sample_actions(space: ActionSpace, n: int, seed: int | Sequence[int]) -> Act
         )
     a = space.mask.shape[-1]
     dtype = space.positions.dtype
-    pos = space.positions.reshape(bf, a, 2)
+    dim = space.positions.shape[-1]  # 2, or 3 over headings
+    pos = space.positions.reshape(bf, a, dim)
     mask = space.mask.reshape(bf, a)
     counts = mask.sum(dim=1)
-    u = _sobol_points(n, seeds, dtype).to(pos.device)  # Bf x n x 2
-    r = space.radius * u[..., 0].sqrt()
-    theta = 2.0 * math.pi * u[..., 1]
-    targets = space.robot.reshape(bf, 2).to(dtype).unsqueeze(1) + torch.stack(
-        (r * theta.cos(), r * theta.sin()), dim=-1
-    )
-    d2 = ((targets.unsqueeze(2) - pos.unsqueeze(1)) ** 2).sum(-1)  # Bf x n x A
+    if dim == 3:
+        d2 = _pose_distances(space, n, seeds, pos)
+    else:
+        u = _sobol_points(n, seeds, dtype).to(pos.device)  # Bf x n x 2
+        r = space.radius * u[..., 0].sqrt()
+        theta = 2.0 * math.pi * u[..., 1]
+        targets = space.robot.reshape(bf, 2).to(dtype).unsqueeze(1) + torch.stack(
+            (r * theta.cos(), r * theta.sin()), dim=-1
+        )
+        d2 = ((targets.unsqueeze(2) - pos.unsqueeze(1)) ** 2).sum(-1)  # Bf x n x A
     inf = torch.tensor(math.inf, dtype=dtype, device=pos.device)
     k = min(n, a)
     exhausted = counts <= n
@@ -406,15 +488,42 @@ def sample_actions(space: ActionSpace, n: int, seed: int | Sequence[int]) -> Act
         sample_mask = torch.cat((sample_mask, sample_mask.new_zeros(bf, extra)), dim=1)
     index = torch.where(sample_mask, index, 0)
     if a:
-        positions = torch.gather(pos, 1, index.unsqueeze(-1).expand(-1, -1, 2))
+        positions = torch.gather(pos, 1, index.unsqueeze(-1).expand(-1, -1, dim))
     else:  # no action anywhere in the batch
-        positions = space.robot.reshape(bf, 1, 2).to(dtype).expand(bf, n, 2)
+        positions = space.robot.reshape(bf, 1, dim).to(dtype).expand(bf, n, dim)
     return ActionSample(
         index=index.reshape(*batch, n),
-        positions=positions.reshape(*batch, n, 2),
+        positions=positions.reshape(*batch, n, dim),
         mask=sample_mask.reshape(*batch, n),
         exhausted=exhausted.reshape(batch),
     )
+
+
+def _pose_distances(
+    space: ActionSpace, n: int, seeds: list[int], pos: torch.Tensor
+) -> torch.Tensor:
+    """`Bf x n x A` snapping distances of ``n`` 3-D Sobol points to the actions over headings.
+
+    Point ``(u0, u1, u2)`` of ``SobolEngine(3, scramble=True, seed)`` maps to the position
+    ``robot + radius sqrt(u0) (cos 2 pi u1, sin 2 pi u1)`` and the heading index
+    ``round(u2 H) mod H`` (the nearest of the ``H`` headings to ``2 pi u2``); the distance to an
+    action is the squared distance of positions, plus 1e9 m^2 where the action's heading is not
+    the point's, so a point takes the nearest free cell at its heading and another heading
+    only when none is left.
+    """
+    bf = pos.shape[0]
+    dtype, device = pos.dtype, pos.device
+    k = space.headings
+    u = torch.stack([torch.quasirandom.SobolEngine(3, scramble=True, seed=int(s))
+                     .draw(n, dtype=torch.float64) for s in seeds]).to(device)  # fmt: skip
+    r = space.radius * u[..., 0].sqrt()
+    phi = 2.0 * math.pi * u[..., 1]
+    robot = space.robot.reshape(bf, -1)[:, :2].double()
+    targets = robot.unsqueeze(1) + torch.stack((r * phi.cos(), r * phi.sin()), dim=-1)
+    want = torch.round(u[..., 2] * k).long() % k  # Bf x n
+    have = torch.round(pos[..., 2].double() * (k / (2.0 * math.pi))).long() % k  # Bf x A
+    d2 = ((targets.to(dtype).unsqueeze(2) - pos[..., :2].unsqueeze(1)) ** 2).sum(-1)
+    return d2 + (have.unsqueeze(1) != want.unsqueeze(2)).to(dtype) * 1e9
 
 
 def dense_information(
