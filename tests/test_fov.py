@@ -113,8 +113,8 @@ def test_a_narrow_sensor_sees_less_and_explores():
     start = world.random_free_position(seed=1)
     wide = te.run_trial(world, start, te.ExplorationConfig(max_steps=15), seed=0)
     narrow_sensor = te.RangeSensor(num_beams=90, fov=math.pi / 2)
-    narrow = te.run_trial(world, start, te.ExplorationConfig(max_steps=15, sensor=narrow_sensor),
-                          seed=0)  # fmt: skip
+    narrow = te.run_trial(world, start, te.ExplorationConfig(max_steps=15, sensor=narrow_sensor,
+                                                             headings=1), seed=0)  # fmt: skip
     assert narrow.initial_entropy > wide.initial_entropy  # a quarter of the beams saw less
     assert narrow.final_entropy < narrow.initial_entropy
 

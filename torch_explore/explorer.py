@@ -44,6 +44,7 @@ from torch_explore.strategies import Strategy, make_strategy
 from torch_explore.training import Hyperparameters, default_hyperparameters
 
 __all__ = [
+    "DEFAULT_HEADINGS",
     "FALLBACKS",
     "KNOWN_LOGODDS",
     "STRATEGIES",
@@ -59,6 +60,8 @@ __all__ = [
 STRATEGIES = ("da", "gp", "svr", "dense")
 #: What a robot does when nothing is informative (``ExplorationConfig.fallback``).
 FALLBACKS = ("backtrack", "frontier")
+#: Headings per cell of a sensor with a limited field of view (45 degrees apart), by default.
+DEFAULT_HEADINGS = 8
 
 
 @dataclass(frozen=True)
@@ -84,6 +87,10 @@ class ExplorationConfig:
         fallback: what a robot does when nothing is informative: ``"backtrack"`` (Algorithm
             1, default) or ``"frontier"`` (drive towards the best frontier, see
             :mod:`torch_explore.strategies.frontier`; exhausted when none is reachable).
+        headings: the action space's headings per cell (:func:`~torch_explore.action_space`):
+            None (default) for 1 with a full-circle sensor (the paper: positions only) and
+            :data:`DEFAULT_HEADINGS` with a limited field of view, where the robot's poses,
+            targets and history are ``(x, y, theta)`` and rotating in place is an action.
     """
 
     strategy: str | Strategy = "gp"
@@ -96,6 +103,7 @@ class ExplorationConfig:
     sensor: RangeSensor = field(default_factory=RangeSensor)
     hyperparameters: Hyperparameters | None = None
     fallback: str = "backtrack"
+    headings: int | None = None
 
     def __post_init__(self) -> None:
         make_strategy(self.strategy)  # a known name or a strategy instance
@@ -127,6 +135,23 @@ class ExplorationConfig:
             raise ConfigurationError(
                 f"model must be one of {', '.join(MODELS)}, got {self.model!r}"
             )
+        if self.headings is not None and (
+            isinstance(self.headings, bool) or not isinstance(self.headings, int)
+            or self.headings < 1
+        ):  # fmt: skip
+            raise ConfigurationError(f"headings must be a positive int, got {self.headings!r}")
+
+    @property
+    def num_headings(self) -> int:
+        """The headings per cell in use (``headings``, or its default for the sensor)."""
+        if self.headings is not None:
+            return self.headings
+        return 1 if self.sensor.full_circle else DEFAULT_HEADINGS
+
+    @property
+    def pose_dims(self) -> int:
+        """2 (positions ``(x, y)``) or 3 (poses ``(x, y, theta)``, with several headings)."""
+        return 3 if self.num_headings > 1 else 2
 
     @property
     def strategy_name(self) -> str:
@@ -148,8 +173,9 @@ class StepRecord:
 
     Attributes:
         step: iteration number, from 1.
-        pose: ``(x, y)`` before the move, metres.
-        action: ``(x, y)`` the robot moved to (the previous pose when backtracking).
+        pose: ``(x, y)`` before the move, metres (``(x, y, theta)`` over headings).
+        action: ``(x, y)`` the robot moved to (the previous pose when backtracking;
+            ``(x, y, theta)`` over headings).
         predicted_mi: the chosen action's value in the ActionSet, bits (NaN when backtracking
             and for frontier waypoints, whose value is a cost in metres).
         computed_mi: the chosen action's MI computed by Algorithm 2, bits (NaN when

@@ -187,6 +187,31 @@ def _stencils(
     return _Stencil(local, half, table)
 
 
+def _beam_windows(
+    sensor: RangeSensor,
+    resolution: float,
+    dtype: torch.dtype,
+    device: torch.device,
+    heading: torch.Tensor | None,
+    n: int,
+) -> tuple[int, torch.Tensor, tuple[int, int]]:
+    """Each of ``n`` cell-centred poses' beam cells as window indices: ``(half, index, (R, S))``
+    with `n x (R S)` ``index`` into the ``(2 half + 1)^2`` window (its empty slot past it for
+    short beams); ``heading`` (`n`, or None for heading 0) turns each pose's beams."""
+    values = [0.0] if heading is None else torch.unique(heading).tolist()
+    if len(values) == 1:
+        st = _stencil(turned(sensor, values[0]), resolution, dtype, device)
+        return st.half, st.local.reshape(1, -1).expand(n, -1), tuple(st.local.shape)
+    st = _stencils(sensor, resolution, dtype, device, tuple(values))
+    table = torch.tensor(values, dtype=heading.dtype, device=heading.device)
+    which = torch.searchsorted(table, heading.contiguous())
+    ww = st.width
+    cells = torch.nn.functional.pad(st.cells, (0, 1), value=ww * ww)  # the list's empty slot
+    per = st.local.reshape(st.local.shape[0], -1)  # Hh x (R S), into each heading's list
+    window = torch.gather(cells, 1, per)  # Hh x (R S): window indices
+    return st.half, window[which], tuple(st.local.shape[1:])
+
+
 def _repeats(drow: torch.Tensor, dcol: torch.Tensor) -> torch.Tensor:
     """`... x S` bool: the entry repeats the previous one (both crossings of a corner)."""
     same = (drow[..., 1:] == drow[..., :-1]) & (dcol[..., 1:] == dcol[..., :-1])

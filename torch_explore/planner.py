@@ -46,8 +46,14 @@ from dataclasses import dataclass
 
 import torch
 
-from torch_explore._checks import check_batch_shape, check_finite, check_tensor, shape_str
-from torch_explore.actions import ActionSample, ActionSpace, _action_space, sample_actions
+from torch_explore._checks import check_batch_shape, check_finite, check_poses, shape_str
+from torch_explore.actions import (
+    ActionSample,
+    ActionSpace,
+    _action_space,
+    sample_actions,
+    with_headings,
+)
 from torch_explore.exceptions import InvalidDtypeError, InvalidShapeError, InvalidValueError
 from torch_explore.explorer import ExplorationConfig, step_seed
 from torch_explore.grid import OccupancyGrid
@@ -67,7 +73,8 @@ class Decision:
 
     Attributes:
         target: `*B x 2` where to go and sense next, metres: the best action, the previous
-            pose of the history when backtracking, or the pose itself when exhausted.
+            pose of the history when backtracking, or the pose itself when exhausted; `*B x 3`
+            poses ``(x, y, theta)`` over headings (``ExplorationConfig.num_headings > 1``).
         value: `*B` the best candidate's value in bits (-inf where there was no candidate).
         informative: `*B` bool, the best value exceeds ``info_threshold`` (the ActionSet was
             not empty and the target is a new action).
@@ -129,16 +136,16 @@ class Decision:
 
 
 def _reshape_space(space: ActionSpace, batch: torch.Size) -> ActionSpace:
-    a = space.mask.shape[-1]
-    return ActionSpace(space.positions.reshape(*batch, a, 2), space.cells.reshape(*batch, a, 2),
-                       space.mask.reshape(*batch, a), space.robot.reshape(*batch, 2),
-                       space.radius)  # fmt: skip
+    a, d = space.mask.shape[-1], space.positions.shape[-1]
+    return ActionSpace(space.positions.reshape(*batch, a, d), space.cells.reshape(*batch, a, 2),
+                       space.mask.reshape(*batch, a), space.robot.reshape(*batch, -1),
+                       space.radius, space.headings)  # fmt: skip
 
 
 def _reshape_sample(sample: ActionSample, batch: torch.Size) -> ActionSample:
-    n = sample.mask.shape[-1]
+    n, d = sample.mask.shape[-1], sample.positions.shape[-1]
     return ActionSample(
-        sample.index.reshape(*batch, n), sample.positions.reshape(*batch, n, 2),
+        sample.index.reshape(*batch, n), sample.positions.reshape(*batch, n, d),
         sample.mask.reshape(*batch, n), sample.exhausted.reshape(batch),
     )  # fmt: skip
 
@@ -200,9 +207,10 @@ class Planner:
 
     # ------------------------------------------------------------------ state
     def history(self, robot: int = 0) -> torch.Tensor:
-        """`K x 2` the ActionHistory of robot ``robot`` (flattened index), oldest first."""
+        """`K x 2` the ActionHistory of robot ``robot`` (flattened index), oldest first (`K x 3`
+        poses over headings)."""
         if self._history is None:
-            return torch.zeros(0, 2)
+            return torch.zeros(0, self.config.pose_dims)
         return self._history[robot, : int(self._length[robot])].clone()
 
     @property
@@ -220,7 +228,8 @@ class Planner:
     def state_dict(self) -> dict[str, torch.Tensor]:
         """The planner's state as tensors: ``history`` `n x L x 2`, ``length`` `n`, ``steps``
         `n`, ``seeds`` `n` (``n`` robots)."""
-        hist = self._history if self._history is not None else torch.zeros(self.num_robots, 0, 2)
+        dims = self.config.pose_dims
+        hist = self._history if self._history is not None else torch.zeros(self.num_robots, 0, dims)
         return {"history": hist.clone(), "length": self._length.clone(),
                 "steps": self._steps.clone(),
                 "seeds": torch.tensor(self.seeds, dtype=torch.long)}  # fmt: skip
@@ -240,13 +249,14 @@ class Planner:
         if (
             hist.ndim != 3
             or hist.shape[0] != n
-            or hist.shape[2] != 2
+            or hist.shape[2] != self.config.pose_dims
             or length.shape != (n,)
             or steps.shape != (n,)
             or seeds.shape != (n,)
         ):
             raise InvalidShapeError(
-                f"state must hold history n x L x 2, length, steps and seeds of n = {n} robots, "
+                f"state must hold history n x L x {self.config.pose_dims}, length, steps and seeds "
+                f"of n = {n} robots, "
                 f"got history {shape_str(hist.shape)}, length {shape_str(length.shape)}"
             )
         if bool((length > hist.shape[1]).any()) or bool((length < 0).any()):
@@ -295,23 +305,24 @@ class Planner:
                 )
             batch = torch.Size((idx.numel(),))
         check_batch_shape("belief", belief.logodds, batch, 2, "*B x H x W")
-        check_tensor("pose", pose, trailing=(2,), expected="*B x 2", kind="float")
-        check_batch_shape("pose", pose, batch, 1, "*B x 2")
+        check_poses("pose", pose, lead="*B")
+        check_batch_shape("pose", pose, batch, 1, "*B x 2 (or 3)")
         check_finite("pose", pose)
         check_poses_in_map("pose", pose, belief.shape, belief.resolution, belief.origin)
         h, w = belief.shape
         flat = OccupancyGrid.trusted(belief.logodds.reshape(-1, h, w), belief.resolution,
                                      belief.origin)  # fmt: skip
-        p = pose.reshape(-1, 2).to(belief.logodds.dtype)
+        p = pose.reshape(-1, pose.shape[-1]).to(belief.logodds.dtype)
         d = self._decide(flat, p, idx)
         return Decision(
-            target=d.target.reshape(*batch, 2), value=d.value.reshape(batch),
+            target=d.target.reshape(*batch, -1), value=d.value.reshape(batch),
             informative=d.informative.reshape(batch), backtracked=d.backtracked.reshape(batch),
             exhausted=d.exhausted.reshape(batch), space=_reshape_space(d.space, batch),
             sample=_reshape_sample(d.sample, batch),
             sample_mi=d.sample_mi.reshape(*batch, -1),
             values=StrategyValues(
-                d.values.values.reshape(*batch, -1), d.values.positions.reshape(*batch, -1, 2),
+                d.values.values.reshape(*batch, -1),
+                d.values.positions.reshape(*batch, -1, d.values.positions.shape[-1]),
                 None if d.values.index is None else d.values.index.reshape(*batch, -1),
                 None if d.values.informative is None else d.values.informative.reshape(batch),
             ),
@@ -322,8 +333,8 @@ class Planner:
 
     def _ensure_history(self, dtype: torch.dtype, device: torch.device) -> torch.Tensor:
         if self._history is None:
-            self._history = torch.zeros(self.num_robots, self._capacity, 2, dtype=dtype,
-                                        device=device)  # fmt: skip
+            self._history = torch.zeros(self.num_robots, self._capacity, self.config.pose_dims,
+                                        dtype=dtype, device=device)  # fmt: skip
         return self._history
 
     def _decide(self, g: OccupancyGrid, p: torch.Tensor, act: torch.Tensor) -> Decision:
@@ -332,6 +343,11 @@ class Planner:
         config = self.config
         sensor = config.sensor
         t_start = time.perf_counter()
+        headings = config.num_headings
+        if headings > 1 and p.shape[-1] == 2:  # positions of a robot with poses: heading 0
+            p = torch.cat((p, p.new_zeros(p.shape[0], 1)), dim=1)
+        elif headings == 1:
+            p = p[:, :2]
         hist = self._ensure_history(p.dtype, p.device)
         hl = self._length[act]
         first = hl == 0
@@ -342,7 +358,9 @@ class Planner:
         self._steps[act] = steps
         # --- MI of the Sobol samples (Algorithm 2)
         t0 = time.perf_counter()
-        space = _action_space(g, p, sensor, config.action_radius, FREE_THRESHOLD)
+        space = _action_space(g, p[:, :2], sensor, config.action_radius, FREE_THRESHOLD)
+        if headings > 1:  # each cell with each heading (rotating in place included)
+            space = with_headings(space, headings, p, g)
         seeds = [step_seed(self.seeds[i], s) for i, s in zip(act.tolist(), steps.tolist(),
                                                              strict=True)]  # fmt: skip
         sample = sample_actions(space, config.samples, seeds)
@@ -358,10 +376,13 @@ class Planner:
         v, positions = values.values, values.positions
         if v.shape[-1] == 0:
             best = torch.full(v.shape[:-1], -math.inf, dtype=v.dtype, device=v.device)
-            target = positions.new_zeros((*v.shape[:-1], 2))
+            target = positions.new_zeros((*v.shape[:-1], positions.shape[-1]))
         else:
             best, j = v.max(dim=-1)
-            target = torch.gather(positions, 1, j.view(-1, 1, 1).expand(-1, 1, 2)).squeeze(1)
+            at = j.view(-1, 1, 1).expand(-1, 1, positions.shape[-1])
+            target = torch.gather(positions, 1, at).squeeze(1)
+        if target.shape[-1] < p.shape[-1]:  # a waypoint (x, y): keep the heading
+            target = torch.cat((target, p[:, 2:].to(target.dtype)), dim=1)
         ok = best > config.info_threshold if values.informative is None else values.informative
         if values.index is not None and v.shape[-1]:  # a waypoint outside the action space
             frontier = ok & (torch.gather(values.index, 1, j.view(-1, 1)).squeeze(1) < 0)
@@ -377,7 +398,8 @@ class Planner:
             way = self._fallback(sub)
             go = way.informative
             frontier[idx[go]] = True
-            target[idx[go]] = way.positions[go, 0].to(target.dtype)
+            target[idx[go], :2] = way.positions[go, 0, :2].to(target.dtype)
+            target[idx[go], 2:] = p[idx[go], 2:].to(target.dtype)  # a waypoint keeps the heading
             best[idx[go]] = way.values[go, 0].to(best.dtype)
             ok = ok | frontier
         t_strategy = time.perf_counter() - t0

@@ -39,11 +39,11 @@ from torch_explore.explorer import (
     free_components,
 )
 from torch_explore.grid import OccupancyGrid, binary_entropy, world_to_cell
-from torch_explore.information import _predict, _stencil
+from torch_explore.information import _beam_windows, _predict
 from torch_explore.maps import GridMap
 from torch_explore.planner import Planner
 from torch_explore.raycaster import RayCaster
-from torch_explore.sensor import RangeSensor, cast_rays_unchecked, centred_offset
+from torch_explore.sensor import RangeSensor, by_heading, cast_rays_unchecked, centred_offset
 
 __all__ = ["TrialResult", "run_trial", "run_trials"]
 
@@ -54,7 +54,8 @@ class TrialResult:
 
     Attributes:
         seed: the trial's seed.
-        start: the start position ``(x, y)`` in metres.
+        start: the start position ``(x, y)`` in metres (a pose ``(x, y, theta)`` over
+            headings).
         steps: the :class:`StepRecord` of every iteration.
         terminated: ``"entropy"``, ``"max_steps"`` or ``"exhausted"``.
         initial_entropy: entropy after the first scan, bits.
@@ -124,7 +125,8 @@ class TrialResult:
 
     @property
     def trajectory(self) -> torch.Tensor:
-        """`(K + 1) x 2` positions visited, from the start."""
+        """`(K + 1) x 2` positions visited, from the start (`(K + 1) x 3` poses over
+        headings)."""
         pts = [self.start] + [s.action for s in self.steps]
         return torch.tensor(pts, dtype=torch.float64)
 
@@ -159,7 +161,8 @@ def observe_true_scans(
         occupied: `Bm x H x W` bool true worlds.
         trials: `n` int64 trials to update.
         maps: `n` int64 world of each of them.
-        poses: `n x 2` sensor positions at cell centres, metres.
+        poses: `n x 2` sensor positions at cell centres, metres (or `n x 3` poses
+            ``(x, y, theta)``: the beams turn with the heading).
         sensor: the sensor.
         resolution: cell size in metres.
         origin: the grids' origin.
@@ -176,9 +179,12 @@ def observe_true_scans(
     """
     n = trials.numel()
     _, h, w = logodds.shape
-    st = _stencil(sensor, resolution, logodds.dtype, logodds.device)
-    off = torch.arange(-st.half, st.half + 1, device=logodds.device)
-    cells = world_to_cell(poses, resolution, origin)  # n x 2 (row, col)
+    heading = poses[:, 2] if poses.shape[-1] == 3 else None
+    half, index, beams = _beam_windows(sensor, resolution, logodds.dtype, logodds.device,
+                                       heading, n)  # fmt: skip
+    ww = 2 * half + 1
+    off = torch.arange(-half, half + 1, device=logodds.device)
+    cells = world_to_cell(poses[:, :2], resolution, origin)  # n x 2 (row, col)
     rows, cols = cells[:, 0:1] + off, cells[:, 1:2] + off  # n x Ww
     rows_in, cols_in = rows.clamp(0, h - 1), cols.clamp(0, w - 1)
     row_ok, col_ok = rows_in == rows, cols_in == cols
@@ -188,14 +194,12 @@ def observe_true_scans(
     crop = torch.take(logodds, at)  # n x Ww^2 (take: a plain gather, faster than indexing)
     truth = torch.take(occupied, maps.unsqueeze(1) * (h * w) + local) & inside
     blocked_w = torch.nn.functional.pad(truth.view(torch.uint8), (0, 1))  # + a slot past
-    index = st.local.reshape(1, -1).expand(n, -1)
-    eb = torch.gather(blocked_w, 1, index).reshape(n, *st.local.shape)  # along each beam
+    eb = torch.gather(blocked_w, 1, index).reshape(n, *beams)  # along each beam
     # reached (no occupied cell before it): free, or occupied if it is the stopping cell
     code = torch.cumsum(eb, dim=-1, dtype=torch.uint8).sub_(eb).eq_(0).mul_(eb + 1)
     codes = torch.zeros_like(blocked_w)
     codes.scatter_reduce_(1, index, code.reshape(n, -1), "amax")  # occupied wins
     codes = codes[:, :-1].mul_(inside)
-    ww = st.width
     window = OccupancyGrid.trusted(crop.reshape(n, ww, ww), resolution, origin)
     new = window.apply_codes(codes.reshape(n, ww, ww), sensor).reshape(n, -1)
     # unobserved cells (and those outside the map) keep their value: their terms cancel
@@ -250,9 +254,12 @@ def _world_scanner(
                 caster.append(RayCaster(occ, sensor, res, origin))
             except ConfigurationError:
                 caster.append(None)
+        p = poses.unsqueeze(1)  # n x 1 x 2, or n x 1 x 3 with headings (the beams turned)
         if not caster or caster[0] is None or poses.shape[0] < SCAN_CASTER_POSES:
-            return cast_rays_unchecked(occ[maps], poses.unsqueeze(1), sensor, res, origin)[:, 0]
-        return caster[0].cast_unchecked(poses.unsqueeze(1), maps)[:, 0]
+            one = occ[maps]
+            cast = lambda q, s: cast_rays_unchecked(one, q, s, res, origin)  # noqa: E731
+            return by_heading(p, sensor, cast)[:, 0]
+        return by_heading(p, sensor, lambda q, s: caster[0].cast_unchecked(q, maps, s))[:, 0]
 
     return scan, occ, which
 
@@ -269,9 +276,10 @@ class _Trials:
 
     Args:
         worlds: one ground-truth map per trial (same shape, resolution and origin).
-        starts: `B x 2` start positions in metres, in free cells (checked).
+        starts: `B x 2` start positions in metres, in free cells (checked), or `B x 3` poses.
         sensor: the range sensor.
         entropy_fraction: the share of the attainable entropy reduction that ends a trial.
+        dims: 2 for positions, 3 for poses ``(x, y, theta)`` (starts `B x 2` get heading 0).
     """
 
     def __init__(
@@ -280,6 +288,7 @@ class _Trials:
         starts: torch.Tensor,
         sensor: RangeSensor,
         entropy_fraction: float,
+        dims: int = 2,
     ) -> None:
         b = len(worlds)
         ref = worlds[0]
@@ -289,7 +298,7 @@ class _Trials:
         self.resolution, self.origin = ref.resolution, ref.origin
         self.scan, self.occ, self.which = _world_scanner(worlds, sensor)
         dtype = torch.float32
-        self.pose = torch.zeros(b, 2, dtype=dtype)
+        self.pose = torch.zeros(b, dims, dtype=dtype)
         self.logodds = torch.zeros(b, *ref.shape, dtype=dtype)
         self.entropy = torch.zeros(b, dtype=torch.float64)
         self.thresholds = torch.zeros(b, dtype=torch.float64)
@@ -328,10 +337,12 @@ class _Trials:
             OutOfMapError: a start lies outside its map or in an obstacle.
         """
         for k, i in enumerate(ids.tolist()):
-            self.worlds[i].check_free(f"starts[{i}]", starts[k])
+            self.worlds[i].check_free(f"starts[{i}]", starts[k, :2])
         res, origin, sensor = self.resolution, self.origin, self.sensor
         pose = starts.to(self.pose.dtype)
-        masks = [self._mask(i, starts[k]) for k, i in enumerate(ids.tolist())]
+        if pose.shape[-1] < self.pose.shape[-1]:  # positions for poses: heading 0
+            pose = torch.cat((pose, pose.new_zeros(pose.shape[0], 1)), dim=1)
+        masks = [self._mask(i, starts[k, :2]) for k, i in enumerate(ids.tolist())]
         self.mask_of[ids] = torch.tensor(masks, dtype=torch.long)
         self.thresholds[ids] = torch.tensor([self._mask_stats[m][0] for m in masks],
                                             dtype=torch.float64)  # fmt: skip
@@ -344,7 +355,7 @@ class _Trials:
         self.entropy[ids] = float(h * w)  # an unknown cell holds exactly 1 bit
         self.covered[ids] = 0
         centred = torch.tensor(
-            [centred_offset(p, res, origin) is not None for p in pose], dtype=torch.bool
+            [centred_offset(p[:2], res, origin) is not None for p in pose], dtype=torch.bool
         )
         at = ids[centred]
         if at.numel():  # the first scan's window only (observe_true_scans), its entropy
@@ -382,7 +393,7 @@ class _Trials:
         if ids.numel() == 0:
             return
         res, origin, sensor = self.resolution, self.origin, self.sensor
-        if centred_offset(targets, res, origin) is not None:  # only the scan's window changes
+        if centred_offset(targets[:, :2], res, origin) is not None:  # only the scan's window
             drop, gained = observe_true_scans(
                 self.logodds, self.occ, ids, self.which[ids], targets, sensor, res, origin,
                 self.masks, self.mask_of[ids],
@@ -391,7 +402,7 @@ class _Trials:
             self.covered[ids] += gained
         else:  # a continuous pose (a start given by the user): the whole-map update
             self._integrate_whole(ids, targets)
-        step = (targets.double() - self.pose[ids].double()).norm(dim=1)
+        step = (targets[:, :2].double() - self.pose[ids, :2].double()).norm(dim=1)
         self.path[ids] += step
         self.pose[ids] = targets.to(self.pose.dtype)
 
@@ -462,15 +473,23 @@ def run_trials(
         OutOfMapError: a start lies outside its map or in an obstacle.
     """
     b = len(worlds)
-    if starts.ndim != 2 or starts.shape != (b, 2) or len(seeds) != b:
+    dims = config.pose_dims
+    if (
+        starts.ndim != 2
+        or starts.shape[0] != b
+        or starts.shape[1] not in ((2,) if dims == 2 else (2, 3))
+        or len(seeds) != b
+    ):
         raise InvalidShapeError(
-            f"starts must be B x 2 and seeds B long with B = {b} worlds, got starts "
-            f"{tuple(starts.shape)} and {len(seeds)} seeds"
+            f"starts must be B x 2 (or B x 3 poses over headings) and seeds B long with B = "
+            f"{b} worlds, got starts {tuple(starts.shape)} and {len(seeds)} seeds"
         )
     if b == 0:
         return []
     sensor = config.sensor
-    state = _Trials(worlds, starts, sensor, config.entropy_fraction)
+    state = _Trials(worlds, starts, sensor, config.entropy_fraction, dims)
+    if starts.shape[1] < dims:  # positions as poses: heading 0
+        starts = torch.cat((starts, starts.new_zeros(b, 1)), dim=1)
     res, origin = state.resolution, state.origin
     dtype = torch.float32
     pose, logodds, entropy, path = state.pose, state.logodds, state.entropy, state.path
@@ -614,10 +633,11 @@ def run_trial(
     world: GridMap, start: torch.Tensor, config: ExplorationConfig, seed: int = 0, **kwargs
 ) -> TrialResult:
     """One exploration trial: :func:`run_trials` with a batch of one."""
-    if not isinstance(start, torch.Tensor) or start.shape != (2,):
+    if not isinstance(start, torch.Tensor) or start.shape not in ((2,), (3,)):
         raise InvalidShapeError(
-            f"start must be a tensor of shape 2, got {getattr(start, 'shape', start)}"
+            f"start must be a tensor of shape 2 (or 3, a pose), got "
+            f"{getattr(start, 'shape', start)}"
         )
     if not bool(torch.isfinite(start).all()):
         raise InvalidValueError("start must be finite")
-    return run_trials([world], start.view(1, 2), config, [seed], **kwargs)[0]
+    return run_trials([world], start.view(1, -1), config, [seed], **kwargs)[0]

@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import torch
 
+from torch_explore.exceptions import ConfigurationError
 from torch_explore.models.base import check_positive_setting, check_queries, check_training_data
 from torch_explore.models.kernels import sparse_kernel
 
@@ -58,6 +59,11 @@ class BKISurrogate:
     ) -> BKISurrogate:
         """Condition on `*B x n x 2` samples with `*B x n` MI (``mask`` `*B x n`)."""
         mask = check_training_data(X, y, mask, validate)
+        if X.shape[-1] == 3:
+            raise ConfigurationError(
+                "BKI's sparse kernel is over positions; poses (x, y, theta) are not supported "
+                "(use gp or svr, whose kernels take a heading)"
+            )
         self._fitted = (X, torch.where(mask, y, torch.zeros_like(y)), mask.to(X.dtype))
         return self
 

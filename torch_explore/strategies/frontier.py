@@ -145,7 +145,7 @@ class FrontierStrategy:
             value[i], found[i] = -cost, True
         dtype = problem.sample_mi.dtype
         pos = cell_to_world(torch.from_numpy(way), res, origin, problem.robot.dtype)
-        pos = torch.where(torch.from_numpy(found).unsqueeze(1), pos, problem.robot)
+        pos = torch.where(torch.from_numpy(found).unsqueeze(1), pos, problem.robot[:, :2])
         return StrategyValues(
             torch.from_numpy(value).to(dtype).unsqueeze(1),
             pos.unsqueeze(1),

@@ -41,7 +41,8 @@ class RandomStrategy:
         if a == 0:
             pos = problem.robot.unsqueeze(1)
             return StrategyValues(pos.new_full((b, 1), -math.inf), pos, j.new_zeros((b, 1)))
-        pos = torch.gather(space.positions, 1, j.unsqueeze(-1).expand(-1, -1, 2))
+        dim = space.positions.shape[-1]  # 2, or 3 over headings
+        pos = torch.gather(space.positions, 1, j.unsqueeze(-1).expand(-1, -1, dim))
         mi = problem.information(pos).to(problem.sample_mi.dtype)
         neg = torch.tensor(-math.inf, dtype=mi.dtype)
         return StrategyValues(torch.where((counts > 0).unsqueeze(1), mi, neg), pos, j)

@@ -51,7 +51,7 @@ def ucb_rounds(
         mean, var = surrogate().fit(X, y, mask, validate=False).predict(pos_all)
         ucb = torch.where(open_, mean.clamp_min(0.0) + beta * var.clamp_min(0.0).sqrt(), neg)
         j = ucb.argmax(dim=1, keepdim=True)  # B x 1
-        at = torch.gather(pos_all, 1, j.unsqueeze(-1).expand(-1, -1, 2))  # B x 1 x 2
+        at = torch.gather(pos_all, 1, j.unsqueeze(-1).expand(-1, -1, pos_all.shape[-1]))
         mi = problem.information(at).double()  # B x 1
         X = torch.cat((X, at), dim=1)
         y = torch.cat((y, torch.where(live.unsqueeze(1), mi, 0.0)), dim=1)
