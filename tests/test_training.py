@@ -221,3 +221,30 @@ def test_cli_fit(tmp_path, capsys):
     assert load_hyperparameters(out).gp.prior_mean == "constant"
     assert main(["fit", "--out", str(out), "--states", "2"]) == 2
     assert "--states" in capsys.readouterr().err
+
+
+def test_recovers_a_known_heading_lengthscale_from_gp_prior_samples():
+    true = MaternHyperparameters(2.5, 0.2, 4.0, 0.01, heading_lengthscale=0.7)
+    g = torch.Generator().manual_seed(1)
+    xy = torch.rand(40, 30, 2, generator=g, dtype=torch.float64)
+    th = torch.rand(40, 30, 1, generator=g, dtype=torch.float64) * 2 * math.pi
+    X = torch.cat((xy, th), dim=-1)
+    K = matern_kernel(X, X, 2.5, true.lengthscale, true.outputscale, true.heading_lengthscale)
+    L = torch.linalg.cholesky(K + true.noise * torch.eye(30, dtype=torch.float64))
+    y = (L @ torch.randn(40, 30, 1, generator=g, dtype=torch.float64)).squeeze(-1)
+    hp, history = fit_gp(X, y, nu=2.5, max_iterations=600)
+    assert abs(hp.lengthscale - true.lengthscale) <= 0.25 * true.lengthscale
+    assert abs(hp.heading_lengthscale - true.heading_lengthscale) <= 0.25 * 0.7
+    assert history[-1] < history[0]
+
+
+def test_cli_fit_over_headings(tmp_path):
+    out = tmp_path / "hp.json"
+    args = ["fit", "--out", str(out), "--states", "12", "--seed", "2", "--samples", "10",
+            "--fov", "90", "--beams", "90", "--headings", "8", "--quiet"]  # fmt: skip
+    assert main(args) == 0
+    hp = load_hyperparameters(out)
+    assert hp.gp.heading_lengthscale is not None and hp.gp.heading_lengthscale > 0
+    doc = json.loads(out.read_text())
+    assert "--fov 90 --beams 90 --headings 8" in doc["fit"]["command"]
+    assert doc["fit"]["bki_grid_rmse_bits"] == {}  # BKI's kernel is over positions

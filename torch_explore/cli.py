@@ -22,6 +22,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import math
 import sys
 import time
 from collections.abc import Sequence
@@ -114,8 +115,10 @@ def _cmd_fit(args: argparse.Namespace) -> int:
         raise InvalidValueError(f"--states must be at least 8, got {args.states}")
     disable = args.quiet
     with tqdm(total=args.states, desc="collecting states", disable=disable, file=sys.stderr) as bar:
+        sensor = RangeSensor(num_beams=args.beams, fov=math.radians(args.fov))
         data = collect_training_data(maps=args.maps, states=args.states, seed=args.seed,
-                                     samples=args.samples, progress=bar.update)  # fmt: skip
+                                     samples=args.samples, progress=bar.update, sensor=sensor,
+                                     headings=args.headings)  # fmt: skip
     with tqdm(total=4, desc="fitting", disable=disable, file=sys.stderr) as bar:
         result = fit_hyperparameters(data, seed=args.seed, progress=bar.update,
                                      prior_mean=args.prior_mean)  # fmt: skip
@@ -123,7 +126,8 @@ def _cmd_fit(args: argparse.Namespace) -> int:
         f"--{k} {' '.join(v) if isinstance(v, list) else v}"
         for k, v in (("out", args.out), ("maps", args.maps), ("states", args.states),
                      ("seed", args.seed), ("samples", args.samples),
-                     ("prior-mean", args.prior_mean))
+                     ("prior-mean", args.prior_mean), ("fov", f"{args.fov:g}"),
+                     ("beams", args.beams), ("headings", args.headings))
     )  # fmt: skip
     save_hyperparameters(args.out, result, command=command)
     if not args.quiet:
@@ -323,6 +327,11 @@ def build_parser() -> argparse.ArgumentParser:
     fit.add_argument("--prior-mean", choices=["zero", "constant"], default="zero",
                      help="the GP's prior mean: zero (eq. 4 of the paper, default) or a "
                           "fitted constant")  # fmt: skip
+    fit.add_argument("--fov", type=float, default=360.0,
+                     help="the sensor's field of view in degrees (default 360)")  # fmt: skip
+    fit.add_argument("--beams", type=int, default=360, help="the sensor's beams (default 360)")
+    fit.add_argument("--headings", type=int, default=1,
+                     help="headings per cell (> 1: fit a heading length scale)")  # fmt: skip
     fit.add_argument("--quiet", action="store_true", help="no progress bar or summary")
     fit.set_defaults(func=_cmd_fit)
     return parser

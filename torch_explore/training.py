@@ -86,7 +86,7 @@ class TrainingData:
     """Sobol samples and dense oracle MI at a set of exploration states.
 
     Attributes:
-        X: `S x n x 2` Sobol-sampled action positions (metres).
+        X: `S x n x 2` Sobol-sampled action positions (metres; `S x n x 3` poses over headings).
         y: `S x n` their MI (bits).
         mask: `S x n` bool, valid samples.
         X_dense: `S x A x 2` every action of each state's action space.
@@ -177,6 +177,7 @@ def collect_training_data(
     sensor: RangeSensor | None = None,
     radius: float = 0.5,
     progress: Callable[[int], None] | None = None,
+    headings: int = 1,
 ) -> TrainingData:
     """Record Sobol samples and the dense oracle along short random-walk explorations.
 
@@ -194,9 +195,12 @@ def collect_training_data(
         sensor: the sensor (default :class:`RangeSensor`).
         radius: the action radius in metres.
         progress: called with 1 after each recorded state (a progress bar's ``update``).
+        headings: headings per cell (> 1: states, samples and actions are poses
+            ``(x, y, theta)``, the walk starts at heading 0, for a sensor with a limited field
+            of view; :func:`~torch_explore.action_space`).
 
     Returns:
-        The :class:`TrainingData` (float64).
+        The :class:`TrainingData` (float64; ``X`` and ``X_dense`` `... x 3` over headings).
     """
     for name in maps:
         if name not in BUILTIN_MAPS:
@@ -212,11 +216,13 @@ def collect_training_data(
         map_seed = TRAINING_MAP_SEED_OFFSET + seed * 1000 + episode
         world = BUILTIN_MAPS[name](seed=map_seed)
         pos = world.random_free_position(gen, dtype=torch.float64)
+        if headings > 1:
+            pos = torch.cat((pos, pos.new_zeros(1)))
         grid = world.unknown_grid(torch.float64)
         for _ in range(steps_per_episode):
-            ranges = cast_rays(world.occupied, pos.view(1, 2), sensor, world.resolution)[0]
+            ranges = cast_rays(world.occupied, pos.view(1, -1), sensor, world.resolution)[0]
             grid = grid.integrate_scan(pos, ranges, sensor)
-            space = action_space(grid, pos, sensor, radius)
+            space = action_space(grid, pos, sensor, radius, headings=headings)
             if bool(space.empty):
                 break
             sample = sample_actions(
@@ -270,7 +276,9 @@ def fit_gp(
     ``max_iterations``.
 
     Args:
-        X: `S x n x 2` inputs (all samples valid).
+        X: `S x n x 2` inputs (all samples valid), or `S x n x 3` poses: the heading's length
+            scale is fitted too (:class:`~torch_explore.models.gp.MaternExactGP` with
+            ``heading=True``).
         y: `S x n` targets.
         nu: the Matérn smoothness (fixed).
         max_iterations: most Adam steps (a safeguard: the zero-mean fits on the packaged
@@ -300,8 +308,12 @@ def fit_gp(
         nu=nu, lengthscale=0.2, outputscale=var, noise=max(var / 100.0, 1e-6),
         mean=float(y.mean()) if constant else 0.0, prior_mean=prior_mean,
     )  # fmt: skip
+    heading = X.shape[-1] == 3
+    if heading and init.heading_lengthscale is None:  # a turn of 60 degrees to start
+        init = MaternHyperparameters(**{**init.to_dict(), "heading_lengthscale": 1.0})
     lik = make_likelihood()
-    model = MaternExactGP(X, y, lik, nu, prior_mean=prior_mean).to(torch.float64)
+    model = MaternExactGP(X, y, lik, nu, prior_mean=prior_mean,
+                          heading=heading).to(torch.float64)  # fmt: skip
     model.set_hyperparameters(init)
     model.train()
     lik.train()
@@ -396,11 +408,17 @@ def fit_hyperparameters(
     svr_held = surrogate_rmse(SVRSurrogate(gp_hp, c_best, eps_best), held)
     # BKI: the sparse kernel's length on a grid by the same criterion; its sample variance the
     # chosen estimate's mean squared error on the training states
-    bki_grid = {f"{ls:g}": surrogate_rmse(BKISurrogate(ls, 1.0), train) for ls in bki_lengthscale}
-    bki_best = min(bki_grid, key=lambda k: bki_grid[k])
-    bki_ls = float(bki_best)
-    bki_var = max(bki_grid[bki_best] ** 2, 1e-6)
-    bki_held = surrogate_rmse(BKISurrogate(bki_ls, bki_var), held)
+    if data.X.shape[-1] == 3:  # BKI's kernel is over positions: its defaults stay
+        bki_grid: dict[str, float] = {}
+        bki_ls, bki_var = Hyperparameters.bki_lengthscale, Hyperparameters.bki_variance
+        bki_held = math.nan
+    else:
+        bki_grid = {f"{ls:g}": surrogate_rmse(BKISurrogate(ls, 1.0), train)
+                    for ls in bki_lengthscale}  # fmt: skip
+        bki_best = min(bki_grid, key=lambda k: bki_grid[k])
+        bki_ls = float(bki_best)
+        bki_var = max(bki_grid[bki_best] ** 2, 1e-6)
+        bki_held = surrogate_rmse(BKISurrogate(bki_ls, bki_var), held)
     return FitResult(
         hyperparameters=Hyperparameters(gp_hp, c_best, eps_best, bki_ls, bki_var),
         loss_history=history,
