@@ -90,3 +90,13 @@ def test_a_packaged_floor_plan_by_name(tmp_path):
                  "--quiet"]) == 0  # fmt: skip
     summary = json.loads((tmp_path / "summary.json").read_text())
     assert summary["map"] == "train_1" and summary["start"] == pytest.approx([22.0, 10.8])
+
+
+def test_run_with_a_field_of_view_explores_over_headings(tmp_path):
+    assert main(["run", "--map", "maze", "--strategy", "da", "--fov", "90", "--beams", "90",
+                 "--max-steps", "3", "--out", str(tmp_path), "--quiet"]) == 0  # fmt: skip
+    header = (tmp_path / "steps.csv").read_text().splitlines()[0].split(",")
+    assert header[:7] == ["step", "x", "y", "theta", "action_x", "action_y", "action_theta"]
+    summary = json.loads((tmp_path / "summary.json").read_text())
+    assert summary["config"]["headings"] == 8 and summary["config"]["fov_degrees"] == 90
+    assert len(summary["start"]) == 3 and (tmp_path / "trajectory.png").exists()

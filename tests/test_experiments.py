@@ -1,6 +1,7 @@
 from __future__ import annotations
 
 import csv
+import dataclasses
 
 import pytest
 
@@ -199,3 +200,23 @@ def test_results_of_another_version_are_refused_untouched(tmp_path):
     with pytest.raises(te.ConfigurationError, match="not this version's"):
         run_experiment(SMALL, out, cases=["maze/gp/10"])
     assert (out / "results.csv").read_text() == old
+
+
+def test_a_field_of_view_experiment(tmp_path):
+    import math
+
+    cfg = load_experiment_config("experiments/fov90.yaml")
+    assert cfg.sensor() == te.RangeSensor(num_beams=90, fov=math.pi / 2)
+    ex = cfg.exploration(cfg.cases()[1])
+    assert ex.num_headings == 8 and ex.hyperparameters.gp.heading_lengthscale is not None
+    small = dataclasses.replace(cfg, maps=("maze",), strategies=("da", "gp"), samples=(10,),
+                                trials=2, max_steps=6, batch_size=2)  # fmt: skip
+    run_experiment(small, tmp_path)
+    rows = read_results(tmp_path)
+    assert len(rows) == 4 and {int(r["steps"]) for r in rows} == {6}
+    bad = tmp_path / "bad.yaml"
+    for text, match in [("fov_degrees: 0\n", "fov"), ("num_beams: 0\n", "num_beams"),
+                        ("headings: 0\n", "headings")]:  # fmt: skip
+        bad.write_text(text)
+        with pytest.raises(te.ConfigurationError, match=match):
+            load_experiment_config(bad)

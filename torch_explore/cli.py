@@ -153,10 +153,12 @@ def _cmd_run(args: argparse.Namespace) -> int:
                      occupied_thresh=args.occupied_thresh, free_thresh=args.free_thresh,
                      start_color=tuple(args.start_color) if args.start_color else None)  # fmt: skip
     hp = load_hyperparameters(args.hyperparameters) if args.hyperparameters else None
+    sensor = RangeSensor(num_beams=args.beams, fov=math.radians(args.fov))
     config = ExplorationConfig(strategy=args.strategy, samples=args.samples,
                                max_steps=args.max_steps, hyperparameters=hp,
                                info_threshold=args.info_threshold,
-                               fallback=args.fallback)  # fmt: skip
+                               fallback=args.fallback, sensor=sensor,
+                               headings=args.headings)  # fmt: skip
     if args.start is not None:
         start = torch.tensor(args.start, dtype=torch.float32)
         world.check_free("--start", start)
@@ -193,20 +195,24 @@ def _cmd_run(args: argparse.Namespace) -> int:
         "fallback": config.fallback,
         "config": {"info_threshold": config.info_threshold,
                    "entropy_fraction": config.entropy_fraction,
-                   "max_steps": config.max_steps, "action_radius": config.action_radius},
+                   "max_steps": config.max_steps, "action_radius": config.action_radius,
+                   "fov_degrees": args.fov, "num_beams": args.beams,
+                   "headings": config.num_headings},
     }  # fmt: skip
     (out / "summary.json").write_text(json.dumps(summary, indent=2))
     with open(out / "steps.csv", "w", newline="") as fh:
         writer = csv.writer(fh)
-        writer.writerow(["step", "x", "y", "action_x", "action_y", "predicted_mi", "computed_mi",
-                         "entropy", "coverage", "path_length", "backtrack", "frontier",
-                         "mi_seconds", "regression_seconds", "update_seconds"])  # fmt: skip
+        pose = ["x", "y", "theta"][: config.pose_dims]
+        writer.writerow(["step", *pose, *(f"action_{c}" for c in pose), "predicted_mi",
+                         "computed_mi", "entropy", "coverage", "path_length", "backtrack",
+                         "frontier", "mi_seconds", "regression_seconds",
+                         "update_seconds"])  # fmt: skip
         for s in steps:
             writer.writerow([s.step, *s.pose, *s.action, s.predicted_mi, s.computed_mi, s.entropy,
                              s.coverage, s.path_length, int(s.backtrack), int(s.frontier),
                              s.mi_seconds, s.regression_seconds, s.update_seconds])  # fmt: skip
     fig = plot_trajectory(world, result, f"{args.strategy.upper()}, {args.samples} samples, "
-                          f"{len(steps)} steps ({result.terminated})")  # fmt: skip
+                          f"{len(steps)} steps ({result.terminated})", sensor)  # fmt: skip
     fig.savefig(out / "trajectory.png", dpi=110)
     plt.close(fig)
     if not args.quiet:
@@ -284,6 +290,11 @@ def build_parser() -> argparse.ArgumentParser:
     run.add_argument("--fallback", default="backtrack", choices=["backtrack", "frontier"],
                      help="when nothing is informative: backtrack (Algorithm 1, default) or "
                           "drive to the best frontier")  # fmt: skip
+    run.add_argument("--fov", type=float, default=360.0,
+                     help="the sensor's field of view in degrees (default 360)")  # fmt: skip
+    run.add_argument("--beams", type=int, default=360, help="the sensor's beams (default 360)")
+    run.add_argument("--headings", type=int, default=None,
+                     help="headings per cell (default 1 at 360 degrees, else 8)")  # fmt: skip
     run.add_argument("--seed", type=int, default=0, help="trial seed (start and Sobol samples)")
     run.add_argument("--map-seed", type=int, default=0, help="generator seed of a built-in map")
     run.add_argument("--start", type=float, nargs=2, metavar=("X", "Y"), help="start in metres")

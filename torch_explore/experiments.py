@@ -29,6 +29,15 @@ Maps from files (real floor plans, ROS maps) are named under ``map_files`` and t
 Paths are relative to the YAML file; ``image`` entries take :func:`load_image_map`'s
 arguments, ``ros`` entries a map_server YAML (:func:`load_ros_map`).
 
+A sensor with a limited field of view explores over ``(x, y, theta)`` (``experiments/
+fov90.yaml``)::
+
+    fov_degrees: 90                # the sensor's field of view (default 360, the paper's)
+    num_beams: 90                  # its beams (default 360)
+    headings: 8                    # headings per cell (default: 1 at 360 degrees, else 8)
+
+(``results.csv`` and ``steps.csv`` record the positions; the headings are not in them.)
+
 Trial ``t`` of every case on a map starts at the ``t``-th of ``trials`` seeded free positions
 and uses seed ``seed * 100003 + t``, so all cases see the same starts and the same Sobol
 streams per step. Each finished trial is appended to ``results.csv`` at once, after its
@@ -54,6 +63,7 @@ import yaml
 from torch_explore.exceptions import ConfigurationError
 from torch_explore.explorer import ExplorationConfig, StepRecord
 from torch_explore.maps import BUILTIN_MAPS, GridMap, load_image_map, load_ros_map
+from torch_explore.sensor import RangeSensor
 from torch_explore.simulation import TrialResult, run_trials
 from torch_explore.strategies import available_strategies
 from torch_explore.training import load_hyperparameters
@@ -123,6 +133,9 @@ class ExperimentConfig:
     entropy_fraction: float = 0.9
     map_files: dict[str, dict] = field(default_factory=dict)
     marker_start: bool = False
+    fov_degrees: float = 360.0
+    num_beams: int = 360
+    headings: int | None = None
     source: str = field(default="", compare=False)
 
     def __post_init__(self) -> None:
@@ -155,6 +168,15 @@ class ExperimentConfig:
             raise ConfigurationError(f"{where}samples must be positive ints, got {self.samples!r}")
         if not (isinstance(self.oracle_trials, int) and self.oracle_trials >= 0):
             raise ConfigurationError(f"{where}oracle_trials must be an int >= 0")
+        try:
+            self.sensor()
+            ExplorationConfig(sensor=self.sensor(), headings=self.headings)
+        except ConfigurationError as err:
+            raise ConfigurationError(f"{where}{err}") from None
+
+    def sensor(self) -> RangeSensor:
+        """The experiment's sensor: the paper's, with ``num_beams`` over ``fov_degrees``."""
+        return RangeSensor(num_beams=self.num_beams, fov=math.radians(self.fov_degrees))
 
     def world(self, name: str) -> GridMap:
         """The ground truth called ``name``: a built-in map (generator seed ``map_seed``) or
@@ -199,7 +221,7 @@ class ExperimentConfig:
             strategy=case.strategy.removesuffix(FRONTIER_SUFFIX), fallback=fallback,
             samples=case.samples, max_steps=self.max_steps,
             info_threshold=self.info_threshold, entropy_fraction=self.entropy_fraction,
-            hyperparameters=hp,
+            hyperparameters=hp, sensor=self.sensor(), headings=self.headings,
         )  # fmt: skip
 
 

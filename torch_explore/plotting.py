@@ -6,6 +6,8 @@ World coordinates (metres) are used on both axes, with ``y`` up.
 
 from __future__ import annotations
 
+import math
+
 import matplotlib
 
 matplotlib.use("Agg")
@@ -20,7 +22,7 @@ from torch_explore.grid import OccupancyGrid
 from torch_explore.maps import GridMap
 from torch_explore.sensor import RangeSensor
 
-__all__ = ["plot_map", "plot_belief", "plot_scan", "plt"]
+__all__ = ["plot_belief", "plot_fov_wedges", "plot_map", "plot_scan", "plot_trajectory", "plt"]
 
 
 def _show(ax: Axes, image, extent: tuple[float, float, float, float], title: str) -> Axes:
@@ -73,13 +75,39 @@ def plot_scan(
     return ax
 
 
-def plot_trajectory(world: GridMap, result, title: str | None = None):
+def plot_fov_wedges(
+    ax: Axes,
+    poses,
+    sensor: RangeSensor,
+    every: int = 1,
+    color: str = "tab:orange",
+) -> Axes:
+    """Draw the field of view at poses `K x 3` ``(x, y, theta)``: a wedge of the sensor's
+    range and ``fov`` centred on each heading (every ``every``-th pose), and a heading tick."""
+    from matplotlib.patches import Wedge
+
+    p = torch.as_tensor(poses).detach().cpu().double()[::every]
+    half = math.degrees(sensor.fov) / 2.0
+    for x, y, t in p.tolist():
+        deg = math.degrees(t)
+        ax.add_patch(Wedge((x, y), sensor.max_range, deg - half, deg + half, color=color,
+                           alpha=0.08, lw=0))  # fmt: skip
+        ax.plot([x, x + 0.15 * math.cos(t)], [y, y + 0.15 * math.sin(t)], "-", color="k", lw=0.6)
+    return ax
+
+
+def plot_trajectory(world: GridMap, result, title: str | None = None,
+                    sensor: RangeSensor | None = None):  # fmt: skip
     """The paper's Figs. 3-4: ground truth (top) and the final belief with the path (bottom).
+
+    A trajectory over ``(x, y, theta)`` also gets each pose's heading and, with ``sensor`` given,
+    its field-of-view wedge (:func:`plot_fov_wedges`; every 5th pose).
 
     Args:
         world: the ground truth.
         result: a :class:`~torch_explore.simulation.TrialResult`.
         title: a title for the figure.
+        sensor: the sensor, to draw its field of view along a trajectory of poses.
 
     Returns:
         The matplotlib figure.
@@ -93,6 +121,8 @@ def plot_trajectory(world: GridMap, result, title: str | None = None):
         ax.plot(path[:, 0], path[:, 1], "-", color="tab:red", lw=1.0)
         ax.plot(path[0, 0], path[0, 1], "o", color="tab:green", ms=7, label="start")
         ax.plot(path[-1, 0], path[-1, 1], "s", color="tab:blue", ms=6, label="end")
+    if path.shape[1] == 3 and sensor is not None:
+        plot_fov_wedges(bottom, path, sensor, every=5)
     bottom.legend(loc="upper right", fontsize=8)
     if title:
         fig.suptitle(title)
