@@ -372,3 +372,7 @@ def test_policy_restarts_its_history_on_autoreset():
     assert policy.planner.decisions.tolist() == [1, 1]
     with pytest.raises(ConfigurationError, match="sensor"):
         PlannerPolicy(te.ExplorationConfig(sensor=te.RangeSensor(max_range=2.0)))(vec)
+    narrow = te.RangeSensor(num_beams=90, fov=1.5)
+    with pytest.raises(ConfigurationError, match="headings=1"):
+        PlannerPolicy(te.ExplorationConfig(sensor=narrow))(ExplorationVectorEnv(
+            2, config=te.ExplorationConfig(sensor=narrow)))  # fmt: skip

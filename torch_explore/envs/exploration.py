@@ -28,6 +28,10 @@ The MDP (the same for :class:`~torch_explore.envs.ExplorationVectorEnv`):
   (metres), ``backtrack`` (the step went back along the history), ``entropy`` (bits),
   ``entropy_drop`` (bits), ``steps``, ``moved`` (a legal target existed).
 
+The environments act over positions (heading 0): a sensor with a limited field of view looks
+along +x (exploration over ``(x, y, theta)`` is :func:`~torch_explore.run_trials`' with
+``ExplorationConfig(headings=...)``).
+
 Starts: ``reset(seed=s)`` draws the start uniformly among the map's free cells from the
 environment's generator; ``options={"start": (x, y)}`` sets it. The map is fixed per
 environment (``world``). Beliefs follow the lockstep simulator's MapUpdate exactly, so a

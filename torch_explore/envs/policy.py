@@ -82,6 +82,11 @@ class PlannerPolicy:
                     f"the policy's {name} ({getattr(self.config, name)!r}) differs from the "
                     f"environment's ({getattr(env_cfg, name)!r})"
                 )
+        if self.config.num_headings > 1:
+            raise ConfigurationError(
+                "the environments act over positions (x, y): give the policy's config "
+                f"headings=1 (it has {self.config.num_headings})"
+            )
         n = base.episodes.n
         self.planner = Planner(self.config, (n,), self.seed)
         self._episode = base.episodes.episode.clone()
