@@ -25,6 +25,8 @@ def paired(a: dict[int, float], b: dict[int, float]) -> tuple[float, float, int]
     keys = sorted(set(a) & set(b))
     d = [a[k] - b[k] for k in keys]
     n = len(d)
+    if n == 0:
+        return math.nan, math.nan, 0
     m = sum(d) / n
     sd = math.sqrt(sum((x - m) ** 2 for x in d) / (n - 1)) if n > 1 else math.nan
     return m, 1.96 * sd / math.sqrt(n), n
@@ -44,7 +46,7 @@ def main(args: list[str]) -> None:
         for m in sorted({k[0] for k in steps}):
             for n in sorted({k[2] for k in steps if k[0] == m}):
                 da = steps[(m, "da", n)]
-                mean_da = sum(da.values()) / len(da)
+                mean_da = sum(da.values()) / len(da) if da else math.nan
                 cells = []
                 for s in ("gp", "svr"):
                     d, half, _ = paired(da, steps[(m, s, n)])
