@@ -101,7 +101,7 @@ def plot_trajectory(world: GridMap, result, title: str | None = None,
     """The paper's Figs. 3-4: ground truth (top) and the final belief with the path (bottom).
 
     A trajectory over ``(x, y, theta)`` also gets each pose's heading and, with ``sensor`` given,
-    its field-of-view wedge (:func:`plot_fov_wedges`; every 5th pose).
+    its field-of-view wedge (:func:`plot_fov_wedges`; every 10th pose).
 
     Args:
         world: the ground truth.
@@ -122,7 +122,10 @@ def plot_trajectory(world: GridMap, result, title: str | None = None,
         ax.plot(path[0, 0], path[0, 1], "o", color="tab:green", ms=7, label="start")
         ax.plot(path[-1, 0], path[-1, 1], "s", color="tab:blue", ms=6, label="end")
     if path.shape[1] == 3 and sensor is not None:
-        plot_fov_wedges(bottom, path, sensor, every=5)
+        plot_fov_wedges(bottom, path, sensor, every=10)
+        x0, x1, y0, y1 = world.extent
+        bottom.set_xlim(x0, x1)
+        bottom.set_ylim(y0, y1)
     bottom.legend(loc="upper right", fontsize=8)
     if title:
         fig.suptitle(title)
