@@ -91,3 +91,11 @@ def test_regression_needs_a_heading_lengthscale():
         assert len(res.steps) == 25 and res.final_entropy < res.initial_entropy
     with pytest.raises(te.ConfigurationError, match="BKI"):
         te.run_trial(world, start, config("bki", hyperparameters=hp), seed=0)
+
+
+def test_frontier_waypoints_keep_the_heading():
+    world = te.maze(seed=0)
+    start = world.random_free_position(seed=2)
+    res = te.run_trial(world, start, config("frontier", max_steps=12), seed=0)
+    moves = [s for s in res.steps if s.frontier]
+    assert moves and all(s.action[2] == s.pose[2] for s in moves)

@@ -126,7 +126,7 @@ class FrontierStrategy:
         grid = problem.belief
         res, origin = grid.resolution, grid.origin
         lo = grid.logodds.detach().cpu().numpy()
-        cells = world_to_cell(problem.robot, res, origin).cpu().numpy()
+        cells = world_to_cell(problem.robot[:, :2], res, origin).cpu().numpy()
         step = problem.space.radius if radius is None else radius
         b = lo.shape[0]
         way = cells.copy()
