@@ -91,6 +91,10 @@ def test_regression_needs_a_heading_lengthscale():
         assert len(res.steps) == 25 and res.final_entropy < res.initial_entropy
     with pytest.raises(te.ConfigurationError, match="BKI"):
         te.run_trial(world, start, config("bki", hyperparameters=hp), seed=0)
+    hp = dataclasses.replace(hp, bki_heading_lengthscale=1.0)
+    for strategy in ("bki", "bki-ucb"):
+        res = te.run_trial(world, start, config(strategy, hyperparameters=hp), seed=0)
+        assert len(res.steps) == 25 and res.trajectory.shape[1] == 3
 
 
 def test_frontier_waypoints_keep_the_heading():

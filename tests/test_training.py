@@ -247,4 +247,5 @@ def test_cli_fit_over_headings(tmp_path):
     assert hp.gp.heading_lengthscale is not None and hp.gp.heading_lengthscale > 0
     doc = json.loads(out.read_text())
     assert "--fov 90 --beams 90 --headings 8" in doc["fit"]["command"]
-    assert doc["fit"]["bki_grid_rmse_bits"] == {}  # BKI's kernel is over positions
+    assert all("," in k for k in doc["fit"]["bki_grid_rmse_bits"])  # (length, heading length)
+    assert hp.bki_heading_lengthscale in (0.5, 1.0, 1.5, 2.0)

@@ -120,17 +120,21 @@ class TrainingData:
 @dataclass(frozen=True)
 class Hyperparameters:
     """Everything the explorer's surrogates need: the GP's kernel, the SVR's C and epsilon,
-    and the BKI surrogate's sparse-kernel length and sample variance."""
+    and the BKI surrogate's sparse-kernel length and sample variance (and its heading length
+    over poses)."""
 
     gp: MaternHyperparameters = field(default_factory=MaternHyperparameters)
     svr_C: float = 10.0  # noqa: N815 (the SVR's C, as everywhere)
     svr_epsilon: float = 0.1
     bki_lengthscale: float = 0.5
     bki_variance: float = 25.0
+    bki_heading_lengthscale: float | None = None
 
     def __post_init__(self) -> None:
         for name in ("bki_lengthscale", "bki_variance"):
             check_positive_setting(name, getattr(self, name))
+        if self.bki_heading_lengthscale is not None:
+            check_positive_setting("bki_heading_lengthscale", self.bki_heading_lengthscale)
 
 
 @dataclass(frozen=True)
@@ -353,6 +357,7 @@ def fit_hyperparameters(
     svr_C: Sequence[float] = (0.1, 1.0, 10.0, 100.0, 1000.0),
     svr_epsilon: Sequence[float] = (0.01, 0.1, 0.5, 2.0),
     bki_lengthscale: Sequence[float] = (0.1, 0.2, 0.3, 0.5, 0.75, 1.0, 1.5),
+    bki_heading_lengthscale: Sequence[float] = (0.5, 1.0, 1.5, 2.0),
     progress: Callable[[int], None] | None = None,
     prior_mean: str = "zero",
     **fit_kwargs,
@@ -368,6 +373,8 @@ def fit_hyperparameters(
         svr_C: the SVR ``C`` grid (bits).
         svr_epsilon: the SVR ``epsilon`` grid (bits).
         bki_lengthscale: the BKI sparse kernel's length grid (metres).
+        bki_heading_lengthscale: its heading length grid on the chord (data over poses only;
+            the chord is at most 2).
         progress: called with 1 after each fit (a progress bar's ``update``).
         prior_mean: the GP's prior mean, ``"zero"`` (eq. 4, default) or ``"constant"``.
         fit_kwargs: passed to :func:`fit_gp`.
@@ -408,19 +415,19 @@ def fit_hyperparameters(
     svr_held = surrogate_rmse(SVRSurrogate(gp_hp, c_best, eps_best), held)
     # BKI: the sparse kernel's length on a grid by the same criterion; its sample variance the
     # chosen estimate's mean squared error on the training states
-    if data.X.shape[-1] == 3:  # BKI's kernel is over positions: its defaults stay
-        bki_grid: dict[str, float] = {}
-        bki_ls, bki_var = Hyperparameters.bki_lengthscale, Hyperparameters.bki_variance
-        bki_held = math.nan
-    else:
-        bki_grid = {f"{ls:g}": surrogate_rmse(BKISurrogate(ls, 1.0), train)
-                    for ls in bki_lengthscale}  # fmt: skip
-        bki_best = min(bki_grid, key=lambda k: bki_grid[k])
-        bki_ls = float(bki_best)
-        bki_var = max(bki_grid[bki_best] ** 2, 1e-6)
-        bki_held = surrogate_rmse(BKISurrogate(bki_ls, bki_var), held)
+    heads = bki_heading_lengthscale if data.X.shape[-1] == 3 else (None,)
+    bki_grid, pairs = {}, {}
+    for ls in bki_lengthscale:
+        for hl in heads:
+            key = f"{ls:g}" if hl is None else f"{ls:g},{hl:g}"
+            pairs[key] = (ls, hl)
+            bki_grid[key] = surrogate_rmse(BKISurrogate(ls, 1.0, heading_lengthscale=hl), train)
+    bki_best = min(bki_grid, key=lambda k: bki_grid[k])
+    bki_ls, bki_hl = pairs[bki_best]
+    bki_var = max(bki_grid[bki_best] ** 2, 1e-6)
+    bki_held = surrogate_rmse(BKISurrogate(bki_ls, bki_var, heading_lengthscale=bki_hl), held)
     return FitResult(
-        hyperparameters=Hyperparameters(gp_hp, c_best, eps_best, bki_ls, bki_var),
+        hyperparameters=Hyperparameters(gp_hp, c_best, eps_best, bki_ls, bki_var, bki_hl),
         loss_history=history,
         heldout_rmse=rmse,
         svr_heldout_rmse=svr_held,
@@ -454,7 +461,15 @@ def save_hyperparameters(
         "version": FILE_VERSION,
         "gp": hp.gp.to_dict(),
         "svr": {"C": hp.svr_C, "epsilon": hp.svr_epsilon},
-        "bki": {"lengthscale": hp.bki_lengthscale, "variance": hp.bki_variance},
+        "bki": {
+            "lengthscale": hp.bki_lengthscale,
+            "variance": hp.bki_variance,
+            **(
+                {}
+                if hp.bki_heading_lengthscale is None
+                else {"heading_lengthscale": hp.bki_heading_lengthscale}
+            ),
+        },
     }
     if isinstance(result, FitResult):
         doc["fit"] = {
@@ -528,6 +543,8 @@ def load_hyperparameters(path: str | Path) -> Hyperparameters:
             raise HyperparameterFileError(f"{p}: bki must be a mapping, got {bki!r}")
         bki_ls = float(bki.get("lengthscale", Hyperparameters.bki_lengthscale))
         bki_var = float(bki.get("variance", Hyperparameters.bki_variance))
+        bki_hl = bki.get("heading_lengthscale")
+        bki_hl = None if bki_hl is None else float(bki_hl)
     except KeyError as err:
         raise HyperparameterFileError(f"{p}: missing key {err}") from None
     except ConfigurationError as err:
@@ -547,7 +564,7 @@ def load_hyperparameters(path: str | Path) -> Hyperparameters:
             stacklevel=2,
         )
     try:
-        return Hyperparameters(hp, c, eps, bki_ls, bki_var)
+        return Hyperparameters(hp, c, eps, bki_ls, bki_var, bki_hl)
     except ConfigurationError as err:
         raise HyperparameterFileError(f"{p}: invalid bki hyperparameters: {err}") from None
 

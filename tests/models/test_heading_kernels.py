@@ -13,7 +13,7 @@ from sklearn.svm import SVR
 
 from torch_explore.models.base import MaternHyperparameters
 from torch_explore.models.gp import GPSurrogate
-from torch_explore.models.kernels import NU_VALUES, matern_kernel
+from torch_explore.models.kernels import NU_VALUES, matern_kernel, sparse_kernel
 from torch_explore.models.svr import SVRSurrogate
 
 
@@ -131,3 +131,29 @@ def test_hyperparameters_round_trip_with_a_heading_scale(tmp_path):
     assert load_hyperparameters(tmp_path / "p.json").gp.heading_lengthscale is None
     with pytest.raises(Exception, match="heading_lengthscale"):
         MaternHyperparameters(heading_lengthscale=0.0)
+
+
+def ref_sparse(d: float) -> float:
+    if d >= 1:
+        return 0.0
+    return (2 + math.cos(2 * math.pi * d)) / 3 * (1 - d) + math.sin(2 * math.pi * d) / (2 * math.pi)
+
+
+def test_sparse_kernel_over_poses_matches_the_reference_and_bki_uses_it():
+    from torch_explore.models.bki import BKISurrogate
+
+    a, b = poses(8, 12), poses(6, 13)
+    got = sparse_kernel(a, b, 0.5, 1.2)
+    want = [[ref_sparse(math.hypot(p[0] - q[0], p[1] - q[1]) / 0.5)
+             * ref_sparse(2 * abs(math.sin((p[2] - q[2]) / 2)) / 1.2) for q in b.tolist()]
+            for p in a.tolist()]  # fmt: skip
+    np.testing.assert_allclose(got.numpy(), np.array(want), rtol=1e-12, atol=1e-12)
+    big = poses(50, 14)
+    assert float(torch.linalg.eigvalsh(sparse_kernel(big, big, 0.5, 1.2)).min()) > -1e-9
+    y = torch.sin(a[:, 2]) * 5
+    mean, _ = BKISurrogate(0.5, 4.0, heading_lengthscale=1.2).fit(a, y).predict(b)
+    k = torch.tensor(want, dtype=torch.float64)
+    ref = (k * y.unsqueeze(1)).sum(0) / (1e-3 + k.sum(0))
+    torch.testing.assert_close(mean, ref, rtol=1e-10, atol=1e-10)
+    with pytest.raises(ValueError, match="heading_lengthscale"):
+        sparse_kernel(a, b, 0.5)

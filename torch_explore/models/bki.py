@@ -30,6 +30,8 @@ class BKISurrogate:
         variance: the variance of one sample in bits^2 (> 0): ``var = variance / (w + kappa)``.
         prior_weight: ``w``, the zero prior mean's weight in pseudo-samples (> 0; default
             1e-3, BGKOctoMap's prior pseudo-count).
+        heading_lengthscale: the sparse kernel's support on the headings' chord, for poses
+            ``(x, y, theta)`` (:func:`~torch_explore.models.kernels.sparse_kernel`).
 
     Example:
         >>> X = torch.tensor([[0.0, 0.0], [0.1, 0.0]], dtype=torch.float64)
@@ -40,10 +42,19 @@ class BKISurrogate:
         [9.99, 0.0]
     """
 
-    def __init__(self, lengthscale: float, variance: float, prior_weight: float = 1e-3) -> None:
+    def __init__(
+        self,
+        lengthscale: float,
+        variance: float,
+        prior_weight: float = 1e-3,
+        heading_lengthscale: float | None = None,
+    ) -> None:
         for name, v in (("lengthscale", lengthscale), ("variance", variance),
                         ("prior_weight", prior_weight)):  # fmt: skip
             check_positive_setting(name, v)
+        if heading_lengthscale is not None:
+            check_positive_setting("heading_lengthscale", heading_lengthscale)
+        self.heading_lengthscale = heading_lengthscale
         self.lengthscale = float(lengthscale)
         self.variance = float(variance)
         self.prior_weight = float(prior_weight)
@@ -59,10 +70,10 @@ class BKISurrogate:
     ) -> BKISurrogate:
         """Condition on `*B x n x 2` samples with `*B x n` MI (``mask`` `*B x n`)."""
         mask = check_training_data(X, y, mask, validate)
-        if X.shape[-1] == 3:
+        if X.shape[-1] == 3 and self.heading_lengthscale is None:
             raise ConfigurationError(
-                "BKI's sparse kernel is over positions; poses (x, y, theta) are not supported "
-                "(use gp or svr, whose kernels take a heading)"
+                "BKI over poses (x, y, theta) needs a heading_lengthscale (Hyperparameters."
+                "bki_heading_lengthscale, fitted by the trainer with headings), got None"
             )
         self._fitted = (X, torch.where(mask, y, torch.zeros_like(y)), mask.to(X.dtype))
         return self
@@ -73,7 +84,7 @@ class BKISurrogate:
         """`*B x m` mean and variance at `*B x m x 2` queries (variance None if not asked)."""
         check_queries(self._fitted, Xs)
         X, y, m = self._fitted
-        k = sparse_kernel(X, Xs, self.lengthscale) * m.unsqueeze(-1)  # *B x n x m
+        k = sparse_kernel(X, Xs, self.lengthscale, self.heading_lengthscale) * m.unsqueeze(-1)
         kappa = self.prior_weight + k.sum(dim=-2)
         mean = (k * y.unsqueeze(-1)).sum(dim=-2) / kappa
         return mean, (self.variance / kappa if variance else None)

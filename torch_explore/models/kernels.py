@@ -92,16 +92,25 @@ def _matern(d: torch.Tensor, nu: float) -> torch.Tensor:
     return (1.0 + s + s * s / 3.0) * torch.exp(-s)
 
 
-def sparse_kernel(x1: torch.Tensor, x2: torch.Tensor, lengthscale: float) -> torch.Tensor:
+def sparse_kernel(
+    x1: torch.Tensor,
+    x2: torch.Tensor,
+    lengthscale: float,
+    heading_lengthscale: float | None = None,
+) -> torch.Tensor:
     """The sparse kernel of Melkumyan and Ramos (2009), used by Bayesian kernel inference.
 
     With ``d = |x - x'| / lengthscale``: ``((2 + cos(2 pi d)) / 3) (1 - d) + sin(2 pi d) /
-    (2 pi)`` for ``d < 1`` and 0 beyond; 1 at ``d = 0``, smooth, positive semi-definite.
+    (2 pi)`` for ``d < 1`` and 0 beyond; 1 at ``d = 0``, smooth, positive semi-definite (in up
+    to three dimensions). Over poses ``(x, y, theta)`` it is the product of that kernel of the
+    positions and of the headings' chordal distance over ``heading_lengthscale`` (the chord lies
+    in the plane, so the factor is positive semi-definite too), as :func:`matern_kernel`.
 
     Args:
-        x1: `*B x n x D` inputs.
+        x1: `*B x n x D` inputs (``D = 3``: poses with a heading).
         x2: `*B x m x D` inputs.
         lengthscale: the support radius (same units as the inputs, metres here).
+        heading_lengthscale: the headings' support radius on the chord (required for poses).
 
     Returns:
         `*B x n x m` kernel matrix.
@@ -111,7 +120,17 @@ def sparse_kernel(x1: torch.Tensor, x2: torch.Tensor, lengthscale: float) -> tor
         >>> [round(float(v), 4) for v in sparse_kernel(x[:1], x, 1.0)[0]]
         [1.0, 0.1667, 0.0]
     """
-    d = torch.cdist(x1, x2, compute_mode="donot_use_mm_for_euclid_dist") / lengthscale
+    if x1.shape[-1] == 3:
+        if heading_lengthscale is None:
+            raise ValueError("poses (x, y, theta) need a heading_lengthscale")
+        a, b = heading_features(x1), heading_features(x2)
+        return (_sparse(_distance(a[..., :2], b[..., :2]) / lengthscale)
+                * _sparse(_distance(a[..., 2:], b[..., 2:]) / heading_lengthscale))  # fmt: skip
+    return _sparse(_distance(x1, x2) / lengthscale)
+
+
+def _sparse(d: torch.Tensor) -> torch.Tensor:
+    """The Melkumyan-Ramos correlation of scaled distances ``d``."""
     two_pi_d = 2.0 * math.pi * d
     k = (2.0 + torch.cos(two_pi_d)) / 3.0 * (1.0 - d) + torch.sin(two_pi_d) / (2.0 * math.pi)
     return torch.where(d < 1.0, k, torch.zeros_like(k))

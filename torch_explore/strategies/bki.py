@@ -15,7 +15,8 @@ __all__ = ["BKIStrategy", "BKIUCBStrategy"]
 
 def _bki(problem: DecisionProblem) -> BKISurrogate:
     hp = problem.hyperparameters
-    return BKISurrogate(hp.bki_lengthscale, hp.bki_variance)
+    return BKISurrogate(hp.bki_lengthscale, hp.bki_variance,
+                        heading_lengthscale=hp.bki_heading_lengthscale)  # fmt: skip
 
 
 @register_strategy
