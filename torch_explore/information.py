@@ -262,9 +262,9 @@ def _stencil_chunk(
         local = st.local.reshape(1, -1).expand(bf * n, -1)  # (Bf n) x (R S)
         shape = (bf * n, *st.local.shape)
     else:
-        local = st.local[which.reshape(-1)].reshape(bf * n, -1)
+        local = st.local.index_select(0, which.reshape(-1)).reshape(bf * n, -1)
         shape = (bf * n, *st.local.shape[1:])
-        cells = st.cells[which]  # Bf x n x L: only what each pose's beams reach
+        cells = st.cells.index_select(0, which.reshape(-1)).reshape(bf, n, -1)  # what it reaches
     if model == "deterministic":
         blocked_w, g_seen = _window_gather(maps, start, st.half, ("blocked", "gain_seen"), cells)
         eb = torch.gather(blocked_w, 1, local).reshape(shape)  # uint8, along each beam
@@ -283,7 +283,7 @@ def _stencil_chunk(
         beams = st.beams.reshape(1, -1).expand(bf * n, -1)
         shape = (bf * n, *st.beams.shape)
     else:
-        beams = st.beams[which.reshape(-1)].reshape(bf * n, -1)
+        beams = st.beams.index_select(0, which.reshape(-1)).reshape(bf * n, -1)
         shape = (bf * n, *st.beams.shape[1:])
     o, gf, go = (torch.gather(m, 1, beams).reshape(shape) for m in (prob_w, g_free, g_occ))
     return _expected_beams(o, gf, go).sum(dim=-1).reshape(bf, n)
@@ -521,8 +521,11 @@ def _predict(
             st = _stencils(sensor, res, lo.dtype, lo.device, tuple(values))
             table = torch.tensor(values, dtype=heading.dtype, device=heading.device)
             which = torch.searchsorted(table, heading.reshape(bf, n).contiguous())
-        per_pose = st.local[0].numel() if which is not None else st.local.numel()
-        chunk = max(1, MI_CHUNK_ELEMENTS // max(1, bf * (per_pose + 3 * st.width**2)))
+        if which is None:
+            per_pose = st.local.numel() + 3 * st.width**2
+        else:  # each pose reads only its heading's cells
+            per_pose = st.local[0].numel() + 3 * st.cells.shape[1]
+        chunk = max(1, MI_CHUNK_ELEMENTS // max(1, bf * per_pose))
         for i in range(0, n, chunk):
             pick = None if which is None else which[:, i : i + chunk]
             out.append(_stencil_chunk(maps, start[:, i : i + chunk], st, model, pick))
