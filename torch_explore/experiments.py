@@ -169,7 +169,6 @@ class ExperimentConfig:
         if not (isinstance(self.oracle_trials, int) and self.oracle_trials >= 0):
             raise ConfigurationError(f"{where}oracle_trials must be an int >= 0")
         try:
-            self.sensor()
             ExplorationConfig(sensor=self.sensor(), headings=self.headings)
         except ConfigurationError as err:
             raise ConfigurationError(f"{where}{err}") from None

@@ -495,11 +495,6 @@ def _predict(
     :func:`~torch_explore.sensor.by_heading`."""
     h, w = grid.shape
     res, origin = grid.resolution, grid.origin
-    heading = None
-    if poses.shape[-1] == 3:
-        if not cells_and_centred(poses[..., :2], res, origin)[1]:
-            return by_heading(poses, sensor, lambda p, s: _predict(grid, p, s, model, rows))
-        heading, poses = poses[..., 2], poses[..., :2]
     k = sensor.max_crossings(res)
     batch = grid.batch_shape if rows is None else torch.Size((rows.numel(),))
     n = poses.shape[-2]
@@ -507,8 +502,13 @@ def _predict(
     if n == 0 or bf == 0:
         return grid.logodds.new_zeros((*batch, n))
     lo = grid.logodds.reshape(-1, h, w)
-    p = poses.reshape(bf, n, 2)
+    p = poses[..., :2].reshape(bf, n, 2)
     cells, centred = cells_and_centred(p, res, origin)
+    heading = None
+    if poses.shape[-1] == 3:
+        if not centred:  # each heading's poses through the general path
+            return by_heading(poses, sensor, lambda q, s: _predict(grid, q, s, model, rows))
+        heading = poses[..., 2]
     crows, ccols = cells[..., 0], cells[..., 1]
     maps, start = _crops(lo, crows, ccols, k, sensor, model, seen_only=centred, select=rows)
     out = []

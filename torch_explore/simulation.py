@@ -257,7 +257,10 @@ def _world_scanner(
         p = poses.unsqueeze(1)  # n x 1 x 2, or n x 1 x 3 with headings (the beams turned)
         if not caster or caster[0] is None or poses.shape[0] < SCAN_CASTER_POSES:
             one = occ[maps]
-            cast = lambda q, s: cast_rays_unchecked(one, q, s, res, origin)  # noqa: E731
+
+            def cast(q: torch.Tensor, s: RangeSensor) -> torch.Tensor:
+                return cast_rays_unchecked(one, q, s, res, origin)
+
             return by_heading(p, sensor, cast)[:, 0]
         return by_heading(p, sensor, lambda q, s: caster[0].cast_unchecked(q, maps, s))[:, 0]
 

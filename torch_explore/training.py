@@ -25,6 +25,7 @@ the prior mean could be zero) still loads, with the constant mean it holds, and 
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import math
 import time
@@ -314,7 +315,7 @@ def fit_gp(
     )  # fmt: skip
     heading = X.shape[-1] == 3
     if heading and init.heading_lengthscale is None:  # a turn of 60 degrees to start
-        init = MaternHyperparameters(**{**init.to_dict(), "heading_lengthscale": 1.0})
+        init = dataclasses.replace(init, heading_lengthscale=1.0)
     lik = make_likelihood()
     model = MaternExactGP(X, y, lik, nu, prior_mean=prior_mean,
                           heading=heading).to(torch.float64)  # fmt: skip

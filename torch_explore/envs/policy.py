@@ -62,7 +62,8 @@ class PlannerPolicy:
     whose episode restarted (a reset, or a vector environment's autoreset) starts a new
     ActionHistory. After each call, :attr:`exhausted` says which robots' planners had
     nothing informative and no history left: Algorithm 1 stops there, and the action given
-    is 0 (the environment then goes to the legal target nearest the pose).
+    is 0 (the environment then goes to the legal target nearest the pose), and
+    :attr:`last_decision` holds the planner's :class:`~torch_explore.Decision` of that call.
     """
 
     def __init__(self, config: ExplorationConfig | None = None,

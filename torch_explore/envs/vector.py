@@ -35,7 +35,6 @@ from gymnasium.vector.utils import batch_space
 from torch_explore.envs.exploration import (
     CROP_CELLS,
     REWARD_SCALE,
-    ExplorationEnv,
     action_space,
     check_offsets,
     infos,
@@ -227,10 +226,3 @@ class ExplorationVectorEnv(VectorEnv):
         if self.render_mode != "rgb_array":
             return None
         return tuple(self.episodes.frame(i) for i in range(self.num_envs))
-
-    def single_env(self) -> ExplorationEnv:
-        """A single :class:`ExplorationEnv` with this vector environment's arguments."""
-        return ExplorationEnv(self.world, self.config, crop_cells=self.episodes.crop_cells,
-                              reward_scale=self.reward_scale,
-                              max_steps=self.episodes.max_steps,
-                              render_mode=self.render_mode)  # fmt: skip

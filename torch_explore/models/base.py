@@ -158,11 +158,16 @@ def check_queries(fitted: tuple | None, Xs: object) -> None:
         )
 
 
-def check_heading_inputs(X: torch.Tensor, hp: MaternHyperparameters, who: str) -> None:
+def check_heading_inputs(
+    X: torch.Tensor,
+    heading_lengthscale: float | None,
+    who: str,
+    setting: str = "MaternHyperparameters.heading_lengthscale",
+) -> None:
     """Raise :class:`ConfigurationError` for poses ``(x, y, theta)`` without a heading length
-    scale in ``hp``."""
-    if X.shape[-1] == 3 and hp.heading_lengthscale is None:
+    scale (the surrogate ``who``'s ``setting``)."""
+    if X.shape[-1] == 3 and heading_lengthscale is None:
         raise ConfigurationError(
-            f"{who} over poses (x, y, theta) needs MaternHyperparameters.heading_lengthscale "
-            "(fit it with the trainer on a limited field of view), got None"
+            f"{who} over poses (x, y, theta) needs {setting} (fit it with the trainer on a "
+            "limited field of view), got None"
         )

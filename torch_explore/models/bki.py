@@ -15,8 +15,12 @@ from __future__ import annotations
 
 import torch
 
-from torch_explore.exceptions import ConfigurationError
-from torch_explore.models.base import check_positive_setting, check_queries, check_training_data
+from torch_explore.models.base import (
+    check_heading_inputs,
+    check_positive_setting,
+    check_queries,
+    check_training_data,
+)
 from torch_explore.models.kernels import sparse_kernel
 
 __all__ = ["BKISurrogate"]
@@ -70,11 +74,8 @@ class BKISurrogate:
     ) -> BKISurrogate:
         """Condition on `*B x n x 2` samples with `*B x n` MI (``mask`` `*B x n`)."""
         mask = check_training_data(X, y, mask, validate)
-        if X.shape[-1] == 3 and self.heading_lengthscale is None:
-            raise ConfigurationError(
-                "BKI over poses (x, y, theta) needs a heading_lengthscale (Hyperparameters."
-                "bki_heading_lengthscale, fitted by the trainer with headings), got None"
-            )
+        check_heading_inputs(X, self.heading_lengthscale, "BKI",
+                             "Hyperparameters.bki_heading_lengthscale")  # fmt: skip
         self._fitted = (X, torch.where(mask, y, torch.zeros_like(y)), mask.to(X.dtype))
         return self
 

@@ -223,7 +223,7 @@ class GPSurrogate:
         hp = self.hyperparameters
         n = X.shape[-2]
         m = mask.to(X.dtype)
-        check_heading_inputs(X, hp, "the GP")
+        check_heading_inputs(X, hp.heading_lengthscale, "the GP")
         K = matern_kernel(X, X, hp.nu, hp.lengthscale, hp.outputscale, hp.heading_lengthscale)
         K = K * (m.unsqueeze(-1) * m.unsqueeze(-2))
         eye = torch.eye(n, dtype=X.dtype, device=X.device)
@@ -246,7 +246,7 @@ class GPSurrogate:
         if not reuse:
             lik = make_likelihood(batch)
             hp = self.hyperparameters
-            check_heading_inputs(X, hp, "the GP")
+            check_heading_inputs(X, hp.heading_lengthscale, "the GP")
             heading = X.shape[-1] == 3
             model = MaternExactGP(X, y, lik, hp.nu, batch, hp.prior_mean, heading).to(X)
             model.set_hyperparameters(self.hyperparameters)

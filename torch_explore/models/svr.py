@@ -188,7 +188,7 @@ class SVRSurrogate:
         ``validate=False`` skips the input checks (for callers that built the data).
         """
         mask = check_training_data(X, y, mask, validate)
-        check_heading_inputs(X, self.hyperparameters, "the SVR")
+        check_heading_inputs(X, self.hyperparameters.heading_lengthscale, "the SVR")
         K = self._kernel(X, X)
         if self.backend == "torch":
             beta, b = solve_svr_dual(K, y, self.C, self.epsilon, mask)
