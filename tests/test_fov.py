@@ -193,3 +193,97 @@ def test_mi_with_headings_matches_the_references(fov):
     both = torch.stack((poses, poses.flip(0)))
     got = te.predict_information(batched, both, sensor)
     assert torch.equal(got[0], te.predict_information(grid, poses, sensor))
+
+
+def _heading_groups_reference(which: torch.Tensor, groups: int):
+    """Per trial, per group: the poses in their order (the layout's definition)."""
+    return [[[i for i in range(which.shape[1]) if int(which[b, i]) == g] for g in range(groups)]
+            for b in range(which.shape[0])]  # fmt: skip
+
+
+@pytest.mark.parametrize("seed", range(4))
+def test_heading_groups_lay_poses_out_by_heading(seed):
+    from torch_explore.information import _by_heading_groups
+
+    g = torch.Generator().manual_seed(seed)
+    bf, n, groups = 3, [1, 7, 40, 300][seed], [2, 3, 8, 8][seed]
+    which = torch.randint(groups, (bf, n), generator=g)
+    which[0] = groups - 1  # a trial with one group only: the others are all padding
+    start = torch.randint(1000, (bf, n), generator=g)
+    start_g, slots = _by_heading_groups(start, which, groups)
+    ref = _heading_groups_reference(which, groups)
+    m = max(len(p) for trial in ref for p in trial)
+    assert start_g.shape == (bf, groups, m)
+    for b in range(bf):
+        for grp in range(groups):
+            for j, i in enumerate(ref[b][grp]):
+                assert int(slots[b, i]) == grp * m + j
+                assert int(start_g[b, grp, j]) == int(start[b, i])
+            # padding repeats the first pose's cell (valid in every trial's crop)
+            assert (start_g[b, grp, len(ref[b][grp]) :] == start[0, 0]).all()
+
+
+@pytest.mark.parametrize("model", te.MODELS)
+def test_mi_of_uneven_heading_groups_equals_each_heading_alone(model):
+    """Trials whose poses hold different sets of headings (one has a single heading, so the
+    others' groups are padding there) in one call equal each heading's poses evaluated alone
+    (one stencil, the whole window), and the references."""
+    h, w, res = 26, 22, 0.0625
+    sensor = te.RangeSensor(num_beams=40, max_range=0.5, fov=math.pi / 2)
+    lo = torch.stack([_belief(h, w, s) for s in (11, 12, 13)])
+    grid = te.OccupancyGrid(lo, res)
+    cells = [te.world_to_cell(random_poses(9, h, w, res, s), res) for s in (14, 15, 16)]
+    xy = torch.stack([te.cell_to_world(c, res, (0.0, 0.0), torch.float64) for c in cells])
+    th = torch.randint(8, (3, 9), generator=torch.Generator().manual_seed(17)).double()
+    th[0] = 3.0
+    poses = torch.cat((xy, (th * (math.pi / 4)).unsqueeze(-1)), dim=-1)
+    got = te.predict_information(grid, poses, sensor, model)
+    for b in range(3):
+        one = te.OccupancyGrid(lo[b], res)
+        alone = torch.stack([te.predict_information(one, poses[b, i : i + 1], sensor, model)[0]
+                             for i in range(9)])  # fmt: skip
+        torch.testing.assert_close(got[b], alone, rtol=1e-12, atol=1e-12)
+    ref_mi = ref_mi_deterministic if model == "deterministic" else ref_mi_expected
+    ref = [ref_mi(lo[2].numpy(), p.tolist(), sensor, res, (0, 0)) for p in poses[2, :4]]
+    np.testing.assert_allclose(got[2, :4].numpy(), ref, rtol=1e-9, atol=1e-9)
+
+
+@pytest.mark.parametrize("model,seen_only", [("deterministic", True), ("deterministic", False),
+                                             ("expected", False)])  # fmt: skip
+@pytest.mark.parametrize("where", ["inside", "corner", "edge"])
+def test_one_trials_crop_slice_equals_the_gathered_crop(model, seen_only, where):
+    """One trial's crop is a slice of its belief (edges repeated past the border), several
+    trials' a clamped gather: the same maps and starts, bit for bit, with or without rows."""
+    from torch_explore.information import _crops
+
+    h, w, k = 40, 36, 6
+    sensor = te.RangeSensor()
+    lo = _belief(h, w, 21).unsqueeze(0)
+    cells = {"inside": [[10, 12], [20, 25], [14, 14]], "corner": [[0, 0], [3, 5]],
+             "edge": [[35, 20], [30, 39]]}[where]  # fmt: skip
+    cells = torch.tensor([cells])  # 1 x n x 2 (column, row)
+    one, s1 = _crops(lo, cells, k, sensor, model, seen_only)
+    two, s2 = _crops(lo.expand(2, h, w), cells.expand(2, -1, -1), k, sensor, model, seen_only)
+    rows, s3 = _crops(lo.expand(3, h, w), cells, k, sensor, model, seen_only,
+                      select=torch.tensor([2]))  # fmt: skip
+    assert torch.equal(s1, s2[:1]) and torch.equal(s1, s3)
+    for name in ("gain_free", "gain_occ", "gain_seen", "blocked", "prob"):
+        a, b, c = (getattr(m, name) for m in (one, two, rows))
+        assert (a is None) == (b is None) == (c is None)
+        if a is not None:
+            assert torch.equal(a, b[:1]) and torch.equal(a, c), name
+            assert not a[:, one.zero_slot :].any()  # the zero half
+
+
+@pytest.mark.parametrize("bad,error,match", [
+    ([[math.nan, 0.1, 0.0]], te.InvalidValueError, "finite"),
+    ([[0.1, math.inf, 0.0]], te.InvalidValueError, "finite"),
+    ([[0.1, 0.1, math.nan]], te.InvalidValueError, "finite"),
+    ([[0.1, 0.1, math.inf]], te.InvalidValueError, "finite"),
+    ([[0.1, 0.1, 0.0], [0.6, 0.1, 0.0]], te.OutOfMapError, "1 outside, first"),
+    ([[0.1, -0.01]], te.OutOfMapError, "inside the map"),
+])  # fmt: skip
+def test_bad_poses_are_named(bad, error, match):
+    grid = te.OccupancyGrid.unknown((10, 10), 0.05)
+    with pytest.raises(error, match=match):
+        te.predict_information(grid, torch.tensor(bad), te.RangeSensor(fov=math.pi))

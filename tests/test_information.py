@@ -200,12 +200,7 @@ class TestStencil:
         fast = te.predict_information(grid, poses, SENSOR, model)
         # force the general path: per-pose traversal at the exact centres
         exact = te.cell_to_world(te.world_to_cell(poses, res, (0, 0)), res, (0, 0), torch.float64)
-        from torch_explore._geometry import cells_and_centred
-
-        monkeypatch.setattr(
-            "torch_explore.information.cells_and_centred",
-            lambda *a: (cells_and_centred(*a)[0], False),
-        )
+        monkeypatch.setattr("torch_explore.information.is_centred", lambda *a: False)
         slow = te.predict_information(grid, exact, SENSOR, model)
         torch.testing.assert_close(fast, slow, rtol=1e-12, atol=1e-12)
 

@@ -10,6 +10,7 @@ __all__ = [
     "cells_and_centred",
     "floor_coordinates",
     "grid_coordinates",
+    "is_centred",
 ]
 
 #: Poses within this many cells of their cell's centre (on both axes) count as centred: 50 um
@@ -55,8 +56,14 @@ def cells_and_centred(
         :func:`~torch_explore.sensor.centred_offset`; False for no points).
     """
     g, low = floor_coordinates(points, resolution, origin)
-    centred = points.numel() > 0 and float((g - low).sub_(0.5).abs_().amax()) <= CENTRE_TOLERANCE
-    return low.flip(-1).to(torch.int64), centred
+    return low.flip(-1).to(torch.int64), is_centred(g, low)
+
+
+def is_centred(g: torch.Tensor, low: torch.Tensor) -> bool:
+    """Whether every point of grid coordinates ``g`` (`... x 2`, with ``low = floor(g)``, as
+    :func:`floor_coordinates` returns them) lies within :data:`CENTRE_TOLERANCE` of its cell's
+    centre on both axes (False for no points)."""
+    return g.numel() > 0 and float((g - low).sub_(0.5).abs_().amax()) <= CENTRE_TOLERANCE
 
 
 def all_last(x: torch.Tensor) -> torch.Tensor:

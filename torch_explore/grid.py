@@ -111,8 +111,10 @@ def binary_entropy(logodds: torch.Tensor) -> torch.Tensor:
     log-odds: a cell at log-odds 0 has exactly 1 bit, one at ``±inf`` (certain) has 0.
     """
     a = logodds.abs()
-    h = (F.softplus(-a) + a * torch.sigmoid(-a)) / _LN2
-    return torch.where(torch.isinf(a), torch.zeros_like(h), h)
+    neg = -a
+    # the same values as (softplus(-a) + a * sigmoid(-a)) / ln 2, in fewer passes
+    h = F.softplus(neg).add_(a * torch.sigmoid(neg)).div_(_LN2)
+    return h.masked_fill_(torch.isinf(a), 0.0)
 
 
 def scan_codes(

@@ -42,15 +42,15 @@ from typing import Literal
 import torch
 
 from torch_explore._caching import normal_mode, tensor_cache
-from torch_explore._checks import check_batch_shape, check_finite, check_poses
-from torch_explore._geometry import cells_and_centred
+from torch_explore._checks import check_batch_shape, check_poses
+from torch_explore._geometry import floor_coordinates, is_centred
 from torch_explore.exceptions import InvalidDtypeError, InvalidValueError
 from torch_explore.grid import CELL_FREE, CELL_OCCUPIED, OccupancyGrid, binary_entropy, scan_codes
 from torch_explore.sensor import (
     BeamTraversal,
     RangeSensor,
     by_heading,
-    check_poses_in_map,
+    check_coordinates_in_map,
     ranges_from_blocked,
     traverse_beams,
     turned,
@@ -90,10 +90,20 @@ def observation_gains(
 
 @tensor_cache(maxsize=32)
 def _window_offsets(k: int, width: int, device: torch.device) -> torch.Tensor:
-    """`(2k+1)^2 + 1` flat offsets, in a grid of ``width`` columns, of a window centred on a
-    cell, and a last 0 (overwritten with the zero slot by :func:`_window_gather`)."""
+    """`(2k+1)^2` flat offsets, in a grid of ``width`` columns, of a window centred on a cell."""
     a = torch.arange(-k, k + 1, device=device)
-    return torch.cat(((a.unsqueeze(-1) * width + a).reshape(-1), a.new_zeros(1)))
+    return (a.unsqueeze(-1) * width + a).reshape(-1)
+
+
+def _window_index(maps: _Crops, half: int, cells: torch.Tensor | None) -> torch.Tensor:
+    """Offsets, from a pose's cell in its crop, of the window cells it reads: `Ww^2 + 1` (the
+    whole window), or `G x 1 x (L + 1)` for stacked stencils' lists ``cells`` (`G x (L + 1)`,
+    :func:`_stencils`, padded with ``Ww^2``). The last slot and padding get
+    ``maps.zero_slot``: added to any pose's cell it lands in the crops' zero half, so it reads
+    0 (not blocked, no probability, no gain)."""
+    window = _window_offsets(half, maps.width, maps.device)
+    offsets = torch.nn.functional.pad(window, (0, 1), value=maps.zero_slot)
+    return offsets if cells is None else offsets[cells].unsqueeze(1)
 
 
 @dataclass(frozen=True, eq=False)
@@ -105,10 +115,10 @@ class _Stencil:
             centred on the pose's cell, slot 0 the pose's own cell; beams shorter than ``S``
             are padded with ``Ww * Ww``, a slot past the window that the callers keep empty.
         half: the window's half width ``(Ww - 1) / 2`` in cells.
-        cells: for stacked stencils (:func:`_stencils`), `Hh x L` the window cells (indices
-            into the ``Ww x Ww`` window, padded with ``Ww * Ww``) each heading's beams enter;
-            ``local`` then indexes that list (``L`` is its empty slot), so a pose reads only
-            the cells its field of view reaches.
+        cells: for stacked stencils (:func:`_stencils`), `Hh x (L + 1)` the window cells
+            (indices into the ``Ww x Ww`` window, padded with ``Ww * Ww``, always in the last
+            column) each heading's beams enter; ``local`` then indexes that list (``L`` is its
+            empty slot), so a pose reads only the cells its field of view reaches.
     """
 
     local: torch.Tensor
@@ -179,7 +189,7 @@ def _stencils(
         locals_.append(torch.nn.functional.pad(inverse, (0, s - local.shape[1]),
                                                value=len(cells)))  # fmt: skip
     n_cells = max(len(c) for c in lists)
-    table = torch.stack([torch.nn.functional.pad(c, (0, n_cells - len(c)), value=ww * ww)
+    table = torch.stack([torch.nn.functional.pad(c, (0, n_cells + 1 - len(c)), value=ww * ww)
                          for c in lists])  # fmt: skip
     # each heading's empty slot must be the same index: the end of the padded list
     local = torch.stack([torch.where(loc == len(c), n_cells, loc)
@@ -205,10 +215,8 @@ def _beam_windows(
     st = _stencils(sensor, resolution, dtype, device, tuple(values))
     table = torch.tensor(values, dtype=heading.dtype, device=heading.device)
     which = torch.searchsorted(table, heading.contiguous())
-    ww = st.width
-    cells = torch.nn.functional.pad(st.cells, (0, 1), value=ww * ww)  # the list's empty slot
     per = st.local.reshape(st.local.shape[0], -1)  # Hh x (R S), into each heading's list
-    window = torch.gather(cells, 1, per)  # Hh x (R S): window indices
+    window = torch.gather(st.cells, 1, per)  # Hh x (R S): window indices
     return st.half, window[which], tuple(st.local.shape[1:])
 
 
@@ -219,74 +227,64 @@ def _repeats(drow: torch.Tensor, dcol: torch.Tensor) -> torch.Tensor:
 
 
 def _window_gather(
-    maps: _Crops,
-    start: torch.Tensor,
-    half: int,
-    names: tuple[str, ...],
-    cells: torch.Tensor | None = None,
-):
-    """`(Bf n) x (Ww^2 + 1)` windows of crop maps around each pose's cell.
-
-    The last slot reads the crops' extra zero slot, so entries that point past the window read
-    0 (not blocked, no probability, no gain). With ``cells`` (`Bf x n x L` window indices,
-    ``Ww^2`` for padding) only those cells are read: `(Bf n) x (L + 1)`.
-    """
-    bf, n = start.shape
-    offsets = _window_offsets(half, maps.width, start.device)
-    if cells is None:
-        idx = start.unsqueeze(-1) + offsets
-    else:
-        pad = torch.full((*cells.shape[:-1], 1), offsets.shape[0] - 1, dtype=cells.dtype,
-                         device=cells.device)  # fmt: skip
-        cells = torch.cat((cells, pad), dim=-1)
-        idx = torch.where(cells == offsets.shape[0] - 1, maps.zero_slot,
-                          start.unsqueeze(-1) + offsets[cells])  # fmt: skip
-    idx[..., -1] = maps.zero_slot
-    flat = idx.reshape(bf, -1)
-    return [torch.gather(getattr(maps, name), 1, flat).reshape(bf * n, -1) for name in names]
+    maps: _Crops, start: torch.Tensor, offsets: torch.Tensor, names: tuple[str, ...]
+) -> list[torch.Tensor]:
+    """The windows of crop maps around the cells ``start`` of poses (`Bf x ...`, flat indices
+    into the crops): `start.shape x M` for the `... x M` ``offsets`` of :func:`_window_index`."""
+    idx = start.unsqueeze(-1) + offsets
+    flat = idx.view(start.shape[0], -1)
+    return [torch.gather(getattr(maps, name), 1, flat).view(idx.shape) for name in names]
 
 
 def _stencil_chunk(
-    maps: _Crops,
-    start: torch.Tensor,
-    st: _Stencil,
-    model: str,
-    which: torch.Tensor | None = None,
+    maps: _Crops, start: torch.Tensor, st: _Stencil, offsets: torch.Tensor, model: str
 ) -> torch.Tensor:
-    """MI of `Bf x n` cell-centred poses (flat ``start`` indices into the crops); with
-    ``which`` (`Bf x n` int64), pose ``(b, i)`` uses stencil ``which[b, i]`` of a stacked
-    `Hh x R x S` ``st`` (:func:`_stencils`)."""
-    bf, n = start.shape
-    cells = None
-    if which is None:
-        local = st.local.reshape(1, -1).expand(bf * n, -1)  # (Bf n) x (R S)
-        shape = (bf * n, *st.local.shape)
-    else:
-        local = st.local.index_select(0, which.reshape(-1)).reshape(bf * n, -1)
-        shape = (bf * n, *st.local.shape[1:])
-        cells = st.cells.index_select(0, which.reshape(-1)).reshape(bf, n, -1)  # what it reaches
+    """MI of `Bf x G x n` cell-centred poses (flat ``start`` indices into the crops): group
+    ``g``'s poses use stencil ``g`` of a `G x R x S` stacked ``st`` (:func:`_stencils`), or the
+    one `R x S` stencil when ``G = 1``; ``offsets`` its :func:`_window_index`. Every pose of a
+    group shares its stencil's index tensors (expanded, never copied per pose)."""
+    bf, g, n = start.shape
+    r, s = st.local.shape[-2:]
     if model == "deterministic":
-        blocked_w, g_seen = _window_gather(maps, start, st.half, ("blocked", "gain_seen"), cells)
-        eb = torch.gather(blocked_w, 1, local).reshape(shape)  # uint8, along each beam
+        blocked_w, g_seen = _window_gather(maps, start, offsets, ("blocked", "gain_seen"))
+        local = st.local.view(1, g, 1, r * s).expand(bf, g, n, r * s)
+        eb = torch.gather(blocked_w, 3, local)  # uint8, along each beam
         # blocked cells before each entry (uint8 scans are several times faster than int32
         # ones here; S < 255 keeps the count exact): the beam reaches the entry when 0
         # (in place: each fresh temporary of this size costs page faults here)
-        reach = torch.cumsum(eb, dim=-1, dtype=torch.uint8).sub_(eb).eq_(0)
+        reach = torch.cumsum(eb.view(bf, g, n, r, s), dim=-1, dtype=torch.uint8)
+        reach = reach.sub_(eb.view(bf, g, n, r, s)).eq_(0)
         # a cell is observed when some beam reaches it; what it is observed as (occupied if it
         # blocks, else free) is the cell's own, so its gain is g_seen (occupied wins for free)
         reached = torch.zeros_like(blocked_w)
-        reached.scatter_reduce_(1, local, reach.reshape(bf * n, -1), "amax")
-        return (reached * g_seen).sum(dim=-1).reshape(bf, n)
-    prob_w, g_free, g_occ = _window_gather(maps, start, st.half,
-                                           ("prob", "gain_free", "gain_occ"), cells)  # fmt: skip
-    if which is None:  # the pose's own cell is no beam's
-        beams = st.beams.reshape(1, -1).expand(bf * n, -1)
-        shape = (bf * n, *st.beams.shape)
-    else:
-        beams = st.beams.index_select(0, which.reshape(-1)).reshape(bf * n, -1)
-        shape = (bf * n, *st.beams.shape[1:])
-    o, gf, go = (torch.gather(m, 1, beams).reshape(shape) for m in (prob_w, g_free, g_occ))
-    return _expected_beams(o, gf, go).sum(dim=-1).reshape(bf, n)
+        reached.scatter_reduce_(3, local, reach.view(bf, g, n, r * s), "amax")
+        return (reached * g_seen).sum(dim=-1)
+    prob_w, g_free, g_occ = _window_gather(maps, start, offsets, ("prob", "gain_free", "gain_occ"))
+    # the pose's own cell (slot 0) is no beam's
+    beams = st.beams.view(1, g, 1, r * (s - 1)).expand(bf, g, n, r * (s - 1))
+    o, gf, go = (torch.gather(m, 3, beams).view(bf, g, n, r, s - 1)
+                 for m in (prob_w, g_free, g_occ))  # fmt: skip
+    return _expected_beams(o, gf, go).sum(dim=-1)
+
+
+def _by_heading_groups(
+    start: torch.Tensor, which: torch.Tensor, groups: int
+) -> tuple[torch.Tensor, torch.Tensor]:
+    """Lay `Bf x n` poses out by their stencil ``which`` (`Bf x n`, in ``[0, groups)``).
+
+    Returns:
+        ``(start_g, slots)``: `Bf x G x m` the poses' ``start`` by group, in their order
+        (``m`` the largest group; short groups padded with the first pose's cell, whose
+        results are dropped: every trial's crop has the same shape, so it is a valid cell of
+        each), and `Bf x n` each pose's slot in the flattened `G x m` layout.
+    """
+    bf = which.shape[0]
+    member = which.unsqueeze(-1) == torch.arange(groups, device=which.device)  # Bf x n x G
+    rank = member.cumsum(dim=1)  # poses of each group so far, itself included
+    m = int(rank[:, -1].max())
+    slots = rank.gather(2, which.unsqueeze(-1)).squeeze(-1).add_(which, alpha=m).sub_(1)
+    start_g = start[:1, :1].expand(bf, groups * m).clone().scatter_(1, slots, start)
+    return start_g.view(bf, groups, m), slots
 
 
 def _gain_of_codes(codes: torch.Tensor, g_free: torch.Tensor, g_occ: torch.Tensor) -> torch.Tensor:
@@ -332,8 +330,9 @@ def _general_chunk(
         lbase = local_start.unsqueeze(-1).unsqueeze(-1)
         local = ((tr.tx, lbase + lx), (tr.ty, lbase + ly))
         codes = scan_codes(local_start, local, tr, ranges, ww, ww * ww + 1, sensor, dump=ww * ww)
-        g_free, g_occ = _window_gather(maps, start, k, ("gain_free", "gain_occ"))
-        return _gain_of_codes(codes, g_free, g_occ).reshape(bf, n)
+        g_free, g_occ = _window_gather(maps, start, _window_index(maps, k, None),
+                                       ("gain_free", "gain_occ"))  # fmt: skip
+        return _gain_of_codes(codes, g_free.view(bf * n, -1), g_occ.view(bf * n, -1)).view(bf, n)
     t, off = tr.ordered(tr.tx, tr.ty, off_x, off_y)  # *B x N x R x 2K, in crossing order
     repeat = torch.cat(
         (torch.zeros_like(off[..., :1], dtype=torch.bool), off[..., 1:] == off[..., :-1]), -1
@@ -352,18 +351,20 @@ class _Crops:
     """The belief around a batch of poses, cropped and flattened, with what MI needs of it.
 
     Each trial's crop covers its poses' cells and ``K`` cells around them (cells outside the
-    map hold 0: not blocked, no probability, no gain); a last extra slot holds 0 for entries
-    that point nowhere. Only this local window is computed on, never the whole map.
+    map hold 0: not blocked, no probability, no gain), followed by as many zeros (the zero
+    half): an entry that points nowhere reads ``zero_slot`` past its pose's cell, or
+    ``zero_slot`` itself. Only this local window is computed on, never the whole map.
 
     Attributes:
-        gain_free: `Bf x (Hc Wc + 1)` entropy drop if observed free.
-        gain_occ: `Bf x (Hc Wc + 1)` entropy drop if observed occupied.
-        gain_seen: `Bf x (Hc Wc + 1)` entropy drop if a predicted beam reaches the cell
+        gain_free: `Bf x 2 Hc Wc` entropy drop if observed free.
+        gain_occ: `Bf x 2 Hc Wc` entropy drop if observed occupied.
+        gain_seen: `Bf x 2 Hc Wc` entropy drop if a predicted beam reaches the cell
             (``gain_occ`` where it blocks, else ``gain_free``; deterministic model).
-        blocked: `Bf x (Hc Wc + 1)` uint8, 1 where a predicted beam stops (deterministic).
-        prob: `Bf x (Hc Wc + 1)` occupancy probability (expected model).
+        blocked: `Bf x 2 Hc Wc` uint8, 1 where a predicted beam stops (deterministic).
+        prob: `Bf x 2 Hc Wc` occupancy probability (expected model).
         width: ``Wc``.
         zero_slot: ``Hc Wc``.
+        device: the maps' device.
     """
 
     gain_free: torch.Tensor | None
@@ -373,44 +374,59 @@ class _Crops:
     prob: torch.Tensor | None
     width: int
     zero_slot: int
+    device: torch.device
 
 
 def _crops(
-    lo: torch.Tensor, rows: torch.Tensor, cols: torch.Tensor, k: int, sensor: RangeSensor,
-    model: str, seen_only: bool = False, select: torch.Tensor | None = None,
+    lo: torch.Tensor, cells: torch.Tensor, k: int, sensor: RangeSensor, model: str,
+    seen_only: bool = False, select: torch.Tensor | None = None,
 ) -> tuple[_Crops, torch.Tensor]:  # fmt: skip
-    """Crop `Bf x H x W` log-odds around the cells `Bf x n` (rows, cols) of the poses (with
-    ``select``, `Bf` int64: crop rows ``select`` of a larger `B x H x W` ``lo``).
+    """Crop `Bf x H x W` log-odds around the cells `Bf x n x 2` (int64 column, row) of the
+    poses (with ``select``, `Bf` int64: crop rows ``select`` of a larger `B x H x W` ``lo``).
 
     With ``seen_only`` (the deterministic model from cell centres) only ``blocked`` and
     ``gain_seen`` are computed (``gain_free`` / ``gain_occ`` are None): two entropy
-    evaluations of the crop instead of three.
+    evaluations of the crop instead of three. One trial's crop is a slice of its belief
+    (edge cells repeated past the map's border, as the clamped gather of several trials'
+    crops reads them), the same tensor either way.
 
     Returns:
         The :class:`_Crops` and the `Bf x n` flat index of each pose's cell in its crop.
     """
     _, h, w = lo.shape
-    bf = rows.shape[0]
-    rc = torch.stack((rows, cols))  # 2 x Bf x n
-    low, high = torch.aminmax(rc, dim=2)  # 2 x Bf
-    hc, wc = (int(v) + 2 * k + 1 for v in (high - low).amax(dim=1).tolist())
-    corner = low.sub_(k)  # 2 x Bf: the crops' first row and column
-    start = (rc - corner.unsqueeze(2)).unbind(0)
-    start = start[0] * wc + start[1]  # Bf x n, each pose's cell in its crop
-    rr = corner[0].unsqueeze(1) + torch.arange(hc, device=lo.device)  # Bf x Hc
-    cc = corner[1].unsqueeze(1) + torch.arange(wc, device=lo.device)  # Bf x Wc
-    rr_in, cc_in = rr.clamp(0, h - 1), cc.clamp(0, w - 1)
-    inside = (rr_in == rr).unsqueeze(2) & (cc_in == cc).unsqueeze(1)  # Bf x Hc x Wc
-    idx = rr_in.unsqueeze(2) * w + cc_in.unsqueeze(1)  # Bf x Hc x Wc
-    if select is None:
-        crop = torch.gather(lo.reshape(bf, h * w), 1, idx.reshape(bf, -1)).reshape(bf, hc, wc)
+    bf = cells.shape[0]
+    low, high = torch.aminmax(cells, dim=1)  # Bf x 2 (column, row)
+    wc, hc = (int(v) + 2 * k + 1 for v in (high - low).amax(dim=0).tolist())
+    corner = low.sub_(k)  # Bf x 2: the crops' first column and row
+    start = (cells - corner.unsqueeze(1)).mul_(cells.new_tensor((1, wc))).sum(dim=-1)  # Bf x n
+    inside = None
+    if bf == 1:
+        c0, r0 = corner[0].tolist()
+        b = 0 if select is None else int(select[0])
+        rs, re, cs, ce = max(r0, 0), min(r0 + hc, h), max(c0, 0), min(c0 + wc, w)
+        crop = lo[b : b + 1, rs:re, cs:ce]
+        pads = (cs - c0, c0 + wc - ce, rs - r0, r0 + hc - re)
+        if any(pads):  # past the map: edge cells repeated, zeroed below
+            crop = torch.nn.functional.pad(crop, pads, mode="replicate")
+            inside = torch.zeros((1, hc, wc), dtype=torch.bool, device=lo.device)
+            inside[:, rs - r0 : re - r0, cs - c0 : ce - c0] = True
+        else:
+            crop = crop.contiguous()
     else:
-        at = select.view(-1, 1) * (h * w) + idx.reshape(bf, -1)
-        crop = torch.take(lo, at).reshape(bf, hc, wc)
+        rr = corner[:, 1:2] + torch.arange(hc, device=lo.device)  # Bf x Hc
+        cc = corner[:, 0:1] + torch.arange(wc, device=lo.device)  # Bf x Wc
+        rr_in, cc_in = rr.clamp(0, h - 1), cc.clamp(0, w - 1)
+        inside = (rr_in == rr).unsqueeze(2) & (cc_in == cc).unsqueeze(1)  # Bf x Hc x Wc
+        idx = (rr_in.unsqueeze(2) * w + cc_in.unsqueeze(1)).view(bf, -1)  # Bf x Hc Wc
+        if select is None:
+            crop = torch.gather(lo.reshape(bf, h * w), 1, idx).view(bf, hc, wc)
+        else:
+            crop = torch.take(lo, select.view(-1, 1) * (h * w) + idx).view(bf, hc, wc)
 
     def flat(x: torch.Tensor) -> torch.Tensor:
-        # the crop's cells (0 outside the map) and one extra zero slot
-        return torch.nn.functional.pad(torch.where(inside, x, 0).reshape(bf, -1), (0, 1))
+        # the crop's cells (0 outside the map) and the zero half
+        x = x if inside is None else torch.where(inside, x, 0)
+        return torch.nn.functional.pad(x.view(bf, -1), (0, hc * wc))
 
     blocked = prob = seen = g_free = g_occ = None
     if model == "deterministic" and seen_only:
@@ -423,7 +439,9 @@ def _crops(
         # (two separate passes: in one stacked pass the vectorised exp / log1p would meet the
         # cells in other SIMD lanes and round a few of them differently)
         g = binary_entropy(crop) - binary_entropy(seen_lo)
-        return _Crops(None, None, flat(g), flat(stops.view(torch.uint8)), None, wc, hc * wc), start
+        maps = _Crops(None, None, flat(g), flat(stops.view(torch.uint8)), None, wc, hc * wc,
+                      lo.device)  # fmt: skip
+        return maps, start
     g_free, g_occ = observation_gains(OccupancyGrid.trusted(crop, 1.0, (0.0, 0.0)), sensor)
     if model == "deterministic":
         stops = crop > sensor.logodds_threshold
@@ -431,7 +449,7 @@ def _crops(
         seen = flat(torch.where(stops, g_occ, g_free))
     else:
         prob = flat(torch.sigmoid(crop))
-    maps = _Crops(flat(g_free), flat(g_occ), seen, blocked, prob, wc, hc * wc)
+    maps = _Crops(flat(g_free), flat(g_occ), seen, blocked, prob, wc, hc * wc, lo.device)
     return maps, start
 
 
@@ -474,9 +492,10 @@ def predict_information(
         raise InvalidValueError(f"model must be one of {', '.join(MODELS)}, got {model!r}")
     check_poses("poses", poses)
     check_batch_shape("poses", poses, grid.batch_shape, 2, "*B x N x 2 (or 3)")
-    check_finite("poses", poses)
-    check_poses_in_map("poses", poses, grid.shape, grid.resolution, grid.origin)
-    return _predict(grid, poses.to(grid.logodds.dtype), sensor, model)
+    given, poses = poses, poses.to(grid.logodds.dtype)
+    coords = floor_coordinates(poses[..., :2], grid.resolution, grid.origin)
+    check_coordinates_in_map("poses", given, coords[0], grid.shape, grid.resolution, grid.origin)
+    return _predict(grid, poses, sensor, model, coords=coords)
 
 
 def _predict(
@@ -485,12 +504,14 @@ def _predict(
     sensor: RangeSensor,
     model: str,
     rows: torch.Tensor | None = None,
+    coords: tuple[torch.Tensor, torch.Tensor] | None = None,
 ):
     """:func:`predict_information` without the checks (poses in the grid's dtype).
 
     With ``rows`` (`n` int64), the poses `n x N x 2` are those of the grid's batch rows
     ``rows`` (of a `B x H x W` grid): the same result as on ``grid.logodds[rows]``, without
-    copying those beliefs. Poses `... x 3` at cell centres use one stencil per distinct
+    copying those beliefs. ``coords``: the positions' :func:`floor_coordinates`, when the
+    caller has them. Poses `... x 3` at cell centres use one stencil per distinct
     heading, stacked (:func:`_stencils`), in one pass; elsewhere they go through
     :func:`~torch_explore.sensor.by_heading`."""
     h, w = grid.shape
@@ -503,35 +524,39 @@ def _predict(
         return grid.logodds.new_zeros((*batch, n))
     lo = grid.logodds.reshape(-1, h, w)
     p = poses[..., :2].reshape(bf, n, 2)
-    cells, centred = cells_and_centred(p, res, origin)
+    g, low = floor_coordinates(p, res, origin) if coords is None else coords
+    centred = is_centred(g, low)
     heading = None
     if poses.shape[-1] == 3:
         if not centred:  # each heading's poses through the general path
             return by_heading(poses, sensor, lambda q, s: _predict(grid, q, s, model, rows))
         heading = poses[..., 2]
-    crows, ccols = cells[..., 0], cells[..., 1]
-    maps, start = _crops(lo, crows, ccols, k, sensor, model, seen_only=centred, select=rows)
-    out = []
+    cells = low.to(torch.int64).view(bf, n, 2)  # column, row
+    maps, start = _crops(lo, cells, k, sensor, model, seen_only=centred, select=rows)
     if centred:
-        which = None
-        values = [0.0] if heading is None else torch.unique(heading).tolist()
+        values, which, slots = [0.0], None, None
+        if heading is not None:
+            values, which = torch.unique(heading, return_inverse=True)
+            values = values.tolist()
         if len(values) == 1:
             st = _stencil(turned(sensor, values[0]), res, lo.dtype, lo.device)
+            start = start.unsqueeze(1)  # Bf x 1 x n
+            per_pose = st.local.numel() + 3 * st.width**2
         else:
             st = _stencils(sensor, res, lo.dtype, lo.device, tuple(values))
-            table = torch.tensor(values, dtype=heading.dtype, device=heading.device)
-            which = torch.searchsorted(table, heading.reshape(bf, n).contiguous())
-        if which is None:
-            per_pose = st.local.numel() + 3 * st.width**2
-        else:  # each pose reads only its heading's cells
-            per_pose = st.local[0].numel() + 3 * st.cells.shape[1]
+            start, slots = _by_heading_groups(start, which.view(bf, n), len(values))
+            # each pose reads only its heading's cells
+            per_pose = len(values) * (st.local[0].numel() + 3 * st.cells.shape[1])
+        m = start.shape[2]
         chunk = max(1, MI_CHUNK_ELEMENTS // max(1, bf * per_pose))
-        for i in range(0, n, chunk):
-            pick = None if which is None else which[:, i : i + chunk]
-            out.append(_stencil_chunk(maps, start[:, i : i + chunk], st, model, pick))
-    else:
-        chunk = max(1, MI_CHUNK_ELEMENTS // max(1, bf * sensor.num_beams * 2 * k))
-        for i in range(0, n, chunk):
-            tr = traverse_beams(p[:, i : i + chunk], sensor, res, origin)
-            out.append(_general_chunk(maps, start[:, i : i + chunk], tr, sensor, model))
+        offsets = _window_index(maps, st.half, st.cells)
+        mi = [_stencil_chunk(maps, start[..., i : i + chunk], st, offsets, model)
+              for i in range(0, m, chunk)]  # fmt: skip
+        mi = (mi[0] if len(mi) == 1 else torch.cat(mi, dim=2)).view(bf, -1)
+        return (mi if slots is None else mi.gather(1, slots)).reshape(*batch, n)
+    out = []
+    chunk = max(1, MI_CHUNK_ELEMENTS // max(1, bf * sensor.num_beams * 2 * k))
+    for i in range(0, n, chunk):
+        tr = traverse_beams(p[:, i : i + chunk], sensor, res, origin)
+        out.append(_general_chunk(maps, start[:, i : i + chunk], tr, sensor, model))
     return torch.cat(out, dim=1).reshape(*batch, n)

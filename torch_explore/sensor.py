@@ -44,6 +44,7 @@ __all__ = [
     "BeamTraversal",
     "traverse_beams",
     "cast_rays",
+    "check_coordinates_in_map",
     "check_poses_in_map",
     "RAY_CHUNK_ELEMENTS",
 ]
@@ -699,6 +700,29 @@ def check_poses_in_map(
             f"[{origin[1]:g}, {y1:g}) metres; got {int((~inside).sum())} outside, first "
             f"({first[0]:g}, {first[1]:g})"
         )
+
+
+def check_coordinates_in_map(
+    name: str,
+    poses: torch.Tensor,
+    g: torch.Tensor,
+    shape: tuple[int, int],
+    resolution: float,
+    origin: tuple[float, float],
+) -> None:
+    """:func:`~torch_explore._checks.check_finite` and :func:`check_poses_in_map` of `... x 2`
+    or `... x 3` ``poses`` in one reduction, from the grid coordinates ``g`` (`... x 2`, as
+    :func:`~torch_explore._geometry.floor_coordinates` computes them) of the positions in the
+    dtype they are used in: NaN and inf fail the range test too, and on failure the two
+    checks, run on ``poses`` as given, say which it was."""
+    h, w = shape
+    ok = ((g >= 0) & (g < g.new_tensor((w, h)))).all()
+    if poses.shape[-1] == 3:
+        ok &= torch.isfinite(poses[..., 2]).all()
+    if not bool(ok):
+        check_finite(name, poses)
+        check_poses_in_map(name, poses, shape, resolution, origin)
+        raise OutOfMapError(f"{name} must lie inside the map")  # the same test: not reached
 
 
 def _cast_chunk(
