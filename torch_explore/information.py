@@ -208,13 +208,14 @@ def _beam_windows(
     """Each of ``n`` cell-centred poses' beam cells as window indices: ``(half, index, (R, S))``
     with `n x (R S)` ``index`` into the ``(2 half + 1)^2`` window (its empty slot past it for
     short beams); ``heading`` (`n`, or None for heading 0) turns each pose's beams."""
-    values = [0.0] if heading is None else torch.unique(heading).tolist()
+    values, which = [0.0], None
+    if heading is not None:
+        values, which = torch.unique(heading, return_inverse=True)
+        values = values.tolist()
     if len(values) == 1:
         st = _stencil(turned(sensor, values[0]), resolution, dtype, device)
         return st.half, st.local.reshape(1, -1).expand(n, -1), tuple(st.local.shape)
     st = _stencils(sensor, resolution, dtype, device, tuple(values))
-    table = torch.tensor(values, dtype=heading.dtype, device=heading.device)
-    which = torch.searchsorted(table, heading.contiguous())
     per = st.local.reshape(st.local.shape[0], -1)  # Hh x (R S), into each heading's list
     window = torch.gather(st.cells, 1, per)  # Hh x (R S): window indices
     return st.half, window[which], tuple(st.local.shape[1:])

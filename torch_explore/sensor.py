@@ -197,7 +197,7 @@ class RangeSensor:
         """
         dev = torch.device("cpu") if device is None else torch.device(device)
         if not self.full_circle:
-            return _partial_directions(self.num_beams, float(self.fov), dtype, dev)
+            return _turned_directions(self.num_beams, float(self.fov), 0.0, dtype, dev)
         return _beam_directions(self.num_beams, dtype, dev)
 
     def max_crossings(self, resolution: float) -> int:
@@ -208,16 +208,6 @@ class RangeSensor:
 def _partial_angles(n: int, fov: float) -> list[float]:
     """The beam angles of a partial field of view, as Python floats."""
     return [-fov / 2.0 + fov * (j + 0.5) / n for j in range(n)]
-
-
-@tensor_cache(maxsize=64)
-def _partial_directions(
-    n: int, fov: float, dtype: torch.dtype, device: torch.device
-) -> torch.Tensor:
-    """:meth:`RangeSensor.beam_directions` of a partial field of view: the correctly rounded
-    ``math.cos`` / ``math.sin`` of each angle (a table built once per sensor), cast."""
-    dirs = [(math.cos(a), math.sin(a)) for a in _partial_angles(n, fov)]
-    return torch.tensor(dirs, dtype=torch.float64, device=device).to(dtype)
 
 
 @dataclass(frozen=True)
@@ -263,6 +253,8 @@ def turned(sensor: RangeSensor, heading: float) -> RangeSensor:
 def _turned_directions(
     n: int, fov: float, heading: float, dtype: torch.dtype, device: torch.device
 ) -> torch.Tensor:
+    """The beam directions of ``n`` beams over ``fov`` turned by ``heading``: the correctly
+    rounded ``math.cos`` / ``math.sin`` of each angle (a table built once), cast."""
     rel = RangeSensor(num_beams=n, fov=fov)
     dirs = [(math.cos(a + heading), math.sin(a + heading)) for a in _relative_angles(rel)]
     return torch.tensor(dirs, dtype=torch.float64, device=device).to(dtype)
@@ -722,7 +714,9 @@ def check_coordinates_in_map(
     if not bool(ok):
         check_finite(name, poses)
         check_poses_in_map(name, poses, shape, resolution, origin)
-        raise OutOfMapError(f"{name} must lie inside the map")  # the same test: not reached
+        # both pass only when a position lies in the map as given but rounds out of it in
+        # the dtype it is used in (the grid's)
+        raise OutOfMapError(f"{name} must lie inside the map in the grid's dtype")
 
 
 def _cast_chunk(
