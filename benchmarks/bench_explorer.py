@@ -13,8 +13,8 @@ import time
 from common import Row
 
 import torch_explore as te
-from torch_explore.explorer import ExplorationConfig
-from torch_explore.simulation import run_trial, run_trials
+from torch_explore.planning.config import ExplorationConfig
+from torch_explore.simulation.lockstep import run_trial, run_trials
 
 PAPER_S = {("gp", 10): 2.18, ("svr", 10): 2.18, ("da", 10): 2.19,
            ("gp", 20): 3.83, ("svr", 20): 3.79, ("da", 20): 3.79}  # fmt: skip

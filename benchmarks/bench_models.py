@@ -18,11 +18,8 @@ from sklearn.gaussian_process.kernels import ConstantKernel, Matern
 from sklearn.svm import SVR
 
 from torch_explore.models import GPSurrogate, SVRSurrogate, matern_kernel
-from torch_explore.training import (
-    collect_training_data,
-    default_hyperparameters,
-    fit_hyperparameters,
-)
+from torch_explore.models.hyperparameters import default_hyperparameters
+from torch_explore.training import collect_training_data, fit_hyperparameters
 
 
 def _data(n: int, trials: int):

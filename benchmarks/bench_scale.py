@@ -30,7 +30,7 @@ from bench_information import state
 from common import Row, time_interleaved
 
 import torch_explore as te
-from torch_explore.simulation import run_trials
+from torch_explore.simulation.lockstep import run_trials
 
 HERE = Path(__file__).resolve().parent
 SIZES = ((9.0, 6.0), (30.0, 20.0), (100.0, 100.0))
@@ -105,7 +105,7 @@ def setup_rows() -> list[Row]:
 _MEMORY = """
 import json, torch_explore as te
 from common import _status_kb
-from torch_explore.simulation import run_trials
+from torch_explore.simulation.lockstep import run_trials
 world = te.maze(seed=0, width=100.0, height=100.0)
 starts = world.random_free_positions(64, seed=1)
 cfg = te.ExplorationConfig(strategy="gp", max_steps=2)

@@ -58,8 +58,8 @@ def mi_rows() -> list[Row]:
 _LOCKSTEP = """
 import json, torch_explore as te
 from common import _status_kb
-from torch_explore.explorer import ExplorationConfig
-from torch_explore.simulation import run_trials
+from torch_explore.planning.config import ExplorationConfig
+from torch_explore.simulation.lockstep import run_trials
 world = te.maze(seed=0)
 starts = world.random_free_positions(100, seed=1)
 run_trials([world] * 2, starts[:2], ExplorationConfig(max_steps=2), [0, 1])  # warm up
@@ -75,8 +75,8 @@ print(json.dumps({"peak_mb": (_status_kb("VmHWM") - before) / 1024,
 _LONG = """
 import json, torch_explore as te
 from common import _status_kb
-from torch_explore.explorer import ExplorationConfig
-from torch_explore.simulation import run_trials
+from torch_explore.planning.config import ExplorationConfig
+from torch_explore.simulation.lockstep import run_trials
 world = te.maze(seed=0)
 start = world.random_free_position(seed=0)
 cfg = ExplorationConfig(strategy="gp", max_steps=1000, entropy_fraction=1.0, info_threshold=0.0)

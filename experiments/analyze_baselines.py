@@ -11,7 +11,7 @@ compute time per decision. Means with 95 % intervals (normal approximation); eac
 sorted best first by its metric.
 
 Coverage is the share of a trial's observable cells out of the unknown band
-(``torch_explore.explorer.KNOWN_LOGODDS``); progress the share of the attainable entropy
+(``torch_explore.simulation.KNOWN_LOGODDS``); progress the share of the attainable entropy
 reduction (``analyze_floorplans.py``). A trial that finished before the fixed distance or scan
 count keeps its final value.
 """
@@ -26,7 +26,7 @@ from pathlib import Path
 
 import numpy as np
 
-from torch_explore.experiments import load_experiment_config, read_results
+from torch_explore.experiments.runner import load_experiment_config, read_results
 
 #: The fixed distance (m) and scan count at which strategies are compared, per family: about
 #: a third of what DA needs to reach the threshold there.

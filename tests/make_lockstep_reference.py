@@ -12,8 +12,8 @@ from pathlib import Path
 import torch
 
 import torch_explore as te
-from torch_explore.explorer import ExplorationConfig
-from torch_explore.simulation import run_trials
+from torch_explore.planning.config import ExplorationConfig
+from torch_explore.simulation.lockstep import run_trials
 
 CASES = [(m, s, n) for m in ("maze", "unstructured") for s in ("da", "gp", "svr", "dense")
          for n in (10, 20)]  # fmt: skip

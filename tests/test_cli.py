@@ -59,7 +59,7 @@ def test_distributed_does_not_import_experiments():
     import ast
     from pathlib import Path
 
-    import torch_explore.distributed as dist
+    import torch_explore.experiments.distributed as dist
 
     tree = ast.parse(Path(dist.__file__).read_text())
     names = {n.module for n in ast.walk(tree) if isinstance(n, ast.ImportFrom)}

@@ -19,7 +19,7 @@ import contextlib
 
 from dask.distributed import Client, LocalCluster
 
-from torch_explore.experiments import ExperimentConfig, read_results, run_experiment
+from torch_explore.experiments.runner import ExperimentConfig, read_results, run_experiment
 
 CONFIG = ExperimentConfig(
     maps=("maze",),
@@ -42,7 +42,8 @@ def steps_sorted(out):
     import csv
 
     with open(out / "steps.csv", newline="") as fh:
-        rows = list(csv.DictReader(fh))
+        rows = [{k: v for k, v in r.items() if not k.endswith("_seconds")}  # timings
+                for r in csv.DictReader(fh)]  # fmt: skip
     return sorted(rows, key=lambda r: (r["strategy"], int(r["trial"]), int(r["step"])))
 
 
@@ -172,7 +173,7 @@ def test_cli_local_workers(tmp_path, reference):
 
 def test_connect_arguments():
     import torch_explore as te
-    from torch_explore.distributed import connect
+    from torch_explore.experiments.distributed import connect
 
     with pytest.raises(te.ConfigurationError, match="either"):
         connect(None, None)

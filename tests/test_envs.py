@@ -141,9 +141,9 @@ def legal_targets(env: ExplorationEnv) -> list[tuple[float, float]]:
     space = te.action_space(grid, env.pose.clone(), env.config.sensor, env.config.action_radius)
     out = [tuple(p) for p, m in zip(space.positions.tolist(), space.mask.tolist(),
                                     strict=True) if m]  # fmt: skip
-    k = int(eps.length[0])
+    k = int(eps.history.length[0])
     if k >= 2:
-        out.append(tuple(eps.history[0, k - 2].tolist()))
+        out.append(tuple(eps.history.poses[0, k - 2].tolist()))
     return out
 
 
@@ -156,12 +156,14 @@ def test_actions_go_to_the_nearest_legal_target():
         legal = legal_targets(env)
         pose = env.pose.double().numpy()
         offset = rng.uniform(-0.8, 0.8, 2)
-        if rng.random() < 0.2 and int(env.episodes.length[0]) >= 2:  # aim at the previous pose
+        if (
+            rng.random() < 0.2 and int(env.episodes.history.length[0]) >= 2
+        ):  # aim at the previous pose
             offset = np.asarray(legal[-1]) - pose
         want = pose + offset
         dist = [float(np.sum((np.asarray(p, dtype=np.float64) - want) ** 2)) for p in legal]
         best = legal[int(np.argmin(dist))]
-        prev = legal[-1] if int(env.episodes.length[0]) >= 2 else None
+        prev = legal[-1] if int(env.episodes.history.length[0]) >= 2 else None
         _, reward, _, _, info = env.step(offset)
         assert tuple(env.pose.tolist()) == best
         assert info["backtrack"] == (prev is not None and best == prev)
@@ -182,7 +184,7 @@ def test_backtracking_walks_the_history_back():
         target = np.asarray(visited[k]) - env.pose.double().numpy()
         _, _, _, _, info = env.step(target)
         assert info["backtrack"] and tuple(env.pose.tolist()) == visited[k]
-    assert int(env.episodes.length[0]) == 1
+    assert int(env.episodes.history.length[0]) == 1
 
 
 def test_an_enclosed_robot_terminates():

@@ -7,7 +7,8 @@ import pytest
 
 import torch_explore as te
 from torch_explore.cli import main
-from torch_explore.experiments import (
+from torch_explore.experiments.reports import write_reports
+from torch_explore.experiments.runner import (
     RESULT_COLUMNS,
     STEP_COLUMNS,
     ExperimentConfig,
@@ -15,7 +16,6 @@ from torch_explore.experiments import (
     read_results,
     run_experiment,
 )
-from torch_explore.reports import write_reports
 
 SMALL = ExperimentConfig(trials=2, max_steps=25, batch_size=2, oracle_trials=1)
 CASES = ["maze/gp/10", "unstructured/da/20"]
@@ -73,8 +73,8 @@ def test_small_experiment_with_resume(tmp_path):
 
 
 def test_same_results_as_direct_trials(tmp_path):
-    from torch_explore.experiments import trial_seed
-    from torch_explore.simulation import run_trial
+    from torch_explore.experiments.runner import trial_seed
+    from torch_explore.simulation.lockstep import run_trial
 
     run_experiment(SMALL, tmp_path, cases=["maze/svr/10"])
     rows = read_results(tmp_path)
@@ -177,9 +177,8 @@ def test_map_files_and_marker_start(tmp_path):
 def test_null_and_low_gain_moves_count_the_stalls():
     """``null_moves``: moves after which the entropy did not drop; ``low_gain_moves``: moves
     that gained less than the information threshold, both from the recorded entropies."""
-    from torch_explore.experiments import NULL_MOVE_BITS, Case, _result_row
-    from torch_explore.explorer import StepRecord
-    from torch_explore.simulation import TrialResult
+    from torch_explore.experiments.runner import NULL_MOVE_BITS, Case, _result_row
+    from torch_explore.simulation.records import StepRecord, TrialResult
 
     def step(k, entropy):
         return StepRecord(k, (0.0, 0.0), (0.1, 0.0), 2.0, 2.0, entropy, 0.1 * k, False, 0, 0, 0)
@@ -220,3 +219,33 @@ def test_a_field_of_view_experiment(tmp_path):
         bad.write_text(text)
         with pytest.raises(te.ConfigurationError, match=match):
             load_experiment_config(bad)
+
+
+def test_cli_and_experiments_write_the_same_step_rows(tmp_path):
+    """One writer of a trial's rows: ``torch-explore run``'s steps.csv holds the experiment
+    runner's columns (less the trial's key) and, for the same trial, the same values."""
+    import torch
+
+    from torch_explore.experiments import TRIAL_KEY, trial_seed
+
+    (tmp_path / "exp.yaml").write_text(
+        "maps: [maze]\nstrategies: [gp]\nsamples: [10]\ntrials: 1\nmax_steps: 6\n"
+        "oracle_trials: 0\nseed: 4\n"
+    )
+    config = load_experiment_config(tmp_path / "exp.yaml")
+    run_experiment(config, tmp_path / "exp")
+    start = config.starts(config.world("maze"))[0].tolist()
+    assert main(["run", "--map", "maze", "--strategy", "gp", "--samples", "10",
+                 "--max-steps", "6", "--seed", str(trial_seed(4, 0)), "--start", *map(str, start),
+                 "--out", str(tmp_path / "cli"), "--quiet"]) == 0  # fmt: skip
+    with open(tmp_path / "exp" / "steps.csv", newline="") as fh:
+        exp = list(csv.DictReader(fh))
+    with open(tmp_path / "cli" / "steps.csv", newline="") as fh:
+        reader = csv.DictReader(fh)
+        cli = list(reader)
+    assert tuple(reader.fieldnames) == STEP_COLUMNS[len(TRIAL_KEY) :]
+    assert len(cli) == len(exp) == 7 and torch.isfinite(torch.tensor(float(cli[-1]["x"])))
+    for a, b in zip(cli, exp, strict=True):
+        for k, v in a.items():
+            if not k.endswith("_seconds"):
+                assert v == b[k], k

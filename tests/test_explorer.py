@@ -10,9 +10,10 @@ from PIL import Image
 
 import torch_explore as te
 from torch_explore.cli import main
-from torch_explore.explorer import ExplorationConfig, entropy_threshold, observable_cells
-from torch_explore.maps import GridMap
-from torch_explore.simulation import run_trial, run_trials
+from torch_explore.planning.config import ExplorationConfig
+from torch_explore.simulation.lockstep import run_trial, run_trials
+from torch_explore.simulation.termination import entropy_threshold, observable_cells
+from torch_explore.world.maps import GridMap
 
 
 def corridor(length_cells=60, width_cells=6, open_right=True):
@@ -235,7 +236,8 @@ class TestCLI:
         assert summary["scans"] == summary["steps"] + 1 and summary["decisions"] >= summary["steps"]
         assert summary["mean_decision_seconds"] > 0 and summary["fallback"] == "backtrack"
         lines = (out / "steps.csv").read_text().strip().splitlines()
-        assert lines[0].startswith("step,x,y") and len(lines) == summary["steps"] + 1
+        # the header, the first scan's row (step 0) and one row per step
+        assert lines[0].startswith("step,x,y") and len(lines) == summary["steps"] + 2
         assert (out / "trajectory.png").read_bytes()[:4] == b"\x89PNG"
         assert math.isfinite(summary["mean_step_seconds"]) and summary["mean_step_seconds"] > 0
 

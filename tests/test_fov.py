@@ -132,8 +132,8 @@ def _headed(poses: torch.Tensor, seed: int, choices: int | None = None) -> torch
 
 def test_turned_sensor_directions():
     s = te.RangeSensor(num_beams=4)
-    t = te.sensor.turned(s, math.pi / 2)
-    assert te.sensor.turned(s, 0.0) is s
+    t = te.sensing.turned(s, math.pi / 2)
+    assert te.sensing.turned(s, 0.0) is s
     torch.testing.assert_close(t.beam_directions()[0], torch.tensor([0.0, 1.0],
                                dtype=torch.float64), atol=1e-16, rtol=0)  # fmt: skip
     assert t != s and hash(t) != hash(s)

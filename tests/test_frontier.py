@@ -165,8 +165,8 @@ def test_coverage_is_counted_incrementally_right():
     world = te.unstructured(seed=1)
     start = world.random_free_position(seed=1)
     res = te.run_trial(world, start, te.ExplorationConfig(strategy="da", max_steps=40), seed=0)
-    obs = te.explorer.observable_cells(world, start)
-    known = (res.belief.abs() >= te.explorer.KNOWN_LOGODDS) & obs
+    obs = te.simulation.observable_cells(world, start)
+    known = (res.belief.abs() >= te.simulation.KNOWN_LOGODDS) & obs
     assert res.final_coverage == pytest.approx(float(known.sum()) / float(obs.sum()), abs=1e-12)
     cov = res.coverages()
     assert all(b >= a for a, b in itertools.pairwise(cov))  # a static world: never less known

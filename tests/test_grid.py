@@ -184,7 +184,7 @@ class TestIntegrateScan:
 
 
 def test_windowed_integration_equals_whole_map_integration():
-    from torch_explore.grid import integrate_scans_windowed
+    from torch_explore.simulation import observe_true_scans
 
     s = te.RangeSensor()
     b, h, w, origin = 5, 40, 50, (0.2, -0.1)
@@ -200,7 +200,9 @@ def test_windowed_integration_equals_whole_map_integration():
     ranges = te.cast_rays(occ, poses.unsqueeze(1), s, 0.05, origin).squeeze(1)
     ref = te.OccupancyGrid(lo, 0.05, origin).integrate_scan(poses, ranges, s)
     windowed = lo.clone()
-    drop = integrate_scans_windowed(windowed, poses, ranges, s, 0.05, origin)
+    ids = torch.arange(b)
+    drop = observe_true_scans(windowed, occ, ids, ids, poses, s, 0.05, origin,
+                              float64_entropy=True)  # fmt: skip
     assert torch.equal(windowed, ref.logodds)
     expected = te.OccupancyGrid(lo, 0.05, origin).entropy() - ref.entropy()
     torch.testing.assert_close(drop, expected, rtol=1e-9, atol=1e-9)

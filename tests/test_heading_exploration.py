@@ -22,7 +22,7 @@ def config(strategy: str, **kw) -> te.ExplorationConfig:
 
 def test_defaults_and_positions_stay_positions():
     assert te.ExplorationConfig().num_headings == 1
-    assert config("da").num_headings == te.explorer.DEFAULT_HEADINGS == 8
+    assert config("da").num_headings == te.planning.DEFAULT_HEADINGS == 8
     assert config("da", headings=1).pose_dims == 2
     with pytest.raises(te.ConfigurationError, match="headings"):
         config("da", headings=0)

@@ -6,7 +6,7 @@ import torch
 from PIL import Image
 
 import torch_explore as te
-from torch_explore.maps import GridMap
+from torch_explore.world.maps import GridMap
 
 
 def write_ros_map(tmp_path, pixels: np.ndarray, name="m", fmt="pgm", **meta):

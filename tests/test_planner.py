@@ -9,7 +9,7 @@ import pytest
 import torch
 
 import torch_explore as te
-from torch_explore.explorer import step_seed
+from torch_explore.planning.config import step_seed
 
 
 def scanned_belief(world, poses, sensor):

@@ -13,7 +13,7 @@ from hypothesis import strategies as st
 from reference import ref_cast
 
 import torch_explore as te
-from torch_explore.raycaster import (
+from torch_explore.sensing.raycaster import (
     CLEARANCE_SHAPES,
     _beam_constants,
     _select_columns,
@@ -146,10 +146,10 @@ class TestRayCaster:
         sensor = te.RangeSensor()
         caster = te.RayCaster(occ, sensor, 0.05)
         full = caster.cast(poses)
-        monkeypatch.setattr("torch_explore.raycaster.CAST_CHUNK_RAYS", 1)
-        monkeypatch.setattr("torch_explore.raycaster.COMPACT", 1)  # whenever a beam stops
+        monkeypatch.setattr("torch_explore.sensing.raycaster.CAST_CHUNK_RAYS", 1)
+        monkeypatch.setattr("torch_explore.sensing.raycaster.COMPACT", 1)  # whenever a beam stops
         assert torch.equal(caster.cast(poses), full)
-        monkeypatch.setattr("torch_explore.raycaster.COMPACT", 10**9)  # never
+        monkeypatch.setattr("torch_explore.sensing.raycaster.COMPACT", 10**9)  # never
         assert torch.equal(caster.cast(poses), full)
 
     @pytest.mark.parametrize("dtype", [torch.float32, torch.float64])

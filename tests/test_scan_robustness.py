@@ -46,7 +46,7 @@ def misplaced(grid, pose, ranges, sensor, truth) -> tuple[int, int]:
     """(misplaced hits, hits): true blocking cells not observed occupied, or observed free."""
     codes = grid.observe(pose.view(1, 1, 2), ranges.view(1, 1, -1), sensor)[0, 0].numpy()
     hits = {cell for cell, _ in truth if cell is not None}
-    wrong = sum(codes[r, c] != te.grid.CELL_OCCUPIED for r, c in hits)
+    wrong = sum(codes[r, c] != te.world.CELL_OCCUPIED for r, c in hits)
     return wrong, len(hits)
 
 

@@ -11,7 +11,7 @@ from hypothesis import strategies as st
 from reference import beam_dirs, ref_cast, ref_traverse
 
 import torch_explore as te
-from torch_explore.sensor import traverse_beams
+from torch_explore.sensing.traversal import traverse_beams
 
 
 class TestRangeSensor:
@@ -197,7 +197,7 @@ class TestCastRays:
         poses = random_poses(9, 30, 30, 0.05, 5)
         sensor = te.RangeSensor()
         full = te.cast_rays(occ, poses, sensor, 0.05)
-        monkeypatch.setattr("torch_explore.sensor.RAY_CHUNK_ELEMENTS", 1)
+        monkeypatch.setattr("torch_explore.sensing.casting.RAY_CHUNK_ELEMENTS", 1)
         assert torch.equal(te.cast_rays(occ, poses, sensor, 0.05), full)
 
     def test_empty_pose_set(self):
@@ -270,7 +270,7 @@ class TestCastRays:
 @pytest.mark.parametrize("dtype", [torch.float32, torch.float64])
 def test_cells_and_centred_equals_world_to_cell_and_centred_offset(dtype):
     from torch_explore._geometry import cells_and_centred
-    from torch_explore.sensor import centred_offset
+    from torch_explore.sensing.traversal import centred_offset
 
     g = torch.Generator().manual_seed(3)
     res, origin = 0.05, (0.3, -1.2)

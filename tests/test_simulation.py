@@ -7,7 +7,7 @@ import torch
 from conftest import random_map
 
 import torch_explore as te
-from torch_explore.simulation import observe_true_scans
+from torch_explore.simulation.scans import observe_true_scans
 
 
 @pytest.mark.parametrize("dtype", [torch.float32, torch.float64])
@@ -64,27 +64,28 @@ def test_true_scans_with_windows_inside_the_map(dtype):
 
 
 def test_scanner_small_and_large_batches_agree():
-    from torch_explore.simulation import SCAN_CASTER_POSES, _world_scanner
+    from torch_explore.sensing.scanner import SCAN_CASTER_POSES
+    from torch_explore.simulation import TrialState
 
     world = te.maze(seed=3)
     sensor = te.RangeSensor()
-    scan, occ, which = _world_scanner([world] * 40, sensor)
-    assert occ.shape[0] == 1 and torch.equal(which, torch.zeros(40, dtype=torch.long))
     poses = world.random_free_positions(40, seed=2).float()
-    ids = torch.arange(40)
-    big = scan(ids, poses)  # the RayCaster
-    small = torch.cat([scan(ids[i : i + 4], poses[i : i + 4]) for i in range(0, 40, 4)])
+    state = TrialState([world] * 40, poses, sensor, 0.9)
+    occ, which = state.occ, state.which
+    assert occ.shape[0] == 1 and torch.equal(which, torch.zeros(40, dtype=torch.long))
+    big = state.scanner(which, poses)  # the RayCaster
+    small = torch.cat([state.scanner(which[i : i + 4], poses[i : i + 4]) for i in range(0, 40, 4)])
     assert SCAN_CASTER_POSES > 4 and torch.equal(big, small)
     assert torch.equal(big, te.cast_rays(world.occupied, poses, sensor, world.resolution))
 
 
 def test_steps_run_in_inference_mode_but_leave_no_inference_tensors():
     from torch_explore.actions import _sight_stencil, _sobol_tables
-    from torch_explore.explorer import ExplorationConfig
-    from torch_explore.information import _stencil
-    from torch_explore.simulation import run_trial
+    from torch_explore.planning.config import ExplorationConfig
+    from torch_explore.sensing.stencils import stencil
+    from torch_explore.simulation.lockstep import run_trial
 
-    for cache in (_stencil, _sight_stencil, _sobol_tables):
+    for cache in (stencil, _sight_stencil, _sobol_tables):
         cache.cache_clear()  # built afresh inside the run's inference-mode steps
     world = te.maze(seed=1)
     cfg = ExplorationConfig(strategy="gp", samples=10, max_steps=4)
@@ -93,8 +94,8 @@ def test_steps_run_in_inference_mode_but_leave_no_inference_tensors():
     assert not res.belief.is_inference()
     res.belief.add_(0.0)  # in place, outside inference mode
     sensor = cfg.sensor
-    st = _stencil(sensor, world.resolution, torch.float32, torch.device("cpu"))
-    assert _stencil.cache_info().hits >= 1  # the run's build, not a new one
+    st = stencil(sensor, world.resolution, torch.float32, torch.device("cpu"))
+    assert stencil.cache_info().hits >= 1  # the run's build, not a new one
     assert not st.local.is_inference() and not st.beams.is_inference()
     # a cached stencil can be saved for backward by autograd afterwards
     lo = torch.zeros(1, 50, 50, requires_grad=True)

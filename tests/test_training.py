@@ -9,16 +9,18 @@ import torch
 import torch_explore as te
 from torch_explore.cli import main
 from torch_explore.models import GPSurrogate, MaternHyperparameters, matern_kernel
+from torch_explore.models.hyperparameters import (
+    Hyperparameters,
+    default_hyperparameters,
+    load_hyperparameters,
+    save_hyperparameters,
+)
 from torch_explore.training import (
     TRAINING_MAP_SEED_OFFSET,
     FitResult,
-    Hyperparameters,
     collect_training_data,
-    default_hyperparameters,
     fit_gp,
     fit_hyperparameters,
-    load_hyperparameters,
-    save_hyperparameters,
 )
 
 
@@ -118,7 +120,7 @@ def test_version_1_file_loads_with_its_constant_mean_and_warns_once(tmp_path):
     import warnings
     from pathlib import Path
 
-    from torch_explore.training import LegacyHyperparameterWarning
+    from torch_explore.models.hyperparameters import LegacyHyperparameterWarning
 
     src = Path(__file__).parent / "data" / "hyperparameters_v1.json"  # the file shipped before
     path = tmp_path / "old.json"

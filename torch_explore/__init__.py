@@ -16,6 +16,7 @@ Example:
     True
 """
 
+from torch_explore import experiments, models, planning, sensing, simulation, strategies, world
 from torch_explore.actions import (
     ActionSample,
     ActionSpace,
@@ -35,30 +36,27 @@ from torch_explore.exceptions import (
     OutOfMapError,
     TorchExploreError,
 )
-from torch_explore.explorer import ExplorationConfig, StepRecord
-from torch_explore.grid import (
-    OccupancyGrid,
-    RosOccupancyGrid,
-    binary_entropy,
-    cell_to_world,
-    world_to_cell,
-)
 from torch_explore.information import MODELS, predict_information
-from torch_explore.maps import (
-    FLOOR_PLANS,
-    GridMap,
-    floor_plan,
-    load_image_map,
-    load_map,
-    load_ros_map,
-    maze,
-    unstructured,
+from torch_explore.models import (
+    BKISurrogate,
+    GPSurrogate,
+    Hyperparameters,
+    MaternHyperparameters,
+    SVRSurrogate,
+    default_hyperparameters,
+    load_hyperparameters,
+    save_hyperparameters,
 )
-from torch_explore.models import BKISurrogate, GPSurrogate, MaternHyperparameters, SVRSurrogate
-from torch_explore.planner import Decision, Planner
-from torch_explore.raycaster import RayCaster, clearance_tables
-from torch_explore.sensor import BeamTraversal, RangeSensor, cast_rays, traverse_beams
-from torch_explore.simulation import TrialResult, run_trial, run_trials
+from torch_explore.planning import ActionHistory, Decision, ExplorationConfig, Planner
+from torch_explore.sensing import (
+    BeamTraversal,
+    RangeSensor,
+    RayCaster,
+    cast_rays,
+    clearance_tables,
+    traverse_beams,
+)
+from torch_explore.simulation import StepRecord, TrialResult, TrialState, run_trial, run_trials
 from torch_explore.strategies import (
     BKIStrategy,
     BKIUCBStrategy,
@@ -75,18 +73,35 @@ from torch_explore.strategies import (
     make_strategy,
     register_strategy,
 )
-from torch_explore.training import (
-    FitResult,
-    Hyperparameters,
-    default_hyperparameters,
-    load_hyperparameters,
-    save_hyperparameters,
+from torch_explore.training import FitResult
+from torch_explore.world import (
+    FLOOR_PLANS,
+    GridMap,
+    OccupancyGrid,
+    RosOccupancyGrid,
+    binary_entropy,
+    cell_to_world,
+    floor_plan,
+    load_image_map,
+    load_map,
+    load_ros_map,
+    maze,
+    unstructured,
+    world_to_cell,
 )
 
 __version__ = "0.1.0"
 
 __all__ = [
     "__version__",
+    # the documented subpackages
+    "experiments",
+    "models",
+    "planning",
+    "sensing",
+    "simulation",
+    "strategies",
+    "world",
     # actions
     "ActionSample",
     "ActionSpace",
@@ -125,6 +140,7 @@ __all__ = [
     "StepRecord",
     "Planner",
     "Decision",
+    "ActionHistory",
     "Strategy",
     "DecisionProblem",
     "StrategyValues",
@@ -141,6 +157,7 @@ __all__ = [
     "register_strategy",
     # lockstep trials against ground-truth maps
     "TrialResult",
+    "TrialState",
     "run_trial",
     "run_trials",
     # errors

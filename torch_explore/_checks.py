@@ -21,6 +21,7 @@ __all__ = [
     "check_tensor",
     "check_finite",
     "check_positive",
+    "check_positive_int",
     "check_origin",
     "check_batch_shape",
     "check_poses",
@@ -92,6 +93,18 @@ def check_positive(name: str, value: float) -> float:
     if not math.isfinite(v) or v <= 0.0:
         raise InvalidValueError(f"{name} must be a positive finite number, got {value!r}")
     return v
+
+
+def check_positive_int(
+    name: str, value: object, error: type[Exception] = InvalidValueError, minimum: int = 1
+) -> int:
+    """Return ``value``, an ``int`` (not a bool) of at least ``minimum``; raise ``error`` (a
+    :class:`~torch_explore.exceptions.TorchExploreError` subclass: ``InvalidValueError`` for
+    arguments, ``ConfigurationError`` for configurations) naming ``name`` otherwise."""
+    if isinstance(value, bool) or not isinstance(value, int) or value < minimum:
+        want = "a positive int" if minimum == 1 else f"an int >= {minimum}"
+        raise error(f"{name} must be {want}, got {value!r}")
+    return value
 
 
 def check_origin(name: str, value: object) -> tuple[float, float]:

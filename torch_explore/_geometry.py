@@ -51,9 +51,9 @@ def cells_and_centred(
 
     Returns:
         ``(cells, centred)``: `... x 2` int64 ``(row, col)`` (as
-        :func:`~torch_explore.grid.world_to_cell`), and True when every point lies within
+        :func:`~torch_explore.world.grid.world_to_cell`), and True when every point lies within
         :data:`CENTRE_TOLERANCE` cells of its cell's centre on both axes (as
-        :func:`~torch_explore.sensor.centred_offset`; False for no points).
+        :func:`~torch_explore.sensing.centred_offset`; False for no points).
     """
     g, low = floor_coordinates(points, resolution, origin)
     return low.flip(-1).to(torch.int64), is_centred(g, low)

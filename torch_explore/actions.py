@@ -25,17 +25,15 @@ from typing import Literal
 import torch
 
 from torch_explore._caching import tensor_cache
-from torch_explore._checks import check_batch_shape, check_finite, check_poses
+from torch_explore._checks import check_batch_shape, check_finite, check_poses, check_positive_int
 from torch_explore._geometry import all_last, cells_and_centred
 from torch_explore.exceptions import InvalidDtypeError, InvalidValueError
-from torch_explore.grid import OccupancyGrid, cell_to_world
-from torch_explore.information import MODELS, _predict
-from torch_explore.sensor import (
-    RangeSensor,
-    _traverse,
-    check_poses_in_map,
-    traverse_segments,
-)
+from torch_explore.information import MODELS, predict_information_unchecked
+from torch_explore.sensing.bounds import check_poses_in_map
+from torch_explore.sensing.model import RangeSensor
+from torch_explore.sensing.traversal import traverse_grid, traverse_segments
+from torch_explore.world.grid import OccupancyGrid, cell_to_world
+from torch_explore.world.windows import cell_windows
 
 __all__ = [
     "ActionSample",
@@ -158,11 +156,10 @@ def action_space(
         raise InvalidValueError(f"radius must be a positive number of metres, got {radius!r}")
     if not 0.0 < free_threshold <= 1.0:
         raise InvalidValueError(f"free_threshold must lie in (0, 1], got {free_threshold!r}")
-    if isinstance(headings, bool) or not isinstance(headings, int) or headings < 1:
-        raise InvalidValueError(f"headings must be a positive int, got {headings!r}")
+    check_positive_int("headings", headings)
     _check_robot(grid, robot)
     robot = robot.to(grid.logodds.dtype)
-    space = _action_space(grid, robot[..., :2], sensor, float(radius), free_threshold)
+    space = action_space_unchecked(grid, robot[..., :2], sensor, float(radius), free_threshold)
     return space if headings == 1 else with_headings(space, headings, robot, grid)
 
 
@@ -228,7 +225,7 @@ def with_headings(
                        space.radius, headings)  # fmt: skip
 
 
-def _action_space(
+def action_space_unchecked(
     grid: OccupancyGrid,
     robot: torch.Tensor,
     sensor: RangeSensor,
@@ -251,12 +248,9 @@ def _action_space(
         # (2m + 1)^2 window of the belief around each robot, which holds every cell it names
         st = _sight_stencil(m, reach / res, device)
         span = torch.arange(-m, m + 1, device=device)
-        rows, cols = rc[:, 0:1] + span, rc[:, 1:2] + span  # Bf x Ww
-        rows_in, cols_in = rows.clamp(0, h - 1), cols.clamp(0, w - 1)
-        in_win = (rows_in == rows).unsqueeze(2) & (cols_in == cols).unsqueeze(1)
-        at = rows_in.unsqueeze(2) * w + cols_in.unsqueeze(1)
-        crop = torch.gather(lo.reshape(bf, h * w), 1, at.reshape(bf, -1))
-        free_w = (torch.sigmoid(crop) < free_threshold) & in_win.reshape(bf, -1)  # outside: not
+        win = cell_windows(rc[:, 0:1], rc[:, 1:2], span, span, (h, w))  # Bf x Ww x Ww
+        crop = win.gather(lo)
+        free_w = (torch.sigmoid(crop) < free_threshold) & win.inside.reshape(bf, -1)  # outside: not
         off = st.offsets
         cells = rc.unsqueeze(1) + off  # Bf x A0 x 2
         centres = cell_to_world(cells, res, origin, dtype)  # Bf x A0 x 2
@@ -347,7 +341,7 @@ def _sight_stencil(m: int, reach_cells: float, device: torch.device) -> _SightSt
     u = delta / length.unsqueeze(-1)
     num_k = math.ceil(float(length.max())) + 1 if off.shape[0] else 1
     half = torch.tensor([0.5], dtype=torch.float64)
-    tr = _traverse(half, half, u[:, 0].unsqueeze(0), u[:, 1].unsqueeze(0), 1.0, num_k, None)
+    tr = traverse_grid(half, half, u[:, 0].unsqueeze(0), u[:, 1].unsqueeze(0), 1.0, num_k, None)
     drow = torch.cat((tr.drow_x, tr.drow_y), dim=-1)[0]  # A x 2K
     dcol = torch.cat((tr.dcol_x, tr.dcol_y), dim=-1)[0]
     on_seg = torch.cat((tr.tx, tr.ty), dim=-1)[0] < length.unsqueeze(-1)
@@ -430,8 +424,7 @@ def sample_actions(space: ActionSpace, n: int, seed: int | Sequence[int]) -> Act
     Raises:
         InvalidValueError: ``n < 1`` or the number of seeds does not match the batch.
     """
-    if isinstance(n, bool) or not isinstance(n, int) or n < 1:
-        raise InvalidValueError(f"n must be a positive int, got {n!r}")
+    check_positive_int("n", n)
     batch = space.mask.shape[:-1]
     bf = math.prod(batch)
     seeds = [int(seed)] * bf if isinstance(seed, int) else [int(s) for s in seed]
@@ -545,5 +538,5 @@ def dense_information(
     """
     if model not in MODELS:
         raise InvalidValueError(f"model must be one of {', '.join(MODELS)}, got {model!r}")
-    mi = _predict(grid, space.positions.to(grid.logodds.dtype), sensor, model)
+    mi = predict_information_unchecked(grid, space.positions.to(grid.logodds.dtype), sensor, model)
     return torch.where(space.mask, mi, torch.zeros_like(mi))

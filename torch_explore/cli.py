@@ -33,9 +33,10 @@ import torch
 
 from torch_explore import __version__
 from torch_explore.exceptions import InvalidValueError, TorchExploreError
-from torch_explore.maps import BUILTIN_MAPS, load_map
-from torch_explore.sensor import RangeSensor, cast_rays
+from torch_explore.sensing.casting import cast_rays
+from torch_explore.sensing.model import RangeSensor
 from torch_explore.strategies import available_strategies
+from torch_explore.world.maps import BUILTIN_MAPS, load_map
 
 __all__ = ["main", "build_parser"]
 
@@ -105,11 +106,8 @@ class _Parser(argparse.ArgumentParser):
 def _cmd_fit(args: argparse.Namespace) -> int:
     from tqdm import tqdm
 
-    from torch_explore.training import (
-        collect_training_data,
-        fit_hyperparameters,
-        save_hyperparameters,
-    )
+    from torch_explore.models.hyperparameters import save_hyperparameters
+    from torch_explore.training import collect_training_data, fit_hyperparameters
 
     if args.states < 8:
         raise InvalidValueError(f"--states must be at least 8, got {args.states}")
@@ -144,10 +142,11 @@ def _cmd_run(args: argparse.Namespace) -> int:
 
     from tqdm import tqdm
 
-    from torch_explore.explorer import ExplorationConfig
+    from torch_explore.models.hyperparameters import load_hyperparameters
+    from torch_explore.planning.config import ExplorationConfig
     from torch_explore.plotting import plot_trajectory, plt
-    from torch_explore.simulation import run_trial
-    from torch_explore.training import load_hyperparameters
+    from torch_explore.simulation.lockstep import run_trial
+    from torch_explore.simulation.records import step_fields, step_rows
 
     world = load_map(args.map, resolution=args.resolution, seed=args.map_seed,
                      occupied_thresh=args.occupied_thresh, free_thresh=args.free_thresh,
@@ -201,16 +200,9 @@ def _cmd_run(args: argparse.Namespace) -> int:
     }  # fmt: skip
     (out / "summary.json").write_text(json.dumps(summary, indent=2))
     with open(out / "steps.csv", "w", newline="") as fh:
-        writer = csv.writer(fh)
-        pose = ["x", "y", "theta"][: config.pose_dims]
-        writer.writerow(["step", *pose, *(f"action_{c}" for c in pose), "predicted_mi",
-                         "computed_mi", "entropy", "coverage", "path_length", "backtrack",
-                         "frontier", "mi_seconds", "regression_seconds",
-                         "update_seconds"])  # fmt: skip
-        for s in steps:
-            writer.writerow([s.step, *s.pose, *s.action, s.predicted_mi, s.computed_mi, s.entropy,
-                             s.coverage, s.path_length, int(s.backtrack), int(s.frontier),
-                             s.mi_seconds, s.regression_seconds, s.update_seconds])  # fmt: skip
+        writer = csv.DictWriter(fh, fieldnames=step_fields(config.pose_dims))
+        writer.writeheader()
+        writer.writerows(step_rows(result, config.pose_dims))
     fig = plot_trajectory(world, result, f"{args.strategy.upper()}, {args.samples} samples, "
                           f"{len(steps)} steps ({result.terminated})", sensor)  # fmt: skip
     fig.savefig(out / "trajectory.png", dpi=110)
@@ -230,8 +222,12 @@ def _cmd_run(args: argparse.Namespace) -> int:
 def _cmd_experiment(args: argparse.Namespace) -> int:
     from tqdm import tqdm
 
-    from torch_explore.experiments import load_experiment_config, read_results, run_experiment
-    from torch_explore.reports import write_decision_figure, write_reports
+    from torch_explore.experiments.reports import write_decision_figure, write_reports
+    from torch_explore.experiments.runner import (
+        load_experiment_config,
+        read_results,
+        run_experiment,
+    )
 
     config = load_experiment_config(args.config)
     _out_folder(args.out)
@@ -242,7 +238,7 @@ def _cmd_experiment(args: argparse.Namespace) -> int:
     done = len(read_results(args.out)) if Path(args.out).exists() else 0
     client = cluster = None
     if args.scheduler or args.workers:
-        from torch_explore.distributed import connect
+        from torch_explore.experiments.distributed import connect
 
         client, cluster = connect(args.scheduler, args.workers)
     try:

@@ -34,27 +34,29 @@ crossing) elements.
 
 from __future__ import annotations
 
-import functools
 import math
 from dataclasses import dataclass
 from typing import Literal
 
 import torch
 
-from torch_explore._caching import normal_mode, tensor_cache
+from torch_explore._caching import tensor_cache
 from torch_explore._checks import check_batch_shape, check_poses
 from torch_explore._geometry import floor_coordinates, is_centred
 from torch_explore.exceptions import InvalidDtypeError, InvalidValueError
-from torch_explore.grid import CELL_FREE, CELL_OCCUPIED, OccupancyGrid, binary_entropy, scan_codes
-from torch_explore.sensor import (
-    BeamTraversal,
-    RangeSensor,
-    by_heading,
-    check_coordinates_in_map,
-    ranges_from_blocked,
-    traverse_beams,
-    turned,
+from torch_explore.sensing.bounds import check_coordinates_in_map
+from torch_explore.sensing.casting import ranges_from_blocked
+from torch_explore.sensing.model import RangeSensor, by_heading, turned
+from torch_explore.sensing.stencils import Stencil, stacked_stencils, stencil
+from torch_explore.sensing.traversal import BeamTraversal, traverse_beams
+from torch_explore.world.grid import (
+    CELL_FREE,
+    CELL_OCCUPIED,
+    OccupancyGrid,
+    binary_entropy,
+    scan_codes,
 )
+from torch_explore.world.windows import cell_windows
 
 __all__ = [
     "MI_CHUNK_ELEMENTS",
@@ -98,133 +100,12 @@ def _window_offsets(k: int, width: int, device: torch.device) -> torch.Tensor:
 def _window_index(maps: _Crops, half: int, cells: torch.Tensor | None) -> torch.Tensor:
     """Offsets, from a pose's cell in its crop, of the window cells it reads: `Ww^2 + 1` (the
     whole window), or `G x 1 x (L + 1)` for stacked stencils' lists ``cells`` (`G x (L + 1)`,
-    :func:`_stencils`, padded with ``Ww^2``). The last slot and padding get
+    :func:`stacked_stencils`, padded with ``Ww^2``). The last slot and padding get
     ``maps.zero_slot``: added to any pose's cell it lands in the crops' zero half, so it reads
     0 (not blocked, no probability, no gain)."""
     window = _window_offsets(half, maps.width, maps.device)
     offsets = torch.nn.functional.pad(window, (0, 1), value=maps.zero_slot)
     return offsets if cells is None else offsets[cells].unsqueeze(1)
-
-
-@dataclass(frozen=True, eq=False)
-class _Stencil:
-    """The cells every beam from a cell centre enters, in order, as window offsets.
-
-    Attributes:
-        local: `R x S` int64 index of each beam's ``s``-th cell in a ``Ww x Ww`` window
-            centred on the pose's cell, slot 0 the pose's own cell; beams shorter than ``S``
-            are padded with ``Ww * Ww``, a slot past the window that the callers keep empty.
-        half: the window's half width ``(Ww - 1) / 2`` in cells.
-        cells: for stacked stencils (:func:`_stencils`), `Hh x (L + 1)` the window cells
-            (indices into the ``Ww x Ww`` window, padded with ``Ww * Ww``, always in the last
-            column) each heading's beams enter; ``local`` then indexes that list (``L`` is its
-            empty slot), so a pose reads only the cells its field of view reaches.
-    """
-
-    local: torch.Tensor
-    half: int
-    cells: torch.Tensor | None = None
-
-    @functools.cached_property
-    @normal_mode
-    def beams(self) -> torch.Tensor:
-        """`R x (S-1)`: ``local`` without slot 0 (the pose's own cell), contiguous."""
-        return self.local[..., 1:].contiguous()
-
-    @property
-    def width(self) -> int:
-        """``Ww``."""
-        return 2 * self.half + 1
-
-
-@tensor_cache(maxsize=32)
-def _stencil(
-    sensor: RangeSensor, resolution: float, dtype: torch.dtype, device: torch.device
-) -> _Stencil:
-    """The traversal stencil of a pose at a cell centre (computed once, then cached)."""
-    centre = torch.full((1, 1, 2), 0.5 * resolution, dtype=dtype, device=device)
-    tr = traverse_beams(centre, sensor, resolution, (0.0, 0.0), shared_offset=(0.5, 0.5))
-    t, drow, dcol = tr.ordered(tr.tx, tr.ty, tr.drow_x, tr.drow_y, tr.dcol_x, tr.dcol_y)
-    visited = (t < sensor.max_range) & ~_repeats(drow, dcol)  # R x 2K
-    keep = torch.argsort((~visited).to(torch.int8), dim=-1, stable=True)  # visited first
-    visited, drow, dcol = (torch.gather(v, -1, keep) for v in (visited, drow, dcol))
-    s = int(visited.sum(dim=-1).max())
-    if s >= 254:
-        raise InvalidValueError(
-            f"max_range / resolution = {sensor.max_range / resolution:g} cells is too long for "
-            "the cell-centred stencil (beams of at most 253 cells)"
-        )
-    visited, drow, dcol = visited[:, :s], drow[:, :s], dcol[:, :s]
-    half = int(torch.maximum(drow.abs(), dcol.abs())[visited].max()) if s else 0
-    ww = 2 * half + 1
-    local = torch.where(visited, (drow + half) * ww + (dcol + half), ww * ww)
-    own = torch.full((local.shape[0], 1), half * ww + half, dtype=torch.int64, device=device)
-    return _Stencil(torch.cat((own, local), dim=1), half)
-
-
-@tensor_cache(maxsize=32)
-def _stencils(
-    sensor: RangeSensor,
-    resolution: float,
-    dtype: torch.dtype,
-    device: torch.device,
-    headings: tuple[float, ...],
-) -> _Stencil:
-    """The stencils of the sensor turned to each of ``headings``, stacked: ``local`` is
-    `Hh x R x S` in one window (the widest one's), short beams padded with its empty slot."""
-    sts = [_stencil(turned(sensor, h), resolution, dtype, device) for h in headings]
-    half = max(st.half for st in sts)
-    ww = 2 * half + 1
-    s = max(st.local.shape[1] for st in sts)
-    lists, locals_ = [], []
-    for st in sts:
-        w0 = st.width
-        pad = st.local == w0 * w0
-        row, col = st.local // w0 - st.half, st.local % w0 - st.half
-        local = torch.where(pad, ww * ww, (row + half) * ww + (col + half))  # in the window
-        cells, inverse = torch.unique(local, return_inverse=True)  # sorted: the pad is last
-        if int(cells[-1]) == ww * ww:
-            cells = cells[:-1]  # the pad slot maps to len(cells), the list's empty slot
-        lists.append(cells)
-        locals_.append(torch.nn.functional.pad(inverse, (0, s - local.shape[1]),
-                                               value=len(cells)))  # fmt: skip
-    n_cells = max(len(c) for c in lists)
-    table = torch.stack([torch.nn.functional.pad(c, (0, n_cells + 1 - len(c)), value=ww * ww)
-                         for c in lists])  # fmt: skip
-    # each heading's empty slot must be the same index: the end of the padded list
-    local = torch.stack([torch.where(loc == len(c), n_cells, loc)
-                         for loc, c in zip(locals_, lists, strict=True)])  # fmt: skip
-    return _Stencil(local, half, table)
-
-
-def _beam_windows(
-    sensor: RangeSensor,
-    resolution: float,
-    dtype: torch.dtype,
-    device: torch.device,
-    heading: torch.Tensor | None,
-    n: int,
-) -> tuple[int, torch.Tensor, tuple[int, int]]:
-    """Each of ``n`` cell-centred poses' beam cells as window indices: ``(half, index, (R, S))``
-    with `n x (R S)` ``index`` into the ``(2 half + 1)^2`` window (its empty slot past it for
-    short beams); ``heading`` (`n`, or None for heading 0) turns each pose's beams."""
-    values, which = [0.0], None
-    if heading is not None:
-        values, which = torch.unique(heading, return_inverse=True)
-        values = values.tolist()
-    if len(values) == 1:
-        st = _stencil(turned(sensor, values[0]), resolution, dtype, device)
-        return st.half, st.local.reshape(1, -1).expand(n, -1), tuple(st.local.shape)
-    st = _stencils(sensor, resolution, dtype, device, tuple(values))
-    per = st.local.reshape(st.local.shape[0], -1)  # Hh x (R S), into each heading's list
-    window = torch.gather(st.cells, 1, per)  # Hh x (R S): window indices
-    return st.half, window[which], tuple(st.local.shape[1:])
-
-
-def _repeats(drow: torch.Tensor, dcol: torch.Tensor) -> torch.Tensor:
-    """`... x S` bool: the entry repeats the previous one (both crossings of a corner)."""
-    same = (drow[..., 1:] == drow[..., :-1]) & (dcol[..., 1:] == dcol[..., :-1])
-    return torch.cat((torch.zeros_like(same[..., :1]), same), dim=-1)
 
 
 def _window_gather(
@@ -238,10 +119,11 @@ def _window_gather(
 
 
 def _stencil_chunk(
-    maps: _Crops, start: torch.Tensor, st: _Stencil, offsets: torch.Tensor, model: str
+    maps: _Crops, start: torch.Tensor, st: Stencil, offsets: torch.Tensor, model: str
 ) -> torch.Tensor:
     """MI of `Bf x G x n` cell-centred poses (flat ``start`` indices into the crops): group
-    ``g``'s poses use stencil ``g`` of a `G x R x S` stacked ``st`` (:func:`_stencils`), or the
+    ``g``'s poses use stencil ``g`` of a `G x R x S` stacked ``st``
+    (:func:`~torch_explore.sensing.stacked_stencils`), or the
     one `R x S` stencil when ``G = 1``; ``offsets`` its :func:`_window_index`. Every pose of a
     group shares its stencil's index tensors (expanded, never copied per pose)."""
     bf, g, n = start.shape
@@ -414,15 +296,13 @@ def _crops(
         else:
             crop = crop.contiguous()
     else:
-        rr = corner[:, 1:2] + torch.arange(hc, device=lo.device)  # Bf x Hc
-        cc = corner[:, 0:1] + torch.arange(wc, device=lo.device)  # Bf x Wc
-        rr_in, cc_in = rr.clamp(0, h - 1), cc.clamp(0, w - 1)
-        inside = (rr_in == rr).unsqueeze(2) & (cc_in == cc).unsqueeze(1)  # Bf x Hc x Wc
-        idx = (rr_in.unsqueeze(2) * w + cc_in.unsqueeze(1)).view(bf, -1)  # Bf x Hc Wc
+        win = cell_windows(corner[:, 1:2], corner[:, 0:1], torch.arange(hc, device=lo.device),
+                           torch.arange(wc, device=lo.device), (h, w))  # fmt: skip
+        inside = win.inside  # Bf x Hc x Wc
         if select is None:
-            crop = torch.gather(lo.reshape(bf, h * w), 1, idx).view(bf, hc, wc)
+            crop = win.gather(lo).view(bf, hc, wc)
         else:
-            crop = torch.take(lo, select.view(-1, 1) * (h * w) + idx).view(bf, hc, wc)
+            crop = torch.take(lo, win.batch_index(select)).view(bf, hc, wc)
 
     def flat(x: torch.Tensor) -> torch.Tensor:
         # the crop's cells (0 outside the map) and the zero half
@@ -443,7 +323,7 @@ def _crops(
         maps = _Crops(None, None, flat(g), flat(stops.view(torch.uint8)), None, wc, hc * wc,
                       lo.device)  # fmt: skip
         return maps, start
-    g_free, g_occ = observation_gains(OccupancyGrid.trusted(crop, 1.0, (0.0, 0.0)), sensor)
+    g_free, g_occ = observation_gains(OccupancyGrid.unchecked(crop, 1.0, (0.0, 0.0)), sensor)
     if model == "deterministic":
         stops = crop > sensor.logodds_threshold
         blocked = flat(stops.to(torch.uint8))
@@ -496,10 +376,10 @@ def predict_information(
     given, poses = poses, poses.to(grid.logodds.dtype)
     coords = floor_coordinates(poses[..., :2], grid.resolution, grid.origin)
     check_coordinates_in_map("poses", given, coords[0], grid.shape, grid.resolution, grid.origin)
-    return _predict(grid, poses, sensor, model, coords=coords)
+    return predict_information_unchecked(grid, poses, sensor, model, coords=coords)
 
 
-def _predict(
+def predict_information_unchecked(
     grid: OccupancyGrid,
     poses: torch.Tensor,
     sensor: RangeSensor,
@@ -513,8 +393,8 @@ def _predict(
     ``rows`` (of a `B x H x W` grid): the same result as on ``grid.logodds[rows]``, without
     copying those beliefs. ``coords``: the positions' :func:`floor_coordinates`, when the
     caller has them. Poses `... x 3` at cell centres use one stencil per distinct
-    heading, stacked (:func:`_stencils`), in one pass; elsewhere they go through
-    :func:`~torch_explore.sensor.by_heading`."""
+    heading, stacked (:func:`stacked_stencils`), in one pass; elsewhere they go through
+    :func:`~torch_explore.sensing.by_heading`."""
     h, w = grid.shape
     res, origin = grid.resolution, grid.origin
     k = sensor.max_crossings(res)
@@ -530,7 +410,9 @@ def _predict(
     heading = None
     if poses.shape[-1] == 3:
         if not centred:  # each heading's poses through the general path
-            return by_heading(poses, sensor, lambda q, s: _predict(grid, q, s, model, rows))
+            return by_heading(
+                poses, sensor, lambda q, s: predict_information_unchecked(grid, q, s, model, rows)
+            )
         heading = poses[..., 2]
     cells = low.to(torch.int64).view(bf, n, 2)  # column, row
     maps, start = _crops(lo, cells, k, sensor, model, seen_only=centred, select=rows)
@@ -540,11 +422,11 @@ def _predict(
             values, which = torch.unique(heading, return_inverse=True)
             values = values.tolist()
         if len(values) == 1:
-            st = _stencil(turned(sensor, values[0]), res, lo.dtype, lo.device)
+            st = stencil(turned(sensor, values[0]), res, lo.dtype, lo.device)
             start = start.unsqueeze(1)  # Bf x 1 x n
             per_pose = st.local.numel() + 3 * st.width**2
         else:
-            st = _stencils(sensor, res, lo.dtype, lo.device, tuple(values))
+            st = stacked_stencils(sensor, res, lo.dtype, lo.device, tuple(values))
             start, slots = _by_heading_groups(start, which.view(bf, n), len(values))
             # each pose reads only its heading's cells
             per_pose = len(values) * (st.local[0].numel() + 3 * st.cells.shape[1])

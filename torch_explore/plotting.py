@@ -18,9 +18,9 @@ from matplotlib.axes import Axes
 from matplotlib.collections import LineCollection
 
 from torch_explore.exceptions import InvalidShapeError
-from torch_explore.grid import OccupancyGrid
-from torch_explore.maps import GridMap
-from torch_explore.sensor import RangeSensor
+from torch_explore.sensing.model import RangeSensor
+from torch_explore.world.grid import OccupancyGrid
+from torch_explore.world.maps import GridMap
 
 __all__ = ["plot_belief", "plot_fov_wedges", "plot_map", "plot_scan", "plot_trajectory", "plt"]
 

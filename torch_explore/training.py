@@ -26,60 +26,41 @@ the prior mean could be zero) still loads, with the constant mean it holds, and 
 from __future__ import annotations
 
 import dataclasses
-import json
 import math
 import time
-import warnings
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
-from importlib import resources
-from pathlib import Path
 
 import gpytorch
 import torch
 
 from torch_explore.actions import action_space, dense_information, sample_actions
-from torch_explore.exceptions import ConfigurationError, HyperparameterFileError, InvalidValueError
-from torch_explore.maps import BUILTIN_MAPS
-from torch_explore.models.base import PRIOR_MEANS, MaternHyperparameters, check_positive_setting
+from torch_explore.exceptions import InvalidValueError
+from torch_explore.models.base import PRIOR_MEANS, MaternHyperparameters
 from torch_explore.models.bki import BKISurrogate
 from torch_explore.models.gp import GPSurrogate, MaternExactGP, make_likelihood
+from torch_explore.models.hyperparameters import Hyperparameters
 from torch_explore.models.kernels import NU_VALUES
 from torch_explore.models.svr import SVRSurrogate
-from torch_explore.sensor import RangeSensor, cast_rays
+from torch_explore.sensing.casting import cast_rays
+from torch_explore.sensing.model import RangeSensor
+from torch_explore.world.maps import BUILTIN_MAPS
 
 __all__ = [
-    "FILE_FORMAT",
-    "FILE_VERSION",
     "TRAINING_MAP_SEED_OFFSET",
     "FitResult",
-    "Hyperparameters",
-    "LegacyHyperparameterWarning",
     "TrainingData",
     "collect_training_data",
-    "default_hyperparameters",
     "fit_gp",
     "fit_hyperparameters",
-    "load_hyperparameters",
-    "save_hyperparameters",
     "surrogate_rmse",
 ]
 
 #: Training maps use generator seeds from here on; experiments use seeds below it.
 TRAINING_MAP_SEED_OFFSET = 10_000
-FILE_FORMAT = "torch_explore.hyperparameters"
-#: Version 2 records the GP's prior mean; version 1 files (constant mean) still load.
-FILE_VERSION = 2
-_READABLE_VERSIONS = (1, 2)
 #: Adam steps a marginal-likelihood fit may take at most (a safeguard; the stopping rule ends
 #: the fits on the packaged training data after 500-2000).
 MAX_ITERATIONS = 3000
-_WARNED: set[str] = set()
-
-
-class LegacyHyperparameterWarning(UserWarning):
-    """A version-1 hyperparameter file was loaded: its GP keeps the constant prior mean it was
-    fitted with, unlike eq. (4)'s zero mean; refit with ``torch-explore fit``."""
 
 
 @dataclass(frozen=True, eq=False)
@@ -119,26 +100,6 @@ class TrainingData:
 
 
 @dataclass(frozen=True)
-class Hyperparameters:
-    """Everything the explorer's surrogates need: the GP's kernel, the SVR's C and epsilon,
-    and the BKI surrogate's sparse-kernel length and sample variance (and its heading length
-    over poses)."""
-
-    gp: MaternHyperparameters = field(default_factory=MaternHyperparameters)
-    svr_C: float = 10.0  # noqa: N815 (the SVR's C, as everywhere)
-    svr_epsilon: float = 0.1
-    bki_lengthscale: float = 0.5
-    bki_variance: float = 25.0
-    bki_heading_lengthscale: float | None = None
-
-    def __post_init__(self) -> None:
-        for name in ("bki_lengthscale", "bki_variance"):
-            check_positive_setting(name, getattr(self, name))
-        if self.bki_heading_lengthscale is not None:
-            check_positive_setting("bki_heading_lengthscale", self.bki_heading_lengthscale)
-
-
-@dataclass(frozen=True)
 class FitResult:
     """The trainer's result.
 
@@ -168,6 +129,24 @@ class FitResult:
     converged: dict[float, bool] = field(default_factory=dict)
     bki_grid_rmse: dict[str, float] = field(default_factory=dict)
     bki_heldout_rmse: float = math.nan
+
+    def fit_record(self, command: str = "") -> dict:
+        """The fit's diagnostics as :func:`~torch_explore.models.save_hyperparameters`
+        records them (``command``: what produced it, for provenance)."""
+        return {
+            "command": command,
+            "heldout_rmse_bits": {f"{k:g}": v for k, v in self.heldout_rmse.items()},
+            "svr_heldout_rmse_bits": self.svr_heldout_rmse,
+            "svr_grid_rmse_bits": self.svr_grid_rmse,
+            "iterations": {f"{k:g}": len(v) for k, v in self.loss_history.items()},
+            "final_loss": {f"{k:g}": v[-1] for k, v in self.loss_history.items() if v},
+            "converged": {f"{k:g}": v for k, v in self.converged.items()},
+            "bki_grid_rmse_bits": self.bki_grid_rmse,
+            "bki_heldout_rmse_bits": self.bki_heldout_rmse,
+            "runtime_s": self.runtime_s,
+            "train_states": self.num_train_states,
+            "heldout_states": self.num_heldout_states,
+        }
 
 
 # ---------------------------------------------------------------------- data
@@ -440,138 +419,3 @@ def fit_hyperparameters(
         bki_grid_rmse=bki_grid,
         bki_heldout_rmse=bki_held,
     )
-
-
-# ---------------------------------------------------------------------- files
-
-
-def save_hyperparameters(
-    path: str | Path, result: FitResult | Hyperparameters, command: str = ""
-) -> None:
-    """Write a versioned JSON hyperparameter file.
-
-    Args:
-        path: the file to write.
-        result: a :class:`FitResult` (its diagnostics are saved too) or bare
-            :class:`Hyperparameters`.
-        command: the command that produced it, recorded for provenance.
-    """
-    hp = result.hyperparameters if isinstance(result, FitResult) else result
-    doc: dict = {
-        "format": FILE_FORMAT,
-        "version": FILE_VERSION,
-        "gp": hp.gp.to_dict(),
-        "svr": {"C": hp.svr_C, "epsilon": hp.svr_epsilon},
-        "bki": {
-            "lengthscale": hp.bki_lengthscale,
-            "variance": hp.bki_variance,
-            **(
-                {}
-                if hp.bki_heading_lengthscale is None
-                else {"heading_lengthscale": hp.bki_heading_lengthscale}
-            ),
-        },
-    }
-    if isinstance(result, FitResult):
-        doc["fit"] = {
-            "command": command,
-            "heldout_rmse_bits": {f"{k:g}": v for k, v in result.heldout_rmse.items()},
-            "svr_heldout_rmse_bits": result.svr_heldout_rmse,
-            "svr_grid_rmse_bits": result.svr_grid_rmse,
-            "iterations": {f"{k:g}": len(v) for k, v in result.loss_history.items()},
-            "final_loss": {f"{k:g}": v[-1] for k, v in result.loss_history.items() if v},
-            "converged": {f"{k:g}": v for k, v in result.converged.items()},
-            "bki_grid_rmse_bits": result.bki_grid_rmse,
-            "bki_heldout_rmse_bits": result.bki_heldout_rmse,
-            "runtime_s": result.runtime_s,
-            "train_states": result.num_train_states,
-            "heldout_states": result.num_heldout_states,
-        }
-    Path(path).parent.mkdir(parents=True, exist_ok=True)
-    Path(path).write_text(json.dumps(doc, indent=2) + "\n")
-
-
-def load_hyperparameters(path: str | Path) -> Hyperparameters:
-    """Read a hyperparameter file written by :func:`save_hyperparameters`.
-
-    Raises:
-        HyperparameterFileError: the file is missing, unreadable, not JSON (e.g. truncated),
-            of another format or version, or holds missing or invalid values (an unknown
-            ``prior_mean`` among them); the message names the file and the problem.
-
-    Warns:
-        LegacyHyperparameterWarning: once per file, when a version-1 file is loaded (its GP
-            keeps its constant prior mean).
-    """
-    p = Path(path)
-    try:
-        text = p.read_text()
-    except OSError as err:
-        raise HyperparameterFileError(
-            f"{p}: cannot read the hyperparameter file ({err.strerror or err})"
-        ) from None
-    try:
-        doc = json.loads(text)
-    except json.JSONDecodeError as err:
-        raise HyperparameterFileError(
-            f"{p}: not valid JSON (truncated or corrupted?): {err}"
-        ) from None
-    if not isinstance(doc, dict) or doc.get("format") != FILE_FORMAT:
-        raise HyperparameterFileError(
-            f"{p}: not a torch_explore hyperparameter file (format must be {FILE_FORMAT!r})"
-        )
-    version = doc.get("version")
-    if isinstance(version, bool) or version not in _READABLE_VERSIONS:
-        raise HyperparameterFileError(
-            f"{p}: unsupported version {version!r} "
-            f"(this library reads versions {', '.join(map(str, _READABLE_VERSIONS))})"
-        )
-    try:
-        gp = doc["gp"]
-        svr = doc["svr"]
-        # version 1 predates the zero prior mean: every such file has a constant mean
-        prior = "constant" if version == 1 else gp["prior_mean"]
-        heading = gp.get("heading_lengthscale")  # optional: fits over poses (x, y, theta)
-        hp = MaternHyperparameters(
-            nu=float(gp["nu"]), lengthscale=float(gp["lengthscale"]),
-            outputscale=float(gp["outputscale"]), noise=float(gp["noise"]),
-            mean=float(gp["mean"]), prior_mean=prior,
-            heading_lengthscale=None if heading is None else float(heading),
-        )  # fmt: skip
-        c, eps = float(svr["C"]), float(svr["epsilon"])
-        bki = doc.get("bki", {})  # optional: files without it get the documented defaults
-        if not isinstance(bki, dict):
-            raise HyperparameterFileError(f"{p}: bki must be a mapping, got {bki!r}")
-        bki_ls = float(bki.get("lengthscale", Hyperparameters.bki_lengthscale))
-        bki_var = float(bki.get("variance", Hyperparameters.bki_variance))
-        bki_hl = bki.get("heading_lengthscale")
-        bki_hl = None if bki_hl is None else float(bki_hl)
-    except KeyError as err:
-        raise HyperparameterFileError(f"{p}: missing key {err}") from None
-    except ConfigurationError as err:
-        raise HyperparameterFileError(f"{p}: invalid gp hyperparameters: {err}") from None
-    except (TypeError, ValueError) as err:
-        raise HyperparameterFileError(f"{p}: invalid value ({err})") from None
-    if not (math.isfinite(c) and c > 0 and math.isfinite(eps) and eps >= 0):
-        raise HyperparameterFileError(f"{p}: svr C must be > 0 and epsilon >= 0, got {c}, {eps}")
-    key = str(p.resolve())
-    if version == 1 and key not in _WARNED:
-        _WARNED.add(key)
-        warnings.warn(
-            f"{p}: a version-1 hyperparameter file; its GP keeps the constant prior mean of "
-            f"{hp.mean:g} bits it was fitted with (eq. 4 of the paper, and this library's "
-            "default since version 2, is a zero mean): refit with `torch-explore fit`",
-            LegacyHyperparameterWarning,
-            stacklevel=2,
-        )
-    try:
-        return Hyperparameters(hp, c, eps, bki_ls, bki_var, bki_hl)
-    except ConfigurationError as err:
-        raise HyperparameterFileError(f"{p}: invalid bki hyperparameters: {err}") from None
-
-
-def default_hyperparameters() -> Hyperparameters:
-    """The hyperparameters shipped with the package (made by ``torch-explore fit``; the file
-    records the command)."""
-    with resources.as_file(resources.files("torch_explore") / "data" / "hyperparameters.json") as f:
-        return load_hyperparameters(f)

@@ -120,7 +120,11 @@ def test_svr_over_poses_matches_sklearn_on_the_reference_kernel():
 
 
 def test_hyperparameters_round_trip_with_a_heading_scale(tmp_path):
-    from torch_explore.training import Hyperparameters, load_hyperparameters, save_hyperparameters
+    from torch_explore.models.hyperparameters import (
+        Hyperparameters,
+        load_hyperparameters,
+        save_hyperparameters,
+    )
 
     hp = Hyperparameters(HP[1.5], 1.0, 0.01)
     save_hyperparameters(tmp_path / "h.json", hp)

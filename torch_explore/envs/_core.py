@@ -16,13 +16,15 @@ from dataclasses import dataclass
 import numpy as np
 import torch
 
-from torch_explore.actions import _action_space
+from torch_explore._checks import check_positive_int
+from torch_explore.actions import action_space_unchecked
 from torch_explore.exceptions import ConfigurationError, InvalidShapeError, InvalidValueError
-from torch_explore.explorer import ExplorationConfig
-from torch_explore.grid import OccupancyGrid, world_to_cell
-from torch_explore.maps import GridMap
-from torch_explore.planner import FREE_THRESHOLD
-from torch_explore.simulation import _Trials
+from torch_explore.planning.config import FREE_THRESHOLD, ExplorationConfig
+from torch_explore.planning.history import ActionHistory
+from torch_explore.simulation.state import TrialState
+from torch_explore.world.grid import OccupancyGrid, world_to_cell
+from torch_explore.world.maps import GridMap
+from torch_explore.world.windows import cell_windows
 
 __all__ = ["CHANNELS", "Episodes", "StepOutcome"]
 
@@ -72,8 +74,7 @@ class Episodes:
         crop_cells: int,
         max_steps: int | None = None,
     ) -> None:
-        if isinstance(n, bool) or not isinstance(n, int) or n < 1:
-            raise ConfigurationError(f"the number of environments must be >= 1, got {n!r}")
+        check_positive_int("the number of environments", n, ConfigurationError)
         if (
             isinstance(crop_cells, bool)
             or not isinstance(crop_cells, int)
@@ -82,8 +83,7 @@ class Episodes:
         ):
             raise ConfigurationError(f"crop_cells must be an even int >= 2, got {crop_cells!r}")
         steps = config.max_steps if max_steps is None else max_steps
-        if isinstance(steps, bool) or not isinstance(steps, int) or steps < 1:
-            raise ConfigurationError(f"max_steps must be a positive int, got {max_steps!r}")
+        check_positive_int("max_steps", steps, ConfigurationError)
         self.world, self.config, self.n = world, config, n
         self.crop_cells, self.max_steps = crop_cells, steps
         free = torch.nonzero(world.free.reshape(-1)).squeeze(1)
@@ -91,9 +91,10 @@ class Episodes:
             raise ConfigurationError(f"map {world.name!r} has no free cell to start in")
         self._free = free  # flat indices of the free cells, to draw starts
         starts = self.start_from_index(torch.zeros(n, dtype=torch.long))
-        self.state = _Trials([world] * n, starts, config.sensor, config.entropy_fraction)
-        self.history = torch.zeros(n, 64, 2, dtype=self.state.pose.dtype)
-        self.length = torch.zeros(n, dtype=torch.long)
+        self.state = TrialState([world] * n, starts, config.sensor, config.entropy_fraction)
+        #: each episode's :class:`~torch_explore.planning.ActionHistory` (positions)
+        self.history = ActionHistory(n, 2)
+        self.history.allocate(self.state.pose.dtype)
         self.steps = torch.zeros(n, dtype=torch.long)
         self.episode = torch.zeros(n, dtype=torch.long)  # resets so far, per episode slot
         self.trajectory: list[list[tuple[float, float]]] = [[] for _ in range(n)]
@@ -133,8 +134,7 @@ class Episodes:
     def reset(self, ids: torch.Tensor, starts: torch.Tensor) -> None:
         """Start episodes ``ids`` (`k` int64) at `k x 2` ``starts`` (free cells, checked)."""
         self.state.restart(ids, starts)
-        self.history[ids, 0] = self.state.pose[ids]
-        self.length[ids] = 1
+        self.history.start(ids, self.state.pose[ids])
         self.steps[ids] = 0
         self.episode[ids] += 1
         for i, p in zip(ids.tolist(), self.state.pose[ids].tolist(), strict=True):
@@ -155,11 +155,9 @@ class Episodes:
         """
         st, cfg = self.state, self.config
         pose = st.pose[ids]
-        g = OccupancyGrid.trusted(st.logodds[ids], st.resolution, st.origin)
-        space = _action_space(g, pose, cfg.sensor, cfg.action_radius, FREE_THRESHOLD)
-        hl = self.length[ids]
-        prev = self.history[ids, (hl - 2).clamp_min(0)]  # k x 2
-        has_prev = hl >= 2
+        g = OccupancyGrid.unchecked(st.logodds[ids], st.resolution, st.origin)
+        space = action_space_unchecked(g, pose, cfg.sensor, cfg.action_radius, FREE_THRESHOLD)
+        prev, has_prev = self.history.previous(ids)  # k x 2, k
         cand = torch.cat((space.positions, prev.unsqueeze(1)), dim=1)  # k x (A + 1) x 2
         mask = torch.cat((space.mask, has_prev.unsqueeze(1)), dim=1)
         want = pose.double() + offsets.double()
@@ -175,12 +173,7 @@ class Episodes:
         st.move(ids[go], target[go])
         drop = before - st.entropy[ids]
         # the ActionHistory: a step back forgets the current pose, any other move is recorded
-        hl = torch.where(back, hl - 1, hl)
-        push = moved & ~back
-        if bool(push.any()) and int(hl.max()) + 1 > self.history.shape[1]:
-            self.history = torch.cat((self.history, torch.zeros_like(self.history)), dim=1)
-        self.history[ids[push], hl[push]] = target[push]
-        self.length[ids] = torch.where(push, hl + 1, hl)
+        self.history.update(ids, target, moved & ~back, back)
         steps = self.steps[ids] + 1
         self.steps[ids] = steps
         terminated = (st.entropy[ids] <= st.thresholds[ids]) | ~moved
@@ -198,10 +191,9 @@ class Episodes:
         h, w = st.logodds.shape[1:]
         cells = world_to_cell(st.pose[ids], st.resolution, st.origin)  # k x 2
         span = torch.arange(s) - s // 2
-        rows, cols = cells[:, 0:1] + span, cells[:, 1:2] + span  # k x S
-        rows_in, cols_in = rows.clamp(0, h - 1), cols.clamp(0, w - 1)
-        inside = (rows_in == rows).unsqueeze(2) & (cols_in == cols).unsqueeze(1)  # k x S x S
-        at = ids.view(-1, 1, 1) * (h * w) + rows_in.unsqueeze(2) * w + cols_in.unsqueeze(1)
+        win = cell_windows(cells[:, 0:1], cells[:, 1:2], span, span, (h, w))  # k x S x S
+        inside = win.inside
+        at = win.batch_index(ids).view(k, s, s)
         prob = torch.sigmoid(st.logodds.reshape(-1)[at].float())
         prob = torch.where(inside, prob, 0.5)
         return torch.stack((prob, inside.float()), dim=1).reshape(k, 2, s, s)

@@ -62,8 +62,8 @@ from gymnasium import spaces
 
 from torch_explore.envs._core import Episodes, StepOutcome
 from torch_explore.exceptions import ConfigurationError, InvalidShapeError, InvalidValueError
-from torch_explore.explorer import ExplorationConfig
-from torch_explore.maps import GridMap, load_map
+from torch_explore.planning.config import ExplorationConfig
+from torch_explore.world.maps import GridMap, load_map
 
 __all__ = ["ExplorationEnv", "resolve_world"]
 

@@ -31,9 +31,9 @@ import torch
 from torch_explore.envs.exploration import ExplorationEnv
 from torch_explore.envs.vector import ExplorationVectorEnv
 from torch_explore.exceptions import ConfigurationError, InvalidValueError
-from torch_explore.explorer import ExplorationConfig
-from torch_explore.grid import OccupancyGrid
-from torch_explore.planner import Planner
+from torch_explore.planning.config import ExplorationConfig
+from torch_explore.planning.planner import Planner
+from torch_explore.world.grid import OccupancyGrid
 
 __all__ = ["Episode", "PlannerPolicy", "evaluate_planner"]
 
@@ -119,9 +119,9 @@ class PlannerPolicy:
         if robots.numel():
             st = eps.state
             with torch.inference_mode():
-                g = OccupancyGrid.trusted(st.logodds[robots], st.resolution, st.origin)
+                g = OccupancyGrid.unchecked(st.logodds[robots], st.resolution, st.origin)
                 pose = st.pose[robots]
-                dec = self.planner._decide(g, pose, robots)
+                dec = self.planner.decide_unchecked(g, pose, robots)
                 offsets[robots] = torch.where(dec.exhausted.unsqueeze(1), 0.0, dec.target - pose)
             self.exhausted[robots.numpy()] = dec.exhausted.numpy()
             self.last_decision = dec

@@ -42,8 +42,8 @@ from torch_explore.envs.exploration import (
     setup,
 )
 from torch_explore.exceptions import ConfigurationError, InvalidShapeError, InvalidValueError
-from torch_explore.explorer import ExplorationConfig
-from torch_explore.maps import GridMap
+from torch_explore.planning.config import ExplorationConfig
+from torch_explore.world.maps import GridMap
 
 __all__ = ["ExplorationVectorEnv"]
 

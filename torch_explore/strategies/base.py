@@ -22,10 +22,10 @@ import torch
 
 from torch_explore.actions import ActionSample, ActionSpace
 from torch_explore.exceptions import ConfigurationError
-from torch_explore.grid import OccupancyGrid
-from torch_explore.information import _predict
-from torch_explore.sensor import RangeSensor
-from torch_explore.training import Hyperparameters
+from torch_explore.information import predict_information_unchecked
+from torch_explore.models.hyperparameters import Hyperparameters
+from torch_explore.sensing.model import RangeSensor
+from torch_explore.world.grid import OccupancyGrid
 
 __all__ = [
     "DecisionProblem",
@@ -69,7 +69,9 @@ class DecisionProblem:
     def information(self, poses: torch.Tensor) -> torch.Tensor:
         """`B x m` exact MI in bits (the problem's beam model) of `B x m x 2` poses at cell
         centres of the belief, e.g. actions of the space (no checks)."""
-        return _predict(self.belief, poses.to(self.belief.logodds.dtype), self.sensor, self.model)
+        return predict_information_unchecked(
+            self.belief, poses.to(self.belief.logodds.dtype), self.sensor, self.model
+        )
 
     def over_samples(self, values: torch.Tensor) -> StrategyValues:
         """``values`` (`B x n`) as the samples' values (-inf at masked samples)."""

@@ -28,8 +28,8 @@ import torch
 from scipy import ndimage
 
 from torch_explore.exceptions import ConfigurationError
-from torch_explore.grid import cell_to_world, world_to_cell
 from torch_explore.strategies.base import DecisionProblem, StrategyValues, register_strategy
+from torch_explore.world.grid import cell_to_world, world_to_cell
 
 __all__ = ["FrontierStrategy", "frontier_plan"]
 

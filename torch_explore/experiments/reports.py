@@ -14,7 +14,7 @@ from pathlib import Path
 
 import torch
 
-from torch_explore.experiments import read_results
+from torch_explore.experiments.runner import read_results
 
 __all__ = [
     "PAPER_TABLE1",
@@ -261,13 +261,13 @@ def write_decision_figure(
     ``map_name`` with generator seed 0).
     """
     from torch_explore.actions import action_space, dense_information, sample_actions
-    from torch_explore.explorer import ExplorationConfig, step_seed
-    from torch_explore.grid import OccupancyGrid
     from torch_explore.information import predict_information
-    from torch_explore.maps import BUILTIN_MAPS
     from torch_explore.models import GPSurrogate
+    from torch_explore.planning.config import ExplorationConfig, step_seed
     from torch_explore.plotting import plot_decision, plt
-    from torch_explore.simulation import run_trial
+    from torch_explore.simulation.lockstep import run_trial
+    from torch_explore.world.grid import OccupancyGrid
+    from torch_explore.world.maps import BUILTIN_MAPS
 
     world = world if world is not None else BUILTIN_MAPS[map_name](seed=0)
     start = world.random_free_positions(1, seed=seed)[0]

@@ -23,17 +23,17 @@ from torch_explore._checks import (
     check_origin,
     check_poses,
     check_positive,
+    check_positive_int,
     check_tensor,
 )
 from torch_explore._geometry import floor_coordinates
 from torch_explore.exceptions import InvalidShapeError, InvalidValueError
-from torch_explore.sensor import (
+from torch_explore.sensing.bounds import check_poses_in_map
+from torch_explore.sensing.model import RangeSensor, by_heading
+from torch_explore.sensing.traversal import (
     RANGE_SNAP_CELLS,
     BeamTraversal,
-    RangeSensor,
-    by_heading,
     centred_offset,
-    check_poses_in_map,
     endpoint_offsets,
     snap_ranges,
     traverse_beams,
@@ -304,8 +304,7 @@ class OccupancyGrid:
             [-1, 12, 97, 70, -1, 12]
         """
         for name, v in (("width", width), ("height", height)):
-            if isinstance(v, bool) or not isinstance(v, int) or v < 1:
-                raise InvalidValueError(f"{name} must be a positive int, got {v!r}")
+            check_positive_int(name, v)
         if len(origin) not in (2, 3):
             raise InvalidValueError(f"origin must be (x, y) or (x, y, yaw), got {origin!r}")
         if len(origin) == 3 and float(origin[2]) != 0.0:
@@ -419,7 +418,7 @@ class OccupancyGrid:
         return OccupancyGrid(logodds, self.resolution, self.origin)
 
     @classmethod
-    def trusted(
+    def unchecked(
         cls, logodds: torch.Tensor, resolution: float, origin: tuple[float, float]
     ) -> OccupancyGrid:
         """A grid built without the constructor's checks, for hot loops whose log-odds come
@@ -446,8 +445,8 @@ class OccupancyGrid:
         A cell a beam enters at a distance below its range is observed free; the cell containing
         the beam's end point is observed occupied when the range is below ``max_range``. Each
         cell gets one code per scan, occupied winning over free. A hit's range within
-        :data:`~torch_explore.sensor.RANGE_SNAP_CELLS` cells of a boundary crossing counts as
-        that crossing (:func:`~torch_explore.sensor.snap_ranges`), so ranges from any source,
+        :data:`~torch_explore.sensing.RANGE_SNAP_CELLS` cells of a boundary crossing counts as
+        that crossing (:func:`~torch_explore.sensing.snap_ranges`), so ranges from any source,
         rounded or with micrometre noise, put the hit in the cell the beam enters at (or just
         beyond) the range; the library's own ranges are unchanged by it.
 
@@ -543,56 +542,6 @@ class OccupancyGrid:
     ) -> OccupancyGrid:
         """:meth:`integrate_scan` without the argument checks (for validated callers)."""
         codes = self.observe(poses.unsqueeze(-2), ranges.unsqueeze(-2), sensor).squeeze(-3)
-        return OccupancyGrid.trusted(self.apply_codes(codes, sensor), self.resolution, self.origin)
-
-
-def integrate_scans_windowed(
-    logodds: torch.Tensor,
-    poses: torch.Tensor,
-    ranges: torch.Tensor,
-    sensor: RangeSensor,
-    resolution: float,
-    origin: tuple[float, float],
-) -> torch.Tensor:
-    """Integrate one scan per map in place, touching only the window the scan can reach.
-
-    Equivalent to ``OccupancyGrid(logodds).integrate_scan(poses, ranges, sensor)`` for poses
-    at cell centres (the ones every caster evaluates through the shared stencil, so the
-    window's local frame traverses exactly the same cells), at the cost of a
-    ``(2K+1) x (2K+1)`` window instead of the whole map. No checks.
-
-    Args:
-        logodds: `B x H x W` log-odds, updated in place.
-        poses: `B x 2` sensor positions at cell centres, metres.
-        ranges: `B x R` ranges in metres.
-        sensor: the sensor.
-        resolution: cell size in metres.
-        origin: the grids' origin.
-
-    Returns:
-        `B` float64 entropy drop of each map, in bits (the new entropy is the old minus it).
-    """
-    b, h, w = logodds.shape
-    k = sensor.max_crossings(resolution)
-    cells = world_to_cell(poses, resolution, origin)  # B x 2 (row, col)
-    off = torch.arange(-k, k + 1, device=logodds.device)
-    rows = cells[:, 0:1] + off  # B x Ww
-    cols = cells[:, 1:2] + off
-    inside = ((rows >= 0) & (rows < h)).unsqueeze(2) & ((cols >= 0) & (cols < w)).unsqueeze(1)
-    bi = torch.arange(b, device=logodds.device).view(b, 1, 1)
-    rc, cc = rows.clamp(0, h - 1).unsqueeze(2), cols.clamp(0, w - 1).unsqueeze(1)
-    crop = logodds[bi, rc, cc]  # B x Ww x Ww
-    local_pose = torch.full((b, 2), (k + 0.5) * resolution, dtype=poses.dtype, device=poses.device)
-    window = OccupancyGrid.trusted(crop, resolution, (0.0, 0.0))
-    codes = window.observe(local_pose.unsqueeze(1), ranges.unsqueeze(1), sensor).squeeze(1)
-    codes = codes * inside  # cells outside the map are not observed
-    new = window.apply_codes(codes, sensor)
-    drop = (binary_entropy(crop).double() - binary_entropy(new).double()) * inside
-    touched = inside & (codes > 0)
-    where = (
-        bi.expand_as(touched)[touched],
-        rc.expand_as(touched)[touched],
-        cc.expand_as(touched)[touched],
-    )
-    logodds[where] = new[touched]
-    return drop.sum(dim=(1, 2))
+        return OccupancyGrid.unchecked(
+            self.apply_codes(codes, sensor), self.resolution, self.origin
+        )

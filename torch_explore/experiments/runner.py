@@ -36,7 +36,7 @@ fov90.yaml``)::
     num_beams: 90                  # its beams (default 360)
     headings: 8                    # headings per cell (default: 1 at 360 degrees, else 8)
 
-(``results.csv`` and ``steps.csv`` record the positions; the headings are not in them.)
+(``steps.csv`` records the poses, with their headings over ``(x, y, theta)``.)
 
 Trial ``t`` of every case on a map starts at the ``t``-th of ``trials`` seeded free positions
 and uses seed ``seed * 100003 + t``, so all cases see the same starts and the same Sobol
@@ -60,25 +60,34 @@ from pathlib import Path
 import torch
 import yaml
 
+from torch_explore._checks import check_positive_int
 from torch_explore.exceptions import ConfigurationError
-from torch_explore.explorer import ExplorationConfig, StepRecord
-from torch_explore.maps import BUILTIN_MAPS, GridMap, load_image_map, load_ros_map
-from torch_explore.sensor import RangeSensor
-from torch_explore.simulation import TrialResult, run_trials
+from torch_explore.models.hyperparameters import load_hyperparameters
+from torch_explore.planning.config import ExplorationConfig
+from torch_explore.sensing.model import RangeSensor
+from torch_explore.simulation.lockstep import run_trials
+from torch_explore.simulation.records import (
+    STEP_FIELDS,
+    TrialResult,
+    step_fields,
+    step_rows,
+)
 from torch_explore.strategies import available_strategies
-from torch_explore.training import load_hyperparameters
+from torch_explore.world.maps import BUILTIN_MAPS, GridMap, load_image_map, load_ros_map
 
 __all__ = [
     "FRONTIER_SUFFIX",
     "NULL_MOVE_BITS",
     "RESULT_COLUMNS",
     "STEP_COLUMNS",
+    "TRIAL_KEY",
     "Case",
     "ExperimentConfig",
     "load_experiment_config",
     "read_results",
     "run_batch_rows",
     "run_experiment",
+    "step_columns",
     "trial_seed",
 ]
 
@@ -92,10 +101,18 @@ RESULT_COLUMNS = (
 #: A move after which the map entropy fell by at most this many bits observed nothing new
 #: (a ``null_moves`` entry in ``results.csv``): revisits of cells already at the clamp.
 NULL_MOVE_BITS = 1e-6
-STEP_COLUMNS = (
-    "map", "strategy", "samples", "trial", "step", "entropy", "predicted_mi", "computed_mi",
-    "oracle_mi", "surrogate_rmse", "backtrack", "path_length", "coverage", "frontier",
-)  # fmt: skip
+#: The columns that name a trial in both files.
+TRIAL_KEY = ("map", "strategy", "samples", "trial")
+#: ``steps.csv``'s columns over positions: the trial, then :func:`~torch_explore.simulation.
+#: step_rows`'s (over poses ``(x, y, theta)``: :func:`step_columns`).
+STEP_COLUMNS = (*TRIAL_KEY, *STEP_FIELDS)
+
+
+def step_columns(dims: int = 2) -> tuple[str, ...]:
+    """``steps.csv``'s columns for an experiment over poses of ``dims`` coordinates."""
+    return (*TRIAL_KEY, *step_fields(dims))
+
+
 #: A strategy name with this suffix in an experiment (``gp+frontier``) runs that strategy with
 #: ``fallback="frontier"``.
 FRONTIER_SUFFIX = "+frontier"
@@ -162,16 +179,20 @@ class ExperimentConfig:
                 )
         for name in ("trials", "max_steps", "batch_size"):
             v = getattr(self, name)
-            if isinstance(v, bool) or not isinstance(v, int) or v < 1:
-                raise ConfigurationError(f"{where}{name} must be a positive int, got {v!r}")
-        if any(isinstance(n, bool) or not isinstance(n, int) or n < 1 for n in self.samples):
-            raise ConfigurationError(f"{where}samples must be positive ints, got {self.samples!r}")
+            check_positive_int(f"{where}{name}", v, ConfigurationError)
+        for n in self.samples:
+            check_positive_int(f"{where}samples", n, ConfigurationError)
         if not (isinstance(self.oracle_trials, int) and self.oracle_trials >= 0):
             raise ConfigurationError(f"{where}oracle_trials must be an int >= 0")
         try:
             ExplorationConfig(sensor=self.sensor(), headings=self.headings)
         except ConfigurationError as err:
             raise ConfigurationError(f"{where}{err}") from None
+
+    @property
+    def pose_dims(self) -> int:
+        """2 when the experiment explores over positions, 3 over poses ``(x, y, theta)``."""
+        return ExplorationConfig(sensor=self.sensor(), headings=self.headings).pose_dims
 
     def sensor(self) -> RangeSensor:
         """The experiment's sensor: the paper's, with ``num_beams`` over ``fov_degrees``."""
@@ -311,27 +332,17 @@ def _result_row(
     }  # fmt: skip
 
 
-def _step_rows(case: Case, trial: int, res: TrialResult) -> list[dict]:
-    rows = [{"map": case.map, "strategy": case.strategy, "samples": case.samples, "trial": trial,
-             "step": 0, "entropy": res.initial_entropy, "predicted_mi": math.nan,
-             "computed_mi": math.nan, "oracle_mi": math.nan, "surrogate_rmse": math.nan,
-             "backtrack": 0, "path_length": 0.0, "coverage": res.initial_coverage,
-             "frontier": 0}]  # fmt: skip
-    s: StepRecord
-    for s in res.steps:
-        rows.append({"map": case.map, "strategy": case.strategy, "samples": case.samples,
-                     "trial": trial, "step": s.step, "entropy": s.entropy,
-                     "predicted_mi": s.predicted_mi, "computed_mi": s.computed_mi,
-                     "oracle_mi": s.oracle_mi, "surrogate_rmse": s.surrogate_rmse,
-                     "backtrack": int(s.backtrack), "path_length": s.path_length,
-                     "coverage": s.coverage, "frontier": int(s.frontier)})  # fmt: skip
-    return rows
+def _step_rows(case: Case, trial: int, res: TrialResult, dims: int) -> list[dict]:
+    head = {"map": case.map, "strategy": case.strategy, "samples": case.samples, "trial": trial}
+    return [{**head, **row} for row in step_rows(res, dims)]
 
 
-def _write_trial(out: Path, result_row: dict, step_rows: list[dict]) -> None:
+def _write_trial(
+    out: Path, result_row: dict, step_rows: list[dict], columns: Sequence[str] = STEP_COLUMNS
+) -> None:
     """Append one finished trial: its steps first, then its result row (the commit point)."""
     with open(out / "steps.csv", "a", newline="") as fh:
-        csv.DictWriter(fh, fieldnames=STEP_COLUMNS).writerows(step_rows)
+        csv.DictWriter(fh, fieldnames=columns).writerows(step_rows)
     with open(out / "results.csv", "a", newline="") as fh:
         csv.DictWriter(fh, fieldnames=RESULT_COLUMNS).writerow(result_row)
 
@@ -341,8 +352,8 @@ def run_batch_rows(
 ) -> list[tuple[dict, list[dict]]]:
     """Run trials of one case in lockstep; return ``(result row, step rows)`` per trial.
 
-    The unit of work of distributed sweeps (:mod:`torch_explore.distributed`): it depends on
-    its arguments only, so any worker computes the same rows.
+    The unit of work of distributed sweeps (:mod:`torch_explore.experiments.distributed`): it
+    depends on its arguments only, so any worker computes the same rows.
     """
     world = config.world(case.map)
     starts = config.starts(world)
@@ -354,7 +365,7 @@ def run_batch_rows(
     return [
         (
             _result_row(case, t, r, t < config.oracle_trials, config.info_threshold),
-            _step_rows(case, t, r),
+            _step_rows(case, t, r, config.pose_dims),
         )
         for t, r in zip(trials, results, strict=True)
     ]
@@ -377,7 +388,9 @@ def _pending(
     return out
 
 
-def _prepare_out(out: Path) -> set[tuple[str, str, int, int]]:
+def _prepare_out(
+    out: Path, step_cols: Sequence[str] = STEP_COLUMNS
+) -> set[tuple[str, str, int, int]]:
     """Finished (map, strategy, samples, trial) keys; drop step rows of unfinished trials.
 
     Raises:
@@ -385,7 +398,7 @@ def _prepare_out(out: Path) -> set[tuple[str, str, int, int]]:
             nothing in it is changed.
     """
     out.mkdir(parents=True, exist_ok=True)
-    for name, cols in (("results.csv", RESULT_COLUMNS), ("steps.csv", STEP_COLUMNS)):
+    for name, cols in (("results.csv", RESULT_COLUMNS), ("steps.csv", tuple(step_cols))):
         path = out / name
         if path.exists() and path.stat().st_size:
             with open(path, newline="") as fh:
@@ -405,11 +418,11 @@ def _prepare_out(out: Path) -> set[tuple[str, str, int, int]]:
             rows = [r for r in csv.DictReader(fh) if _key(r) in done]
         tmp = steps.with_suffix(".tmp")
         with open(tmp, "w", newline="") as fh:
-            writer = csv.DictWriter(fh, fieldnames=STEP_COLUMNS)
+            writer = csv.DictWriter(fh, fieldnames=step_cols)
             writer.writeheader()
             writer.writerows(rows)
         os.replace(tmp, steps)
-    for name, cols in (("results.csv", RESULT_COLUMNS), ("steps.csv", STEP_COLUMNS)):
+    for name, cols in (("results.csv", RESULT_COLUMNS), ("steps.csv", tuple(step_cols))):
         path = out / name
         if not path.exists():
             with open(path, "w", newline="") as fh:
@@ -437,7 +450,8 @@ def run_experiment(
         stop_after: stop after this many newly finished trials (for tests of resuming; the
             batch's remaining trials are discarded, as if the process had been killed).
         client: a ``dask.distributed.Client``: batches of trials run on its workers and are
-            written as they arrive (see :mod:`torch_explore.distributed`); None runs here.
+            written as they arrive (see :mod:`torch_explore.experiments.distributed`); None runs
+            here.
 
     Returns:
         ``{"new_trials": ..., "wall_seconds": ...}``.
@@ -457,15 +471,18 @@ def run_experiment(
     else:
         chosen = list(all_cases.values())
     n_trials = config.trials if trials is None else min(int(trials), config.trials)
-    done = _prepare_out(out)
+    dims = config.pose_dims
+    cols = step_columns(dims)
+    done = _prepare_out(out, cols)
     t0 = time.perf_counter()
     if client is not None:
-        from torch_explore.distributed import run_on_client
+        from torch_explore.experiments.distributed import run_on_client
 
         pending = _pending(config, chosen, n_trials, done)
         batches = [(config, case, batch) for case, batch in pending]
         new = run_on_client(
-            client, run_batch_rows, batches, lambda row, steps: _write_trial(out, row, steps),
+            client, run_batch_rows, batches,
+            lambda row, steps: _write_trial(out, row, steps, cols),
             _key, done, progress,
         )  # fmt: skip
         return {"new_trials": new, "wall_seconds": time.perf_counter() - t0}
@@ -484,7 +501,7 @@ def run_experiment(
             trial = batch[j]
             oracle = trial < config.oracle_trials
             row = _result_row(case, trial, res, oracle, config.info_threshold)
-            _write_trial(out, row, _step_rows(case, trial, res))
+            _write_trial(out, row, _step_rows(case, trial, res, dims), cols)
             done.add((case.map, case.strategy, case.samples, trial))
             new += 1
             if progress is not None:

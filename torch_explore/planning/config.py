@@ -31,27 +31,19 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, field
 
-import numpy as np
-import torch
-from scipy import ndimage
-
+from torch_explore._checks import check_positive_int
 from torch_explore.exceptions import ConfigurationError
-from torch_explore.grid import binary_entropy, world_to_cell
 from torch_explore.information import MODELS
-from torch_explore.maps import GridMap
-from torch_explore.sensor import RangeSensor
+from torch_explore.models.hyperparameters import Hyperparameters, default_hyperparameters
+from torch_explore.sensing.model import RangeSensor
 from torch_explore.strategies import Strategy, make_strategy
-from torch_explore.training import Hyperparameters, default_hyperparameters
 
 __all__ = [
     "DEFAULT_HEADINGS",
     "FALLBACKS",
-    "KNOWN_LOGODDS",
+    "FREE_THRESHOLD",
     "STRATEGIES",
     "ExplorationConfig",
-    "StepRecord",
-    "entropy_threshold",
-    "observable_cells",
     "step_seed",
 ]
 
@@ -60,6 +52,8 @@ __all__ = [
 STRATEGIES = ("da", "gp", "svr", "dense")
 #: What a robot does when nothing is informative (``ExplorationConfig.fallback``).
 FALLBACKS = ("backtrack", "frontier")
+#: Beliefs at or above this occupancy probability are not free for the action space.
+FREE_THRESHOLD = 0.5
 #: Headings per cell of a sensor with a limited field of view (45 degrees apart), by default.
 DEFAULT_HEADINGS = 8
 
@@ -111,8 +105,7 @@ class ExplorationConfig:
             raise ConfigurationError(
                 f"fallback must be one of {', '.join(FALLBACKS)}, got {self.fallback!r}"
             )
-        if isinstance(self.samples, bool) or not isinstance(self.samples, int) or self.samples < 1:
-            raise ConfigurationError(f"samples must be a positive int, got {self.samples!r}")
+        check_positive_int("samples", self.samples, ConfigurationError)
         if not (math.isfinite(self.info_threshold) and self.info_threshold >= 0):
             raise ConfigurationError(
                 f"info_threshold must be >= 0 bits, got {self.info_threshold!r}"
@@ -121,12 +114,7 @@ class ExplorationConfig:
             raise ConfigurationError(
                 f"entropy_fraction must lie in (0, 1], got {self.entropy_fraction!r}"
             )
-        if (
-            isinstance(self.max_steps, bool)
-            or not isinstance(self.max_steps, int)
-            or self.max_steps < 1
-        ):
-            raise ConfigurationError(f"max_steps must be a positive int, got {self.max_steps!r}")
+        check_positive_int("max_steps", self.max_steps, ConfigurationError)
         if not (math.isfinite(self.action_radius) and self.action_radius > 0):
             raise ConfigurationError(
                 f"action_radius must be > 0 metres, got {self.action_radius!r}"
@@ -135,11 +123,8 @@ class ExplorationConfig:
             raise ConfigurationError(
                 f"model must be one of {', '.join(MODELS)}, got {self.model!r}"
             )
-        if self.headings is not None and (
-            isinstance(self.headings, bool) or not isinstance(self.headings, int)
-            or self.headings < 1
-        ):  # fmt: skip
-            raise ConfigurationError(f"headings must be a positive int, got {self.headings!r}")
+        if self.headings is not None:
+            check_positive_int("headings", self.headings, ConfigurationError)
 
     @property
     def num_headings(self) -> int:
@@ -167,120 +152,6 @@ class ExplorationConfig:
         return self.hyperparameters or default_hyperparameters()
 
 
-@dataclass(frozen=True)
-class StepRecord:
-    """One iteration of one trial.
-
-    Attributes:
-        step: iteration number, from 1.
-        pose: ``(x, y)`` before the move, metres (``(x, y, theta)`` over headings).
-        action: ``(x, y)`` the robot moved to (the previous pose when backtracking;
-            ``(x, y, theta)`` over headings).
-        predicted_mi: the chosen action's value in the ActionSet, bits (NaN when backtracking
-            and for frontier waypoints, whose value is a cost in metres).
-        computed_mi: the chosen action's MI computed by Algorithm 2, bits (NaN when
-            backtracking).
-        entropy: map entropy after the scan at the new pose, bits.
-        path_length: distance travelled so far, metres.
-        backtrack: the robot stepped back along its history.
-        mi_seconds: time spent computing MI this step (batch share).
-        regression_seconds: time spent in the surrogate (batch share).
-        update_seconds: time spent on the scan and map update (batch share).
-        oracle_mi: the best MI over the whole action space (dense oracle), bits; NaN unless
-            the trial was run with the oracle.
-        surrogate_rmse: RMSE (bits) of the gp / svr values over the action space against the
-            oracle; NaN otherwise.
-        coverage: the share of the trial's observable cells that have left the unknown band
-            (:data:`KNOWN_LOGODDS`) after the scan at the new pose.
-        frontier: the move was a frontier waypoint (``fallback="frontier"`` or the frontier
-            strategy's own moves).
-    """
-
-    step: int
-    pose: tuple[float, float]
-    action: tuple[float, float]
-    predicted_mi: float
-    computed_mi: float
-    entropy: float
-    path_length: float
-    backtrack: bool
-    mi_seconds: float
-    regression_seconds: float
-    update_seconds: float
-    oracle_mi: float = math.nan
-    surrogate_rmse: float = math.nan
-    coverage: float = math.nan
-    frontier: bool = False
-
-    @property
-    def decision_seconds(self) -> float:
-        """Compute time of the decision (MI and strategy), seconds (batch share)."""
-        return self.mi_seconds + self.regression_seconds
-
-    @property
-    def regret(self) -> float:
-        """Oracle best MI minus the chosen action's computed MI, bits (NaN when unknown)."""
-        return self.oracle_mi - self.computed_mi
-
-
-#: A cell has left the unknown band once ``|logodds| >= KNOWN_LOGODDS`` (occupancy outside
-#: (0.45, 0.55)): one observation moves a cell by -0.405 (free) or +0.847 (occupied) with the
-#: default sensor model, so a cell observed once counts. Coverage is the share of a trial's
-#: observable cells (:func:`observable_cells`) that have left it.
-KNOWN_LOGODDS = 0.2
-
-
 def step_seed(seed: int, step: int) -> int:
     """The Sobol seed of a trial at a step (a fixed mix of both; independent of batching)."""
     return (int(seed) * 1_000_003 + int(step) * 7919 + 12345) % (2**31 - 1)
-
-
-def observable_cells(world: GridMap, start: torch.Tensor) -> torch.Tensor:
-    """`H x W` bool: free cells 4-connected to the start's cell, and obstacle cells next to one
-    (8-neighbourhood): what a robot exploring from ``start`` can ever see."""
-    world.check_free("start", start)
-    labels = free_components(world)
-    row, col = (int(v) for v in world_to_cell(start, world.resolution, world.origin))
-    return component_cells(world, labels, int(labels[row, col]))
-
-
-def free_components(world: GridMap) -> np.ndarray:
-    """`H x W` int labels of the 4-connected free components (0 on obstacles)."""
-    free = world.free.cpu().numpy()
-    labels, _ = ndimage.label(free, structure=ndimage.generate_binary_structure(2, 1))
-    return labels
-
-
-def component_cells(world: GridMap, labels: np.ndarray, label: int) -> torch.Tensor:
-    """:func:`observable_cells` of any start in free component ``label`` of ``labels``."""
-    free = world.free.cpu().numpy()
-    reach = labels == label
-    near = ndimage.binary_dilation(reach, structure=np.ones((3, 3), dtype=bool))
-    seen = reach | (near & ~free)
-    return torch.from_numpy(seen)
-
-
-def entropy_threshold(
-    world: GridMap,
-    start: torch.Tensor,
-    sensor: RangeSensor,
-    fraction: float = 0.9,
-    seen: torch.Tensor | None = None,
-) -> float:
-    """The map entropy, in bits, at which a trial from ``start`` on ``world`` is done.
-
-    ``H_0 - fraction * (H_0 - H_known)``, with ``H_0`` the entropy of the unknown map and
-    ``H_known`` that of the map whose observable cells are all known as well as the sensor
-    model allows (free cells at ``clamp_min``, obstacle cells at ``clamp_max``): ``fraction``
-    of the attainable entropy reduction. ``seen`` is :func:`observable_cells` if the caller has
-    it already.
-    """
-    seen = observable_cells(world, start) if seen is None else seen
-    occ = world.occupied.cpu()
-    h0 = float(seen.numel())
-    ends = torch.tensor([sensor.logodds_min, sensor.logodds_max], dtype=torch.float64)
-    h_free, h_occ = (float(v) for v in binary_entropy(ends))
-    n_free = int((seen & ~occ).sum())
-    n_occ = int((seen & occ).sum())
-    h_known = h0 - n_free * (1.0 - h_free) - n_occ * (1.0 - h_occ)
-    return h0 - fraction * (h0 - h_known)

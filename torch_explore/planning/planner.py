@@ -5,7 +5,7 @@ robot sense next?" for a batch of robots at once:
 
 1. ``C_action`` is built at each pose (:func:`~torch_explore.action_space`; the pose may lie
    anywhere in its cell) and ``samples`` scrambled Sobol actions are drawn from it, seeded by the
-   robot's seed and its decision count (:func:`~torch_explore.explorer.step_seed`); their MI is
+   robot's seed and its decision count (:func:`~torch_explore.planning.step_seed`); their MI is
    computed (Algorithm 2).
 2. The configured strategy values its candidates (:mod:`torch_explore.strategies`).
 3. If the best value exceeds ``info_threshold`` the robot is sent there and the target joins
@@ -50,21 +50,19 @@ from torch_explore._checks import check_batch_shape, check_finite, check_poses, 
 from torch_explore.actions import (
     ActionSample,
     ActionSpace,
-    _action_space,
+    action_space_unchecked,
     sample_actions,
     with_headings,
 )
 from torch_explore.exceptions import InvalidDtypeError, InvalidShapeError, InvalidValueError
-from torch_explore.explorer import ExplorationConfig, step_seed
-from torch_explore.grid import OccupancyGrid
-from torch_explore.information import _predict
-from torch_explore.sensor import check_poses_in_map
+from torch_explore.information import predict_information_unchecked
+from torch_explore.planning.config import FREE_THRESHOLD, ExplorationConfig, step_seed
+from torch_explore.planning.history import ActionHistory
+from torch_explore.sensing.bounds import check_poses_in_map
 from torch_explore.strategies import DecisionProblem, StrategyValues
+from torch_explore.world.grid import OccupancyGrid
 
 __all__ = ["Decision", "Planner"]
-
-#: Beliefs at or above this occupancy probability are not free for the action space.
-FREE_THRESHOLD = 0.5
 
 
 @dataclass(frozen=True, eq=False)
@@ -188,16 +186,17 @@ class Planner:
         self.seeds = seeds
         self.strategy = self.config.strategy_instance()
         self._backtracks = bool(getattr(self.strategy, "backtracks", True))
-        self._exact = bool(getattr(self.strategy, "exact", False))
+        #: the strategy's values are exact MI (``Strategy.exact``): its time counts as MI time
+        #: and no surrogate error applies
+        self.exact = bool(getattr(self.strategy, "exact", False))
         self._fallback = None
         if self.config.fallback == "frontier":
             from torch_explore.strategies.frontier import FrontierStrategy
 
             self._fallback = FrontierStrategy()
         self.hyperparameters = self.config.resolved_hyperparameters()
-        self._capacity = max(2, int(history_capacity))
-        self._history: torch.Tensor | None = None  # n x L x 2, allocated on the first call
-        self._length = torch.zeros(n, dtype=torch.long)
+        #: the robots' :class:`~torch_explore.planning.ActionHistory` (rows: flattened robots)
+        self.action_history = ActionHistory(n, self.config.pose_dims, history_capacity)
         self._steps = torch.zeros(n, dtype=torch.long)
 
     @property
@@ -209,9 +208,7 @@ class Planner:
     def history(self, robot: int = 0) -> torch.Tensor:
         """`K x 2` the ActionHistory of robot ``robot`` (flattened index), oldest first (`K x 3`
         poses over headings)."""
-        if self._history is None:
-            return torch.zeros(0, self.config.pose_dims)
-        return self._history[robot, : int(self._length[robot])].clone()
+        return self.action_history.of(robot)
 
     @property
     def decisions(self) -> torch.Tensor:
@@ -222,16 +219,13 @@ class Planner:
         """Forget the histories and decision counts of ``robots`` (flattened indices; all by
         default): their next decision starts a new exploration."""
         idx = slice(None) if robots is None else torch.as_tensor(robots, dtype=torch.long)
-        self._length[idx] = 0
+        self.action_history.clear(idx)
         self._steps[idx] = 0
 
     def state_dict(self) -> dict[str, torch.Tensor]:
         """The planner's state as tensors: ``history`` `n x L x 2`, ``length`` `n`, ``steps``
         `n`, ``seeds`` `n` (``n`` robots)."""
-        dims = self.config.pose_dims
-        hist = self._history if self._history is not None else torch.zeros(self.num_robots, 0, dims)
-        return {"history": hist.clone(), "length": self._length.clone(),
-                "steps": self._steps.clone(),
+        return {**self.action_history.state_dict(), "steps": self._steps.clone(),
                 "seeds": torch.tensor(self.seeds, dtype=torch.long)}  # fmt: skip
 
     def load_state_dict(self, state: dict[str, torch.Tensor]) -> None:
@@ -259,11 +253,7 @@ class Planner:
                 f"of n = {n} robots, "
                 f"got history {shape_str(hist.shape)}, length {shape_str(length.shape)}"
             )
-        if bool((length > hist.shape[1]).any()) or bool((length < 0).any()):
-            raise InvalidValueError("state length must lie in [0, L]")
-        self._history = hist.clone() if hist.shape[1] else None
-        self._capacity = max(self._capacity, hist.shape[1])
-        self._length = length.clone().long()
+        self.action_history.load_state_dict({"history": hist, "length": length})
         self._steps = steps.clone().long()
         self.seeds = [int(s) for s in seeds.tolist()]
 
@@ -310,10 +300,10 @@ class Planner:
         check_finite("pose", pose)
         check_poses_in_map("pose", pose, belief.shape, belief.resolution, belief.origin)
         h, w = belief.shape
-        flat = OccupancyGrid.trusted(belief.logodds.reshape(-1, h, w), belief.resolution,
+        flat = OccupancyGrid.unchecked(belief.logodds.reshape(-1, h, w), belief.resolution,
                                      belief.origin)  # fmt: skip
         p = pose.reshape(-1, pose.shape[-1]).to(belief.logodds.dtype)
-        d = self._decide(flat, p, idx)
+        d = self.decide_unchecked(flat, p, idx)
         return Decision(
             target=d.target.reshape(*batch, -1), value=d.value.reshape(batch),
             informative=d.informative.reshape(batch), backtracked=d.backtracked.reshape(batch),
@@ -331,15 +321,18 @@ class Planner:
             frontier=d.frontier.reshape(batch),
         )  # fmt: skip
 
-    def _ensure_history(self, dtype: torch.dtype, device: torch.device) -> torch.Tensor:
-        if self._history is None:
-            self._history = torch.zeros(self.num_robots, self._capacity, self.config.pose_dims,
-                                        dtype=dtype, device=device)  # fmt: skip
-        return self._history
+    def decide_unchecked(self, g: OccupancyGrid, p: torch.Tensor, act: torch.Tensor) -> Decision:
+        """:meth:`decide` without the checks and reshapes, for drivers that validated their
+        inputs (the lockstep simulation, the environments' policy).
 
-    def _decide(self, g: OccupancyGrid, p: torch.Tensor, act: torch.Tensor) -> Decision:
-        """:meth:`decide` for flattened beliefs `n x H x W`, poses `n x 2` of robots ``act``,
-        without the checks (the lockstep driver's entry)."""
+        Args:
+            g: flattened beliefs `n x H x W` of robots ``act``.
+            p: `n x 2` (or `n x 3`) poses inside the grid, in the beliefs' dtype.
+            act: `n` int64 flattened indices of the robots deciding (distinct).
+
+        Returns:
+            The flattened :class:`Decision` (`n`).
+        """
         config = self.config
         sensor = config.sensor
         t_start = time.perf_counter()
@@ -348,23 +341,19 @@ class Planner:
             p = torch.cat((p, p.new_zeros(p.shape[0], 1)), dim=1)
         elif headings == 1:
             p = p[:, :2]
-        hist = self._ensure_history(p.dtype, p.device)
-        hl = self._length[act]
-        first = hl == 0
-        if bool(first.any()):  # a new exploration: the pose starts the history
-            hist[act[first], 0] = p[first]
-            hl = torch.where(first, 1, hl)
+        history = self.action_history
+        history.begin(act, p)  # a new exploration: the pose starts the history
         steps = self._steps[act] + 1
         self._steps[act] = steps
         # --- MI of the Sobol samples (Algorithm 2)
         t0 = time.perf_counter()
-        space = _action_space(g, p[:, :2], sensor, config.action_radius, FREE_THRESHOLD)
+        space = action_space_unchecked(g, p[:, :2], sensor, config.action_radius, FREE_THRESHOLD)
         if headings > 1:  # each cell with each heading (rotating in place included)
             space = with_headings(space, headings, p, g)
         seeds = [step_seed(self.seeds[i], s) for i, s in zip(act.tolist(), steps.tolist(),
                                                              strict=True)]  # fmt: skip
         sample = sample_actions(space, config.samples, seeds)
-        mi_s = _predict(g, sample.positions, sensor, config.model)
+        mi_s = predict_information_unchecked(g, sample.positions, sensor, config.model)
         mi_s = torch.where(sample.mask, mi_s, torch.zeros_like(mi_s))
         t_mi = time.perf_counter() - t0
         # --- the strategy and the choice
@@ -391,7 +380,7 @@ class Planner:
         if self._fallback is not None and bool((~ok).any()):  # drive to the best frontier
             idx = torch.nonzero(~ok).squeeze(1)
             sub = DecisionProblem(
-                OccupancyGrid.trusted(g.logodds[idx], g.resolution, g.origin), p[idx],
+                OccupancyGrid.unchecked(g.logodds[idx], g.resolution, g.origin), p[idx],
                 space.select(idx), sample.select(idx), mi_s[idx], sensor, config.model,
                 self.hyperparameters, config.info_threshold, tuple(seeds[i] for i in idx.tolist()),
             )  # fmt: skip
@@ -403,21 +392,15 @@ class Planner:
             best[idx[go]] = way.values[go, 0].to(best.dtype)
             ok = ok | frontier
         t_strategy = time.perf_counter() - t0
-        if self._exact:
+        if self.exact:
             t_mi, t_strategy = t_mi + t_strategy, 0.0
         # --- backtracking on the history
-        can_back = (hl >= 2) & self._backtracks
+        prev, has_prev = history.previous(act)
+        can_back = has_prev & self._backtracks
         back = ~ok & can_back
         stuck = ~ok & ~can_back
-        prev = hist[act, (hl - 2).clamp_min(0)]
         new = torch.where(ok.unsqueeze(1), target, torch.where(back.unsqueeze(1), prev, p))
-        hl = torch.where(back, hl - 1, hl)
-        if bool(ok.any()) and int(hl.max()) + 1 > hist.shape[1]:  # grow the history
-            hist = torch.cat((hist, torch.zeros_like(hist)), dim=1)
-            self._history = hist
-        hist[act[ok], hl[ok]] = new[ok]
-        hl = torch.where(ok, hl + 1, hl)
-        self._length[act] = hl
+        history.update(act, new, ok, back)
         return Decision(new, best, ok, back, stuck, space, sample, mi_s, values, t_mi,
                         t_strategy, time.perf_counter() - t_start,
                         config.info_threshold, frontier)  # fmt: skip

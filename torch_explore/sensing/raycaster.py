@@ -1,6 +1,6 @@
 """Exact ray casting that skips free space: precomputed free-rectangle clearance tables.
 
-:func:`~torch_explore.sensor.cast_rays` materialises every boundary crossing a beam could make
+:func:`~torch_explore.sensing.cast_rays` materialises every boundary crossing a beam could make
 (``2K`` per beam) and takes the first blocked one. Most of that work is wasted: in open space a
 beam crosses twenty free cells to return ``max_range``. :class:`RayCaster` precomputes, for each
 cell, each of the four quadrants of directions and each rectangle shape of
@@ -14,8 +14,8 @@ when it enters a blocking cell or passes ``max_range``.
 
 This is ray marching on a distance transform (range_libc's method) made exact: every jump
 ends on a true boundary crossing, computed with the same floating-point expressions as
-:func:`~torch_explore.sensor.traverse_beams`, and only cells proven free are skipped. The ranges
-are bit-identical to :func:`~torch_explore.sensor.cast_rays` (tested on random maps and poses,
+:func:`~torch_explore.sensing.traverse_beams`, and only cells proven free are skipped. The ranges
+are bit-identical to :func:`~torch_explore.sensing.cast_rays` (tested on random maps and poses,
 float32 and float64). Before any beam moves, each pose's sectors of consecutive beams whose
 first rectangles already reach past ``max_range`` are answered from the pose's own cell (most
 of them, in open space); the other beams advance in lockstep as tensor operations, and beams
@@ -39,7 +39,9 @@ from torch_explore._checks import (
 )
 from torch_explore._geometry import grid_coordinates
 from torch_explore.exceptions import ConfigurationError, InvalidShapeError
-from torch_explore.sensor import RangeSensor, by_heading, centred_offset, check_poses_in_map
+from torch_explore.sensing.bounds import check_poses_in_map
+from torch_explore.sensing.model import RangeSensor, by_heading
+from torch_explore.sensing.traversal import centred_offset
 
 __all__ = ["RayCaster", "clearance_tables", "CLEARANCE_SHAPES"]
 
@@ -137,14 +139,14 @@ class RayCaster:
     :func:`clearance_tables` (some tens of milliseconds and ``4 len(CLEARANCE_SHAPES)`` bytes
     per padded cell for a 640 x 480 map), each cast then costs a few lockstep jumps per beam
     instead of a traversal of every cell in range. The ranges are exactly those of
-    :func:`~torch_explore.sensor.cast_rays`, with its conventions (grid corners, a pose inside
+    :func:`~torch_explore.sensing.cast_rays`, with its conventions (grid corners, a pose inside
     a blocking cell sees 0 on every beam, beams leaving the map return ``max_range``, poses
-    within :data:`~torch_explore.sensor.CENTRE_TOLERANCE` of their cell's centre are evaluated
+    within :data:`~torch_explore.sensing.CENTRE_TOLERANCE` of their cell's centre are evaluated
     at the exact centre).
 
     Args:
         occupied: `*Bm x H x W` bool tensor, True where a cell blocks beams.
-        sensor: the :class:`~torch_explore.sensor.RangeSensor`.
+        sensor: the :class:`~torch_explore.sensing.RangeSensor`.
         resolution: cell size in metres (> 0).
         origin: world ``(x, y)`` of the outer corner of cell ``(0, 0)``.
 
@@ -252,7 +254,7 @@ class RayCaster:
         Args:
             poses: `Bf x N x 2` positions inside the map, on the caster's device.
             maps: `Bf` int64 index of the map (in the flattened ``*Bm``) each row casts against.
-            sensor: the caster's sensor turned to a heading (:func:`~torch_explore.sensor.
+            sensor: the caster's sensor turned to a heading (:func:`~torch_explore.sensing.
                 turned`); default the caster's own.
 
         Returns:

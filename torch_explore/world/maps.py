@@ -28,7 +28,7 @@ from scipy import ndimage
 
 from torch_explore._checks import check_origin, check_positive, check_tensor
 from torch_explore.exceptions import InvalidValueError, MapFileError, OutOfMapError
-from torch_explore.grid import OccupancyGrid, cell_to_world, world_to_cell
+from torch_explore.world.grid import OccupancyGrid, cell_to_world, world_to_cell
 
 __all__ = [
     "GridMap",

@@ -1,0 +1,115 @@
+"""The ActionHistory of Algorithm 1, for a batch of robots, as tensors.
+
+Each robot's history is the sequence of poses it moved to, oldest first. A move to a new
+action pushes it; backtracking (nothing informative) sends the robot to the previous pose and
+forgets the current one; an empty history with nothing informative ends the exploration. The
+:class:`~torch_explore.Planner` and the environments (:mod:`torch_explore.envs`) keep their
+robots' histories in one :class:`ActionHistory` each, so both backtrack alike.
+"""
+
+from __future__ import annotations
+
+import torch
+
+from torch_explore._checks import shape_str
+from torch_explore.exceptions import InvalidShapeError, InvalidValueError
+
+__all__ = ["ActionHistory"]
+
+
+class ActionHistory:
+    """The ActionHistories of ``n`` robots: `n x L x d` poses and `n` lengths.
+
+    The poses are allocated at the first :meth:`allocate` (in the dtype and on the device of
+    the robots' poses) with ``capacity`` slots per robot, and doubled whenever a push needs
+    more. Rows are robots; every method takes the rows it acts on (`k` int64, distinct).
+
+    Args:
+        robots: ``n``, the number of robots.
+        dims: ``d``: 2 for positions ``(x, y)``, 3 for poses ``(x, y, theta)``.
+        capacity: slots per robot to allocate at first (at least 2).
+    """
+
+    def __init__(self, robots: int, dims: int, capacity: int = 64) -> None:
+        self.robots, self.dims = int(robots), int(dims)
+        self.capacity = max(2, int(capacity))
+        #: `n x L x d` the poses (None until :meth:`allocate`); row ``i``'s first
+        #: ``length[i]`` slots are its history, oldest first
+        self.poses: torch.Tensor | None = None
+        #: `n` int64 the length of each robot's history
+        self.length = torch.zeros(self.robots, dtype=torch.long)
+
+    def allocate(self, dtype: torch.dtype, device: torch.device | str | None = None) -> None:
+        """Allocate the poses (a no-op once allocated). Call it outside
+        :func:`torch.inference_mode` when the history is then updated inside it."""
+        if self.poses is None:
+            self.poses = torch.zeros(self.robots, self.capacity, self.dims, dtype=dtype,
+                                     device=device)  # fmt: skip
+
+    def of(self, robot: int) -> torch.Tensor:
+        """`K x d` the history of robot ``robot``, oldest first (a copy)."""
+        if self.poses is None:
+            return torch.zeros(0, self.dims)
+        return self.poses[robot, : int(self.length[robot])].clone()
+
+    def clear(self, rows: torch.Tensor | slice) -> None:
+        """Forget the histories of ``rows``."""
+        self.length[rows] = 0
+
+    def start(self, rows: torch.Tensor, poses: torch.Tensor) -> None:
+        """Start the histories of ``rows`` anew at `k x d` ``poses``."""
+        self.allocate(poses.dtype, poses.device)
+        self.poses[rows, 0] = poses
+        self.length[rows] = 1
+
+    def begin(self, rows: torch.Tensor, poses: torch.Tensor) -> None:
+        """Start the empty histories among ``rows`` at their `k x d` ``poses`` (a robot's first
+        decision of an exploration); the others are left as they are."""
+        self.allocate(poses.dtype, poses.device)
+        first = self.length[rows] == 0
+        if bool(first.any()):
+            self.start(rows[first], poses[first])
+
+    def previous(self, rows: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        """Where backtracking leads: ``(poses, can)``, the `k x d` previous pose of each
+        history (its first slot where there is none) and `k` bool, it has one (length >= 2)."""
+        hl = self.length[rows]
+        return self.poses[rows, (hl - 2).clamp_min(0)], hl >= 2
+
+    def update(
+        self, rows: torch.Tensor, targets: torch.Tensor, push: torch.Tensor, back: torch.Tensor
+    ) -> None:
+        """Record a step of ``rows``: where ``back`` the robot stepped back (its current pose is
+        forgotten), where ``push`` it moved to its `k x d` ``targets``, which join the history
+        (``push`` and ``back`` exclusive); the others stayed."""
+        hl = self.length[rows]
+        hl = torch.where(back, hl - 1, hl)
+        if bool(push.any()) and int(hl.max()) + 1 > self.poses.shape[1]:  # grow
+            self.poses = torch.cat((self.poses, torch.zeros_like(self.poses)), dim=1)
+        self.poses[rows[push], hl[push]] = targets[push]
+        self.length[rows] = torch.where(push, hl + 1, hl)
+
+    def state_dict(self) -> dict[str, torch.Tensor]:
+        """``history`` `n x L x d` (L = 0 before the first allocation) and ``length`` `n`."""
+        poses = self.poses if self.poses is not None else torch.zeros(self.robots, 0, self.dims)
+        return {"history": poses.clone(), "length": self.length.clone()}
+
+    def load_state_dict(self, state: dict[str, torch.Tensor]) -> None:
+        """Restore a :meth:`state_dict` of as many robots with poses of as many dimensions.
+
+        Raises:
+            InvalidShapeError: the tensors do not fit.
+            InvalidValueError: a length outside ``[0, L]``.
+        """
+        hist, length = state["history"], state["length"]
+        n, d = self.robots, self.dims
+        if hist.ndim != 3 or hist.shape[0] != n or hist.shape[2] != d or length.shape != (n,):
+            raise InvalidShapeError(
+                f"the history must be n x L x {d} and its length n, with n = {n} robots, got "
+                f"history {shape_str(hist.shape)}, length {shape_str(length.shape)}"
+            )
+        if bool((length > hist.shape[1]).any()) or bool((length < 0).any()):
+            raise InvalidValueError("state length must lie in [0, L]")
+        self.poses = hist.clone() if hist.shape[1] else None
+        self.capacity = max(self.capacity, hist.shape[1])
+        self.length = length.clone().long()

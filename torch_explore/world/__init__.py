@@ -1,0 +1,52 @@
+"""The world: occupancy grids (beliefs) and ground-truth maps, their generators and loaders.
+
+* :mod:`~torch_explore.world.grid`: :class:`OccupancyGrid` (log-odds, entropy eq. 1,
+  MapUpdate, ``nav_msgs/OccupancyGrid`` conversion) and the world <-> cell transforms;
+* :mod:`~torch_explore.world.maps`: :class:`GridMap` ground truths, the paper's generated maps,
+  the packaged floor plans, ROS map_server and image loaders;
+* :mod:`~torch_explore.world.windows`: the clamped window gather around cells that every
+  local computation reads the map through.
+"""
+
+from torch_explore.world.grid import (
+    CELL_FREE,
+    CELL_OCCUPIED,
+    OccupancyGrid,
+    RosOccupancyGrid,
+    binary_entropy,
+    cell_to_world,
+    world_to_cell,
+)
+from torch_explore.world.maps import (
+    BUILTIN_MAPS,
+    FLOOR_PLANS,
+    GridMap,
+    floor_plan,
+    load_image_map,
+    load_map,
+    load_ros_map,
+    maze,
+    unstructured,
+)
+from torch_explore.world.windows import CellWindows, cell_windows
+
+__all__ = [
+    "BUILTIN_MAPS",
+    "CELL_FREE",
+    "CELL_OCCUPIED",
+    "FLOOR_PLANS",
+    "CellWindows",
+    "GridMap",
+    "OccupancyGrid",
+    "RosOccupancyGrid",
+    "binary_entropy",
+    "cell_to_world",
+    "cell_windows",
+    "floor_plan",
+    "load_image_map",
+    "load_map",
+    "load_ros_map",
+    "maze",
+    "unstructured",
+    "world_to_cell",
+]
