@@ -10,7 +10,7 @@ import torch
 
 import torch_explore as te
 from torch_explore.models import BKISurrogate, GPSurrogate, sparse_kernel
-from torch_explore.strategies.ucb import ucb_rounds
+from torch_explore.strategies.acquisition import ucb_rounds
 
 
 def ref_sparse(d: float, ls: float) -> float:
@@ -164,3 +164,51 @@ def test_baselines_explore_and_batch(strategy):
         alone = te.run_trial(world, starts[i], config, seed=5 + i)
         assert [s.action for s in alone.steps] == [s.action for s in res.steps]
         assert res.final_entropy < res.initial_entropy - 300
+
+
+@pytest.mark.parametrize("name", sorted(te.models.SURROGATES))
+def test_every_surrogate_is_built_and_asked_alike(name):
+    """``from_hyperparameters`` and ``predict(Xs, variance=...)`` for every surrogate; the SVR
+    says it has no variance."""
+    hp = te.default_hyperparameters()
+    g = torch.Generator().manual_seed(3)
+    X = torch.rand(2, 6, 2, generator=g, dtype=torch.float64)
+    y = 30 * torch.rand(2, 6, generator=g, dtype=torch.float64)
+    Xs = torch.rand(2, 9, 2, generator=g, dtype=torch.float64)
+    s = te.models.make_surrogate(name, hp).fit(X, y)
+    assert isinstance(s, te.models.Surrogate)
+    mean, none = s.predict(Xs, variance=False)
+    assert mean.shape == (2, 9) and none is None
+    if s.has_variance:
+        m2, var = s.predict(Xs, variance=True)
+        assert torch.equal(m2, mean) and var.shape == (2, 9) and bool((var >= 0).all())
+    else:
+        with pytest.raises(te.InvalidValueError, match="no predictive variance"):
+            s.predict(Xs, variance=True)
+    with pytest.raises(te.ConfigurationError, match="surrogate must be one of"):
+        te.models.make_surrogate("kriging", hp)
+
+
+def test_acquisitions_compose_with_any_surrogate(problems):
+    """``gp-ucb`` is UCB over the GP and ``bki-ucb`` UCB over BKI: one composition, the same
+    values; a new pair needs no class; UCB refuses a surrogate without a variance."""
+    from torch_explore.strategies import PosteriorMean, SurrogateStrategy, UpperConfidenceBound
+
+    for name, surrogate, acquisition in (
+        ("gp", "gp", PosteriorMean()), ("svr", "svr", PosteriorMean()),
+        ("bki", "bki", PosteriorMean()), ("gp-ucb", "gp", UpperConfidenceBound(1.0, 4)),
+        ("bki-ucb", "bki", UpperConfidenceBound(1.0, 4)),
+    ):  # fmt: skip
+        composed = SurrogateStrategy(surrogate, acquisition)
+        assert composed.name == name
+        named = te.make_strategy(name)
+        if acquisition.name == "ucb":
+            named = type(named)(rounds=4)
+        a, b = composed(problems), named(problems)
+        assert torch.equal(a.values, b.values) and torch.equal(a.positions, b.positions)
+    ucb_beta = SurrogateStrategy("gp", UpperConfidenceBound(beta=3.0, rounds=4))(problems)
+    assert ucb_beta.values.shape == (3, problems.sample.mask.shape[1] + 4)
+    with pytest.raises(te.ConfigurationError, match="needs a predictive variance"):
+        SurrogateStrategy("svr", UpperConfidenceBound())
+    with pytest.raises(te.ConfigurationError, match="rounds"):
+        UpperConfidenceBound(rounds=-1)

@@ -19,6 +19,7 @@ from torch_explore.models.hyperparameters import (
     save_hyperparameters,
 )
 from torch_explore.models.kernels import NU_VALUES, matern_kernel, sparse_kernel
+from torch_explore.models.surrogates import SURROGATES, make_surrogate
 from torch_explore.models.svr import SVRSurrogate, solve_svr_dual
 
 __all__ = [
@@ -32,6 +33,7 @@ __all__ = [
     "save_hyperparameters",
     "NU_VALUES",
     "PRIOR_MEANS",
+    "SURROGATES",
     "BKISurrogate",
     "GPSurrogate",
     "MaternExactGP",
@@ -39,6 +41,7 @@ __all__ = [
     "SVRSurrogate",
     "Surrogate",
     "solve_svr_dual",
+    "make_surrogate",
     "matern_kernel",
     "sparse_kernel",
 ]

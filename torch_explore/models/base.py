@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import asdict, dataclass
-from typing import Protocol, runtime_checkable
+from typing import ClassVar, Protocol, runtime_checkable
 
 import torch
 
@@ -95,14 +95,24 @@ class MaternHyperparameters:
 
 @runtime_checkable
 class Surrogate(Protocol):
-    """What the explorer needs of a regression model over the action space."""
+    """What the explorer needs of a regression model over the action space.
+
+    Every surrogate of the library is built the same way from the trainer's hyperparameters
+    (``from_hyperparameters(hp, **options)``), is fitted with ``fit(X, y, mask)`` and answers
+    ``predict(Xs, variance=...)``; ``has_variance`` says whether it can give a variance (the
+    SVR cannot, and raises when asked for one).
+    """
+
+    has_variance: ClassVar[bool]
 
     def fit(self, X: torch.Tensor, y: torch.Tensor, mask: torch.Tensor | None = None) -> Surrogate:
         """Condition on `*B x n x 2` inputs and `*B x n` targets (``mask`` `*B x n`)."""
         ...
 
-    def predict(self, Xs: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor | None]:
-        """`*B x m` predicted mean and variance (None where the model has none)."""
+    def predict(
+        self, Xs: torch.Tensor, variance: bool = ...
+    ) -> tuple[torch.Tensor, torch.Tensor | None]:
+        """`*B x m` predicted mean and, when ``variance``, variance (else None)."""
         ...
 
 

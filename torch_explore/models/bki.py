@@ -13,6 +13,8 @@ spread of one sample (fitted by the trainer). Costs ``O(n m)``: no matrix to fac
 
 from __future__ import annotations
 
+from typing import ClassVar
+
 import torch
 
 from torch_explore.models.base import (
@@ -21,6 +23,7 @@ from torch_explore.models.base import (
     check_queries,
     check_training_data,
 )
+from torch_explore.models.hyperparameters import Hyperparameters
 from torch_explore.models.kernels import sparse_kernel
 
 __all__ = ["BKISurrogate"]
@@ -46,6 +49,9 @@ class BKISurrogate:
         [9.99, 0.0]
     """
 
+    #: BKI has a variance (``variance / (w + kappa)``): UCB applies to it
+    has_variance: ClassVar[bool] = True
+
     def __init__(
         self,
         lengthscale: float,
@@ -63,6 +69,13 @@ class BKISurrogate:
         self.variance = float(variance)
         self.prior_weight = float(prior_weight)
         self._fitted: tuple[torch.Tensor, torch.Tensor, torch.Tensor] | None = None  # X, y, mask
+
+    @classmethod
+    def from_hyperparameters(cls, hp: Hyperparameters) -> BKISurrogate:
+        """The BKI estimate of the trainer's :class:`~torch_explore.models.Hyperparameters`
+        (``bki_lengthscale``, ``bki_variance``, ``bki_heading_lengthscale``)."""
+        return cls(hp.bki_lengthscale, hp.bki_variance,
+                   heading_lengthscale=hp.bki_heading_lengthscale)  # fmt: skip
 
     def fit(
         self,

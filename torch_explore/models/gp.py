@@ -19,6 +19,8 @@ sample at all the prediction is the prior.
 
 from __future__ import annotations
 
+from typing import ClassVar
+
 import gpytorch
 import torch
 
@@ -30,6 +32,7 @@ from torch_explore.models.base import (
     check_queries,
     check_training_data,
 )
+from torch_explore.models.hyperparameters import Hyperparameters
 from torch_explore.models.kernels import heading_features, matern_kernel
 
 __all__ = ["BACKENDS", "GPSurrogate", "MaternExactGP", "make_likelihood", "robust_cholesky"]
@@ -185,6 +188,9 @@ class GPSurrogate:
         True
     """
 
+    #: the GP has a predictive variance (eq. 5): UCB applies to it
+    has_variance: ClassVar[bool] = True
+
     def __init__(self, hyperparameters: MaternHyperparameters, backend: str = "cholesky") -> None:
         if backend not in BACKENDS:
             raise InvalidValueError(f"backend must be one of {BACKENDS}, got {backend!r}")
@@ -192,6 +198,11 @@ class GPSurrogate:
         self.backend = backend
         self._model: MaternExactGP | None = None
         self._fitted: tuple | None = None
+
+    @classmethod
+    def from_hyperparameters(cls, hp: Hyperparameters, backend: str = "cholesky") -> GPSurrogate:
+        """The GP of the trainer's :class:`~torch_explore.models.Hyperparameters` (``hp.gp``)."""
+        return cls(hp.gp, backend)
 
     # ------------------------------------------------------------------ fit
     def fit(

@@ -24,6 +24,7 @@ is ``a = a* = 0`` and ``b`` the centre of the targets' tube: never NaN.
 from __future__ import annotations
 
 import math
+from typing import ClassVar
 
 import numpy as np
 import torch
@@ -35,6 +36,7 @@ from torch_explore.models.base import (
     check_queries,
     check_training_data,
 )
+from torch_explore.models.hyperparameters import Hyperparameters
 from torch_explore.models.kernels import matern_kernel
 
 __all__ = ["SVR_BACKENDS", "SVRSurrogate", "solve_svr_dual"]
@@ -152,6 +154,9 @@ class SVRSurrogate:
         (True, True)
     """
 
+    #: the SVR has no predictive variance: ``predict(Xs, variance=True)`` raises
+    has_variance: ClassVar[bool] = False
+
     def __init__(
         self,
         hyperparameters: MaternHyperparameters,
@@ -170,6 +175,12 @@ class SVRSurrogate:
         self.epsilon = float(epsilon)
         self.backend = backend
         self._fitted: tuple | None = None
+
+    @classmethod
+    def from_hyperparameters(cls, hp: Hyperparameters, backend: str = "torch") -> SVRSurrogate:
+        """The SVR of the trainer's :class:`~torch_explore.models.Hyperparameters`: the GP's
+        Matérn kernel (``hp.gp``), ``hp.svr_C`` and ``hp.svr_epsilon``."""
+        return cls(hp.gp, hp.svr_C, hp.svr_epsilon, backend=backend)
 
     def _kernel(self, a: torch.Tensor, b: torch.Tensor) -> torch.Tensor:
         hp = self.hyperparameters
@@ -219,8 +230,23 @@ class SVRSurrogate:
             torch.from_numpy(b).to(y).reshape(y.shape[:-1]),
         )
 
-    def predict(self, Xs: torch.Tensor) -> tuple[torch.Tensor, None]:
-        """`*B x m` predictions at `*B x m x 2` positions, and None (no variance)."""
+    def predict(self, Xs: torch.Tensor, variance: bool = False) -> tuple[torch.Tensor, None]:
+        """`*B x m` predictions at `*B x m x 2` positions, and None (no variance).
+
+        Args:
+            Xs: `*B x m x 2` query positions (or `*B x m x 3` poses).
+            variance: must be False: the SVR has no predictive variance (the argument is
+                every surrogate's, so that code written against the GP or BKI says what it
+                needs).
+
+        Raises:
+            InvalidValueError: ``variance=True``.
+        """
+        if variance:
+            raise InvalidValueError(
+                "the SVR has no predictive variance: call predict(Xs, variance=False), or use "
+                "a surrogate with one (GP, BKI) for an acquisition that needs it (UCB)"
+            )
         check_queries(self._fitted, Xs)
         X, beta, b = self._fitted
         Ks = self._kernel(X, Xs)  # *B x n x m
