@@ -18,6 +18,7 @@ from matplotlib.axes import Axes
 from matplotlib.collections import LineCollection
 
 from torch_explore.exceptions import InvalidShapeError
+from torch_explore.planning.planner import Decision
 from torch_explore.sensing.model import RangeSensor
 from torch_explore.world.grid import OccupancyGrid
 from torch_explore.world.maps import GridMap
@@ -133,51 +134,81 @@ def plot_trajectory(world: GridMap, result, title: str | None = None,
     return fig
 
 
-def plot_decision(grid: OccupancyGrid, robot, space, sample, mi, gp_mean, gp_var, dense, title=""):
-    """The paper's Figs. 1, 2 and 6 for one decision step, as a 2 x 2 figure.
+def plot_decision(
+    grid: OccupancyGrid,
+    decision: Decision,
+    variance: torch.Tensor | None = None,
+    dense: torch.Tensor | None = None,
+    title: str = "",
+):
+    """The paper's Figs. 1, 2 and 6 for one decision step, as a 2 x 2 figure, from a
+    :class:`~torch_explore.Decision`.
 
-    (a) MI at the Sobol samples over the belief; (b) the GP mean over ``C_action``; (c) its
-    variance; (d) the dense exact MI, with the best sample (green star) and the GP's choice
-    (red star).
+    (a) MI at the Sobol samples over the belief; (b) the strategy's values over ``C_action``
+    (for ``gp``: the GP mean, the samples keeping their computed MI); (c) a variance over
+    ``C_action`` (the GP's, when given); (d) the dense exact MI of every action (when given),
+    with the best sample (green star) and the decision's target (red star). Panels (a), (b)
+    and (d) share one colour scale in bits, so equal colours are equal values.
 
     Args:
-        grid: the belief (`H x W`).
-        robot: `2` robot position.
-        space: the :class:`~torch_explore.actions.ActionSpace` (unbatched).
-        sample: the :class:`~torch_explore.actions.ActionSample` (unbatched).
-        mi: `n` MI at the samples.
-        gp_mean: `A` GP mean over the actions.
-        gp_var: `A` GP variance.
-        dense: `A` exact MI of every action.
+        grid: the belief the decision was made on (`H x W`).
+        decision: an unbatched :class:`~torch_explore.Decision` (one robot).
+        variance: `A` a variance over the decision's action space, bits^2, or None.
+        dense: `A` the exact MI of every action (:func:`~torch_explore.dense_information`),
+            or None.
         title: the figure's title.
 
     Returns:
         The matplotlib figure.
+
+    Raises:
+        InvalidShapeError: the decision is batched.
     """
+    space, sample = decision.space, decision.sample
+    if space.mask.ndim != 1:
+        raise InvalidShapeError(
+            f"plot_decision draws one robot's decision, got batch shape "
+            f"{tuple(space.mask.shape[:-1])}: index the decision's tensors first"
+        )
     fig, axes = plt.subplots(2, 2, figsize=(10, 8.5))
-    pos = space.positions[space.mask].cpu()
-    s_pos = sample.positions[sample.mask].cpu()
-    s_mi = mi[sample.mask].cpu()
-    x, y = float(robot[0]), float(robot[1])
+    mask = space.mask.cpu()
+    pos = space.positions[..., :2].cpu()[mask]
+    s_pos = sample.positions[..., :2].cpu()[sample.mask.cpu()]
+    s_mi = decision.sample_mi.cpu()[sample.mask.cpu()]
+    values = decision.action_values.cpu()[mask]
+    shown = values.isfinite()
+    x, y = (float(v) for v in space.robot[:2].tolist())
     span = space.radius + 0.6
+    bits = [s_mi, values[shown]] + ([dense.cpu()[mask]] if dense is not None else [])
+    bits = torch.cat([b.double() for b in bits]) if bits else torch.zeros(1)
+    lo, hi = (float(bits.min()), float(bits.max())) if bits.numel() else (0.0, 1.0)
     panels = (
-        (axes[0, 0], "(a) MI at the Sobol samples [bits]", s_pos, s_mi, 60),
-        (axes[0, 1], "(b) GP mean over C_action [bits]", pos, gp_mean[space.mask].cpu(), 14),
-        (axes[1, 0], "(c) GP variance [bits^2]", pos, gp_var[space.mask].cpu(), 14),
-        (axes[1, 1], "(d) exact MI of every action [bits]", pos, dense[space.mask].cpu(), 14),
-    )
-    for ax, name, p, v, size in panels:
+        (axes[0, 0], "(a) MI at the Sobol samples [bits]", s_pos, s_mi, 60, (lo, hi)),
+        (axes[0, 1], "(b) the strategy's values over C_action [bits]", pos[shown],
+         values[shown], 14, (lo, hi)),
+        (axes[1, 0], "(c) GP variance [bits^2]", pos,
+         None if variance is None else variance.cpu()[mask], 14, None),
+        (axes[1, 1], "(d) exact MI of every action [bits]", pos,
+         None if dense is None else dense.cpu()[mask], 14, (lo, hi)),
+    )  # fmt: skip
+    for ax, name, p, v, size, limits in panels:
         plot_belief(ax, grid, name)
-        sc = ax.scatter(p[:, 0], p[:, 1], c=v, s=size, cmap="coolwarm", marker="s")
-        fig.colorbar(sc, ax=ax, fraction=0.046)
+        if v is None:
+            ax.text(0.5, 0.5, "not given", transform=ax.transAxes, ha="center")
+        else:
+            vmin, vmax = limits if limits is not None else (None, None)
+            sc = ax.scatter(p[:, 0], p[:, 1], c=v, s=size, cmap="coolwarm", marker="s",
+                            vmin=vmin, vmax=vmax)  # fmt: skip
+            fig.colorbar(sc, ax=ax, fraction=0.046)
         ax.plot(x, y, "o", color="tab:blue", ms=7)
         ax.set_xlim(x - span, x + span)
         ax.set_ylim(y - span, y + span)
-    best_sample = s_pos[s_mi.argmax()]
-    gp_choice = pos[gp_mean[space.mask].cpu().argmax()]
+    target = decision.target[:2].cpu()
     for ax in (axes[0, 1], axes[1, 1]):
-        ax.plot(*best_sample.tolist(), "*", color="tab:green", ms=16, mec="k", label="best sample")
-        ax.plot(*gp_choice.tolist(), "*", color="tab:red", ms=16, mec="k", label="GP choice")
+        if s_mi.numel():
+            best = s_pos[s_mi.argmax()]
+            ax.plot(*best.tolist(), "*", color="tab:green", ms=16, mec="k", label="best sample")
+        ax.plot(*target.tolist(), "*", color="tab:red", ms=16, mec="k", label="the decision")
     axes[1, 1].legend(loc="lower right", fontsize=8)
     fig.suptitle(title)
     fig.tight_layout()

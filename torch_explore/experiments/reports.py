@@ -255,19 +255,19 @@ def write_decision_figure(
 ) -> Path:
     """``decision_<map>.png`` (Figs. 1, 2, 6): one GP decision after ``steps`` GP steps.
 
-    The state comes from a GP trial from the map's first seeded start; the figure shows the
-    samples' MI, the GP field and variance over C_action, and the dense exact MI with the GP's
-    choice against the best sample. ``world`` is the map (default: the built-in map
-    ``map_name`` with generator seed 0).
+    The state comes from a GP trial from the map's first seeded start; the decision is the
+    :class:`~torch_explore.Planner`'s at the end of it (its decision count restored, so the
+    Sobol samples are those the trial's next step would draw), and the figure shows its
+    samples' MI and values over C_action, the GP's variance there, and the dense exact MI with
+    the decision's target against the best sample. ``world`` is the map (default: the
+    built-in map ``map_name`` with generator seed 0).
     """
-    from torch_explore.actions import action_space, dense_information, sample_actions
-    from torch_explore.information import predict_information
+    from torch_explore.actions import dense_information
     from torch_explore.models import GPSurrogate
-    from torch_explore.planning.config import ExplorationConfig, step_seed
+    from torch_explore.planning import ExplorationConfig, Planner
     from torch_explore.plotting import plot_decision, plt
-    from torch_explore.simulation.lockstep import run_trial
-    from torch_explore.world.grid import OccupancyGrid
-    from torch_explore.world.maps import BUILTIN_MAPS
+    from torch_explore.simulation import run_trial
+    from torch_explore.world import BUILTIN_MAPS, OccupancyGrid
 
     world = world if world is not None else BUILTIN_MAPS[map_name](seed=0)
     start = world.random_free_positions(1, seed=seed)[0]
@@ -275,19 +275,17 @@ def write_decision_figure(
     res = run_trial(world, start, config, seed=seed)
     grid = OccupancyGrid(res.belief, world.resolution, world.origin)
     robot = torch.tensor(res.steps[-1].action if res.steps else res.start, dtype=torch.float32)
-    sensor = config.sensor
-    space = action_space(grid, robot, sensor)
-    sample = sample_actions(space, 10, seed=step_seed(seed, steps + 1))
-    mi = predict_information(grid, sample.positions, sensor)
-    hp = config.resolved_hyperparameters().gp
-    mean, var = (
-        GPSurrogate(hp)
-        .fit(sample.positions.double(), mi.double(), sample.mask)
-        .predict(space.positions.double())
-    )
-    dense = dense_information(grid, space, sensor)
+    planner = Planner(config, seed=seed)
+    state = planner.state_dict()
+    planner.load_state_dict({**state, "steps": torch.tensor([steps])})
+    decision = planner.decide(grid, robot)
+    sample = decision.sample
+    gp = GPSurrogate.from_hyperparameters(planner.hyperparameters)
+    gp.fit(sample.positions.double(), decision.sample_mi.double(), sample.mask)
+    _, var = gp.predict(decision.space.positions.double(), variance=True)
+    dense = dense_information(grid, decision.space, config.sensor)
     title = f"{map_name}: one decision step after {len(res.steps)} GP steps"
-    fig = plot_decision(grid, robot, space, sample, mi, mean, var, dense, title)
+    fig = plot_decision(grid, decision, var, dense, title)
     path = Path(out) / f"decision_{map_name}.png"
     fig.savefig(path, dpi=110)
     plt.close(fig)

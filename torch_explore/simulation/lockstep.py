@@ -22,7 +22,7 @@ from __future__ import annotations
 
 import math
 import time
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Iterable, Sequence
 
 import torch
 
@@ -30,7 +30,7 @@ from torch_explore.actions import dense_information
 from torch_explore.exceptions import InvalidShapeError, InvalidValueError
 from torch_explore.information import predict_information_unchecked
 from torch_explore.planning.config import ExplorationConfig
-from torch_explore.planning.planner import Planner
+from torch_explore.planning.planner import Decision, Planner
 from torch_explore.simulation.records import StepRecord, TrialResult
 from torch_explore.simulation.state import TrialState
 from torch_explore.world.grid import OccupancyGrid
@@ -74,7 +74,35 @@ def run_trials(
         OutOfMapError: a start lies outside its map or in an obstacle.
     """
     b = len(worlds)
-    dims = config.pose_dims
+    _check_batch(worlds, starts, seeds, config.pose_dims)
+    if b == 0:
+        return []
+    state = TrialState(worlds, starts, config.sensor, config.entropy_fraction, config.pose_dims)
+    if starts.shape[1] < config.pose_dims:  # positions as poses: heading 0
+        starts = torch.cat((starts, starts.new_zeros(b, 1)), dim=1)
+    planner = Planner(config, (b,), [int(v) for v in seeds], config.max_steps + 2)
+    # a normal tensor (not an inference tensor), updated in place in inference mode
+    planner.action_history.allocate(torch.float32, state.pose.device)
+    roster = _Roster(state, worlds, starts, seeds, on_finish)
+    roster.retire(roster.done_at_start())
+    for step in range(1, config.max_steps + 1):
+        if roster.active == 0:
+            break
+        done = _step(state, planner, roster, config, step, oracle, record_computed_mi)
+        roster.retire(done)
+        if progress is not None:
+            progress(len(done))
+        if on_step is not None:
+            on_step(1)
+    roster.finish_running(progress)
+    return roster.results()
+
+
+def _check_batch(
+    worlds: Sequence[GridMap], starts: torch.Tensor, seeds: Sequence[int], dims: int
+) -> None:
+    """Raise :class:`InvalidShapeError` unless there is one start and one seed per world."""
+    b = len(worlds)
     if (
         starts.ndim != 2
         or starts.shape[0] != b
@@ -85,153 +113,205 @@ def run_trials(
             f"starts must be B x 2 (or B x 3 poses over headings) and seeds B long with B = "
             f"{b} worlds, got starts {tuple(starts.shape)} and {len(seeds)} seeds"
         )
-    if b == 0:
-        return []
-    sensor = config.sensor
-    state = TrialState(worlds, starts, sensor, config.entropy_fraction, dims)
-    if starts.shape[1] < dims:  # positions as poses: heading 0
-        starts = torch.cat((starts, starts.new_zeros(b, 1)), dim=1)
-    res, origin = state.resolution, state.origin
-    dtype = torch.float32
-    pose, logodds, entropy, path = state.pose, state.logodds, state.entropy, state.path
-    planner = Planner(config, (b,), [int(v) for v in seeds], config.max_steps + 2)
-    planner.action_history.allocate(
-        dtype, pose.device
-    )  # a normal tensor, updated in inference mode
-    values_predicted = not planner.exact  # the surrogate error applies to predictions
-    records: list[list[StepRecord]] = [[] for _ in range(b)]
-    terminated = ["" for _ in range(b)]
-    initial = entropy.double().clone()
-    initial_cover = state.coverage().tolist()
-    results: dict[int, TrialResult] = {}
-    # The running trials hold the first `active` rows of the state, in trial order (so each
-    # step's batch is the same as gathering them); a finished trial's row is retired behind
-    # them, where its final belief stays (TrialResult.belief is a view of it, no copy).
-    trial_of = list(range(b))
-    active = b
 
-    def _finish(i: int, row: int) -> None:
-        results[i] = TrialResult(
-            seed=int(seeds[i]),
-            start=tuple(float(v) for v in starts[i].tolist()),
-            steps=tuple(records[i]),
-            terminated=terminated[i],
-            initial_entropy=float(initial[i]),
-            entropy_threshold=float(state.thresholds[row]),
-            belief=logodds[row],
-            map_name=worlds[i].name,
-            initial_coverage=float(initial_cover[i]),
-            observable_cells=int(state.n_obs[row]),
+
+class _Roster:
+    """Which trial each row of the state holds, the records, and the finished results.
+
+    The running trials hold the first ``active`` rows of the state, in trial order (so each
+    step's batch is the same as gathering them); a finished trial's row is retired behind
+    them, where its final belief stays (``TrialResult.belief`` is a view of it, no copy).
+    """
+
+    def __init__(
+        self,
+        state: TrialState,
+        worlds: Sequence[GridMap],
+        starts: torch.Tensor,
+        seeds: Sequence[int],
+        on_finish: Callable[[int, TrialResult], None] | None,
+    ) -> None:
+        b = len(worlds)
+        self.state, self.worlds, self.starts, self.seeds = state, list(worlds), starts, seeds
+        self.on_finish = on_finish
+        self.trial_of = list(range(b))  # the trial in each row of the state
+        self.active = b
+        self.records: list[list[StepRecord]] = [[] for _ in range(b)]
+        self.terminated = ["" for _ in range(b)]
+        self.initial = state.entropy.double().clone()
+        self.initial_cover = state.coverage().tolist()
+        self.finished: dict[int, TrialResult] = {}
+
+    def done_at_start(self) -> list[tuple[int, int]]:
+        """``(trial, row)`` of the trials whose first scan reached the entropy threshold."""
+        st = self.state
+        done = [(i, i) for i in range(len(self.worlds))
+                if float(st.entropy[i]) <= float(st.thresholds[i])]  # fmt: skip
+        for i, _ in done:
+            self.terminated[i] = "entropy"
+        return done
+
+    def finish(self, i: int, row: int) -> None:
+        """Trial ``i``, in row ``row``, is done: its :class:`TrialResult`."""
+        st = self.state
+        self.finished[i] = TrialResult(
+            seed=int(self.seeds[i]),
+            start=tuple(float(v) for v in self.starts[i].tolist()),
+            steps=tuple(self.records[i]),
+            terminated=self.terminated[i],
+            initial_entropy=float(self.initial[i]),
+            entropy_threshold=float(st.thresholds[row]),
+            belief=st.logodds[row],
+            map_name=self.worlds[i].name,
+            initial_coverage=float(self.initial_cover[i]),
+            observable_cells=int(st.n_obs[row]),
         )
-        if on_finish is not None:
-            on_finish(i, results[i])
+        if self.on_finish is not None:
+            self.on_finish(i, self.finished[i])
 
-    def _retire(done: list[tuple[int, int]]) -> int:
-        """Retire the rows of finished trials ``(trial, row)``; the new number of rows in use."""
+    def retire(self, done: list[tuple[int, int]]) -> None:
+        """Retire the rows of finished trials ``(trial, row)`` behind the running ones."""
         if not done:
-            return active
-        rows = state.retire([r for _, r in done], active)
+            return
+        active, trial_of = self.active, self.trial_of
+        rows = self.state.retire([r for _, r in done], active)
         old = trial_of[:active]
         for r_old, r_new in zip((r for _, r in done), rows, strict=True):
             trial_of[r_new] = old[r_old]
         gone = {r for _, r in done}
         trial_of[: active - len(done)] = [t for r, t in enumerate(old) if r not in gone]
         for (i, _), r in zip(done, rows, strict=True):
-            _finish(i, r)
-        return active - len(done)
+            self.finish(i, r)
+        self.active = active - len(done)
 
-    start_done = [(i, i) for i in range(b) if float(entropy[i]) <= float(state.thresholds[i])]
-    for i, _ in start_done:
-        terminated[i] = "entropy"
-    active = _retire(start_done)
-    for step in range(1, config.max_steps + 1):
-        if active == 0:
-            break
-        n_act = active
-        act = torch.tensor(trial_of[:active], dtype=torch.long)
-        # the step itself needs no autograd: inference mode drops its bookkeeping (~15 %
-        # of a decision step); the persistent state stays normal tensors, updated in place
-        with torch.inference_mode():
-            g = OccupancyGrid.unchecked(logodds[:active], res, origin)  # a view: no copy
-            p = pose[:active].clone()
-            dec = planner.decide_unchecked(g, p, act)  # Algorithm 1's decision step
-            space, new, best = dec.space, dec.target, dec.value
-            ok, back, stuck = dec.informative, dec.backtracked, dec.exhausted
-            t_mi, t_reg = dec.mi_seconds, dec.strategy_seconds
-            oracle_best = torch.full((n_act,), math.nan, dtype=torch.float64)
-            rmse = torch.full((n_act,), math.nan, dtype=torch.float64)
-            watch = torch.tensor([bool(oracle[i]) for i in act.tolist()]) if oracle else None
-            if watch is not None and bool(watch.any()):
-                idx = torch.nonzero(watch).squeeze(1)
-                sub_g = OccupancyGrid.unchecked(g.logodds[idx], res, origin)
-                sub_space = space.select(idx)
-                dense = dense_information(sub_g, sub_space, sensor, config.model).double()
-                neg = torch.tensor(-math.inf, dtype=torch.float64)
-                oracle_best[idx] = torch.where(sub_space.mask, dense, neg).amax(dim=1)
-                if values_predicted and dec.values.index is None and dense.shape[1]:
-                    values = dec.values.values[idx].double()
-                    diff = torch.where(sub_space.mask, values - dense, 0.0)
-                    err = diff.pow(2)
-                    rmse[idx] = (err.sum(1) / sub_space.mask.sum(1).clamp_min(1)).sqrt()
-            computed = torch.full((n_act,), math.nan, dtype=torch.float64)
-            if record_computed_mi and bool(ok.any()):
-                # a target that is one of the step's samples has its MI (Algorithm 2 on this
-                # belief) already; the others are computed
-                smp = dec.sample
-                hit = (smp.positions == new.unsqueeze(1)).all(dim=-1) & smp.mask  # n x s
-                known = ok & hit.any(dim=1)
-                if bool(known.any()):
-                    j = hit.to(torch.uint8).argmax(dim=1, keepdim=True)
-                    got = torch.gather(dec.sample_mi, 1, j).squeeze(1).double()
-                    computed = torch.where(known, got, computed)
-                idx = torch.nonzero(ok & ~known).squeeze(1)
-                if idx.numel():
-                    mi = predict_information_unchecked(
-                        g, new[idx].unsqueeze(1), sensor, config.model, rows=idx
-                    )
-                    computed[idx] = mi.squeeze(1).double()
-            # --- MapUpdate at the new pose
-            t0 = time.perf_counter()
-            moving = torch.nonzero(~stuck).squeeze(1)
-            state.move(moving, new[moving])
-            t_up = time.perf_counter() - t0
-            cover = state.coverage(slice(0, active)).tolist()
-            went = dec.frontier
-            rows = zip(
-                act.tolist(), p.tolist(), new.tolist(), best.double().tolist(), computed.tolist(),
-                entropy[:active].tolist(), path[:active].tolist(), back.tolist(), stuck.tolist(),
-                ok.tolist(), oracle_best.tolist(), rmse.tolist(), cover, went.tolist(),
-                state.thresholds[:active].tolist(), strict=True,
-            )  # fmt: skip
-        share = 1.0 / n_act
+    def record(self, step: int, rows: Iterable[tuple], seconds: tuple[float, ...]) -> list:
+        """Append the step's :class:`StepRecord` of every running trial; the ``(trial, row)``
+        of those that finished (exhausted, or at the entropy threshold).
+
+        ``rows``: per running row, ``(trial, pose, target, value, computed MI, entropy, path,
+        backtracked, exhausted, informative, oracle MI, RMSE, coverage, frontier, threshold)``;
+        ``seconds``: the step's MI, strategy and update times, shared by the rows.
+        """
+        share = 1.0 / self.active
+        t_mi, t_reg, t_up = (t * share for t in seconds)
         done: list[tuple[int, int]] = []
-        for row, (i, p0, p1, val, comp, ent, pl, bk, st, good, orc, err, cov, fr, thr) in enumerate(
-            rows
-        ):
+        for row, (i, p0, p1, val, comp, ent, pl, bk, st, good, orc, err, cov, fr, thr) in (
+            enumerate(rows)
+        ):  # fmt: skip
             if st:
-                terminated[i] = "exhausted"
+                self.terminated[i] = "exhausted"
                 done.append((i, row))
                 continue
-            records[i].append(
-                StepRecord(step, tuple(p0), tuple(p1), val if good and not fr else math.nan,
-                           comp if good else math.nan, ent, pl, bk, t_mi * share,
-                           t_reg * share, t_up * share, orc, err, cov, fr)
-            )  # fmt: skip
+            self.records[i].append(StepRecord(
+                step=step, pose=tuple(p0), action=tuple(p1),
+                predicted_mi=val if good and not fr else math.nan,
+                computed_mi=comp if good else math.nan, entropy=ent, path_length=pl,
+                backtrack=bk, mi_seconds=t_mi, regression_seconds=t_reg, update_seconds=t_up,
+                oracle_mi=orc, surrogate_rmse=err, coverage=cov, frontier=fr,
+            ))  # fmt: skip
             if ent <= thr:
-                terminated[i] = "entropy"
+                self.terminated[i] = "entropy"
                 done.append((i, row))
-        active = _retire(done)
-        if progress is not None:
-            progress(len(done))
-        if on_step is not None:
-            on_step(1)
-    for row in range(active):
-        i = trial_of[row]
-        terminated[i] = "max_steps"
-        _finish(i, row)
-        if progress is not None:
-            progress(1)
-    return [results[i] for i in range(b)]
+        return done
+
+    def finish_running(self, progress: Callable[[int], None] | None) -> None:
+        """The trials still running reached ``max_steps``."""
+        for row in range(self.active):
+            i = self.trial_of[row]
+            self.terminated[i] = "max_steps"
+            self.finish(i, row)
+            if progress is not None:
+                progress(1)
+
+    def results(self) -> list[TrialResult]:
+        """Every trial's result, in trial order."""
+        return [self.finished[i] for i in range(len(self.worlds))]
+
+
+def _step(
+    state: TrialState,
+    planner: Planner,
+    roster: _Roster,
+    config: ExplorationConfig,
+    step: int,
+    oracle: Sequence[bool] | None,
+    record_computed_mi: bool,
+) -> list[tuple[int, int]]:
+    """One iteration of the running trials: the planner's decision, the diagnostics (outside
+    the timed step), MapUpdate at the targets, the records; the finished ``(trial, row)``."""
+    active = roster.active
+    act = torch.tensor(roster.trial_of[:active], dtype=torch.long)
+    # the step itself needs no autograd: inference mode drops its bookkeeping (~15 % of a
+    # decision step); the persistent state stays normal tensors, updated in place
+    with torch.inference_mode():
+        g = OccupancyGrid.unchecked(state.logodds[:active], state.resolution, state.origin)
+        p = state.pose[:active].clone()
+        dec = planner.decide_unchecked(g, p, act)  # Algorithm 1's decision step
+        watch = [bool(oracle[i]) for i in act.tolist()] if oracle else None
+        oracle_best, rmse = _oracle_diagnostics(g, dec, config, watch, not planner.exact)
+        computed = torch.full((active,), math.nan, dtype=torch.float64)
+        if record_computed_mi and bool(dec.informative.any()):
+            computed = _computed_mi(g, dec, config, computed)
+        # --- MapUpdate at the new pose
+        t0 = time.perf_counter()
+        moving = torch.nonzero(~dec.exhausted).squeeze(1)
+        state.move(moving, dec.target[moving])
+        t_up = time.perf_counter() - t0
+        rows = zip(
+            act.tolist(), p.tolist(), dec.target.tolist(), dec.value.double().tolist(),
+            computed.tolist(), state.entropy[:active].tolist(), state.path[:active].tolist(),
+            dec.backtracked.tolist(), dec.exhausted.tolist(), dec.informative.tolist(),
+            oracle_best.tolist(), rmse.tolist(), state.coverage(slice(0, active)).tolist(),
+            dec.frontier.tolist(), state.thresholds[:active].tolist(), strict=True,
+        )  # fmt: skip
+        return roster.record(step, rows, (dec.mi_seconds, dec.strategy_seconds, t_up))
+
+
+def _oracle_diagnostics(
+    g: OccupancyGrid,
+    dec: Decision,
+    config: ExplorationConfig,
+    watch: list[bool] | None,
+    values_predicted: bool,
+) -> tuple[torch.Tensor, torch.Tensor]:
+    """`n` float64 best dense MI of the action space and, where the values are predictions
+    over it, their RMSE against the dense MI, for the rows ``watch`` (NaN elsewhere)."""
+    n = dec.value.shape[0]
+    oracle_best = torch.full((n,), math.nan, dtype=torch.float64)
+    rmse = torch.full((n,), math.nan, dtype=torch.float64)
+    if watch is None or not any(watch):
+        return oracle_best, rmse
+    idx = torch.nonzero(torch.tensor(watch)).squeeze(1)
+    sub_g = OccupancyGrid.unchecked(g.logodds[idx], g.resolution, g.origin)
+    sub_space = dec.space.select(idx)
+    dense = dense_information(sub_g, sub_space, config.sensor, config.model).double()
+    neg = torch.tensor(-math.inf, dtype=torch.float64)
+    oracle_best[idx] = torch.where(sub_space.mask, dense, neg).amax(dim=1)
+    if values_predicted and dec.values.index is None and dense.shape[1]:
+        values = dec.values.values[idx].double()
+        err = torch.where(sub_space.mask, values - dense, 0.0).pow(2)
+        rmse[idx] = (err.sum(1) / sub_space.mask.sum(1).clamp_min(1)).sqrt()
+    return oracle_best, rmse
+
+
+def _computed_mi(
+    g: OccupancyGrid, dec: Decision, config: ExplorationConfig, computed: torch.Tensor
+) -> torch.Tensor:
+    """`n` float64 Algorithm 2's MI at each informative target (``computed`` elsewhere): a
+    target that is one of the step's samples has its MI already, the others are computed."""
+    smp, new, ok = dec.sample, dec.target, dec.informative
+    hit = (smp.positions == new.unsqueeze(1)).all(dim=-1) & smp.mask  # n x s
+    known = ok & hit.any(dim=1)
+    if bool(known.any()):
+        j = hit.to(torch.uint8).argmax(dim=1, keepdim=True)
+        got = torch.gather(dec.sample_mi, 1, j).squeeze(1).double()
+        computed = torch.where(known, got, computed)
+    idx = torch.nonzero(ok & ~known).squeeze(1)
+    if idx.numel():
+        mi = predict_information_unchecked(g, new[idx].unsqueeze(1), config.sensor, config.model,
+                                           rows=idx)  # fmt: skip
+        computed[idx] = mi.squeeze(1).double()
+    return computed
 
 
 def run_trial(
