@@ -1,29 +1,8 @@
-"""Algorithm 1: autonomous exploration with DA / GP / SVR strategies, batched over trials.
+"""Every parameter of an exploration run (:class:`ExplorationConfig`) and the Sobol seed of a
+decision (:func:`step_seed`).
 
-Each iteration, for every trial still running (paper Section 3, Algorithm 1):
-
-1. ``C_action`` is built at the robot's pose (:func:`~torch_explore.actions.action_space`) and
-   ``samples`` Sobol actions are drawn; their MI is computed (Algorithm 2, the MI set).
-2. Every sample whose MI exceeds ``info_threshold`` joins the ActionSet. With ``gp`` / ``svr``
-   the surrogate fitted to the samples predicts MI over the whole ``C_action`` and every action
-   predicted above the threshold joins too (a sample keeps its computed value). ``da`` uses the
-   samples only; ``dense`` (an upper reference, beyond the paper) computes every action's MI.
-3. If the ActionSet is not empty the robot moves to its best action and appends it to the
-   ActionHistory; otherwise it steps back to the previous pose of the history and removes the
-   current one. With no action and no history left the trial stops (``"exhausted"``).
-4. MapUpdate: the robot scans the ground truth at its new pose and integrates the scan.
-
-A trial also stops when its map entropy falls to the entropy threshold (``"entropy"``) or after
-``max_steps`` iterations (``"max_steps"``). The entropy threshold means the same on every map:
-with ``H_0`` the entropy of the unknown map and ``H_known`` the entropy the map has when every
-observable cell (every free cell reachable from the start, and every obstacle cell next to
-one) is known as well as the clamped sensor model allows, the threshold is
-``H_0 - entropy_fraction * (H_0 - H_known)``: the default 0.9 asks for 90 % of the attainable
-reduction. (Measured on the maze with the GP strategy: 88 % after 200 steps, 91 % after 300,
-98.5 % after 600 and no more afterwards, as cells seen only from afar never saturate.)
-
-Randomness: the Sobol seed of trial ``t`` at step ``k`` is derived from the trial's seed and
-``k`` only, so a trial follows the same trajectory alone or in any batch.
+Randomness: the Sobol seed of robot ``t``'s ``k``-th decision is derived from the robot's seed
+and ``k`` only, so a trial follows the same trajectory alone or in any batch.
 """
 
 from __future__ import annotations

@@ -1,18 +1,9 @@
-"""The range sensor: inverse sensor model, exact batched grid traversal and ray casting.
+"""The range sensor: beams, range, field of view and the inverse sensor model, and headings.
 
-A beam from position ``p`` with direction ``d`` visits exactly the grid cells its segment
-``[0, max_range]`` passes through (Amanatides-Woo). In tensor form no loop is needed: the
-distances at which the beam crosses vertical cell boundaries form an arithmetic sequence
-``tx_k``, those of horizontal boundaries another, ``ty_l``. Crossing ``tx_k`` enters column
-``c0 + sx (k + 1)`` in the row reached after the ``#{l : ty_l <= tx_k}`` horizontal crossings
-that come no later, and symmetrically for ``ty_l`` (``#{k : tx_k <= ty_l}``). Both counts are
-one ``torch.searchsorted`` each, so every cell a beam enters, with the distance at which it
-enters, comes out of a handful of batched tensor operations over ``*B x N x R x K``.
-
-At an exact grid corner (``tx_k == ty_l``) the beam passes from a cell straight into the
-diagonal one: both crossings enter the diagonal cell (a repeated entry), and neither side cell,
-which the segment only touches at a point, is visited. The slow reference in the tests does the
-same. A visited cell is one the beam enters at a distance ``< max_range``.
+:class:`RangeSensor` is the sensor's description (a frozen dataclass): its beam directions
+(cached, correctly rounded tables), its log-odds increments and clamps. A pose
+``(x, y, theta)`` casts the sensor :func:`turned` by ``theta``; :func:`by_heading` runs any
+per-sensor computation over poses of several headings, one call per distinct heading.
 """
 
 from __future__ import annotations

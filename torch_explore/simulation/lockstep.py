@@ -1,5 +1,22 @@
 """Batched exploration trials in lockstep against ground-truth maps (Algorithm 1).
 
+Each iteration, for every trial still running (paper Section 3, Algorithm 1):
+
+1. ``C_action`` is built at the robot's pose (:func:`~torch_explore.actions.action_space`) and
+   ``samples`` Sobol actions are drawn; their MI is computed (Algorithm 2, the MI set).
+2. Every sample whose MI exceeds ``info_threshold`` joins the ActionSet. With ``gp`` / ``svr``
+   the surrogate fitted to the samples predicts MI over the whole ``C_action`` and every action
+   predicted above the threshold joins too (a sample keeps its computed value). ``da`` uses the
+   samples only; ``dense`` (an upper reference, beyond the paper) computes every action's MI.
+3. If the ActionSet is not empty the robot moves to its best action and appends it to the
+   ActionHistory; otherwise it steps back to the previous pose of the history and removes the
+   current one. With no action and no history left the trial stops (``"exhausted"``).
+4. MapUpdate: the robot scans the ground truth at its new pose and integrates the scan.
+
+A trial also stops when its map entropy falls to the entropy threshold (``"entropy"``,
+:mod:`~torch_explore.simulation.termination`) or after ``max_steps`` iterations
+(``"max_steps"``).
+
 :func:`run_trials` runs ``B`` trials as one tensor program: beliefs ``B x H x W``, poses
 ``B x 2``, MI for ``B x N`` candidates, the surrogate batched over trials. Trials may differ
 in map (of one size), start and seed. A finished trial stops changing and is dropped from the
