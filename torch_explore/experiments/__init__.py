@@ -2,12 +2,15 @@
 
 * :mod:`~torch_explore.experiments.runner`: experiment configurations (YAML), the resumable
   runner writing ``results.csv`` / ``steps.csv``;
+* :mod:`~torch_explore.experiments.results`: the results files, crash-safe, checked on
+  resume;
 * :mod:`~torch_explore.experiments.reports`: Table 1, Fig. 5 and the other tables and figures
   from those files;
 * :mod:`~torch_explore.experiments.distributed`: the same sweeps on a Dask cluster (the
   ``distributed`` extra).
 """
 
+from torch_explore.experiments.results import RepairedResultsWarning, ResultsFiles
 from torch_explore.experiments.runner import (
     FRONTIER_SUFFIX,
     NULL_MOVE_BITS,
@@ -31,6 +34,8 @@ __all__ = [
     "STEP_COLUMNS",
     "TRIAL_KEY",
     "Case",
+    "RepairedResultsWarning",
+    "ResultsFiles",
     "ExperimentConfig",
     "load_experiment_config",
     "read_results",

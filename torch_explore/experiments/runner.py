@@ -41,17 +41,17 @@ fov90.yaml``)::
 Trial ``t`` of every case on a map starts at the ``t``-th of ``trials`` seeded free positions
 and uses seed ``seed * 100003 + t``, so all cases see the same starts and the same Sobol
 streams per step. Each finished trial is appended to ``results.csv`` at once, after its
-per-step rows in ``steps.csv``; a rerun with the same ``--out`` reads ``results.csv``, drops
-any ``steps.csv`` rows of unfinished trials, and runs only the trials not yet there, so no
-finished trial is lost or repeated.
+per-step rows in ``steps.csv``, each as one write of whole lines synced to disk; a rerun with
+the same ``--out`` checks both files (:mod:`~torch_explore.experiments.results`: a line a
+crash cut is dropped, a trial whose rows are not all there runs again, anything else is
+refused naming the file and line) and runs only the trials not yet there, so no finished
+trial is lost or repeated, whatever byte a crash stopped at.
 """
 
 from __future__ import annotations
 
-import csv
 import itertools
 import math
-import os
 import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field, fields
@@ -62,6 +62,7 @@ import yaml
 
 from torch_explore._checks import check_positive_int
 from torch_explore.exceptions import ConfigurationError
+from torch_explore.experiments.results import ResultsFiles, read_results
 from torch_explore.models.hyperparameters import load_hyperparameters
 from torch_explore.planning.config import ExplorationConfig
 from torch_explore.sensing.model import RangeSensor
@@ -295,15 +296,6 @@ def trial_seed(seed: int, trial: int) -> int:
     return int(seed) * 100_003 + int(trial)
 
 
-def read_results(out: str | Path) -> list[dict[str, str]]:
-    """The rows of ``results.csv`` in an output folder (empty when there is none)."""
-    path = Path(out) / "results.csv"
-    if not path.exists():
-        return []
-    with open(path, newline="") as fh:
-        return list(csv.DictReader(fh))
-
-
 def _mean(values: Sequence[float]) -> float:
     vals = [v for v in values if not math.isnan(v)]
     return sum(vals) / len(vals) if vals else math.nan
@@ -335,16 +327,6 @@ def _result_row(
 def _step_rows(case: Case, trial: int, res: TrialResult, dims: int) -> list[dict]:
     head = {"map": case.map, "strategy": case.strategy, "samples": case.samples, "trial": trial}
     return [{**head, **row} for row in step_rows(res, dims)]
-
-
-def _write_trial(
-    out: Path, result_row: dict, step_rows: list[dict], columns: Sequence[str] = STEP_COLUMNS
-) -> None:
-    """Append one finished trial: its steps first, then its result row (the commit point)."""
-    with open(out / "steps.csv", "a", newline="") as fh:
-        csv.DictWriter(fh, fieldnames=columns).writerows(step_rows)
-    with open(out / "results.csv", "a", newline="") as fh:
-        csv.DictWriter(fh, fieldnames=RESULT_COLUMNS).writerow(result_row)
 
 
 def run_batch_rows(
@@ -386,48 +368,6 @@ def _pending(
         out += [(case, todo[i : i + config.batch_size])
                 for i in range(0, len(todo), config.batch_size)]  # fmt: skip
     return out
-
-
-def _prepare_out(
-    out: Path, step_cols: Sequence[str] = STEP_COLUMNS
-) -> set[tuple[str, str, int, int]]:
-    """Finished (map, strategy, samples, trial) keys; drop step rows of unfinished trials.
-
-    Raises:
-        ConfigurationError: the folder holds results with other columns (an older version's);
-            nothing in it is changed.
-    """
-    out.mkdir(parents=True, exist_ok=True)
-    for name, cols in (("results.csv", RESULT_COLUMNS), ("steps.csv", tuple(step_cols))):
-        path = out / name
-        if path.exists() and path.stat().st_size:
-            with open(path, newline="") as fh:
-                header = tuple(next(csv.reader(fh), ()))
-            if header != cols:
-                raise ConfigurationError(
-                    f"{path}: its columns {', '.join(header)} are not this version's "
-                    f"({', '.join(cols)}); resume it with the version that wrote it, or "
-                    "choose another --out"
-                )
-    done = {
-        (r["map"], r["strategy"], int(r["samples"]), int(r["trial"])) for r in read_results(out)
-    }
-    steps = out / "steps.csv"
-    if steps.exists():
-        with open(steps, newline="") as fh:
-            rows = [r for r in csv.DictReader(fh) if _key(r) in done]
-        tmp = steps.with_suffix(".tmp")
-        with open(tmp, "w", newline="") as fh:
-            writer = csv.DictWriter(fh, fieldnames=step_cols)
-            writer.writeheader()
-            writer.writerows(rows)
-        os.replace(tmp, steps)
-    for name, cols in (("results.csv", RESULT_COLUMNS), ("steps.csv", tuple(step_cols))):
-        path = out / name
-        if not path.exists():
-            with open(path, "w", newline="") as fh:
-                csv.DictWriter(fh, fieldnames=cols).writeheader()
-    return done
 
 
 def run_experiment(
@@ -473,7 +413,8 @@ def run_experiment(
     n_trials = config.trials if trials is None else min(int(trials), config.trials)
     dims = config.pose_dims
     cols = step_columns(dims)
-    done = _prepare_out(out, cols)
+    files = ResultsFiles(out, RESULT_COLUMNS, cols)
+    done = files.open()
     t0 = time.perf_counter()
     if client is not None:
         from torch_explore.experiments.distributed import run_on_client
@@ -482,7 +423,7 @@ def run_experiment(
         batches = [(config, case, batch) for case, batch in pending]
         new = run_on_client(
             client, run_batch_rows, batches,
-            lambda row, steps: _write_trial(out, row, steps, cols),
+            files.append,
             _key, done, progress,
         )  # fmt: skip
         return {"new_trials": new, "wall_seconds": time.perf_counter() - t0}
@@ -501,7 +442,7 @@ def run_experiment(
             trial = batch[j]
             oracle = trial < config.oracle_trials
             row = _result_row(case, trial, res, oracle, config.info_threshold)
-            _write_trial(out, row, _step_rows(case, trial, res, dims), cols)
+            files.append(row, _step_rows(case, trial, res, dims))
             done.add((case.map, case.strategy, case.samples, trial))
             new += 1
             if progress is not None:
