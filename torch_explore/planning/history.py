@@ -57,9 +57,10 @@ class ActionHistory:
         self.length[rows] = 0
 
     def start(self, rows: torch.Tensor, poses: torch.Tensor) -> None:
-        """Start the histories of ``rows`` anew at `k x d` ``poses``."""
+        """Start the histories of ``rows`` anew at `k x d` ``poses`` (cast to the history's
+        dtype)."""
         self.allocate(poses.dtype, poses.device)
-        self.poses[rows, 0] = poses
+        self.poses[rows, 0] = poses.to(self.poses.dtype)
         self.length[rows] = 1
 
     def begin(self, rows: torch.Tensor, poses: torch.Tensor) -> None:
@@ -70,10 +71,13 @@ class ActionHistory:
         if bool(first.any()):
             self.start(rows[first], poses[first])
 
-    def previous(self, rows: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+    def previous(self, rows: torch.Tensor, like: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
         """Where backtracking leads: ``(poses, can)``, the `k x d` previous pose of each
-        history (its first slot where there is none) and `k` bool, it has one (length >= 2)."""
+        history and `k` bool, it has one (length >= 2). Where it has none the pose is
+        meaningless (``like``, `k x d`, before the first allocation). Nothing is changed."""
         hl = self.length[rows]
+        if self.poses is None:
+            return like, hl >= 2
         return self.poses[rows, (hl - 2).clamp_min(0)], hl >= 2
 
     def update(
@@ -81,12 +85,14 @@ class ActionHistory:
     ) -> None:
         """Record a step of ``rows``: where ``back`` the robot stepped back (its current pose is
         forgotten), where ``push`` it moved to its `k x d` ``targets``, which join the history
-        (``push`` and ``back`` exclusive); the others stayed."""
+        (``push`` and ``back`` exclusive); the others stayed. Targets are stored in the
+        history's dtype (the first poses' : a robot deciding in float64 after float32 has its
+        history rounded to float32)."""
         hl = self.length[rows]
         hl = torch.where(back, hl - 1, hl)
         if bool(push.any()) and int(hl.max()) + 1 > self.poses.shape[1]:  # grow
             self.poses = torch.cat((self.poses, torch.zeros_like(self.poses)), dim=1)
-        self.poses[rows[push], hl[push]] = targets[push]
+        self.poses[rows[push], hl[push]] = targets[push].to(self.poses.dtype)
         self.length[rows] = torch.where(push, hl + 1, hl)
 
     def state_dict(self) -> dict[str, torch.Tensor]:

@@ -62,7 +62,11 @@ from torch_explore.sensing.bounds import check_poses_in_map
 from torch_explore.strategies import DecisionProblem, StrategyValues
 from torch_explore.world.grid import OccupancyGrid
 
-__all__ = ["Decision", "Planner"]
+__all__ = ["SEED_RANGE", "Decision", "Planner"]
+
+#: The seeds a planner takes: those of a signed 64-bit integer (its ``state_dict`` holds them
+#: as an int64 tensor).
+SEED_RANGE = (-(2**63), 2**63)
 
 
 @dataclass(frozen=True, eq=False)
@@ -175,12 +179,18 @@ class Planner:
         self.config = config if config is not None else ExplorationConfig()
         self.batch_shape = torch.Size(batch_shape)
         n = math.prod(self.batch_shape)
-        if isinstance(seed, bool):
+        if isinstance(seed, bool) or not isinstance(seed, int | Sequence | torch.Tensor):
             raise InvalidValueError(f"seed must be an int or one int per robot, got {seed!r}")
+        if isinstance(seed, torch.Tensor):
+            seed = seed.tolist()
         seeds = [int(seed) + i for i in range(n)] if isinstance(seed, int) else list(seed)
-        if len(seeds) != n or not all(isinstance(s, int) for s in seeds):
+        if (
+            len(seeds) != n
+            or not all(isinstance(s, int) and not isinstance(s, bool) for s in seeds)
+            or not all(SEED_RANGE[0] <= s < SEED_RANGE[1] for s in seeds)
+        ):
             raise InvalidValueError(
-                f"seed must be an int or {n} ints (one per robot of batch shape "
+                f"seed must be an int or {n} ints in [-2^63, 2^63) (one per robot of batch shape "
                 f"{shape_str(self.batch_shape)}), got {seed!r}"
             )
         self.seeds = seeds
@@ -218,7 +228,7 @@ class Planner:
     def reset(self, robots: torch.Tensor | Sequence[int] | None = None) -> None:
         """Forget the histories and decision counts of ``robots`` (flattened indices; all by
         default): their next decision starts a new exploration."""
-        idx = slice(None) if robots is None else torch.as_tensor(robots, dtype=torch.long)
+        idx = slice(None) if robots is None else self._robot_indices(robots)
         self.action_history.clear(idx)
         self._steps[idx] = 0
 
@@ -228,18 +238,50 @@ class Planner:
         return {**self.action_history.state_dict(), "steps": self._steps.clone(),
                 "seeds": torch.tensor(self.seeds, dtype=torch.long)}  # fmt: skip
 
-    def load_state_dict(self, state: dict[str, torch.Tensor]) -> None:
+    def load_state_dict(
+        self, state: dict[str, torch.Tensor], grid: OccupancyGrid | None = None
+    ) -> None:
         """Restore a :meth:`state_dict` (of a planner with the same number of robots).
+
+        Everything is checked before anything is changed: the tensors' shapes and dtypes
+        (floating history, integer lengths, counts and seeds), a finite history, lengths in
+        ``[0, L]``, counts >= 0, seeds in ``[-2^63, 2^63)``, and, with ``grid``, every pose of
+        every history inside the grid.
+
+        Args:
+            state: what :meth:`state_dict` returned.
+            grid: a belief (or ground truth) of the map the robots explore, to check the
+                histories against (optional).
 
         Raises:
             InvalidShapeError: the state does not fit this planner.
+            InvalidDtypeError: a value is not a tensor of the expected dtype.
+            InvalidValueError: a missing key, a NaN or inf pose, or a length, count or seed
+                out of range.
+            OutOfMapError: with ``grid``, a history pose outside it.
         """
         n = self.num_robots
+        if not isinstance(state, dict):
+            raise InvalidDtypeError(f"state must be a dict of tensors, got {type(state).__name__}")
         try:
             hist, length = state["history"], state["length"]
             steps, seeds = state["steps"], state["seeds"]
         except KeyError as err:
             raise InvalidValueError(f"state is missing {err}") from None
+        for name, value, kind in (("history", hist, "float"), ("length", length, "int"),
+                                  ("steps", steps, "int"), ("seeds", seeds, "int")):  # fmt: skip
+            if not isinstance(value, torch.Tensor):
+                raise InvalidDtypeError(
+                    f"state[{name!r}] must be a torch.Tensor, got {type(value).__name__}"
+                )
+            ok = value.is_floating_point() if kind == "float" else (
+                not value.is_floating_point() and not value.is_complex()
+                and value.dtype != torch.bool)  # fmt: skip
+            if not ok:
+                want = "a floating" if kind == "float" else "an integer"
+                raise InvalidDtypeError(
+                    f"state[{name!r}] must have {want} dtype, got {value.dtype}"
+                )
         if (
             hist.ndim != 3
             or hist.shape[0] != n
@@ -253,9 +295,41 @@ class Planner:
                 f"of n = {n} robots, "
                 f"got history {shape_str(hist.shape)}, length {shape_str(length.shape)}"
             )
+        check_finite("state['history']", hist)
+        if bool((steps < 0).any()):
+            raise InvalidValueError(f"state['steps'] must be >= 0, got {steps.tolist()}")
+        if bool(((seeds < SEED_RANGE[0]) | (seeds > SEED_RANGE[1] - 1)).any()):
+            raise InvalidValueError("state['seeds'] must lie in [-2^63, 2^63)")
+        if bool((length > hist.shape[1]).any()) or bool((length < 0).any()):
+            raise InvalidValueError("state length must lie in [0, L]")
+        if grid is not None:
+            used = torch.arange(hist.shape[1]).unsqueeze(0) < length.unsqueeze(1)  # n x L
+            check_poses_in_map("state['history']", hist[used][:, :2].to(torch.float64),
+                               grid.shape, grid.resolution, grid.origin)  # fmt: skip
         self.action_history.load_state_dict({"history": hist, "length": length})
         self._steps = steps.clone().long()
         self.seeds = [int(s) for s in seeds.tolist()]
+
+    def _robot_indices(self, robots: object) -> torch.Tensor:
+        """`k` int64 distinct flattened robot indices, checked."""
+        try:
+            idx = torch.as_tensor(robots)
+        except (TypeError, ValueError, RuntimeError):
+            idx = None
+        if idx is not None and idx.numel() == 0:
+            return torch.zeros(0, dtype=torch.long)
+        if idx is None or idx.is_floating_point() or idx.dtype == torch.bool or idx.ndim > 1:
+            raise InvalidValueError(
+                f"robots must be a sequence of robot indices (ints), got {robots!r}"
+            )
+        idx = idx.reshape(-1).long()
+        if idx.numel() and (int(idx.min()) < 0 or int(idx.max()) >= self.num_robots):
+            raise InvalidValueError(
+                f"robots must be indices in [0, {self.num_robots}), got {idx.tolist()}"
+            )
+        if idx.unique().numel() != idx.numel():
+            raise InvalidValueError(f"robots must be distinct, got {idx.tolist()}")
+        return idx
 
     # ------------------------------------------------------------------ deciding
     def decide(
@@ -288,11 +362,9 @@ class Planner:
             batch = self.batch_shape
             idx = torch.arange(self.num_robots)
         else:
-            idx = torch.as_tensor(robots, dtype=torch.long).reshape(-1)
-            if idx.numel() and (int(idx.min()) < 0 or int(idx.max()) >= self.num_robots):
-                raise InvalidValueError(
-                    f"robots must be indices in [0, {self.num_robots}), got {idx.tolist()}"
-                )
+            idx = self._robot_indices(robots)
+            if idx.numel() == 0:
+                raise InvalidValueError("robots must name at least one robot, got none")
             batch = torch.Size((idx.numel(),))
         check_batch_shape("belief", belief.logodds, batch, 2, "*B x H x W")
         check_poses("pose", pose, lead="*B")
@@ -342,9 +414,8 @@ class Planner:
         elif headings == 1:
             p = p[:, :2]
         history = self.action_history
-        history.begin(act, p)  # a new exploration: the pose starts the history
+        # nothing is changed until every stage has run: a failure leaves the planner as it was
         steps = self._steps[act] + 1
-        self._steps[act] = steps
         # --- MI of the Sobol samples (Algorithm 2)
         t0 = time.perf_counter()
         space = action_space_unchecked(g, p[:, :2], sensor, config.action_radius, FREE_THRESHOLD)
@@ -395,12 +466,16 @@ class Planner:
         if self.exact:
             t_mi, t_strategy = t_mi + t_strategy, 0.0
         # --- backtracking on the history
-        prev, has_prev = history.previous(act)
+        prev, has_prev = history.previous(act, p)  # a new exploration's history has no previous
         can_back = has_prev & self._backtracks
         back = ~ok & can_back
         stuck = ~ok & ~can_back
         new = torch.where(ok.unsqueeze(1), target, torch.where(back.unsqueeze(1), prev, p))
+        decision = Decision(new, best, ok, back, stuck, space, sample, mi_s, values, t_mi,
+                            t_strategy, time.perf_counter() - t_start,
+                            config.info_threshold, frontier)  # fmt: skip
+        # --- commit: the decision count, a new exploration's start, the history's step
+        self._steps[act] = steps
+        history.begin(act, p)
         history.update(act, new, ok, back)
-        return Decision(new, best, ok, back, stuck, space, sample, mi_s, values, t_mi,
-                        t_strategy, time.perf_counter() - t_start,
-                        config.info_threshold, frontier)  # fmt: skip
+        return decision
