@@ -22,6 +22,7 @@ __all__ = [
     "check_finite",
     "check_positive",
     "check_positive_int",
+    "check_real",
     "check_origin",
     "check_batch_shape",
     "check_poses",
@@ -105,6 +106,35 @@ def check_positive_int(
         want = "a positive int" if minimum == 1 else f"an int >= {minimum}"
         raise error(f"{name} must be {want}, got {value!r}")
     return value
+
+
+def check_real(
+    name: str,
+    value: object,
+    error: type[Exception] = InvalidValueError,
+    minimum: float | None = None,
+    maximum: float | None = None,
+    *,
+    open_minimum: bool = False,
+    unit: str = "",
+) -> float:
+    """Return ``float(value)`` for a finite real number (not a bool or a string) within
+    ``[minimum, maximum]`` (``(minimum, maximum]`` with ``open_minimum``); raise ``error``
+    naming ``name``, the range and the value otherwise."""
+    lo = "-inf" if minimum is None else f"{minimum:g}"
+    hi = "inf" if maximum is None else f"{maximum:g}"
+    want = f"a finite number in {'(' if open_minimum or minimum is None else '['}{lo}, {hi}"
+    want += ")" if maximum is None else "]"
+    want += f" {unit}" if unit else ""
+    if isinstance(value, bool) or not isinstance(value, int | float):
+        raise error(f"{name} must be {want}, got {value!r}")
+    v = float(value)
+    bad = not math.isfinite(v) or (maximum is not None and v > maximum)
+    if minimum is not None:
+        bad = bad or v < minimum or (open_minimum and v == minimum)
+    if bad:
+        raise error(f"{name} must be {want}, got {value!r}")
+    return v
 
 
 def check_origin(name: str, value: object) -> tuple[float, float]:

@@ -23,7 +23,9 @@ from __future__ import annotations
 import argparse
 import json
 import math
+import os
 import sys
+import tempfile
 import time
 from collections.abc import Sequence
 from pathlib import Path
@@ -44,7 +46,7 @@ __all__ = ["main", "build_parser"]
 def _cmd_demo(args: argparse.Namespace) -> int:
     from torch_explore.plotting import plot_belief, plot_map, plot_scan, plt
 
-    out = _out_folder(args.out)
+    out = _out_folder(args.out, ("demo.png", "summary.json"))
     sensor = RangeSensor()
     names = args.maps or sorted(BUILTIN_MAPS)
     fig, axes = plt.subplots(len(names), 2, figsize=(11, 4.2 * len(names)), squeeze=False)
@@ -82,17 +84,34 @@ def _cmd_demo(args: argparse.Namespace) -> int:
     return 0
 
 
-def _out_folder(path: str) -> Path:
-    """The output folder ``--out``, created; a clear error when it cannot be one."""
+def _out_folder(path: str, files: tuple[str, ...] = ()) -> Path:
+    """The output folder ``--out``, created and checked writable (before any computation); a
+    clear error when it cannot be one, or when one of ``files`` it will write is a folder."""
     out = Path(path)
     if out.exists() and not out.is_dir():
         raise InvalidValueError(f"--out must be a folder, but {out} is an existing file")
     try:
         out.mkdir(parents=True, exist_ok=True)
+        with tempfile.TemporaryFile(dir=out):
+            pass
     except OSError as err:
         raise InvalidValueError(
-            f"--out {out}: cannot create the folder ({err.strerror or err})"
+            f"--out {out}: cannot write in the folder ({err.strerror or err})"
         ) from None
+    for name in files:
+        if (out / name).is_dir():
+            raise InvalidValueError(f"--out {out}: {name} would be written there, but is a folder")
+    return out
+
+
+def _out_file(path: str) -> Path:
+    """The output file ``--out``, checked writable before any computation."""
+    out = Path(path)
+    if out.is_dir():
+        raise InvalidValueError(f"--out must be a file, but {out} is a folder")
+    _out_folder(str(out.parent) if str(out.parent) else ".")
+    if out.exists() and not os.access(out, os.W_OK):
+        raise InvalidValueError(f"--out {out}: the file cannot be written (permission denied)")
     return out
 
 
@@ -109,6 +128,7 @@ def _cmd_fit(args: argparse.Namespace) -> int:
     from torch_explore.models.hyperparameters import save_hyperparameters
     from torch_explore.training import collect_training_data, fit_hyperparameters
 
+    _out_file(args.out)
     if args.states < 8:
         raise InvalidValueError(f"--states must be at least 8, got {args.states}")
     disable = args.quiet
@@ -165,7 +185,7 @@ def _cmd_run(args: argparse.Namespace) -> int:
         start = torch.tensor(world.start, dtype=torch.float32)
     else:
         start = world.random_free_position(seed=args.seed)
-    out = _out_folder(args.out)
+    out = _out_folder(args.out, ("summary.json", "steps.csv", "trajectory.png"))
     with tqdm(total=config.max_steps, desc=f"{world.name} {args.strategy}", unit="step",
               disable=args.quiet, file=sys.stderr) as bar:  # fmt: skip
         result = run_trial(world, start, config, seed=args.seed, on_step=bar.update)
@@ -230,7 +250,7 @@ def _cmd_experiment(args: argparse.Namespace) -> int:
     )
 
     config = load_experiment_config(args.config)
-    _out_folder(args.out)
+    _out_folder(args.out, ("results.csv", "steps.csv", "table1.md"))
     cases = args.cases or [c.key for c in config.cases()]
     trials = config.trials if args.trials is None else args.trials
     if trials < 1:

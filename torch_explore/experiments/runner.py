@@ -50,6 +50,7 @@ trial is lost or repeated, whatever byte a crash stopped at.
 
 from __future__ import annotations
 
+import difflib
 import itertools
 import math
 import time
@@ -60,7 +61,7 @@ from pathlib import Path
 import torch
 import yaml
 
-from torch_explore._checks import check_positive_int
+from torch_explore._checks import check_positive_int, check_real
 from torch_explore.exceptions import ConfigurationError
 from torch_explore.experiments.results import ResultsFiles, read_results
 from torch_explore.models.hyperparameters import load_hyperparameters
@@ -158,6 +159,7 @@ class ExperimentConfig:
 
     def __post_init__(self) -> None:
         where = f"{self.source}: " if self.source else ""
+        self._check_types(where)
         for name, spec in self.map_files.items():
             if name in BUILTIN_MAPS:
                 raise ConfigurationError(f"{where}map_files may not redefine built-in {name!r}")
@@ -178,17 +180,49 @@ class ExperimentConfig:
                     f"{where}strategies must be among {available_strategies()} (optionally with "
                     f"the suffix {FRONTIER_SUFFIX!r}), got {s!r}"
                 )
-        for name in ("trials", "max_steps", "batch_size"):
-            v = getattr(self, name)
-            check_positive_int(f"{where}{name}", v, ConfigurationError)
-        for n in self.samples:
-            check_positive_int(f"{where}samples", n, ConfigurationError)
-        if not (isinstance(self.oracle_trials, int) and self.oracle_trials >= 0):
-            raise ConfigurationError(f"{where}oracle_trials must be an int >= 0")
         try:
-            ExplorationConfig(sensor=self.sensor(), headings=self.headings)
+            ExplorationConfig(sensor=self.sensor(), headings=self.headings,
+                              info_threshold=self.info_threshold,
+                              entropy_fraction=self.entropy_fraction)  # fmt: skip
         except ConfigurationError as err:
             raise ConfigurationError(f"{where}{err}") from None
+
+    def _check_types(self, where: str) -> None:
+        """Every field's type and range (the YAML file's keys), as ConfigurationError."""
+        err = ConfigurationError
+        for name in ("maps", "strategies", "samples"):
+            v = getattr(self, name)
+            if not isinstance(v, tuple) or not v:
+                raise err(f"{where}{name} must be a non-empty list, got {v!r}")
+            dup = sorted({x for x in v if v.count(x) > 1}, key=str)
+            if dup:
+                raise err(f"{where}{name} lists {', '.join(map(str, dup))} more than once")
+        for name in ("maps", "strategies"):
+            for v in getattr(self, name):
+                if not isinstance(v, str):
+                    raise err(f"{where}{name} must be names (strings), got {v!r}")
+        for n in self.samples:
+            check_positive_int(f"{where}samples", n, err)
+        for name in ("trials", "max_steps", "batch_size", "num_beams"):
+            check_positive_int(f"{where}{name}", getattr(self, name), err)
+        for name in ("map_seed", "seed", "oracle_trials"):
+            check_positive_int(f"{where}{name}", getattr(self, name), err, minimum=0)
+        check_real(f"{where}fov_degrees", self.fov_degrees, err, 0.0, 360.0, open_minimum=True,
+                   unit="degrees")  # fmt: skip
+        if not isinstance(self.marker_start, bool):
+            raise err(f"{where}marker_start must be true or false, got {self.marker_start!r}")
+        if self.hyperparameters is not None and not isinstance(self.hyperparameters, str):
+            raise err(
+                f"{where}hyperparameters must be the path of a hyperparameter file, got "
+                f"{self.hyperparameters!r}"
+            )
+        if not isinstance(self.map_files, dict):
+            raise err(f"{where}map_files must be a mapping of names to map files")
+        for name, spec in self.map_files.items():
+            for key in ("image", "ros"):
+                if isinstance(spec, dict) and key in spec and not isinstance(spec[key], str):
+                    raise err(f"{where}map_files[{name!r}][{key!r}] must be a path, got "
+                              f"{spec[key]!r}")  # fmt: skip
 
     @property
     def pose_dims(self) -> int:
@@ -255,24 +289,32 @@ def load_experiment_config(path: str | Path) -> ExperimentConfig:
     """
     p = Path(path)
     try:
-        doc = yaml.safe_load(p.read_text())
+        doc = yaml.safe_load(p.read_text(encoding="utf-8"))
     except OSError as err:
         raise ConfigurationError(
             f"{p}: cannot read the experiment file ({err.strerror or err})"
         ) from None
+    except UnicodeDecodeError as err:
+        raise ConfigurationError(f"{p}: not UTF-8 text (byte {err.start})") from None
     except yaml.YAMLError as err:
         raise ConfigurationError(f"{p}: malformed YAML ({' '.join(str(err).split())})") from None
     if not isinstance(doc, dict):
         raise ConfigurationError(f"{p}: expected a mapping of experiment keys")
     known = {f.name for f in fields(ExperimentConfig)} - {"source"}
-    unknown = sorted(set(doc) - known)
+    unknown = sorted(set(map(str, doc)) - known)
     if unknown:
-        raise ConfigurationError(f"{p}: unknown key(s) {', '.join(unknown)}")
+        hints = []
+        for key in unknown:
+            near = difflib.get_close_matches(key, sorted(known), n=1)
+            hints.append(f"{key} (did you mean {near[0]}?)" if near else key)
+        raise ConfigurationError(
+            f"{p}: unknown key(s) {', '.join(hints)}; the keys are {', '.join(sorted(known))}"
+        )
     for key in ("maps", "strategies", "samples"):
         if key in doc:
             v = doc[key]
             doc[key] = tuple(v) if isinstance(v, list) else (v,)
-    if doc.get("hyperparameters"):
+    if isinstance(doc.get("hyperparameters"), str) and doc["hyperparameters"]:
         hp = Path(doc["hyperparameters"])
         doc["hyperparameters"] = str(hp if hp.is_absolute() else p.parent / hp)
     files = doc.get("map_files") or {}
@@ -403,6 +445,9 @@ def run_experiment(
     all_cases = {c.key: c for c in config.cases()}
     if cases:
         unknown = [c for c in cases if c not in all_cases]
+        repeated = sorted({c for c in cases if list(cases).count(c) > 1})
+        if repeated:
+            raise ConfigurationError(f"cases lists {', '.join(repeated)} more than once")
         if unknown:
             raise ConfigurationError(
                 f"unknown case(s) {', '.join(unknown)}; cases are {', '.join(all_cases)}"

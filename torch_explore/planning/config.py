@@ -7,10 +7,9 @@ and ``k`` only, so a trial follows the same trajectory alone or in any batch.
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass, field
 
-from torch_explore._checks import check_positive_int
+from torch_explore._checks import check_positive_int, check_real
 from torch_explore.exceptions import ConfigurationError
 from torch_explore.information import MODELS
 from torch_explore.models.hyperparameters import Hyperparameters, default_hyperparameters
@@ -85,22 +84,25 @@ class ExplorationConfig:
                 f"fallback must be one of {', '.join(FALLBACKS)}, got {self.fallback!r}"
             )
         check_positive_int("samples", self.samples, ConfigurationError)
-        if not (math.isfinite(self.info_threshold) and self.info_threshold >= 0):
-            raise ConfigurationError(
-                f"info_threshold must be >= 0 bits, got {self.info_threshold!r}"
-            )
-        if not (0 < self.entropy_fraction <= 1.0):
-            raise ConfigurationError(
-                f"entropy_fraction must lie in (0, 1], got {self.entropy_fraction!r}"
-            )
+        check_real("info_threshold", self.info_threshold, ConfigurationError, 0.0, unit="bits")
+        check_real("entropy_fraction", self.entropy_fraction, ConfigurationError, 0.0, 1.0,
+                   open_minimum=True)  # fmt: skip
         check_positive_int("max_steps", self.max_steps, ConfigurationError)
-        if not (math.isfinite(self.action_radius) and self.action_radius > 0):
-            raise ConfigurationError(
-                f"action_radius must be > 0 metres, got {self.action_radius!r}"
-            )
+        check_real("action_radius", self.action_radius, ConfigurationError, 0.0,
+                   open_minimum=True, unit="metres")  # fmt: skip
         if self.model not in MODELS:
             raise ConfigurationError(
                 f"model must be one of {', '.join(MODELS)}, got {self.model!r}"
+            )
+        if not isinstance(self.sensor, RangeSensor):
+            raise ConfigurationError(
+                f"sensor must be a RangeSensor, got {type(self.sensor).__name__} ({self.sensor!r})"
+            )
+        if self.hyperparameters is not None and not isinstance(self.hyperparameters,
+                                                               Hyperparameters):  # fmt: skip
+            raise ConfigurationError(
+                "hyperparameters must be Hyperparameters (see load_hyperparameters) or None, "
+                f"got {type(self.hyperparameters).__name__} ({self.hyperparameters!r})"
             )
         if self.headings is not None:
             check_positive_int("headings", self.headings, ConfigurationError)
