@@ -23,6 +23,7 @@ __all__ = [
     "check_positive",
     "check_positive_int",
     "check_real",
+    "check_seed",
     "check_origin",
     "check_batch_shape",
     "check_poses",
@@ -135,6 +136,17 @@ def check_real(
     if bad:
         raise error(f"{name} must be {want}, got {value!r}")
     return v
+
+
+#: Seeds the library takes: those a ``torch.Generator`` takes (``manual_seed``), ``[0, 2^63)``.
+SEED_LIMIT = 2**63
+
+
+def check_seed(name: str, value: object, error: type[Exception] = InvalidValueError) -> int:
+    """Return ``value``, an int seed in ``[0, 2^63)``; raise ``error`` naming ``name``."""
+    if isinstance(value, bool) or not isinstance(value, int) or not 0 <= value < SEED_LIMIT:
+        raise error(f"{name} must be an int seed in [0, 2^63), got {value!r}")
+    return value
 
 
 def check_origin(name: str, value: object) -> tuple[float, float]:

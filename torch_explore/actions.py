@@ -25,7 +25,13 @@ from typing import Literal
 import torch
 
 from torch_explore._caching import tensor_cache
-from torch_explore._checks import check_batch_shape, check_finite, check_poses, check_positive_int
+from torch_explore._checks import (
+    check_batch_shape,
+    check_finite,
+    check_poses,
+    check_positive_int,
+    check_seed,
+)
 from torch_explore._geometry import all_last, cells_and_centred
 from torch_explore.exceptions import InvalidDtypeError, InvalidValueError
 from torch_explore.information import MODELS, predict_information_unchecked
@@ -36,9 +42,12 @@ from torch_explore.world.grid import OccupancyGrid, cell_to_world
 from torch_explore.world.windows import cell_windows
 
 __all__ = [
+    "ACTION_SPACE_ELEMENTS",
     "ActionSample",
     "ActionSpace",
     "action_space",
+    "action_space_unchecked",
+    "check_action_space_size",
     "dense_information",
     "heading_values",
     "sample_actions",
@@ -241,8 +250,11 @@ def action_space_unchecked(
     lo = grid.logodds.reshape(bf, h, w)
     rob = robot.reshape(bf, 2)
     reach = min(radius, sensor.max_range)
-    m = math.ceil(reach / res) + 1
+    # no cell farther than the grid's size from the robot lies in the grid: the candidate box
+    # is clipped to it, so a large radius on a small grid costs the grid, not the radius
+    m = min(math.ceil(reach / res) + 1, max(h, w))
     rc, centred = cells_and_centred(rob, res, origin)  # Bf x 2
+    check_action_space_size(m, 1 if centred else bf, radius, res)
     if centred:
         # one stencil for every robot (segments from a centre to the centres), read in a
         # (2m + 1)^2 window of the belief around each robot, which holds every cell it names
@@ -297,6 +309,29 @@ def action_space_unchecked(
         robot=robot,
         radius=radius,
     )
+
+
+#: The most segment crossings (candidate cells x crossings per segment, over the robots that
+#: are traversed one by one) one action space may hold: 2^24, about 1 GB of temporaries at
+#: the traversal's ~60 bytes per crossing. A reach of ``m`` cells (the action radius, capped by
+#: the sensor's range and the grid's size) needs ~``16 m^3``: the paper's 0.5 m at 0.05 m cells
+#: ~2 * 10^4, and reaches up to ~100 cells fit (5 m at 0.05 m cells, 1 m at 1 cm).
+ACTION_SPACE_ELEMENTS = 1 << 24
+
+
+def check_action_space_size(m: int, robots: int, radius: float, resolution: float) -> None:
+    """Raise :class:`InvalidValueError` when an action space of half-width ``m`` cells for
+    ``robots`` traversals would exceed :data:`ACTION_SPACE_ELEMENTS`, naming the size."""
+    cells = (2 * m + 1) ** 2
+    need = robots * cells * 2 * (2 * m + 2)
+    if need > ACTION_SPACE_ELEMENTS:
+        raise InvalidValueError(
+            f"an action space of radius {radius:g} m at {resolution:g} m cells ({m} cells, "
+            f"{cells} candidate cells x {robots} robot(s)) needs {need / 1e6:.0f} million "
+            f"segment crossings (~{need * 60 / 2**30:.1f} GiB), more than the budget of "
+            f"{ACTION_SPACE_ELEMENTS / 1e6:.0f} million (ACTION_SPACE_ELEMENTS); use a smaller "
+            "radius, coarser cells or robots at cell centres"
+        )
 
 
 @dataclass(frozen=True, eq=False)
@@ -427,7 +462,9 @@ def sample_actions(space: ActionSpace, n: int, seed: int | Sequence[int]) -> Act
     check_positive_int("n", n)
     batch = space.mask.shape[:-1]
     bf = math.prod(batch)
-    seeds = [int(seed)] * bf if isinstance(seed, int) else [int(s) for s in seed]
+    seeds = [seed] * bf if isinstance(seed, int) else list(seed)
+    for s in seeds:
+        check_seed("seed", s)
     if len(seeds) != bf:
         raise InvalidValueError(
             f"seed must be an int or one seed per batch item ({bf}), got {len(seeds)} seeds"

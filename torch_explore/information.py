@@ -23,7 +23,9 @@ reduction of its outcome under the same inverse sensor model and clamping,
 mutual information this expected change of the log-odds update can be negative where the
 belief is confident: a confident free cell the beam might hit would become less certain (on a
 fully known, clamped map every outcome does that or nothing, so the value is <= 0 there). The
-deterministic model is >= 0 at the default threshold of 0.5 and exactly 0 on such a map.
+deterministic model is >= 0 at the default threshold of 0.5 for beliefs within the sensor's
+clamp (every belief the library builds; a cell more certain than the clamp loses bits when
+observed), and exactly 0 on such a map.
 
 Poses that all sit at cell centres (to 1e-3 of a cell), such as the action space's, share one
 precomputed traversal stencil and are evaluated at the exact centres, as :func:`cast_rays` and

@@ -135,7 +135,12 @@ def action_space(config: ExplorationConfig) -> spaces.Box:
 
 def check_offsets(actions: Any, n: int | None) -> torch.Tensor:
     """Actions as `n x 2` float64 offsets (``n=None``: one action of shape `2`)."""
-    a = np.asarray(actions, dtype=np.float64)
+    try:
+        a = np.asarray(actions, dtype=np.float64)
+    except (TypeError, ValueError):
+        raise InvalidValueError(
+            f"action must be numbers (x, y offsets in metres), got {actions!r}"
+        ) from None
     want = (2,) if n is None else (n, 2)
     if a.shape != want:
         raise InvalidShapeError(f"action must have shape {want}, got {a.shape}")

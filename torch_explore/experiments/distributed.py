@@ -51,7 +51,13 @@ def connect(scheduler: str | None = None, workers: int | None = None):
     if (scheduler is None) == (workers is None):
         raise ConfigurationError("give either a scheduler address or a number of workers")
     if scheduler is not None:
-        return Client(scheduler), None
+        try:
+            return Client(scheduler, timeout=30), None
+        except (ValueError, OSError, TimeoutError) as err:
+            raise ConfigurationError(
+                f"--scheduler {scheduler!r}: cannot connect (want an address like "
+                f"tcp://host:8786): {err}"
+            ) from None
     if workers < 1:
         raise ConfigurationError(f"--workers must be at least 1, got {workers}")
     cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,

@@ -140,13 +140,19 @@ def load_hyperparameters(path: str | Path) -> Hyperparameters:
     """
     p = Path(path)
     try:
-        text = p.read_text()
+        text = p.read_text(encoding="utf-8")
+    except UnicodeDecodeError as err:
+        raise HyperparameterFileError(f"{p}: not UTF-8 text (byte {err.start})") from None
     except OSError as err:
         raise HyperparameterFileError(
             f"{p}: cannot read the hyperparameter file ({err.strerror or err})"
         ) from None
     try:
         doc = json.loads(text)
+    except RecursionError:
+        raise HyperparameterFileError(
+            f"{p}: JSON nested too deeply to be a hyperparameter file"
+        ) from None
     except json.JSONDecodeError as err:
         raise HyperparameterFileError(
             f"{p}: not valid JSON (truncated or corrupted?): {err}"

@@ -201,6 +201,9 @@ class SVRSurrogate:
         mask = check_training_data(X, y, mask, validate)
         check_heading_inputs(X, self.hyperparameters.heading_lengthscale, "the SVR")
         K = self._kernel(X, X)
+        if y.shape[-1] == 0:  # no sample: the prediction is 0 bits everywhere (as the GP's prior)
+            self._fitted = (X, y.new_zeros(y.shape), y.new_zeros(y.shape[:-1]))
+            return self
         if self.backend == "torch":
             beta, b = solve_svr_dual(K, y, self.C, self.epsilon, mask)
         else:

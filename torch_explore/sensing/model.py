@@ -16,7 +16,7 @@ from dataclasses import dataclass
 import torch
 
 from torch_explore._caching import tensor_cache
-from torch_explore._checks import check_positive_int
+from torch_explore._checks import check_positive_int, check_real
 from torch_explore.exceptions import ConfigurationError
 
 __all__ = [
@@ -73,10 +73,10 @@ class RangeSensor:
 
     def __post_init__(self) -> None:
         check_positive_int("num_beams", self.num_beams, ConfigurationError)
-        if not (math.isfinite(self.max_range) and self.max_range > 0):
-            raise ConfigurationError(
-                f"max_range must be a positive finite number of metres, got {self.max_range!r}"
-            )
+        check_real("max_range", self.max_range, ConfigurationError, 0.0, open_minimum=True,
+                   unit="metres")  # fmt: skip
+        for name in ("prob_hit", "prob_miss", "clamp_min", "clamp_max", "occupied_threshold"):
+            check_real(name, getattr(self, name), ConfigurationError, 0.0, 1.0)
         for name, lo, hi in (
             ("prob_hit", 0.5, 1.0),
             ("prob_miss", 0.0, 0.5),

@@ -43,8 +43,9 @@ from collections.abc import Callable, Iterable, Sequence
 
 import torch
 
+from torch_explore._checks import check_seed
 from torch_explore.actions import dense_information
-from torch_explore.exceptions import InvalidShapeError, InvalidValueError
+from torch_explore.exceptions import InvalidDtypeError, InvalidShapeError, InvalidValueError
 from torch_explore.information import predict_information_unchecked
 from torch_explore.planning.config import ExplorationConfig
 from torch_explore.planning.planner import Decision, Planner
@@ -118,8 +119,13 @@ def run_trials(
 def _check_batch(
     worlds: Sequence[GridMap], starts: torch.Tensor, seeds: Sequence[int], dims: int
 ) -> None:
-    """Raise :class:`InvalidShapeError` unless there is one start and one seed per world."""
+    """Raise unless there is one floating start and one int seed per world."""
     b = len(worlds)
+    if not isinstance(starts, torch.Tensor) or not starts.is_floating_point():
+        raise InvalidDtypeError(
+            f"starts must be a floating-point tensor of positions in metres, got "
+            f"{getattr(starts, 'dtype', type(starts).__name__)}"
+        )
     if (
         starts.ndim != 2
         or starts.shape[0] != b
@@ -130,6 +136,8 @@ def _check_batch(
             f"starts must be B x 2 (or B x 3 poses over headings) and seeds B long with B = "
             f"{b} worlds, got starts {tuple(starts.shape)} and {len(seeds)} seeds"
         )
+    for s in seeds:
+        check_seed("seeds", s)
 
 
 class _Roster:

@@ -330,7 +330,12 @@ class OccupancyGrid:
             )
         p = values.to(torch.float64) / 100.0
         if clamp is not None:
-            lo, hi = (float(v) for v in clamp)
+            try:
+                lo, hi = (float(v) for v in clamp)
+            except (TypeError, ValueError):
+                raise InvalidValueError(
+                    f"clamp must be a pair (p_min, p_max) of probabilities or None, got {clamp!r}"
+                ) from None
             if not 0.0 < lo < 0.5 < hi < 1.0:
                 raise InvalidValueError(
                     f"clamp must satisfy 0 < p_min < 0.5 < p_max < 1, got {clamp}"

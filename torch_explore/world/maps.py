@@ -26,7 +26,13 @@ import yaml
 from PIL import Image, UnidentifiedImageError
 from scipy import ndimage
 
-from torch_explore._checks import check_origin, check_positive, check_tensor
+from torch_explore._checks import (
+    check_origin,
+    check_positive,
+    check_positive_int,
+    check_seed,
+    check_tensor,
+)
 from torch_explore.exceptions import InvalidValueError, MapFileError, OutOfMapError
 from torch_explore.world.grid import OccupancyGrid, cell_to_world, world_to_cell
 
@@ -156,7 +162,10 @@ class GridMap:
         Returns:
             `n x 2` tensor of ``(x, y)`` in metres.
         """
-        gen = seed if isinstance(seed, torch.Generator) else torch.Generator().manual_seed(seed)
+        check_positive_int("n", n, minimum=0)
+        if not isinstance(seed, torch.Generator):
+            seed = torch.Generator().manual_seed(check_seed("seed", seed))
+        gen = seed
         cells = torch.nonzero(self.free.cpu())
         if cells.shape[0] == 0:
             raise InvalidValueError(f"map {self.name!r} has no free cell to start from")
@@ -242,7 +251,7 @@ def maze(
         The :class:`GridMap`, named ``"maze"``.
     """
     res = check_positive("resolution", resolution)
-    rng = np.random.default_rng(seed)
+    rng = np.random.default_rng(check_seed("seed", seed))
     w_cells = round(width / res)
     h_cells = round(height / res)
     t = max(1, round(wall_thickness / res))
@@ -341,7 +350,7 @@ def unstructured(
         The :class:`GridMap`, named ``"unstructured"``.
     """
     res = check_positive("resolution", resolution)
-    rng = np.random.default_rng(seed)
+    rng = np.random.default_rng(check_seed("seed", seed))
     w_cells = round(width / res)
     h_cells = round(height / res)
     t = max(1, round(wall_thickness / res))
@@ -525,6 +534,15 @@ def load_image_map(
     occ = occupied | (undecided if unknown_as_occupied else np.zeros_like(occupied))
     start = None
     if start_color is not None:
+        if (
+            not isinstance(start_color, tuple | list)
+            or len(start_color) != 3
+            or not all(isinstance(c, int) and not isinstance(c, bool) and 0 <= c <= 255
+                       for c in start_color)
+        ):  # fmt: skip
+            raise InvalidValueError(
+                f"start_color must be an (r, g, b) triple of ints in [0, 255], got {start_color!r}"
+            )
         with Image.open(p) as img:
             rgb = np.asarray(img.convert("RGB"), dtype=np.int64)
         marker = np.all(rgb == np.asarray(start_color, dtype=np.int64), axis=-1)
