@@ -103,6 +103,8 @@ def test_load_state_dict_checks_everything_before_changing_anything():
     with pytest.raises(te.OutOfMapError, match="history"):
         planner.load_state_dict(off_map, grid=belief)
     planner.load_state_dict(off_map)  # without a map to check against, accepted as given
+    with pytest.raises(te.OutOfMapError, match="ActionHistory"):  # and refused at decide
+        planner.decide(belief, poses)
     planner.load_state_dict(good, grid=belief)
     assert same(snapshot(planner), good)
 

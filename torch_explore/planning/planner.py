@@ -371,6 +371,13 @@ class Planner:
         check_batch_shape("pose", pose, batch, 1, "*B x 2 (or 3)")
         check_finite("pose", pose)
         check_poses_in_map("pose", pose, belief.shape, belief.resolution, belief.origin)
+        poses = self.action_history.poses
+        if poses is not None and poses.shape[1]:  # a restored history must fit this map
+            hl = self.action_history.length[idx]
+            used = torch.arange(poses.shape[1]).unsqueeze(0) < hl.unsqueeze(1)
+            check_poses_in_map("the ActionHistory (a restored state of another map?)",
+                               poses[idx][used][:, :2], belief.shape, belief.resolution,
+                               belief.origin)  # fmt: skip
         h, w = belief.shape
         flat = OccupancyGrid.unchecked(belief.logodds.reshape(-1, h, w), belief.resolution,
                                      belief.origin)  # fmt: skip
