@@ -16,7 +16,7 @@ from pathlib import Path
 
 from common import Row
 
-from torch_explore.experiments.runner import load_experiment_config, read_results, run_experiment
+from torch_explore.experiments import load_experiment_config, read_results, run_experiment
 
 CONFIG = Path(__file__).resolve().parents[1] / "experiments" / "paper.yaml"
 FLOORPLANS = Path(__file__).resolve().parents[1] / "experiments" / "floorplans.yaml"

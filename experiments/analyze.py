@@ -15,7 +15,7 @@ import sys
 from collections import defaultdict
 from pathlib import Path
 
-from torch_explore.experiments.runner import read_results
+from torch_explore.experiments import read_results
 
 LABEL = {"gp": "GP", "svr": "SVR", "da": "DA", "dense": "dense"}
 

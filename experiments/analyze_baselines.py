@@ -26,7 +26,7 @@ from pathlib import Path
 
 import numpy as np
 
-from torch_explore.experiments.runner import load_experiment_config, read_results
+from torch_explore.experiments import load_experiment_config, read_results
 
 #: The fixed distance (m) and scan count at which strategies are compared, per family: about
 #: a third of what DA needs to reach the threshold there.

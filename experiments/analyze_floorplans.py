@@ -19,7 +19,7 @@ import sys
 from collections import defaultdict
 from pathlib import Path
 
-from torch_explore.experiments.runner import load_experiment_config, read_results
+from torch_explore.experiments import load_experiment_config, read_results
 
 LABEL = {"gp": "GP", "svr": "SVR", "da": "DA", "dense": "dense"}
 

@@ -17,7 +17,7 @@ import sys
 from collections import defaultdict
 from pathlib import Path
 
-from torch_explore.experiments.runner import read_results
+from torch_explore.experiments import read_results
 
 
 def paired(a: dict[int, float], b: dict[int, float]) -> tuple[float, float, int]:

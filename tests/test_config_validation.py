@@ -8,7 +8,7 @@ import pytest
 
 import torch_explore as te
 from torch_explore.cli import main
-from torch_explore.experiments import load_experiment_config, run_experiment
+from torch_explore.experiments.runner import load_experiment_config, run_experiment
 
 BASE = "maps: [maze]\nstrategies: [da]\nsamples: [10]\ntrials: 1\nmax_steps: 2\n"
 

@@ -19,7 +19,7 @@ import contextlib
 
 from dask.distributed import Client, LocalCluster
 
-from torch_explore.experiments.runner import ExperimentConfig, read_results, run_experiment
+from torch_explore.experiments import ExperimentConfig, read_results, run_experiment
 
 CONFIG = ExperimentConfig(
     maps=("maze",),

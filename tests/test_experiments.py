@@ -7,8 +7,7 @@ import pytest
 
 import torch_explore as te
 from torch_explore.cli import main
-from torch_explore.experiments.reports import write_reports
-from torch_explore.experiments.runner import (
+from torch_explore.experiments import (
     RESULT_COLUMNS,
     STEP_COLUMNS,
     ExperimentConfig,
@@ -16,6 +15,7 @@ from torch_explore.experiments.runner import (
     read_results,
     run_experiment,
 )
+from torch_explore.experiments.reports import write_reports
 
 SMALL = ExperimentConfig(trials=2, max_steps=25, batch_size=2, oracle_trials=1)
 CASES = ["maze/gp/10", "unstructured/da/20"]
@@ -226,7 +226,7 @@ def test_cli_and_experiments_write_the_same_step_rows(tmp_path):
     runner's columns (less the trial's key) and, for the same trial, the same values."""
     import torch
 
-    from torch_explore.experiments import TRIAL_KEY, trial_seed
+    from torch_explore.experiments.runner import TRIAL_KEY, trial_seed
 
     (tmp_path / "exp.yaml").write_text(
         "maps: [maze]\nstrategies: [gp]\nsamples: [10]\ntrials: 1\nmax_steps: 6\n"

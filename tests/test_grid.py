@@ -184,7 +184,7 @@ class TestIntegrateScan:
 
 
 def test_windowed_integration_equals_whole_map_integration():
-    from torch_explore.simulation import observe_true_scans
+    from torch_explore.simulation.scans import observe_true_scans
 
     s = te.RangeSensor()
     b, h, w, origin = 5, 40, 50, (0.2, -0.1)

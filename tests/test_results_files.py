@@ -11,13 +11,13 @@ import warnings
 import pytest
 
 from torch_explore.exceptions import ConfigurationError
-from torch_explore.experiments import (
+from torch_explore.experiments.results import RepairedResultsWarning, ResultsFiles
+from torch_explore.experiments.runner import (
     RESULT_COLUMNS,
     STEP_COLUMNS,
     ExperimentConfig,
     run_experiment,
 )
-from torch_explore.experiments.results import RepairedResultsWarning, ResultsFiles
 
 CONFIG = ExperimentConfig(maps=("maze",), strategies=("da",), samples=(10,), trials=3,
                           max_steps=3, oracle_trials=0, batch_size=3)  # fmt: skip

@@ -65,7 +65,7 @@ def test_true_scans_with_windows_inside_the_map(dtype):
 
 def test_scanner_small_and_large_batches_agree():
     from torch_explore.sensing.scanner import SCAN_CASTER_POSES
-    from torch_explore.simulation import TrialState
+    from torch_explore.simulation.state import TrialState
 
     world = te.maze(seed=3)
     sensor = te.RangeSensor()

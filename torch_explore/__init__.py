@@ -56,7 +56,9 @@ from torch_explore.sensing import (
     clearance_tables,
     traverse_beams,
 )
-from torch_explore.simulation import StepRecord, TrialResult, TrialState, run_trial, run_trials
+from torch_explore.simulation.lockstep import run_trial, run_trials
+from torch_explore.simulation.records import StepRecord, TrialResult
+from torch_explore.simulation.state import TrialState
 from torch_explore.strategies import (
     BKIStrategy,
     BKIUCBStrategy,

@@ -242,12 +242,12 @@ def _cmd_run(args: argparse.Namespace) -> int:
 def _cmd_experiment(args: argparse.Namespace) -> int:
     from tqdm import tqdm
 
-    from torch_explore.experiments.reports import write_decision_figure, write_reports
-    from torch_explore.experiments.runner import (
+    from torch_explore.experiments import (
         load_experiment_config,
         read_results,
         run_experiment,
     )
+    from torch_explore.experiments.reports import write_decision_figure, write_reports
 
     config = load_experiment_config(args.config)
     _out_folder(args.out, ("results.csv", "steps.csv", "table1.md"))

@@ -10,7 +10,7 @@
   ``distributed`` extra).
 """
 
-from torch_explore.experiments.results import RepairedResultsWarning, ResultsFiles
+from torch_explore.experiments.results import RepairedResultsWarning, ResultsFiles, read_results
 from torch_explore.experiments.runner import (
     FRONTIER_SUFFIX,
     NULL_MOVE_BITS,
@@ -20,7 +20,6 @@ from torch_explore.experiments.runner import (
     Case,
     ExperimentConfig,
     load_experiment_config,
-    read_results,
     run_batch_rows,
     run_experiment,
     step_columns,

@@ -14,7 +14,7 @@ from pathlib import Path
 
 import torch
 
-from torch_explore.experiments.runner import read_results
+from torch_explore.experiments.results import read_results
 
 __all__ = [
     "PAPER_TABLE1",
@@ -266,7 +266,7 @@ def write_decision_figure(
     from torch_explore.models import GPSurrogate
     from torch_explore.planning import ExplorationConfig, Planner
     from torch_explore.plotting import plot_decision, plt
-    from torch_explore.simulation import run_trial
+    from torch_explore.simulation.lockstep import run_trial
     from torch_explore.world import BUILTIN_MAPS, OccupancyGrid
 
     world = world if world is not None else BUILTIN_MAPS[map_name](seed=0)

@@ -63,7 +63,7 @@ import yaml
 
 from torch_explore._checks import check_positive_int, check_real
 from torch_explore.exceptions import ConfigurationError
-from torch_explore.experiments.results import ResultsFiles, read_results
+from torch_explore.experiments.results import ResultsFiles
 from torch_explore.models.hyperparameters import load_hyperparameters
 from torch_explore.planning.config import ExplorationConfig
 from torch_explore.sensing.model import RangeSensor
@@ -86,7 +86,6 @@ __all__ = [
     "Case",
     "ExperimentConfig",
     "load_experiment_config",
-    "read_results",
     "run_batch_rows",
     "run_experiment",
     "step_columns",

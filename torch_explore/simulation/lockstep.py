@@ -54,7 +54,7 @@ from torch_explore.simulation.state import TrialState
 from torch_explore.world.grid import OccupancyGrid
 from torch_explore.world.maps import GridMap
 
-__all__ = ["TrialResult", "run_trial", "run_trials"]
+__all__ = ["run_trial", "run_trials"]
 
 
 def run_trials(
