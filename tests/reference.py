@@ -77,15 +77,18 @@ def ref_cast(occ: np.ndarray, pose, sensor, res, origin) -> list[float]:
     return ranges
 
 
-def ref_scan_codes(shape, pose, ranges, sensor, res, origin) -> np.ndarray:
+def ref_scan_codes(shape, pose, ranges, sensor, res, origin, skip=()) -> np.ndarray:
     """Per-cell codes (0 none, 1 free, 2 occupied) of one scan, cell by cell.
 
     Cells entered before the range are free; the last cell entered at or before it (the one
-    containing the end point) is occupied unless the range is ``max_range``.
+    containing the end point) is occupied unless the range is ``max_range``. Beams in
+    ``skip`` observe nothing.
     """
     h, w = shape
     free, hit = set(), set()
     for j, (ca, sa) in enumerate(beam_dirs(sensor, pose)):
+        if j in skip:
+            continue
         r = float(ranges[j])
         last = None
         for cell, t in ref_traverse(pose[0], pose[1], ca, sa, sensor.max_range, res, origin):

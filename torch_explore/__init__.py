@@ -50,6 +50,7 @@ from torch_explore.models import (
 from torch_explore.planning import ActionHistory, Decision, ExplorationConfig, Planner
 from torch_explore.sensing import (
     BeamTraversal,
+    LaserScan,
     RangeSensor,
     RayCaster,
     cast_rays,
@@ -120,6 +121,7 @@ __all__ = [
     "world_to_cell",
     # sensor
     "RangeSensor",
+    "LaserScan",
     "BeamTraversal",
     "cast_rays",
     "RayCaster",

@@ -7,6 +7,7 @@ above them. Modules:
   inverse sensor model), turning it to a heading, grouping poses by heading;
 * :mod:`~torch_explore.sensing.traversal`: exact batched grid traversal of beams and segments;
 * :mod:`~torch_explore.sensing.stencils`: the cell-centred traversal stencils;
+* :mod:`~torch_explore.sensing.laserscan`: real robots' scans, REP 117's readings;
 * :mod:`~torch_explore.sensing.bounds`: the in-map checks of positions;
 * :mod:`~torch_explore.sensing.casting`: dense exact ray casting, :func:`cast_rays`;
 * :mod:`~torch_explore.sensing.raycaster`: :class:`RayCaster`, casting on clearance tables;
@@ -20,6 +21,7 @@ from torch_explore.sensing.casting import (
     cast_rays_unchecked,
     ranges_from_blocked,
 )
+from torch_explore.sensing.laserscan import LaserScan, check_ranges, prepare_ranges
 from torch_explore.sensing.model import RangeSensor, by_heading, turned
 from torch_explore.sensing.raycaster import CLEARANCE_SHAPES, RayCaster, clearance_tables
 from torch_explore.sensing.scanner import SCAN_CASTER_POSES, MapScanner
@@ -43,6 +45,7 @@ __all__ = [
     "RAY_CHUNK_ELEMENTS",
     "SCAN_CASTER_POSES",
     "BeamTraversal",
+    "LaserScan",
     "MapScanner",
     "RangeSensor",
     "RayCaster",
@@ -52,10 +55,12 @@ __all__ = [
     "cast_rays",
     "cast_rays_unchecked",
     "centred_offset",
+    "check_ranges",
     "check_coordinates_in_map",
     "check_poses_in_map",
     "clearance_tables",
     "endpoint_offsets",
+    "prepare_ranges",
     "ranges_from_blocked",
     "snap_ranges",
     "stacked_stencils",

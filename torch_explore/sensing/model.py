@@ -55,6 +55,9 @@ class RangeSensor:
         occupied_threshold: a belief cell blocks a *predicted* beam when its occupancy
             probability is above this value (0.5: unknown cells do not block).
         fov: the field of view in radians, in ``(0, 2 pi]`` (default ``2 pi``: all around).
+        min_range: readings below it are skipped when a scan is integrated (REP 117's
+            ``range_min``), metres in ``[0, max_range)``; default 0. Predictions and simulated
+            scans are unaffected.
 
     Example:
         >>> sensor = RangeSensor(num_beams=360, max_range=1.0)
@@ -70,6 +73,7 @@ class RangeSensor:
     clamp_max: float = 0.97
     occupied_threshold: float = 0.5
     fov: float = 2.0 * math.pi
+    min_range: float = 0.0
 
     def __post_init__(self) -> None:
         check_positive_int("num_beams", self.num_beams, ConfigurationError)
@@ -95,6 +99,11 @@ class RangeSensor:
         if not (0.0 <= self.occupied_threshold < 1.0):
             raise ConfigurationError(
                 f"occupied_threshold must lie in [0, 1), got {self.occupied_threshold!r}"
+            )
+        check_real("min_range", self.min_range, ConfigurationError, 0.0, unit="metres")
+        if self.min_range >= self.max_range:
+            raise ConfigurationError(
+                f"min_range must be below max_range = {self.max_range:g} m, got {self.min_range!r}"
             )
         if not (isinstance(self.fov, int | float) and 0.0 < self.fov <= 2.0 * math.pi):
             raise ConfigurationError(f"fov must lie in (0, 2 pi] radians, got {self.fov!r}")

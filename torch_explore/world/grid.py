@@ -29,6 +29,7 @@ from torch_explore._checks import (
 from torch_explore._geometry import floor_coordinates
 from torch_explore.exceptions import InvalidShapeError, InvalidValueError
 from torch_explore.sensing.bounds import check_poses_in_map
+from torch_explore.sensing.laserscan import check_ranges, prepare_ranges
 from torch_explore.sensing.model import RangeSensor, by_heading
 from torch_explore.sensing.traversal import (
     RANGE_SNAP_CELLS,
@@ -126,6 +127,7 @@ def scan_codes(
     size: int,
     sensor: RangeSensor,
     dump: int = 0,
+    valid: torch.Tensor | None = None,
 ) -> torch.Tensor:
     """Per-cell observation codes of scans, in some flat layout (no checks).
 
@@ -145,6 +147,8 @@ def scan_codes(
         size: number of flat slots.
         sensor: the sensor.
         dump: the slot that receives unobserved entries.
+        valid: `*B x N x R` bool, the beams that observe (a skipped reading observes
+            nothing; :func:`~torch_explore.sensing.laserscan.prepare_ranges`), or None: all.
 
     Returns:
         `prod(*B x N) x size` uint8 codes.
@@ -153,12 +157,15 @@ def scan_codes(
     codes = torch.zeros((m, size), dtype=torch.uint8, device=start.device)
     r = ranges.unsqueeze(-1)
     for t, idx in halves:
-        codes.scatter_(1, torch.where(t < r, idx, dump).reshape(m, -1), CELL_FREE)
-    seen = (ranges > 0).any(dim=-1)  # the start cell is entered at distance 0
+        free = t < r if valid is None else (t < r) & valid.unsqueeze(-1)
+        codes.scatter_(1, torch.where(free, idx, dump).reshape(m, -1), CELL_FREE)
+    reached = ranges > 0 if valid is None else (ranges > 0) & valid
+    seen = reached.any(dim=-1)  # the start cell is entered at distance 0
     codes.scatter_(1, torch.where(seen, start, dump).reshape(m, 1), CELL_FREE)
     drow, dcol = endpoint_offsets(traversal.tx, traversal.ty, ranges, sensor)
     idx_hit = start.unsqueeze(-1) + drow * width + dcol
-    idx_hit = torch.where(ranges < sensor.max_range, idx_hit, dump)
+    hit = ranges < sensor.max_range if valid is None else (ranges < sensor.max_range) & valid
+    idx_hit = torch.where(hit, idx_hit, dump)
     codes.scatter_(1, idx_hit.reshape(m, -1), CELL_OCCUPIED)  # occupied wins
     return codes
 
@@ -473,10 +480,12 @@ class OccupancyGrid:
         h, w = self.shape
         hp, wp = h + 2 * k, w + 2 * k
         start, idx_x, idx_y = tr.flat_index(wp)
+        ranges, valid = prepare_ranges(ranges, sensor)  # REP 117: +inf, NaN, range_min
         r = snap_ranges(tr.tx, tr.ty, ranges.to(tr.tx.dtype), sensor,
                         RANGE_SNAP_CELLS * self.resolution)  # fmt: skip
         lead = poses.shape[:-1]  # *B x N
-        codes = scan_codes(start, ((tr.tx, idx_x), (tr.ty, idx_y)), tr, r, wp, hp * wp, sensor)
+        codes = scan_codes(start, ((tr.tx, idx_x), (tr.ty, idx_y)), tr, r, wp, hp * wp, sensor,
+                           valid=valid)  # fmt: skip
         return codes.reshape(*lead, hp, wp)[..., k : k + h, k : k + w]
 
     def apply_codes(self, codes: torch.Tensor, sensor: RangeSensor) -> torch.Tensor:
@@ -510,8 +519,13 @@ class OccupancyGrid:
         Args:
             poses: `*B x 2` sensor positions in metres, inside the grid, or `*B x 3` poses
                 ``(x, y, theta)``: the beams turn with the heading ``theta`` (radians).
-            ranges: `*B x R` ranges in metres in ``[0, max_range]`` (``R = sensor.num_beams``),
-                beam ``j`` at its angle from the heading (:meth:`RangeSensor.beam_angles`).
+            ranges: `*B x R` readings in metres (``R = sensor.num_beams``), beam ``j`` at its
+                angle from the heading (:meth:`RangeSensor.beam_angles`), with REP 117's
+                meanings: ``+inf`` and readings at or past ``max_range`` observe free cells
+                up to ``max_range`` and no hit; NaN, ``-inf`` and readings below
+                ``sensor.min_range`` are skipped (the beam observes nothing). A robot's
+                ``sensor_msgs/LaserScan`` maps onto a sensor and pose with
+                :class:`~torch_explore.LaserScan`.
             sensor: the :class:`RangeSensor` that took the scan.
 
         Returns:
@@ -519,7 +533,8 @@ class OccupancyGrid:
 
         Raises:
             InvalidShapeError: shapes do not match the grid's batch shape or ``R``.
-            InvalidValueError: NaN/inf poses, or ranges outside ``[0, max_range]``.
+            InvalidValueError: NaN/inf poses, or a negative finite reading (the message names
+                the beam and its value).
             OutOfMapError: a pose lies outside the grid.
         """
         check_poses("poses", poses, lead="*B")
@@ -533,12 +548,7 @@ class OccupancyGrid:
         )
         check_batch_shape("ranges", ranges, self.batch_shape, 1, "*B x R")
         check_finite("poses", poses)
-        if bool(torch.isnan(ranges).any()) or bool(
-            ((ranges < 0) | (ranges > sensor.max_range)).any()
-        ):
-            raise InvalidValueError(
-                f"ranges must lie in [0, max_range = {sensor.max_range:g}] metres"
-            )
+        check_ranges("ranges", ranges)
         check_poses_in_map("poses", poses, self.shape, self.resolution, self.origin)
         return self.integrate_scan_unchecked(poses, ranges, sensor)
 
