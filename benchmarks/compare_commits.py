@@ -34,18 +34,21 @@ HERE = Path(__file__).resolve().parent
 ROOT = HERE.parent
 
 
-def measure() -> dict[str, float]:
-    """The workloads' figures in milliseconds, with whatever ``torch_explore`` is imported."""
+def measure(only: str = "") -> dict[str, float]:
+    """The workloads' figures in milliseconds, with whatever ``torch_explore`` is imported
+    (``only``: ``"lockstep"`` measures that workload alone)."""
     import time
 
     import torch_explore as te
 
     world = te.maze(seed=0)
     start = world.random_free_position(seed=0)
-    cfg = te.ExplorationConfig(strategy="gp", samples=10, max_steps=150)
-    te.run_trial(world, start, te.ExplorationConfig(strategy="gp", max_steps=5))
-    steps = sorted(te.run_trial(world, start, cfg, seed=0).mean_step_seconds for _ in range(3))
-    out = {"gp10_step_ms": steps[1] * 1e3}
+    out = {}
+    if not only:
+        cfg = te.ExplorationConfig(strategy="gp", samples=10, max_steps=150)
+        te.run_trial(world, start, te.ExplorationConfig(strategy="gp", max_steps=5))
+        runs = [te.run_trial(world, start, cfg, seed=0).mean_step_seconds for _ in range(3)]
+        out["gp10_step_ms"] = sorted(runs)[1] * 1e3
     starts = world.random_free_positions(64, seed=1)
     cfg = te.ExplorationConfig(strategy="gp", samples=10, max_steps=60)
     te.run_trials([world] * 2, starts[:2], te.ExplorationConfig(max_steps=3), [0, 1])
@@ -53,6 +56,8 @@ def measure() -> dict[str, float]:
     res = te.run_trials([world] * 64, starts, cfg, list(range(64)))
     wall = time.perf_counter() - t0
     out["lockstep_ms"] = wall / max(1, sum(len(r.steps) for r in res)) * 1e3
+    if only:
+        return out
     plan = te.floor_plan("train_1")
     poses = plan.random_free_positions(300, seed=0).float().unsqueeze(0)
     sensor = te.RangeSensor()
@@ -72,11 +77,11 @@ def measure() -> dict[str, float]:
     return out
 
 
-def run_in(tree: Path) -> dict[str, float]:
+def run_in(tree: Path, only: str = "") -> dict[str, float]:
     """:func:`measure` in a fresh process importing ``torch_explore`` from ``tree``."""
     env = {**os.environ, "PYTHONPATH": str(tree)}
     code = f"import sys; sys.path.insert(0, {str(HERE)!r}); import compare_commits, json; " \
-           "print(json.dumps(compare_commits.measure()))"  # fmt: skip
+           f"print(json.dumps(compare_commits.measure({only!r})))"  # fmt: skip
     done = subprocess.run([sys.executable, "-c", code], cwd=tree, env=env, check=True,
                           capture_output=True, text=True)  # fmt: skip
     return json.loads(done.stdout.strip().splitlines()[-1])
@@ -86,6 +91,8 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--base", default="HEAD~1", help="the commit to compare against")
     parser.add_argument("--rounds", type=int, default=3, help="processes per tree")
+    parser.add_argument("--only", default="", choices=["", "lockstep"],
+                        help="measure one workload alone")  # fmt: skip
     args = parser.parse_args()
     with tempfile.TemporaryDirectory() as tmp:
         base = Path(tmp) / "base"
@@ -94,8 +101,8 @@ def main() -> None:
         try:
             runs: dict[str, list[dict[str, float]]] = {"base": [], "this": []}
             for _ in range(args.rounds):
-                runs["base"].append(run_in(base))
-                runs["this"].append(run_in(ROOT))
+                runs["base"].append(run_in(base, args.only))
+                runs["this"].append(run_in(ROOT, args.only))
         finally:
             subprocess.run(["git", "worktree", "remove", "--force", str(base)], cwd=ROOT,
                            check=False, capture_output=True)  # fmt: skip
