@@ -86,15 +86,32 @@ def test_a_scheduler_that_is_no_address_is_a_configuration_error(capsys):
 
 def test_action_space_memory_follows_the_grid_and_a_budget():
     """At 1 mm cells and a 5 m radius: a small grid costs the grid, not the radius; a grid
-    where the radius would need more than the budget is refused naming the size."""
+    where the candidates would exceed the budget is refused naming the size."""
     sensor = te.RangeSensor(max_range=5.0, num_beams=8)
     small = te.OccupancyGrid(torch.full((10, 10), -2.0), resolution=0.001)
     robot = torch.tensor([0.0055, 0.0045])
     space = te.action_space(small, robot, sensor, radius=5.0)
     assert int(space.counts) == 99  # every other cell of the grid: free and in sight
-    big = te.OccupancyGrid(torch.full((400, 400), -2.0), resolution=0.001)
+    big = te.OccupancyGrid(torch.full((3000, 3000), -2.0), resolution=0.001)
     with pytest.raises(te.InvalidValueError, match=r"radius 5 m at 0.001 m cells .* million"):
-        te.action_space(big, torch.tensor([0.2005, 0.2005]), sensor, radius=5.0)
-    from torch_explore.actions import ACTION_SPACE_ELEMENTS
+        te.action_space(big, torch.tensor([1.5005, 1.5005]), sensor, radius=5.0)
 
-    assert ACTION_SPACE_ELEMENTS == 1 << 24
+
+@pytest.mark.parametrize("centred", [True, False])
+def test_line_of_sight_in_chunks_equals_the_whole_stencil(monkeypatch, centred):
+    """A large reach is traversed in chunks of candidates: the same action space, exactly."""
+    import torch_explore.actions as actions
+
+    g = torch.Generator().manual_seed(5)
+    lo = torch.where(torch.rand(3, 60, 70, generator=g) < 0.15, 3.0, -1.0)
+    grid = te.OccupancyGrid(lo, 0.02, (0.1, -0.3))
+    robots = grid.cell_to_world(torch.tensor([[30, 35], [5, 60], [52, 10]]))
+    if not centred:
+        robots = robots + torch.tensor([0.004, -0.003])
+    sensor = te.RangeSensor(max_range=0.6)
+    want = te.action_space(grid, robots, sensor, radius=0.5)
+    monkeypatch.setattr(actions, "SIGHT_STENCIL_ELEMENTS", 0)
+    monkeypatch.setattr(actions, "SIGHT_CHUNK_ELEMENTS", 5000)
+    got = te.action_space(grid, robots, sensor, radius=0.5)
+    assert torch.equal(got.mask, want.mask) and torch.equal(got.cells, want.cells)
+    assert torch.equal(got.positions, want.positions) and int(want.counts.min()) > 10

@@ -43,6 +43,8 @@ from torch_explore.world.windows import cell_windows
 
 __all__ = [
     "ACTION_SPACE_ELEMENTS",
+    "SIGHT_CHUNK_ELEMENTS",
+    "SIGHT_STENCIL_ELEMENTS",
     "ActionSample",
     "ActionSpace",
     "action_space",
@@ -254,22 +256,29 @@ def action_space_unchecked(
     # is clipped to it, so a large radius on a small grid costs the grid, not the radius
     m = min(math.ceil(reach / res) + 1, max(h, w))
     rc, centred = cells_and_centred(rob, res, origin)  # Bf x 2
-    check_action_space_size(m, 1 if centred else bf, radius, res)
+    check_action_space_size(m, bf, radius, res)
     if centred:
         # one stencil for every robot (segments from a centre to the centres), read in a
         # (2m + 1)^2 window of the belief around each robot, which holds every cell it names
-        st = _sight_stencil(m, reach / res, device)
         span = torch.arange(-m, m + 1, device=device)
         win = cell_windows(rc[:, 0:1], rc[:, 1:2], span, span, (h, w))  # Bf x Ww x Ww
         crop = win.gather(lo)
         free_w = (torch.sigmoid(crop) < free_threshold) & win.inside.reshape(bf, -1)  # outside: not
-        off = st.offsets
+        off_cpu = _sight_offsets(m, reach / res)
+        small = off_cpu.shape[0] * 2 * (2 * m + 2) <= SIGHT_STENCIL_ELEMENTS
+        st = _sight_stencil(m, reach / res, device) if small else None  # cached when small
+        off = st.offsets if small else off_cpu.to(device)
         cells = rc.unsqueeze(1) + off  # Bf x A0 x 2
         centres = cell_to_world(cells, res, origin, dtype)  # Bf x A0 x 2
         dist = (centres - rob.unsqueeze(1)).norm(dim=-1)
-        ok = (dist <= reach + 1e-9 * res) & free_w[:, st.target]
-        seen = free_w[:, st.path.reshape(-1)].reshape(bf, *st.path.shape)
-        ok &= all_last(seen | st.off_seg)  # line of sight
+        ww = 2 * m + 1
+        target = st.target if small else (off[:, 0] + m) * ww + (off[:, 1] + m)
+        ok = (dist <= reach + 1e-9 * res) & free_w[:, target]
+        if small:
+            seen = free_w[:, st.path.reshape(-1)].reshape(bf, *st.path.shape)
+            ok &= all_last(seen | st.off_seg)  # line of sight
+        else:  # a large reach: the same line of sight in chunks of candidates
+            ok &= _sight_in_chunks(free_w, off_cpu, m)
     else:
         a = torch.arange(-m, m + 1, device=device)
         off = torch.stack(torch.meshgrid(a, a, indexing="ij"), dim=-1).reshape(-1, 2)  # A0 x 2
@@ -288,12 +297,15 @@ def action_space_unchecked(
         flat = (r + pad) * wp + (c + pad)  # Bf x A0, within the pad
         ok = inside & (dist <= reach + 1e-9 * res) & torch.gather(free_flat, 1, flat)
         # line of sight: every cell the segment robot -> centre enters before its end is free
-        tr, lengths = traverse_segments(rob, centres, res, origin)
-        _, idx_x, idx_y = tr.flat_index(wp, pad)  # Bf x 1 x A0 x K
-        for t, idx in ((tr.tx, idx_x), (tr.ty, idx_y)):
-            on_seg = t.squeeze(1) < lengths.unsqueeze(-1)  # Bf x A0 x K
-            seen = torch.gather(free_flat, 1, idx.reshape(bf, -1)).reshape(on_seg.shape)
-            ok &= all_last(seen | ~on_seg)
+        # (in chunks of candidates for a large reach: each segment's crossings are its own)
+        chunk = max(1, SIGHT_CHUNK_ELEMENTS // max(1, bf * 2 * (2 * m + 2)))
+        for i in range(0, cells.shape[1], chunk):
+            tr, lengths = traverse_segments(rob, centres[:, i : i + chunk], res, origin)
+            _, idx_x, idx_y = tr.flat_index(wp, pad)  # Bf x 1 x a x K
+            for t, idx in ((tr.tx, idx_x), (tr.ty, idx_y)):
+                on_seg = t.squeeze(1) < lengths.unsqueeze(-1)  # Bf x a x K
+                seen = torch.gather(free_flat, 1, idx.reshape(bf, -1)).reshape(on_seg.shape)
+                ok[:, i : i + chunk] &= all_last(seen | ~on_seg)
     # compact: valid actions first, in stencil (row-major offset) order
     order = torch.argsort((~ok).to(torch.int8), dim=1, stable=True)
     n_max = int(ok.sum(dim=1).max()) if bf else 0
@@ -311,26 +323,36 @@ def action_space_unchecked(
     )
 
 
-#: The most segment crossings (candidate cells x crossings per segment, over the robots that
-#: are traversed one by one) one action space may hold: 2^24, about 1 GB of temporaries at
-#: the traversal's ~60 bytes per crossing. A reach of ``m`` cells (the action radius, capped by
-#: the sensor's range and the grid's size) needs ~``16 m^3``: the paper's 0.5 m at 0.05 m cells
-#: ~2 * 10^4, and reaches up to ~100 cells fit (5 m at 0.05 m cells, 1 m at 1 cm).
-ACTION_SPACE_ELEMENTS = 1 << 24
+#: The most candidate cells (over the robots of a batch) one action space may hold: 2^25,
+#: about 1.6 GB at the ~50 bytes each candidate takes (its cell, centre, distance, validity
+#: and order). A reach of ``m`` cells (the action radius, capped by the sensor's range and the
+#: grid's size) has ``(2m + 1)^2`` candidates per robot: the paper's 0.5 m at 0.05 m cells 529,
+#: one robot's 5 m reach at 1 mm cells 10^8 (refused). Line of sight is computed in chunks
+#: (:data:`SIGHT_CHUNK_ELEMENTS`), so memory stays proportional to the candidates.
+ACTION_SPACE_ELEMENTS = 1 << 25
+
+#: Segment crossings (candidates x crossings x robots) one chunk of the line-of-sight test
+#: holds (2^22: ~250 MB of temporaries at ~60 bytes each).
+SIGHT_CHUNK_ELEMENTS = 1 << 22
+
+#: Reaches whose whole cell-centred stencil (candidates x crossings) is at most this are
+#: cached and read at once (the paper's 0.5 m at 0.05 m cells: ~2 * 10^4); larger ones are
+#: traversed in chunks at every call.
+SIGHT_STENCIL_ELEMENTS = 1 << 22
 
 
 def check_action_space_size(m: int, robots: int, radius: float, resolution: float) -> None:
     """Raise :class:`InvalidValueError` when an action space of half-width ``m`` cells for
-    ``robots`` traversals would exceed :data:`ACTION_SPACE_ELEMENTS`, naming the size."""
+    ``robots`` robots would exceed :data:`ACTION_SPACE_ELEMENTS` candidates, naming the size."""
     cells = (2 * m + 1) ** 2
-    need = robots * cells * 2 * (2 * m + 2)
+    need = robots * cells
     if need > ACTION_SPACE_ELEMENTS:
         raise InvalidValueError(
             f"an action space of radius {radius:g} m at {resolution:g} m cells ({m} cells, "
-            f"{cells} candidate cells x {robots} robot(s)) needs {need / 1e6:.0f} million "
-            f"segment crossings (~{need * 60 / 2**30:.1f} GiB), more than the budget of "
-            f"{ACTION_SPACE_ELEMENTS / 1e6:.0f} million (ACTION_SPACE_ELEMENTS); use a smaller "
-            "radius, coarser cells or robots at cell centres"
+            f"{cells} candidate cells x {robots} robot(s) = {need / 1e6:.0f} million, "
+            f"~{need * 50 / 2**30:.1f} GiB) exceeds the budget of "
+            f"{ACTION_SPACE_ELEMENTS / 1e6:.0f} million candidates (ACTION_SPACE_ELEMENTS); "
+            "use a smaller radius or coarser cells"
         )
 
 
@@ -367,10 +389,30 @@ def _sight_stencil(m: int, reach_cells: float, device: torch.device) -> _SightSt
     diagonal cell, as every traversal does. A segment stays within the box of its end points,
     so every cell lies in the window.
     """
+    off = _sight_offsets(m, reach_cells)
+    path, on_seg = _sight_paths(off, m)
+    ww = 2 * m + 1
+    target = (off[:, 0] + m) * ww + (off[:, 1] + m)
+    return _SightStencil(
+        off.to(device), target.to(device), path.to(device), on_seg.to(device), ~on_seg.to(device)
+    )
+
+
+@tensor_cache(maxsize=16)
+def _sight_offsets(m: int, reach_cells: float) -> torch.Tensor:
+    """`A x 2` int64 ``(row, col)`` offsets of the candidate cells of the ``(2m + 1)^2`` box
+    within ``reach_cells`` (row-major, without the centre), on the CPU."""
     a = torch.arange(-m, m + 1)
     off = torch.stack(torch.meshgrid(a, a, indexing="ij"), dim=-1).reshape(-1, 2)
     off = off[(off != 0).any(dim=-1)]
-    off = off[off.double().norm(dim=-1) <= reach_cells + 0.01]
+    return off[off.double().norm(dim=-1) <= reach_cells + 0.01]
+
+
+def _sight_paths(off: torch.Tensor, m: int) -> tuple[torch.Tensor, torch.Tensor]:
+    """`A x 2K` window indices of the cells the segments from a centre to the centres at
+    ``off`` (`A x 2`) enter (the centre's own index where a crossing is not on the segment),
+    and `A x 2K` bool, the crossing is on the segment. Each segment's crossings are its own:
+    any subset of ``off`` gives the same rows (with ``K`` the subset's longest)."""
     delta = off.flip(-1).double()  # (x, y) in cells
     length = delta.norm(dim=-1)
     u = delta / length.unsqueeze(-1)
@@ -381,11 +423,24 @@ def _sight_stencil(m: int, reach_cells: float, device: torch.device) -> _SightSt
     dcol = torch.cat((tr.dcol_x, tr.dcol_y), dim=-1)[0]
     on_seg = torch.cat((tr.tx, tr.ty), dim=-1)[0] < length.unsqueeze(-1)
     ww = 2 * m + 1
-    path = torch.where(on_seg, (drow + m) * ww + (dcol + m), m * ww + m)
-    target = (off[:, 0] + m) * ww + (off[:, 1] + m)
-    return _SightStencil(
-        off.to(device), target.to(device), path.to(device), on_seg.to(device), ~on_seg.to(device)
-    )
+    return torch.where(on_seg, (drow + m) * ww + (dcol + m), m * ww + m), on_seg
+
+
+def _sight_in_chunks(free_w: torch.Tensor, off: torch.Tensor, m: int) -> torch.Tensor:
+    """`Bf x A` line of sight from cell-centred robots to the centres at ``off`` (`A x 2`, CPU)
+    through their `Bf x (2m+1)^2` windows of free cells, in chunks of candidates whose segment
+    crossings hold at most :data:`SIGHT_CHUNK_ELEMENTS` elements: the same values as the whole
+    stencil's, in memory proportional to the cells."""
+    bf, device = free_w.shape[0], free_w.device
+    per = bf * 2 * (2 * m + 2)  # a candidate's crossings over the robots, at most
+    chunk = max(1, SIGHT_CHUNK_ELEMENTS // per)
+    out = []
+    for i in range(0, off.shape[0], chunk):
+        path, on_seg = _sight_paths(off[i : i + chunk], m)
+        path, off_seg = path.to(device), ~on_seg.to(device)
+        seen = free_w[:, path.reshape(-1)].reshape(bf, *path.shape)
+        out.append(all_last(seen | off_seg))
+    return torch.cat(out, dim=1) if out else free_w.new_zeros(bf, 0)
 
 
 _SOBOL_BITS = torch.quasirandom.SobolEngine.MAXBIT
