@@ -100,3 +100,21 @@ def test_run_with_a_field_of_view_explores_over_headings(tmp_path):
     summary = json.loads((tmp_path / "summary.json").read_text())
     assert summary["config"]["headings"] == 8 and summary["config"]["fov_degrees"] == 90
     assert len(summary["start"]) == 3 and (tmp_path / "trajectory.png").exists()
+
+
+def test_progress_bars_count_what_is_done(tmp_path, capsys):
+    """A resumed experiment's bar starts at what is done; a run's bar ends full."""
+    config = tmp_path / "exp.yaml"
+    config.write_text("maps: [maze]\nstrategies: [da]\nsamples: [10]\ntrials: 2\n"
+                      "max_steps: 2\noracle_trials: 0\n")  # fmt: skip
+    out = tmp_path / "exp"
+    args = ["experiment", "--config", str(config), "--out", str(out), "--no-figures"]
+    assert main(args) == 0
+    capsys.readouterr()
+    assert main(args) == 0
+    err = capsys.readouterr().err
+    assert "2/2" in err and "0/2" not in err
+    assert main(["run", "--map", "maze", "--strategy", "da", "--max-steps", "3",
+                 "--out", str(tmp_path / "run")]) == 0  # fmt: skip
+    err = capsys.readouterr().err
+    assert "3/3" in err and "/1000" not in err

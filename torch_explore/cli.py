@@ -148,6 +148,10 @@ def _cmd_fit(args: argparse.Namespace) -> int:
                      ("beams", args.beams), ("headings", args.headings))
     )  # fmt: skip
     save_hyperparameters(args.out, result, command=command)
+    for nu, ok in result.converged.items():
+        if not ok:
+            print(f"warning: the nu = {nu:g} fit stopped at the iteration cap without converging "
+                  f"(see {args.out}; more --states may help)", file=sys.stderr)  # fmt: skip
     if not args.quiet:
         hp = result.hyperparameters
         rmse = ", ".join(f"nu={k:g}: {v:.2f}" for k, v in result.heldout_rmse.items())
@@ -189,6 +193,8 @@ def _cmd_run(args: argparse.Namespace) -> int:
     with tqdm(total=config.max_steps, desc=f"{world.name} {args.strategy}", unit="step",
               disable=args.quiet, file=sys.stderr) as bar:  # fmt: skip
         result = run_trial(world, start, config, seed=args.seed, on_step=bar.update)
+        bar.total = bar.n  # the run ended here: the bar ends full, with the reason
+        bar.set_postfix_str(result.terminated)
     steps = result.steps
     summary = {
         "map": world.name,
@@ -255,14 +261,18 @@ def _cmd_experiment(args: argparse.Namespace) -> int:
     trials = config.trials if args.trials is None else args.trials
     if trials < 1:
         raise InvalidValueError(f"--trials must be at least 1, got {trials}")
-    done = len(read_results(args.out)) if Path(args.out).exists() else 0
+    n = min(trials, config.trials)
+    wanted = {tuple(c.split("/")) for c in cases}
+    rows = read_results(args.out) if Path(args.out).exists() else []
+    done = sum((r["map"], r["strategy"], r["samples"]) in wanted and int(r["trial"]) < n
+               for r in rows)  # fmt: skip
     client = cluster = None
     if args.scheduler or args.workers:
         from torch_explore.experiments.distributed import connect
 
         client, cluster = connect(args.scheduler, args.workers)
     try:
-        with tqdm(total=len(cases) * min(trials, config.trials), initial=0, unit="trial",
+        with tqdm(total=len(cases) * n, initial=done, unit="trial",
                   desc="experiment", disable=args.quiet, file=sys.stderr) as bar:  # fmt: skip
             info = run_experiment(config, args.out, cases=cases, trials=trials,
                                   progress=bar.update, client=client)  # fmt: skip

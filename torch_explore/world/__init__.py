@@ -24,8 +24,10 @@ from torch_explore.world.maps import (
     floor_plan,
     load_image_map,
     load_map,
+    load_ros_belief,
     load_ros_map,
     maze,
+    save_ros_map,
     unstructured,
 )
 from torch_explore.world.windows import CellWindows, cell_windows
@@ -45,8 +47,10 @@ __all__ = [
     "floor_plan",
     "load_image_map",
     "load_map",
+    "load_ros_belief",
     "load_ros_map",
     "maze",
+    "save_ros_map",
     "unstructured",
     "world_to_cell",
 ]

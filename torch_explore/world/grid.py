@@ -560,3 +560,9 @@ class OccupancyGrid:
         return OccupancyGrid.unchecked(
             self.apply_codes(codes, sensor), self.resolution, self.origin
         )
+
+
+# beliefs load under torch.load's default (weights_only=True): their fields are tensors,
+# numbers and tuples
+if hasattr(torch.serialization, "add_safe_globals"):
+    torch.serialization.add_safe_globals([OccupancyGrid, RosOccupancyGrid])

@@ -46,6 +46,9 @@ __all__ = [
     "floor_plan",
     "BUILTIN_MAPS",
     "FLOOR_PLANS",
+    "UNKNOWN_PIXEL",
+    "load_ros_belief",
+    "save_ros_map",
 ]
 
 _FOUR = ndimage.generate_binary_structure(2, 1)
@@ -574,6 +577,14 @@ def load_ros_map(path: str | Path, unknown_as_occupied: bool = True) -> GridMap:
             or its image is missing or unreadable.
     """
     p = Path(path)
+    img_path, res, origin, occ_t, free_t, negate, mode = _read_map_yaml(p)
+    return load_image_map(img_path, res, origin, occ_t, free_t, negate, mode,
+                          unknown_as_occupied, name=p.stem)  # fmt: skip
+
+
+def _read_map_yaml(p: Path) -> tuple[Path, float, tuple[float, float], float, float, bool, str]:
+    """A map_server YAML file's ``(image path, resolution, origin, occupied_thresh,
+    free_thresh, negate, mode)``, checked (:class:`MapFileError` naming the problem)."""
     if not p.is_file():
         raise MapFileError(f"{p}: map YAML file not found")
     try:
@@ -615,17 +626,109 @@ def load_ros_map(path: str | Path, unknown_as_occupied: bool = True) -> GridMap:
     mode = meta.get("mode", "trinary")
     if mode not in _MODES:
         raise MapFileError(f"{p}: mode must be one of {', '.join(_MODES)}, got {mode!r}")
-    return load_image_map(
-        img_path,
-        res,
-        (float(origin[0]), float(origin[1])),
-        float(meta["occupied_thresh"]),
-        float(meta["free_thresh"]),
-        bool(negate),
-        mode,
-        unknown_as_occupied,
-        name=p.stem,
-    )
+    return (img_path, res, (float(origin[0]), float(origin[1])), float(meta["occupied_thresh"]),
+            float(meta["free_thresh"]), bool(negate), mode)  # fmt: skip
+
+
+#: The pixel of a cell a map_server image leaves unknown (trinary and scale modes).
+UNKNOWN_PIXEL = 205
+
+
+def save_ros_map(
+    grid: OccupancyGrid,
+    path: str | Path,
+    mode: str = "trinary",
+    occupied_thresh: float = 0.65,
+    free_thresh: float = 0.196,
+) -> Path:
+    """Write a belief as map_saver does: a YAML file and a PGM image beside it.
+
+    The image's row 0 is the map's top (largest ``y``). By ``mode``, a cell's pixel is, with
+    ``p`` its occupancy probability in percent (:meth:`OccupancyGrid.to_ros`, ``-1`` unknown):
+
+    * ``trinary``: 0 (black) when ``p >= 100 occupied_thresh``, 254 when
+      ``p <= 100 free_thresh``, else 205 (unknown as well);
+    * ``scale``: ``255 - round(2.55 p)``, unknown 205;
+    * ``raw``: ``p`` itself, unknown 255 (exact in percent, as ``to_ros``).
+
+    Args:
+        grid: an unbatched belief `H x W`.
+        path: the YAML file to write (the image takes its name, ``.pgm``).
+        mode: ``trinary``, ``scale`` or ``raw``.
+        occupied_thresh: map_saver's threshold, written to the YAML too.
+        free_thresh: map_saver's threshold, written to the YAML too.
+
+    Returns:
+        The YAML file's path.
+
+    Raises:
+        InvalidShapeError: a batched grid.
+        InvalidValueError: an unknown mode or bad thresholds.
+    """
+    if mode not in _MODES:
+        raise InvalidValueError(f"mode must be one of {', '.join(_MODES)}, got {mode!r}")
+    _check_thresholds("save_ros_map", occupied_thresh, free_thresh)
+    ros = grid.to_ros()
+    pct = ros.data.to(torch.int64).reshape(ros.height, ros.width).numpy()
+    known = pct >= 0
+    if mode == "raw":
+        pixels = np.where(known, pct, 255)
+    elif mode == "scale":
+        pixels = np.where(known, 255 - np.round(2.55 * pct), UNKNOWN_PIXEL)
+    else:
+        pixels = np.full(pct.shape, UNKNOWN_PIXEL)
+        pixels[known & (pct >= 100.0 * occupied_thresh)] = 0
+        pixels[known & (pct <= 100.0 * free_thresh)] = 254
+    yaml_path = Path(path)
+    image = yaml_path.with_suffix(".pgm")
+    yaml_path.parent.mkdir(parents=True, exist_ok=True)
+    Image.fromarray(pixels[::-1].astype(np.uint8), mode="L").save(image)
+    meta = {
+        "image": image.name, "mode": mode, "resolution": float(grid.resolution),
+        "origin": [float(grid.origin[0]), float(grid.origin[1]), 0.0], "negate": 0,
+        "occupied_thresh": float(occupied_thresh), "free_thresh": float(free_thresh),
+    }  # fmt: skip
+    yaml_path.write_text(yaml.safe_dump(meta, sort_keys=False))
+    return yaml_path
+
+
+def load_ros_belief(
+    path: str | Path,
+    clamp: tuple[float, float] | None = (0.12, 0.97),
+    dtype: torch.dtype = torch.float32,
+) -> OccupancyGrid:
+    """A belief from a map_server YAML + image (what :func:`save_ros_map` writes, or
+    map_saver): each pixel read back to a percent value as map_server reads it, then
+    :meth:`OccupancyGrid.from_ros` (clamped to ``clamp``).
+
+    ``raw`` images give the percent values themselves (255 unknown): a :func:`save_ros_map`
+    of mode ``raw`` or ``scale`` loads back to ``OccupancyGrid.from_ros(grid.to_ros())``
+    exactly (``scale``: the probability ``(255 - pixel) / 255`` in percent, rounded, 205
+    unknown, which no percent value is written as). In ``trinary`` mode a pixel is occupied
+    (100), free (0) or unknown by the thresholds, as map_server reads it.
+
+    Raises:
+        MapFileError: the YAML or its image is missing or malformed.
+    """
+    p = Path(path)
+    img_path, res, origin, occ_t, free_t, negate, mode = _read_map_yaml(p)
+    gray = _read_image(img_path)[::-1]  # row 0 at the origin
+    occ_p = gray / 255.0 if negate else (255.0 - gray) / 255.0
+    if mode == "raw":
+        pct = np.where(gray > 100.5, -1, np.round(gray))
+    elif mode == "scale":
+        pct = np.where(np.abs(gray - UNKNOWN_PIXEL) < 0.5, -1, np.round(100.0 * occ_p))
+    else:
+        pct = np.where(occ_p > occ_t, 100, np.where(occ_p < free_t, 0, -1))
+    h, w = gray.shape
+    return OccupancyGrid.from_ros(pct.astype(np.int64).reshape(-1), w, h, res, origin, clamp,
+                                  dtype)  # fmt: skip
+
+
+# beliefs and maps load under torch.load's default (weights_only=True): their fields are
+# tensors, numbers, strings and tuples
+if hasattr(torch.serialization, "add_safe_globals"):
+    torch.serialization.add_safe_globals([GridMap])
 
 
 def load_map(
