@@ -161,6 +161,39 @@ def _cmd_fit(args: argparse.Namespace) -> int:
     return 0
 
 
+def _run_summary(args: argparse.Namespace, config, result) -> dict:
+    """``summary.json`` of ``torch-explore run``: the trial's figures and its configuration."""
+    steps = result.steps
+    return {
+        "map": result.map_name,
+        "strategy": args.strategy,
+        "samples": args.samples,
+        "seed": args.seed,
+        "start": list(result.start),
+        "steps": len(steps),
+        "terminated": result.terminated,
+        "entropy": result.entropies(),
+        "initial_entropy": result.initial_entropy,
+        "final_entropy": result.final_entropy,
+        "entropy_threshold": result.entropy_threshold,
+        "path_length": result.path_length,
+        "mean_step_seconds": result.mean_step_seconds,
+        "backtracks": sum(s.backtrack for s in steps),
+        "decisions": result.decisions,
+        "scans": result.scans,
+        "coverage": result.coverages(),
+        "final_coverage": result.final_coverage,
+        "mean_decision_seconds": result.mean_decision_seconds,
+        "frontier_moves": sum(s.frontier for s in steps),
+        "fallback": config.fallback,
+        "config": {"info_threshold": config.info_threshold,
+                   "entropy_fraction": config.entropy_fraction,
+                   "max_steps": config.max_steps, "action_radius": config.action_radius,
+                   "fov_degrees": args.fov, "num_beams": args.beams,
+                   "headings": config.num_headings},
+    }  # fmt: skip
+
+
 def _cmd_run(args: argparse.Namespace) -> int:
     import csv
 
@@ -196,35 +229,7 @@ def _cmd_run(args: argparse.Namespace) -> int:
         bar.total = bar.n  # the run ended here: the bar ends full, with the reason
         bar.set_postfix_str(result.terminated)
     steps = result.steps
-    summary = {
-        "map": world.name,
-        "strategy": args.strategy,
-        "samples": args.samples,
-        "seed": args.seed,
-        "start": list(result.start),
-        "steps": len(steps),
-        "terminated": result.terminated,
-        "entropy": result.entropies(),
-        "initial_entropy": result.initial_entropy,
-        "final_entropy": result.final_entropy,
-        "entropy_threshold": result.entropy_threshold,
-        "path_length": result.path_length,
-        "mean_step_seconds": result.mean_step_seconds,
-        "backtracks": sum(s.backtrack for s in steps),
-        "decisions": result.decisions,
-        "scans": result.scans,
-        "coverage": result.coverages(),
-        "final_coverage": result.final_coverage,
-        "mean_decision_seconds": result.mean_decision_seconds,
-        "frontier_moves": sum(s.frontier for s in steps),
-        "fallback": config.fallback,
-        "config": {"info_threshold": config.info_threshold,
-                   "entropy_fraction": config.entropy_fraction,
-                   "max_steps": config.max_steps, "action_radius": config.action_radius,
-                   "fov_degrees": args.fov, "num_beams": args.beams,
-                   "headings": config.num_headings},
-    }  # fmt: skip
-    (out / "summary.json").write_text(json.dumps(summary, indent=2))
+    (out / "summary.json").write_text(json.dumps(_run_summary(args, config, result), indent=2))
     with open(out / "steps.csv", "w", newline="") as fh:
         writer = csv.DictWriter(fh, fieldnames=step_fields(config.pose_dims))
         writer.writeheader()
