@@ -30,6 +30,7 @@ from torch_explore._checks import (
     check_finite,
     check_poses,
     check_positive_int,
+    check_real,
     check_seed,
 )
 from torch_explore._geometry import all_last, cells_and_centred
@@ -50,6 +51,7 @@ __all__ = [
     "action_space",
     "action_space_unchecked",
     "check_action_space_size",
+    "clearance_mask",
     "dense_information",
     "heading_values",
     "sample_actions",
@@ -138,6 +140,7 @@ def action_space(
     radius: float = 0.5,
     free_threshold: float = 0.5,
     headings: int = 1,
+    robot_radius: float = 0.0,
 ) -> ActionSpace:
     """Every cell centre within ``radius`` of the robot that is believed free and visible.
 
@@ -153,6 +156,10 @@ def action_space(
         radius: the action radius in metres (paper: 0.5 m).
         free_threshold: a cell is believed free when its occupancy probability is below this.
         headings: headings per cell (1: positions only, as the paper).
+        robot_radius: the robot's footprint in metres (0: a point, as the paper): an action's
+            cell, and every cell the segment to it crosses outside the robot's current
+            footprint, has no believed-occupied cell (occupancy above 0.5, or beyond the map)
+            within this distance (:func:`clearance_mask`).
 
     Returns:
         The :class:`ActionSpace`; an enclosed robot has an empty one (``empty`` is True).
@@ -170,7 +177,9 @@ def action_space(
     check_positive_int("headings", headings)
     _check_robot(grid, robot)
     robot = robot.to(grid.logodds.dtype)
-    space = action_space_unchecked(grid, robot[..., :2], sensor, float(radius), free_threshold)
+    check_real("robot_radius", robot_radius, minimum=0.0, unit="metres")
+    space = action_space_unchecked(grid, robot[..., :2], sensor, float(radius), free_threshold,
+                                   float(robot_radius))  # fmt: skip
     return space if headings == 1 else with_headings(space, headings, robot, grid)
 
 
@@ -242,6 +251,7 @@ def action_space_unchecked(
     sensor: RangeSensor,
     radius: float,
     free_threshold: float,
+    robot_radius: float = 0.0,
 ) -> ActionSpace:
     """:func:`action_space` without the checks."""
     res, origin = grid.resolution, grid.origin
@@ -251,6 +261,11 @@ def action_space_unchecked(
     dtype, device = grid.logodds.dtype, grid.logodds.device
     lo = grid.logodds.reshape(bf, h, w)
     rob = robot.reshape(bf, 2)
+    clear = None
+    if robot_radius > 0:  # the footprint: cells and paths keep clear of believed obstacles
+        clear = clearance_mask(lo, res, robot_radius)  # Bf x H x W
+        near = _near_robot(rob, (h, w), res, origin, robot_radius)  # the robot may leave
+        lo = torch.where(clear | near, lo, torch.full_like(lo, math.inf))
     reach = min(radius, sensor.max_range)
     # no cell farther than the grid's size from the robot lies in the grid: the candidate box
     # is clipped to it, so a large radius on a small grid costs the grid, not the radius
@@ -306,6 +321,9 @@ def action_space_unchecked(
                 on_seg = t.squeeze(1) < lengths.unsqueeze(-1)  # Bf x a x K
                 seen = torch.gather(free_flat, 1, idx.reshape(bf, -1)).reshape(on_seg.shape)
                 ok[:, i : i + chunk] &= all_last(seen | ~on_seg)
+    if clear is not None:  # a target itself keeps the clearance, even next to the robot
+        at = cells[..., 0].clamp(0, h - 1) * w + cells[..., 1].clamp(0, w - 1)
+        ok = ok & torch.gather(clear.reshape(bf, -1), 1, at)
     # compact: valid actions first, in stencil (row-major offset) order
     order = torch.argsort((~ok).to(torch.int8), dim=1, stable=True)
     n_max = int(ok.sum(dim=1).max()) if bf else 0
@@ -321,6 +339,37 @@ def action_space_unchecked(
         robot=robot,
         radius=radius,
     )
+
+
+def clearance_mask(logodds: torch.Tensor, resolution: float, robot_radius: float) -> torch.Tensor:
+    """`B x H x W` bool: no believed-occupied cell (occupancy above 0.5; cells beyond the map
+    count as occupied) has its centre within ``robot_radius`` metres of the cell's centre."""
+    e = int(robot_radius / resolution)
+    j = torch.arange(-e, e + 1, dtype=torch.float64)
+    disc = ((j.view(-1, 1) ** 2 + j**2) * resolution**2 <= robot_radius**2 + 1e-12).to(
+        logodds.dtype
+    )
+    occ = (logodds > 0).to(logodds.dtype).unsqueeze(1)  # B x 1 x H x W
+    occ = torch.nn.functional.pad(occ, (e, e, e, e), value=1.0)
+    hits = torch.nn.functional.conv2d(occ, disc.view(1, 1, 2 * e + 1, 2 * e + 1).to(occ))
+    return hits[:, 0] < 0.5
+
+
+def _near_robot(
+    robot: torch.Tensor,
+    shape: tuple[int, int],
+    resolution: float,
+    origin: tuple[float, float],
+    robot_radius: float,
+) -> torch.Tensor:
+    """`B x H x W` bool: the cells whose centres lie within ``robot_radius`` of the robot
+    (``B x 2`` positions): its own footprint, which it may leave through."""
+    h, w = shape
+    ys = origin[1] + (torch.arange(h, dtype=torch.float64) + 0.5) * resolution
+    xs = origin[0] + (torch.arange(w, dtype=torch.float64) + 0.5) * resolution
+    dx = xs.view(1, 1, w) - robot[:, 0].double().view(-1, 1, 1)
+    dy = ys.view(1, h, 1) - robot[:, 1].double().view(-1, 1, 1)
+    return (dx**2 + dy**2 <= robot_radius**2).to(robot.device)
 
 
 #: The most candidate cells (over the robots of a batch) one action space may hold: 2^25,

@@ -156,7 +156,8 @@ class Episodes:
         st, cfg = self.state, self.config
         pose = st.pose[ids]
         g = OccupancyGrid.unchecked(st.logodds[ids], st.resolution, st.origin)
-        space = action_space_unchecked(g, pose, cfg.sensor, cfg.action_radius, FREE_THRESHOLD)
+        space = action_space_unchecked(g, pose, cfg.sensor, cfg.action_radius, FREE_THRESHOLD,
+                                       cfg.robot_radius)  # fmt: skip
         prev, has_prev = self.history.previous(ids, pose)  # k x 2, k
         cand = torch.cat((space.positions, prev.unsqueeze(1)), dim=1)  # k x (A + 1) x 2
         mask = torch.cat((space.mask, has_prev.unsqueeze(1)), dim=1)

@@ -63,6 +63,9 @@ class ExplorationConfig:
             None (default) for 1 with a full-circle sensor (the paper: positions only) and
             :data:`DEFAULT_HEADINGS` with a limited field of view, where the robot's poses,
             targets and history are ``(x, y, theta)`` and rotating in place is an action.
+        robot_radius: the robot's footprint in metres (default 0, the paper's point robot):
+            actions and the segments to them keep this clearance from believed obstacles
+            (:func:`~torch_explore.action_space`), frontier paths at least this one.
     """
 
     strategy: str | Strategy = "gp"
@@ -76,6 +79,7 @@ class ExplorationConfig:
     hyperparameters: Hyperparameters | None = None
     fallback: str = "backtrack"
     headings: int | None = None
+    robot_radius: float = 0.0
 
     def __post_init__(self) -> None:
         make_strategy(self.strategy)  # a known name or a strategy instance
@@ -106,6 +110,7 @@ class ExplorationConfig:
             )
         if self.headings is not None:
             check_positive_int("headings", self.headings, ConfigurationError)
+        check_real("robot_radius", self.robot_radius, ConfigurationError, 0.0, unit="metres")
 
     @property
     def num_headings(self) -> int:

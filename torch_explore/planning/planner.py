@@ -425,7 +425,8 @@ class Planner:
         steps = self._steps[act] + 1
         # --- MI of the Sobol samples (Algorithm 2)
         t0 = time.perf_counter()
-        space = action_space_unchecked(g, p[:, :2], sensor, config.action_radius, FREE_THRESHOLD)
+        space = action_space_unchecked(g, p[:, :2], sensor, config.action_radius, FREE_THRESHOLD,
+                                       config.robot_radius)  # fmt: skip
         if headings > 1:  # each cell with each heading (rotating in place included)
             space = with_headings(space, headings, p, g)
         seeds = [step_seed(self.seeds[i], s) for i, s in zip(act.tolist(), steps.tolist(),
@@ -438,7 +439,7 @@ class Planner:
         t0 = time.perf_counter()
         problem = DecisionProblem(g, p, space, sample, mi_s, sensor, config.model,
                                   self.hyperparameters, config.info_threshold,
-                                  tuple(seeds))  # fmt: skip
+                                  tuple(seeds), config.robot_radius)  # fmt: skip
         values = self.strategy(problem)
         v, positions = values.values, values.positions
         if v.shape[-1] == 0:
@@ -461,6 +462,7 @@ class Planner:
                 OccupancyGrid.unchecked(g.logodds[idx], g.resolution, g.origin), p[idx],
                 space.select(idx), sample.select(idx), mi_s[idx], sensor, config.model,
                 self.hyperparameters, config.info_threshold, tuple(seeds[i] for i in idx.tolist()),
+                config.robot_radius,
             )  # fmt: skip
             way = self._fallback(sub)
             go = way.informative

@@ -53,6 +53,8 @@ class DecisionProblem:
         info_threshold: the ActionSet's threshold in bits.
         seeds: each robot's seed for this decision (the Sobol samples' seed): strategies that
             draw random numbers seed their generators from it, so decisions stay reproducible.
+        robot_radius: the robot's footprint in metres (``ExplorationConfig.robot_radius``):
+            what a strategy planning paths of its own (``frontier``) keeps from obstacles.
     """
 
     belief: OccupancyGrid
@@ -65,6 +67,7 @@ class DecisionProblem:
     hyperparameters: Hyperparameters
     info_threshold: float
     seeds: tuple[int, ...] = ()
+    robot_radius: float = 0.0
 
     def information(self, poses: torch.Tensor) -> torch.Tensor:
         """`B x m` exact MI in bits (the problem's beam model) of `B x m x 2` poses at cell

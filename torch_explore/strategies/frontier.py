@@ -132,9 +132,10 @@ class FrontierStrategy:
         way = cells.copy()
         value = np.full(b, -math.inf)
         found = np.zeros(b, dtype=bool)
+        clearance = max(self.clearance, problem.robot_radius)  # the robot's footprint, if wider
         for i in range(b):  # one graph search per robot
             plan = frontier_plan(lo[i], (int(cells[i, 0]), int(cells[i, 1])), res,
-                                 self.clearance, self.gain)  # fmt: skip
+                                 clearance, self.gain)  # fmt: skip
             if plan is None:
                 continue
             path, cost, _ = plan
