@@ -13,7 +13,7 @@ NOTEBOOK = Path(__file__).resolve().parents[1] / "notebooks" / "walkthrough.ipyn
 
 def test_walkthrough_runs(tmp_path, monkeypatch):
     monkeypatch.setenv("TORCH_EXPLORE_NOTEBOOK_SMALL", "1")
-    monkeypatch.setenv("MPLBACKEND", "Agg")
+    monkeypatch.delenv("MPLBACKEND", raising=False)  # the notebook's own (inline) backend
     nb = nbformat.read(NOTEBOOK, as_version=4)
     client = NotebookClient(
         nb, timeout=300, kernel_name="python3", resources={"metadata": {"path": str(tmp_path)}}
@@ -24,3 +24,7 @@ def test_walkthrough_runs(tmp_path, monkeypatch):
     )
     assert "small run" in outputs and "oracle best" in outputs and "terminated by" in outputs
     assert os.environ["TORCH_EXPLORE_NOTEBOOK_SMALL"] == "1"
+    images = sum("image/png" in o.get("data", {}) for c in nb.cells if c.cell_type == "code"
+                 for o in c.get("outputs", []))  # fmt: skip
+    figures = sum("plot_" in "".join(c.source) for c in nb.cells if c.cell_type == "code")
+    assert images >= figures >= 2  # every cell that draws shows its figure

@@ -383,6 +383,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     """Run the command line; return the exit code (2 on bad arguments or input)."""
     parser = build_parser()
     args = parser.parse_args(argv)
+    import matplotlib
+
+    matplotlib.use("Agg")  # the command line only saves figures (no display needed)
     try:
         return int(args.func(args))
     except TorchExploreError as err:

@@ -1,16 +1,14 @@
-"""Figures: ground-truth maps, beliefs, scans (matplotlib, headless-safe).
+"""Figures: ground-truth maps, beliefs, scans (matplotlib).
 
 Every function draws on a given ``matplotlib.axes.Axes`` and returns it, so figures compose.
-World coordinates (metres) are used on both axes, with ``y`` up.
+World coordinates (metres) are used on both axes, with ``y`` up. No backend is chosen here:
+a notebook shows the figures inline, a script without a display gets matplotlib's headless
+default, and the command line (which only saves figures) uses Agg.
 """
 
 from __future__ import annotations
 
 import math
-
-import matplotlib
-
-matplotlib.use("Agg")
 
 import matplotlib.pyplot as plt
 import torch
