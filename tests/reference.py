@@ -109,9 +109,9 @@ def ref_scan_codes(shape, pose, ranges, sensor, res, origin, skip=()) -> np.ndar
     return codes
 
 
-def ref_integrate(logodds: np.ndarray, pose, ranges, sensor, res, origin) -> np.ndarray:
-    """Log-odds after integrating one scan, cell by cell."""
-    codes = ref_scan_codes(logodds.shape, pose, ranges, sensor, res, origin)
+def ref_integrate(logodds: np.ndarray, pose, ranges, sensor, res, origin, skip=()) -> np.ndarray:
+    """Log-odds after integrating one scan, cell by cell (beams in ``skip`` observe nothing)."""
+    codes = ref_scan_codes(logodds.shape, pose, ranges, sensor, res, origin, skip)
     out = logodds.astype(np.float64).copy()
     lo_min = math.log(sensor.clamp_min / (1 - sensor.clamp_min))
     lo_max = math.log(sensor.clamp_max / (1 - sensor.clamp_max))

@@ -9,7 +9,7 @@ import math
 import numpy as np
 import pytest
 import torch
-from reference import ref_integrate, ref_scan_codes
+from reference import ref_integrate
 
 import torch_explore as te
 
@@ -40,16 +40,8 @@ def test_rep117_readings_equal_integrating_only_the_used_beams(setting):
     assert {7, 11, 15} <= skipped
     clean = raw.clone()
     clean[3] = clean[19] = sensor.max_range
-    lo = np.zeros((40, 50))
-    ref = lo.copy()
-    codes = ref_scan_codes((40, 50), pose.tolist(), clean.tolist(), sensor, res, origin, skipped)
-    hit = math.log(sensor.prob_hit / (1 - sensor.prob_hit))
-    miss = math.log(sensor.prob_miss / (1 - sensor.prob_miss))
-    lo_min = math.log(sensor.clamp_min / (1 - sensor.clamp_min))
-    lo_max = math.log(sensor.clamp_max / (1 - sensor.clamp_max))
-    for (r, c), code in np.ndenumerate(codes):
-        if code:
-            ref[r, c] = min(max(lo[r, c] + (hit if code == 2 else miss), lo_min), lo_max)
+    ref = ref_integrate(np.zeros((40, 50)), pose.tolist(), clean.tolist(), sensor, res, origin,
+                        skipped)  # fmt: skip
     np.testing.assert_allclose(got.numpy(), ref, rtol=0, atol=1e-12)
     # the skipped beams observed nothing of their own: removing them changes nothing
     assert not torch.equal(got, grid.integrate_scan(pose, ranges, sensor).logodds)

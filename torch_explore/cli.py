@@ -109,7 +109,7 @@ def _out_file(path: str) -> Path:
     out = Path(path)
     if out.is_dir():
         raise InvalidValueError(f"--out must be a file, but {out} is a folder")
-    _out_folder(str(out.parent) if str(out.parent) else ".")
+    _out_folder(str(out.parent))
     if out.exists() and not os.access(out, os.W_OK):
         raise InvalidValueError(f"--out {out}: the file cannot be written (permission denied)")
     return out

@@ -181,9 +181,9 @@ class ResultsFiles:
                     f"of line {done[key][0]}"
                 )
             done[key] = (number, fields)
+        step_keys = [steps.key(number, fields) for number, fields in steps.rows]
         counts: dict[TrialKey, int] = {}
-        for number, fields in steps.rows:
-            k = steps.key(number, fields)
+        for k in step_keys:
             counts[k] = counts.get(k, 0) + 1
         at = self.result_columns.index("steps")
         complete = set()
@@ -201,8 +201,8 @@ class ResultsFiles:
                     f"trial {'/'.join(map(str, key))} has {counts.get(key, 0)} of its {want} "
                     "step rows; it runs again"
                 )
-        keep_results = [f for _, f in results.rows if results.key(0, f) in complete]
-        keep_steps = [f for n, f in steps.rows if steps.key(n, f) in complete]
+        keep_results = [fields for key, (_, fields) in done.items() if key in complete]
+        keep_steps = [f for k, (_, f) in zip(step_keys, steps.rows, strict=True) if k in complete]
         if results.changed or len(keep_results) != len(results.rows):
             results.write(keep_results)
         if steps.changed or len(keep_steps) != len(steps.rows):
