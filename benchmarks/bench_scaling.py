@@ -86,7 +86,7 @@ def tick(k):
     if steps[0] % 100 == 0:
         rss.append((steps[0], _status_kb("VmRSS") / 1024))
 res = run_trials([world], start.view(1, 2), cfg, [0], on_step=tick)
-print(json.dumps({"rss": rss, "steps": len(res[0].steps), "end": res[0].terminated}))
+print(json.dumps({"rss": rss, "steps": len(res[0].steps), "end": res[0].termination}))
 """
 
 

@@ -32,7 +32,7 @@ def lockstep_cases(cases=CASES) -> dict[str, dict]:
         out[f"{m}/{s}/{n}"] = {
             "entropy": [r.entropies() for r in res],
             "actions": [[list(st.action) for st in r.steps] for r in res],
-            "terminated": [r.terminated for r in res],
+            "terminated": [r.termination for r in res],
         }
     return out
 

@@ -27,8 +27,9 @@ LAYERS: dict[str, set[str]] = {
     "envs": _CORE | {"strategies", "planning", "simulation"},
     "plotting": _CORE | {"strategies", "planning", "simulation"},
     "experiments": _CORE | {"strategies", "planning", "simulation", "plotting"},
+    "replay": _CORE | {"strategies", "planning", "plotting"},
     "cli": _CORE
-    | {"strategies", "planning", "simulation", "training", "experiments"}
+    | {"strategies", "planning", "simulation", "training", "experiments", "replay"}
     | {"plotting", "api"},
     "api": set(),  # torch_explore/__init__.py: the public API, may import every part
 }

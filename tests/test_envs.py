@@ -321,7 +321,7 @@ def test_planner_policy_retraces_run_trial(strategy, max_steps):
     trial = te.run_trial(world, start, cfg, seed=11)
     assert [s.action for s in trial.steps] == list(ep.trajectory[1:])
     assert ep.length == len(trial.steps)
-    assert ep.termination == trial.terminated == ("entropy" if max_steps == 1000 else "max_steps")
+    assert ep.termination == trial.termination == ("entropy" if max_steps == 1000 else "max_steps")
     assert ep.entropy == pytest.approx(trial.final_entropy, abs=1e-6)
     assert ep.path_length == pytest.approx(trial.path_length, abs=1e-9)
     assert ep.coverage == pytest.approx(trial.final_coverage, abs=1e-12)
@@ -348,7 +348,7 @@ def test_planner_policy_flags_and_backtracks_like_run_trial():
         flags.append(env.step(action)[4]["backtrack"])
     trial = te.run_trial(world, start, cfg, seed=3)
     assert flags == [s.backtrack for s in trial.steps]
-    assert sum(flags) >= 10 and policy.exhausted[0] and trial.terminated == "exhausted"
+    assert sum(flags) >= 10 and policy.exhausted[0] and trial.termination == "exhausted"
 
 
 def test_evaluate_planner_in_lockstep_equals_one_by_one():

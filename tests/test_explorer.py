@@ -88,8 +88,8 @@ class TestAlgorithm1:
         )
         r = run_trial(w, centre(2, 3), cfg, seed=0)
         assert any(s.backtrack for s in r.steps)
-        assert r.terminated in ("exhausted", "entropy")
-        if r.terminated == "exhausted":
+        assert r.termination in ("exhausted", "entropy")
+        if r.termination == "exhausted":
             assert r.steps[-1].backtrack  # drained its history, stepping back
         # every backtrack returns to an earlier pose of the trajectory
         visited = [r.start] + [s.action for s in r.steps]
@@ -102,12 +102,12 @@ class TestAlgorithm1:
         occ[4, 4] = False
         w = GridMap(occ, 0.05, (0.0, 0.0), "cell")
         r = run_trial(w, centre(4, 4), ExplorationConfig(entropy_fraction=1.0), seed=0)
-        assert r.terminated in ("exhausted", "entropy") and len(r.steps) == 0
+        assert r.termination in ("exhausted", "entropy") and len(r.steps) == 0
         occ2 = torch.ones(12, 12, dtype=torch.bool)
         occ2[5, 5] = False
         occ2[1:3, 1:3] = False  # a second free pocket the robot can never reach
         r2 = run_trial(GridMap(occ2, 0.05), centre(5, 5), ExplorationConfig(entropy_fraction=1.0))
-        assert r2.terminated == "exhausted" and r2.steps == ()
+        assert r2.termination == "exhausted" and r2.steps == ()
 
     def test_entropy_never_rises_and_seeds_reproduce(self):
         w = te.unstructured(seed=2)
@@ -135,7 +135,7 @@ class TestAlgorithm1:
         for i in range(3):
             single = run_trial(maps[i], starts[i], cfg, seed=seeds[i])
             assert trajectory_key(batch[i]) == trajectory_key(single)
-            assert batch[i].terminated == single.terminated
+            assert batch[i].termination == single.termination
 
     def test_trials_finishing_at_different_steps_keep_their_results(self):
         # trials end one by one and several at once (entropy reached, exhausted, max_steps):
@@ -146,12 +146,12 @@ class TestAlgorithm1:
         starts = [maze.random_free_position(seed=i) for i in range(9)]
         worlds = [maze] * 9
         batch = run_trials(worlds, torch.stack(starts), cfg, list(range(9)))
-        ends = {r.terminated for r in batch}
+        ends = {r.termination for r in batch}
         assert len({len(r.steps) for r in batch}) >= 5 and ends >= {"entropy", "max_steps"}
         for i in range(9):
             single = run_trial(worlds[i], starts[i], cfg, seed=i)
             assert trajectory_key(batch[i]) == trajectory_key(single)
-            assert batch[i].terminated == single.terminated
+            assert batch[i].termination == single.termination
             assert torch.equal(batch[i].belief, single.belief)
             assert batch[i].entropy_threshold == single.entropy_threshold
         short = run_trials([dead_end] * 3, torch.stack([centre(2, 3), centre(2, 8), centre(3, 5)]),
@@ -159,7 +159,7 @@ class TestAlgorithm1:
         for i, r in enumerate(short):
             alone = run_trial(dead_end, torch.tensor(r.start), ExplorationConfig(
                 strategy="da", max_steps=40), seed=i)  # fmt: skip
-            assert trajectory_key(r) == trajectory_key(alone) and r.terminated == alone.terminated
+            assert trajectory_key(r) == trajectory_key(alone) and r.termination == alone.termination
             assert torch.equal(r.belief, alone.belief)
 
     def test_bad_starts(self):
@@ -177,7 +177,7 @@ def test_whole_maze_exploration_reaches_the_threshold():
     r = run_trial(
         w, w.random_free_position(seed=0), ExplorationConfig(strategy="gp", samples=10), seed=0
     )
-    assert r.terminated == "entropy"
+    assert r.termination == "entropy"
     assert r.final_entropy <= r.entropy_threshold < r.initial_entropy
     assert 50 < len(r.steps) < 1000
 
@@ -225,7 +225,7 @@ class TestCLI:
             "final_entropy",
             "path_length",
             "mean_step_seconds",
-            "terminated",
+            "termination",
         ):
             assert key in summary
         assert len(summary["entropy"]) == summary["steps"] + 1
@@ -274,4 +274,4 @@ def test_every_strategy_explores_the_unstructured_map(strategy, samples):
     w = te.unstructured(seed=0)
     cfg = ExplorationConfig(strategy=strategy, samples=samples)
     r = run_trial(w, w.random_free_position(seed=1), cfg, seed=1)
-    assert r.terminated == "entropy" and r.final_entropy <= r.entropy_threshold
+    assert r.termination == "entropy" and r.final_entropy <= r.entropy_threshold

@@ -48,6 +48,15 @@ from torch_explore.models import (
     save_hyperparameters,
 )
 from torch_explore.planning import ActionHistory, Decision, ExplorationConfig, Planner
+from torch_explore.replay import (
+    BagScan,
+    ReplayResult,
+    read_bag,
+    replay,
+    replay_bag,
+    write_bag,
+    write_replay,
+)
 from torch_explore.sensing import (
     BeamTraversal,
     LaserScan,
@@ -187,7 +196,33 @@ __all__ = [
     "default_hyperparameters",
     "load_hyperparameters",
     "save_hyperparameters",
+    # replaying recorded robots (the replay extra)
+    "BagScan",
+    "ReplayResult",
+    "read_bag",
+    "replay",
+    "replay_bag",
+    "write_bag",
+    "write_replay",
+    # figures (matplotlib, imported on first use)
+    "plot_belief",
+    "plot_decision",
+    "plot_map",
+    "plot_replay",
+    "plot_trajectory",
 ]
+
+#: Names loaded from torch_explore.plotting on first access, so importing the library does not
+#: import matplotlib.
+_PLOTTING = ("plot_belief", "plot_decision", "plot_map", "plot_replay", "plot_trajectory")
+
+
+def __getattr__(name: str):
+    if name in _PLOTTING:
+        import torch_explore.plotting as plotting
+
+        return getattr(plotting, name)
+    raise AttributeError(f"module 'torch_explore' has no attribute {name!r}")
 
 
 def _register_gymnasium_envs() -> None:

@@ -171,7 +171,7 @@ def _run_summary(args: argparse.Namespace, config, result) -> dict:
         "seed": args.seed,
         "start": list(result.start),
         "steps": len(steps),
-        "terminated": result.terminated,
+        "termination": result.termination,
         "entropy": result.entropies(),
         "initial_entropy": result.initial_entropy,
         "final_entropy": result.final_entropy,
@@ -192,6 +192,31 @@ def _run_summary(args: argparse.Namespace, config, result) -> dict:
                    "fov_degrees": args.fov, "num_beams": args.beams,
                    "headings": config.num_headings},
     }  # fmt: skip
+
+
+#: How a figure names the built-in strategies (no internal names in titles).
+STRATEGY_LABELS = {
+    "da": "direct sampling (best of {n} Sobol samples)",
+    "gp": "GP regression on {n} Sobol samples",
+    "svr": "SVR regression on {n} Sobol samples",
+    "bki": "BKI regression on {n} Sobol samples",
+    "gp-ucb": "GP-UCB on {n} Sobol samples",
+    "bki-ucb": "BKI-UCB on {n} Sobol samples",
+    "dense": "exact MI of every action",
+    "random": "a random action",
+    "frontier": "nearest frontier",
+}
+#: How a figure names the reasons a trial ends.
+TERMINATION_LABELS = {
+    "entropy": "entropy threshold reached",
+    "exhausted": "nothing informative left",
+    "max_steps": "iteration limit",
+}
+
+
+def strategy_label(strategy: str, samples: int) -> str:
+    """A figure's name for a strategy (the registered name for one without a label)."""
+    return STRATEGY_LABELS.get(strategy, strategy).format(n=samples)
 
 
 def _cmd_run(args: argparse.Namespace) -> int:
@@ -227,21 +252,22 @@ def _cmd_run(args: argparse.Namespace) -> int:
               disable=args.quiet, file=sys.stderr) as bar:  # fmt: skip
         result = run_trial(world, start, config, seed=args.seed, on_step=bar.update)
         bar.total = bar.n  # the run ended here: the bar ends full, with the reason
-        bar.set_postfix_str(result.terminated)
+        bar.set_postfix_str(result.termination)
     steps = result.steps
     (out / "summary.json").write_text(json.dumps(_run_summary(args, config, result), indent=2))
     with open(out / "steps.csv", "w", newline="") as fh:
         writer = csv.DictWriter(fh, fieldnames=step_fields(config.pose_dims))
         writer.writeheader()
         writer.writerows(step_rows(result, config.pose_dims))
-    fig = plot_trajectory(world, result, f"{args.strategy.upper()}, {args.samples} samples, "
-                          f"{len(steps)} steps ({result.terminated})", sensor)  # fmt: skip
+    ending = TERMINATION_LABELS.get(result.termination, result.termination)
+    title = f"{world.name}: {strategy_label(args.strategy, args.samples)}, {len(steps)} steps"
+    fig = plot_trajectory(world, result, f"{title} ({ending})", sensor)
     fig.savefig(out / "trajectory.png", dpi=110)
     plt.close(fig)
     if not args.quiet:
         print(
             f"{world.name} / {args.strategy}: {len(steps)} steps, terminated by "
-            f"{result.terminated}, entropy {result.initial_entropy:.0f} -> "
+            f"{result.termination}, entropy {result.initial_entropy:.0f} -> "
             f"{result.final_entropy:.0f} bits (threshold {result.entropy_threshold:.0f}), "
             f"coverage {100 * result.final_coverage:.1f} %, path {result.path_length:.1f} m, "
             f"{result.mean_step_seconds * 1e3:.2f} ms/step; "
@@ -294,6 +320,35 @@ def _cmd_experiment(args: argparse.Namespace) -> int:
         names = ", ".join(p.name for p in written)
         print(f"{info['new_trials']} new trials ({done} already there) in "
               f"{info['wall_seconds']:.1f} s; wrote {names} in {args.out}")  # fmt: skip
+    return 0
+
+
+def _cmd_replay(args: argparse.Namespace) -> int:
+    from tqdm import tqdm
+
+    from torch_explore.models.hyperparameters import load_hyperparameters
+    from torch_explore.planning.config import ExplorationConfig
+    from torch_explore.replay import read_bag, replay, write_replay
+
+    hp = load_hyperparameters(args.hyperparameters) if args.hyperparameters else None
+    config = ExplorationConfig(strategy=args.strategy, samples=args.samples,
+                               hyperparameters=hp, info_threshold=args.info_threshold,
+                               fallback=args.fallback, headings=args.headings)  # fmt: skip
+    out = _out_folder(args.out, ("summary.json", "steps.csv", "map.yaml", "replay.png"))
+    scans = list(read_bag(args.bag, args.scan, args.pose, args.frame))
+    with tqdm(total=len(scans), desc=f"replay {Path(args.bag).name}", unit="scan",
+              disable=args.quiet, file=sys.stderr) as bar:  # fmt: skip
+        result = replay(scans, config, resolution=args.resolution, every=args.every,
+                        seed=args.seed, on_scan=lambda _: bar.update())  # fmt: skip
+        bar.total = bar.n
+    write_replay(result, out)
+    if not args.quiet:
+        print(
+            f"replayed {result.num_scans} scans ({result.skipped} without a pose skipped), "
+            f"{int(result.decided.sum())} decisions ({int(result.backtracked.sum())} backtracks), "
+            f"entropy {float(result.entropy[0]):.0f} -> {float(result.entropy[-1]):.0f} bits; "
+            f"wrote {out}/map.yaml, map.pgm, steps.csv, summary.json, replay.png"
+        )
     return 0
 
 
@@ -376,6 +431,29 @@ def build_parser() -> argparse.ArgumentParser:
                      help="headings per cell (> 1: fit a heading length scale)")  # fmt: skip
     fit.add_argument("--quiet", action="store_true", help="no progress bar or summary")
     fit.set_defaults(func=_cmd_fit)
+    rep = sub.add_parser("replay", help="replay a ROS 1 / ROS 2 bag: the map and the "
+                         "Planner's decision at every scan (the replay extra)")  # fmt: skip
+    rep.add_argument("bag", help="a ROS 1 .bag file or a ROS 2 bag folder")
+    rep.add_argument("--scan", default="/scan", help="the LaserScan topic (default /scan)")
+    rep.add_argument("--pose", default="/odom",
+                     help="a pose topic (Odometry, PoseStamped, PoseWithCovarianceStamped) or "
+                          "'tf' (/tf and /tf_static); default /odom")  # fmt: skip
+    rep.add_argument("--frame", default="map", help="with --pose tf: the fixed frame")
+    rep.add_argument("--resolution", type=float, default=0.05, help="cell size in metres")
+    rep.add_argument("--every", type=int, default=1, help="decide at every N-th scan")
+    rep.add_argument("--strategy", default="gp", choices=available_strategies(),
+                     help="the exploration strategy (default gp)")  # fmt: skip
+    rep.add_argument("--samples", type=int, default=10, help="Sobol samples per decision")
+    rep.add_argument("--fallback", default="backtrack", choices=["backtrack", "frontier"],
+                     help="when nothing is informative (default backtrack)")  # fmt: skip
+    rep.add_argument("--headings", type=int, default=None,
+                     help="headings per cell (default 1 for a full circle, else 8)")  # fmt: skip
+    rep.add_argument("--info-threshold", type=float, default=1.0, help="bits (default 1)")
+    rep.add_argument("--hyperparameters", help="a hyperparameter JSON file (default: packaged)")
+    rep.add_argument("--seed", type=int, default=0, help="the Planner's seed")
+    rep.add_argument("--out", required=True, help="output folder")
+    rep.add_argument("--quiet", action="store_true", help="no progress bar or summary line")
+    rep.set_defaults(func=_cmd_replay)
     return parser
 
 

@@ -21,7 +21,18 @@ from torch_explore.sensing.model import RangeSensor
 from torch_explore.world.grid import OccupancyGrid
 from torch_explore.world.maps import GridMap
 
-__all__ = ["plot_belief", "plot_fov_wedges", "plot_map", "plot_scan", "plot_trajectory", "plt"]
+__all__ = [
+    "belief_legend",
+    "plot_belief",
+    "plot_decision",
+    "plot_fov_wedges",
+    "plot_map",
+    "plot_path",
+    "plot_replay",
+    "plot_scan",
+    "plot_trajectory",
+    "plt",
+]
 
 
 def _show(ax: Axes, image, extent: tuple[float, float, float, float], title: str) -> Axes:
@@ -95,12 +106,55 @@ def plot_fov_wedges(
     return ax
 
 
+def belief_legend(ax: Axes, ground_truth: bool = False) -> Axes:
+    """A colour bar for a belief's grey levels: occupancy probability, free (white) to
+    occupied (black), unknown cells at 0.5 (grey); with ``ground_truth``, a map's two levels
+    (free, obstacle)."""
+    from matplotlib.cm import ScalarMappable
+    from matplotlib.colors import Normalize
+    from mpl_toolkits.axes_grid1 import make_axes_locatable
+
+    cax = make_axes_locatable(ax).append_axes("right", size="3%", pad=0.08)
+    ticks = [0.0, 1.0] if ground_truth else [0.0, 0.5, 1.0]
+    bar = ax.figure.colorbar(ScalarMappable(Normalize(0, 1), "gray_r"), cax=cax, ticks=ticks)
+    bar.ax.set_yticklabels(["free", "obstacle"] if ground_truth else
+                           ["free", "unknown", "occupied"])  # fmt: skip
+    bar.set_label("ground truth" if ground_truth else "P(occupied)")
+    return ax
+
+
+def plot_path(ax: Axes, path, moves=None, label: bool = True) -> Axes:
+    """Draw a path `N x 2|3` (metres): its moves in red, the moves flagged in ``moves`` (a dict
+    ``name -> N-1`` bools, e.g. ``{"backtrack": ...}``) dashed in their own colours, the start
+    (green circle) and the end (blue square); with ``label``, each in the legend."""
+    p = torch.as_tensor(path).detach().cpu().double()[:, :2]
+    flagged = torch.zeros(max(p.shape[0] - 1, 0), dtype=torch.bool)
+    styles = {"backtrack": "tab:orange", "frontier": "tab:purple"}
+    for name, flags in (moves or {}).items():
+        f = torch.as_tensor(flags, dtype=torch.bool).cpu()
+        if not bool(f.any()):
+            continue
+        flagged |= f
+        segs = torch.stack((p[:-1], p[1:]), dim=1)[f].numpy()
+        ax.add_collection(LineCollection(segs, colors=styles.get(name, "tab:brown"),
+                                         linewidths=1.4, linestyles="--",
+                                         label=f"{name} move" if label else None))  # fmt: skip
+    segs = torch.stack((p[:-1], p[1:]), dim=1)[~flagged].numpy()
+    ax.add_collection(LineCollection(segs, colors="tab:red", linewidths=1.0,
+                                     label="move" if label else None))  # fmt: skip
+    ax.plot(p[0, 0], p[0, 1], "o", color="tab:green", ms=7, label="start" if label else None)
+    ax.plot(p[-1, 0], p[-1, 1], "s", color="tab:blue", ms=6, label="end" if label else None)
+    return ax
+
+
 def plot_trajectory(world: GridMap, result, title: str | None = None,
                     sensor: RangeSensor | None = None):  # fmt: skip
     """The paper's Figs. 3-4: ground truth (top) and the final belief with the path (bottom).
 
-    A trajectory over ``(x, y, theta)`` also gets each pose's heading and, with ``sensor`` given,
-    its field-of-view wedge (:func:`plot_fov_wedges`; every 10th pose).
+    Moves are red, backtracking moves dashed orange and frontier waypoints dashed purple; the
+    belief has a colour bar for its grey levels. A trajectory over ``(x, y, theta)`` also gets
+    each pose's heading and, with ``sensor`` given, its field-of-view wedge
+    (:func:`plot_fov_wedges`; every 10th pose).
 
     Args:
         world: the ground truth.
@@ -111,21 +165,53 @@ def plot_trajectory(world: GridMap, result, title: str | None = None,
     Returns:
         The matplotlib figure.
     """
-    fig, (top, bottom) = plt.subplots(2, 1, figsize=(7, 9.5))
+    fig, (top, bottom) = plt.subplots(2, 1, figsize=(7.5, 9.5))
     plot_map(top, world, f"{world.name}: ground truth")
     belief = OccupancyGrid(result.belief, world.resolution, world.origin)
     plot_belief(bottom, belief, "final belief and path")
-    path = result.trajectory.numpy()
-    for ax in (top, bottom):
-        ax.plot(path[:, 0], path[:, 1], "-", color="tab:red", lw=1.0)
-        ax.plot(path[0, 0], path[0, 1], "o", color="tab:green", ms=7, label="start")
-        ax.plot(path[-1, 0], path[-1, 1], "s", color="tab:blue", ms=6, label="end")
+    belief_legend(bottom)
+    belief_legend(top, ground_truth=True)
+    path = result.trajectory
+    moves = {"backtrack": [s.backtrack for s in result.steps],
+             "frontier": [s.frontier for s in result.steps]}  # fmt: skip
+    plot_path(top, path, moves, label=False)
+    plot_path(bottom, path, moves)
     if path.shape[1] == 3 and sensor is not None:
         plot_fov_wedges(bottom, path, sensor, every=10)
-        x0, x1, y0, y1 = world.extent
-        bottom.set_xlim(x0, x1)
-        bottom.set_ylim(y0, y1)
+    x0, x1, y0, y1 = world.extent
+    for ax in (top, bottom):
+        ax.set_xlim(x0, x1)
+        ax.set_ylim(y0, y1)
     bottom.legend(loc="upper right", fontsize=8)
+    if title:
+        fig.suptitle(title)
+    fig.tight_layout()
+    return fig
+
+
+def plot_replay(result, title: str | None = None):
+    """A replayed recording (:class:`~torch_explore.replay.ReplayResult`): the final belief,
+    the recorded path, and where the Planner would have sent the robot (an arrow from the pose
+    of each decision to its target; backtracking decisions orange).
+
+    Returns:
+        The matplotlib figure.
+    """
+    fig, ax = plt.subplots(figsize=(8, 7))
+    plot_belief(ax, result.belief, "replayed belief, recorded path and the Planner's targets")
+    belief_legend(ax)
+    plot_path(ax, result.poses)
+    shown = result.decided & result.targets[:, 0].isfinite()
+    kinds = ((~result.backtracked, "tab:cyan", "decision"),
+             (result.backtracked, "tab:orange", "backtrack decision"))  # fmt: skip
+    for flag, color, name in kinds:
+        k = shown & flag
+        if bool(k.any()):
+            p, t = result.poses[k, :2], result.targets[k, :2]
+            d = t - p
+            ax.quiver(p[:, 0], p[:, 1], d[:, 0], d[:, 1], angles="xy", scale_units="xy",
+                      scale=1.0, width=0.003, color=color, label=name)  # fmt: skip
+    ax.legend(loc="upper right", fontsize=8)
     if title:
         fig.suptitle(title)
     fig.tight_layout()

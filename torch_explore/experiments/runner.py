@@ -353,7 +353,7 @@ def _result_row(
         "seed": res.seed, "start_x": res.start[0], "start_y": res.start[1], "steps": len(steps),
         "final_entropy": res.final_entropy, "initial_entropy": res.initial_entropy,
         "entropy_threshold": res.entropy_threshold, "mean_step_seconds": res.mean_step_seconds,
-        "path_length": res.path_length, "terminated": res.terminated,
+        "path_length": res.path_length, "terminated": res.termination,
         "backtracks": sum(s.backtrack for s in steps), "oracle": int(oracle),
         "mean_regret": _mean([s.regret for s in steps]) if oracle else math.nan,
         "mean_surrogate_rmse": _mean([s.surrogate_rmse for s in steps]) if oracle else math.nan,

@@ -162,7 +162,7 @@ class _Roster:
         self.trial_of = list(range(b))  # the trial in each row of the state
         self.active = b
         self.records: list[list[StepRecord]] = [[] for _ in range(b)]
-        self.terminated = ["" for _ in range(b)]
+        self.termination = ["" for _ in range(b)]
         self.initial = state.entropy.double().clone()
         self.initial_cover = state.coverage().tolist()
         self.finished: dict[int, TrialResult] = {}
@@ -173,7 +173,7 @@ class _Roster:
         done = [(i, i) for i in range(len(self.worlds))
                 if float(st.entropy[i]) <= float(st.thresholds[i])]  # fmt: skip
         for i, _ in done:
-            self.terminated[i] = "entropy"
+            self.termination[i] = "entropy"
         return done
 
     def finish(self, i: int, row: int) -> None:
@@ -183,7 +183,7 @@ class _Roster:
             seed=int(self.seeds[i]),
             start=tuple(float(v) for v in self.starts[i].tolist()),
             steps=tuple(self.records[i]),
-            terminated=self.terminated[i],
+            termination=self.termination[i],
             initial_entropy=float(self.initial[i]),
             entropy_threshold=float(st.thresholds[row]),
             belief=st.logodds[row],
@@ -224,7 +224,7 @@ class _Roster:
             enumerate(rows)
         ):  # fmt: skip
             if st:
-                self.terminated[i] = "exhausted"
+                self.termination[i] = "exhausted"
                 done.append((i, row))
                 continue
             self.records[i].append(StepRecord(
@@ -235,7 +235,7 @@ class _Roster:
                 oracle_mi=orc, surrogate_rmse=err, coverage=cov, frontier=fr,
             ))  # fmt: skip
             if ent <= thr:
-                self.terminated[i] = "entropy"
+                self.termination[i] = "entropy"
                 done.append((i, row))
         return done
 
@@ -243,7 +243,7 @@ class _Roster:
         """The trials still running reached ``max_steps``."""
         for row in range(self.active):
             i = self.trial_of[row]
-            self.terminated[i] = "max_steps"
+            self.termination[i] = "max_steps"
             self.finish(i, row)
             if progress is not None:
                 progress(1)

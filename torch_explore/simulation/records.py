@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+import warnings
 from dataclasses import dataclass
 
 import torch
@@ -75,7 +76,8 @@ class TrialResult:
         start: the start position ``(x, y)`` in metres (a pose ``(x, y, theta)`` over
             headings).
         steps: the :class:`StepRecord` of every iteration.
-        terminated: ``"entropy"``, ``"max_steps"`` or ``"exhausted"``.
+        termination: why the trial ended: ``"entropy"`` (the entropy threshold), ``"max_steps"``
+            or ``"exhausted"`` (Gymnasium's ``terminated`` is a bool; this is the reason).
         initial_entropy: entropy after the first scan, bits.
         entropy_threshold: the trial's entropy threshold, bits.
         belief: the final belief, `H x W` log-odds: a view of the batch's one `B x H x W`
@@ -89,7 +91,7 @@ class TrialResult:
     seed: int
     start: tuple[float, float]
     steps: tuple[StepRecord, ...]
-    terminated: str
+    termination: str
     initial_entropy: float
     entropy_threshold: float
     belief: torch.Tensor
@@ -118,9 +120,17 @@ class TrialResult:
         return 1 + len(self.steps)
 
     @property
+    def terminated(self) -> str:
+        """Deprecated: renamed :attr:`termination` (a reason, where Gymnasium's ``terminated``
+        is a bool)."""
+        warnings.warn("TrialResult.terminated is deprecated: use TrialResult.termination",
+                      DeprecationWarning, stacklevel=2)  # fmt: skip
+        return self.termination
+
+    @property
     def decisions(self) -> int:
         """Decisions made: one per move, and the last one of an exhausted trial."""
-        return len(self.steps) + (self.terminated == "exhausted")
+        return len(self.steps) + (self.termination == "exhausted")
 
     @property
     def mean_decision_seconds(self) -> float:
