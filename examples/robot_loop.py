@@ -128,7 +128,7 @@ def robot_loop(
     rng = torch.Generator().manual_seed(seed)
     pose = world.random_free_position(seed=seed, dtype=torch.float64)
     entropy = [float(belief.entropy())]
-    path, moves, backtracks = 0.0, 0, 0
+    path, moves, backtracks, poses = 0.0, 0, 0, [pose.tolist()]
     for _ in range(steps):
         ranges = scanner.scan(pose)
         belief = belief.integrate_scan(pose, ranges, sensor)
@@ -155,6 +155,7 @@ def robot_loop(
             arrived = target
         path += float((arrived - pose).norm())
         pose = arrived
+        poses.append(pose.tolist())
         moves += 1
         backtracks += int(decision.backtracked)
     return {
@@ -164,6 +165,7 @@ def robot_loop(
         "moves": moves,
         "backtracks": backtracks,
         "path_length": path,
+        "path": poses,
         "entropy": entropy,
         "belief": belief,
         "world": world,
@@ -184,15 +186,18 @@ def main(argv=None) -> int:
     print(f"{res['moves']} moves ({res['backtracks']} back), path {res['path_length']:.1f} m, "
           f"{gained:.0f} bits gained; ranges from {res['scanner']}")  # fmt: skip
     if args.out:
-        from torch_explore.plotting import plt
+        from torch_explore.plotting import belief_legend, plot_belief, plot_path, plt
 
         out = Path(args.out)
         out.mkdir(parents=True, exist_ok=True)
         summary = {k: v for k, v in res.items() if k not in ("belief", "world")}
         (out / "summary.json").write_text(json.dumps(summary, indent=2))
-        fig, ax = plt.subplots(figsize=(6, 4))
-        ax.imshow(res["belief"].probability().numpy(), origin="lower", cmap="gray_r")
-        ax.set_title(f"belief after {res['moves']} moves ({res['scanner']})")
+        fig, ax = plt.subplots(figsize=(8, 5.5))
+        plot_belief(ax, res["belief"], f"belief after {res['moves']} moves ({res['scanner']})")
+        belief_legend(ax)
+        plot_path(ax, torch.tensor(res["path"]))
+        ax.legend(loc="upper right", fontsize=8)
+        fig.tight_layout()
         fig.savefig(out / "belief.png", dpi=100)
         plt.close(fig)
     return 0

@@ -116,5 +116,12 @@ def test_progress_bars_count_what_is_done(tmp_path, capsys):
     assert "2/2" in err and "0/2" not in err
     assert main(["run", "--map", "maze", "--strategy", "da", "--max-steps", "3",
                  "--out", str(tmp_path / "run")]) == 0  # fmt: skip
-    err = capsys.readouterr().err
-    assert "3/3" in err and "/1000" not in err
+    err = capsys.readouterr().err.split("\r")[-1]
+    # the run's bar counts the entropy reduction it works towards, and says why it stopped
+    assert "% of the entropy reduction" in err and "/1000" not in err
+    assert "3 steps, iteration limit" in err
+    share = float(err.split("|")[2].split("/100 %")[0])
+    summary = json.loads((tmp_path / "run" / "summary.json").read_text())
+    drop = summary["entropy"][0] - summary["entropy"][-1]
+    attainable = summary["entropy"][0] - summary["entropy_threshold"]
+    assert share == pytest.approx(100 * drop / attainable, abs=0.06)

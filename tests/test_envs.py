@@ -267,8 +267,41 @@ def test_render_draws_the_belief_and_the_robot():
     h, w = env.world.shape
     scale = 480 // max(h, w)
     assert frame.dtype == np.uint8 and frame.shape == (h * scale, w * scale, 3)
-    assert ((frame == (220, 30, 30)).all(axis=-1)).sum() == scale * scale  # the robot's cell
+    # the robot: a red disc of 0.1 m (at least 4 pixels) radius around its pose
+    red = (frame == (220, 30, 30)).all(axis=-1)
+    radius = max(4.0, 0.1 * scale / env.world.resolution)
+    # (the heading tick, drawn over it, takes part of the disc)
+    assert 0.5 * math.pi * radius**2 < int(red.sum()) < math.pi * radius**2 + 2 * math.pi * radius
+    x, y = env.unwrapped.episodes.state.pose[0, :2].double().tolist()
+    rows, cols = red.nonzero()
+    ox, oy = env.world.origin
+    px = scale / env.world.resolution
+    assert (
+        abs(cols.mean() - (x - ox) * px) < 2.5
+        and abs(rows.mean() - (h * scale - (y - oy) * px)) < 2.5
+    )
+    # the path from the start: blue pixels
+    assert ((frame == (40, 90, 220)).all(axis=-1)).sum() > 0
     assert ExplorationEnv().render() is None
+
+
+def test_render_draws_the_heading():
+    """The robot's heading tick points along its last move (the environment's robot moves by
+    offsets and has no heading of its own); none before the first move."""
+    env = ExplorationEnv(render_mode="rgb_array")
+    env.reset(seed=0)
+    assert not (env.render() == (60, 0, 0)).all(axis=-1).any()
+    before = env.unwrapped.episodes.state.pose[0, :2].double()
+    env.step(np.asarray([0.3, 0.2]))
+    frame = env.render()
+    x, y = env.unwrapped.episodes.state.pose[0, :2].double().tolist()
+    theta = math.atan2(y - float(before[1]), x - float(before[0]))
+    rows, cols = (frame == (60, 0, 0)).all(axis=-1).nonzero()
+    assert rows.size > 0
+    ox, oy = env.world.origin
+    px = frame.shape[0] / env.world.shape[0] / env.world.resolution
+    dx, dy = cols.mean() - (x - ox) * px, (frame.shape[0] - (y - oy) * px) - rows.mean()
+    assert math.cos(math.atan2(dy, dx) - theta) > 0.9
 
 
 # ---------------------------------------------------------------------- the vector env

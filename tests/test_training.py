@@ -8,6 +8,7 @@ import torch
 
 import torch_explore as te
 from torch_explore.cli import main
+from torch_explore.exceptions import FitConvergenceWarning
 from torch_explore.models import GPSurrogate, MaternHyperparameters, matern_kernel
 from torch_explore.models.hyperparameters import (
     Hyperparameters,
@@ -251,3 +252,18 @@ def test_cli_fit_over_headings(tmp_path):
     assert "--fov 90 --beams 90 --headings 8" in doc["fit"]["command"]
     assert all("," in k for k in doc["fit"]["bki_grid_rmse_bits"])  # (length, heading length)
     assert hp.bki_heading_lengthscale in (0.5, 1.0, 1.5, 2.0)
+
+
+def test_fit_names_its_stages_and_warns_when_a_fit_is_cut_short(small_data):
+    stages, done = [], []
+    with pytest.warns(FitConvergenceWarning, match=r"nu = 0.5 stopped at the iteration cap \(3\)"):
+        fit_hyperparameters(small_data, max_iterations=3, stage=stages.append,
+                            progress=done.append)  # fmt: skip
+    assert [s.split(":")[0] for s in stages] == [
+        "GP nu=0.5",
+        "GP nu=1.5",
+        "GP nu=2.5",
+        "SVR",
+        "BKI",
+    ]
+    assert done == [1] * len(stages)  # one step per stage

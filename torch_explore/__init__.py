@@ -28,6 +28,7 @@ from torch_explore.actions import (
 )
 from torch_explore.exceptions import (
     ConfigurationError,
+    FitConvergenceWarning,
     HyperparameterFileError,
     InvalidDtypeError,
     InvalidShapeError,
@@ -186,6 +187,7 @@ __all__ = [
     "MapFileError",
     "ConfigurationError",
     "HyperparameterFileError",
+    "FitConvergenceWarning",
     # surrogates and the trainer
     "GPSurrogate",
     "SVRSurrogate",

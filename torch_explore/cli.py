@@ -27,6 +27,7 @@ import os
 import sys
 import tempfile
 import time
+import warnings
 from collections.abc import Sequence
 from pathlib import Path
 from typing import NoReturn
@@ -34,7 +35,7 @@ from typing import NoReturn
 import torch
 
 from torch_explore import __version__
-from torch_explore.exceptions import InvalidValueError, TorchExploreError
+from torch_explore.exceptions import FitConvergenceWarning, InvalidValueError, TorchExploreError
 from torch_explore.sensing.casting import cast_rays
 from torch_explore.sensing.model import RangeSensor
 from torch_explore.strategies import available_strategies
@@ -126,7 +127,7 @@ def _cmd_fit(args: argparse.Namespace) -> int:
     from tqdm import tqdm
 
     from torch_explore.models.hyperparameters import save_hyperparameters
-    from torch_explore.training import collect_training_data, fit_hyperparameters
+    from torch_explore.training import NU_VALUES, collect_training_data, fit_hyperparameters
 
     _out_file(args.out)
     if args.states < 8:
@@ -137,9 +138,14 @@ def _cmd_fit(args: argparse.Namespace) -> int:
         data = collect_training_data(maps=args.maps, states=args.states, seed=args.seed,
                                      samples=args.samples, progress=bar.update, sensor=sensor,
                                      headings=args.headings)  # fmt: skip
-    with tqdm(total=4, desc="fitting", disable=disable, file=sys.stderr) as bar:
+    with (
+        tqdm(total=len(NU_VALUES) + 2, desc="fitting", disable=disable, file=sys.stderr) as bar,
+        warnings.catch_warnings(),
+    ):
+        warnings.simplefilter("ignore", FitConvergenceWarning)  # said below, in one line each
         result = fit_hyperparameters(data, seed=args.seed, progress=bar.update,
-                                     prior_mean=args.prior_mean)  # fmt: skip
+                                     prior_mean=args.prior_mean,
+                                     stage=bar.set_description)  # fmt: skip
     command = "torch-explore fit " + " ".join(
         f"--{k} {' '.join(v) if isinstance(v, list) else v}"
         for k, v in (("out", args.out), ("maps", args.maps), ("states", args.states),
@@ -248,18 +254,26 @@ def _cmd_run(args: argparse.Namespace) -> int:
     else:
         start = world.random_free_position(seed=args.seed)
     out = _out_folder(args.out, ("summary.json", "steps.csv", "trajectory.png"))
-    with tqdm(total=config.max_steps, desc=f"{world.name} {args.strategy}", unit="step",
+    # the bar counts what the run works towards: the share of the attainable entropy
+    # reduction (the trial ends at 100 %), with the steps taken beside it
+    fmt = "{l_bar}{bar}| {n:.1f}/100 % of the entropy reduction [{elapsed}{postfix}]"
+    with tqdm(total=100, desc=f"{world.name} {args.strategy}", bar_format=fmt,
               disable=args.quiet, file=sys.stderr) as bar:  # fmt: skip
-        result = run_trial(world, start, config, seed=args.seed, on_step=bar.update)
-        bar.total = bar.n  # the run ended here: the bar ends full, with the reason
-        bar.set_postfix_str(result.termination)
+        steps = iter(range(1, config.max_steps + 1))
+
+        def show(share: float) -> None:
+            bar.n = 100.0 * share
+            bar.set_postfix_str(f"step {next(steps)}", refresh=True)
+
+        result = run_trial(world, start, config, seed=args.seed, on_progress=show)
+        ending = TERMINATION_LABELS.get(result.termination, result.termination)
+        bar.set_postfix_str(f"{len(result.steps)} steps, {ending}")
     steps = result.steps
     (out / "summary.json").write_text(json.dumps(_run_summary(args, config, result), indent=2))
     with open(out / "steps.csv", "w", newline="") as fh:
         writer = csv.DictWriter(fh, fieldnames=step_fields(config.pose_dims))
         writer.writeheader()
         writer.writerows(step_rows(result, config.pose_dims))
-    ending = TERMINATION_LABELS.get(result.termination, result.termination)
     title = f"{world.name}: {strategy_label(args.strategy, args.samples)}, {len(steps)} steps"
     fig = plot_trajectory(world, result, f"{title} ({ending})", sensor)
     fig.savefig(out / "trajectory.png", dpi=110)

@@ -19,6 +19,7 @@ __all__ = [
     "MapFileError",
     "ConfigurationError",
     "HyperparameterFileError",
+    "FitConvergenceWarning",
 ]
 
 
@@ -52,3 +53,7 @@ class ConfigurationError(TorchExploreError, ValueError):
 
 class HyperparameterFileError(TorchExploreError, ValueError):
     """A hyperparameter file is missing, truncated, malformed or of an unknown version."""
+
+
+class FitConvergenceWarning(UserWarning):
+    """A hyperparameter fit stopped at its iteration cap before its loss converged."""

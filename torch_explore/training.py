@@ -28,6 +28,7 @@ from __future__ import annotations
 import dataclasses
 import math
 import time
+import warnings
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 
@@ -35,7 +36,7 @@ import gpytorch
 import torch
 
 from torch_explore.actions import action_space, dense_information, sample_actions
-from torch_explore.exceptions import InvalidValueError
+from torch_explore.exceptions import FitConvergenceWarning, InvalidValueError
 from torch_explore.models.base import PRIOR_MEANS, MaternHyperparameters
 from torch_explore.models.bki import BKISurrogate
 from torch_explore.models.gp import GPSurrogate, MaternExactGP, make_likelihood
@@ -340,6 +341,7 @@ def fit_hyperparameters(
     bki_heading_lengthscale: Sequence[float] = (0.5, 1.0, 1.5, 2.0),
     progress: Callable[[int], None] | None = None,
     prior_mean: str = "zero",
+    stage: Callable[[str], None] | None = None,
     **fit_kwargs,
 ) -> FitResult:
     """Fit the GP per ``nu``, choose ``nu`` on held-out states, then the SVR's C and epsilon and
@@ -355,8 +357,10 @@ def fit_hyperparameters(
         bki_lengthscale: the BKI sparse kernel's length grid (metres).
         bki_heading_lengthscale: its heading length grid on the chord (data over poses only;
             the chord is at most 2).
-        progress: called with 1 after each fit (a progress bar's ``update``).
+        progress: called with 1 after each of the ``len(nus) + 2`` stages (a progress bar's
+            ``update``): one GP fit per ``nu``, the SVR grid, the BKI grid.
         prior_mean: the GP's prior mean, ``"zero"`` (eq. 4, default) or ``"constant"``.
+        stage: called with each stage's name as it starts (a progress bar's description).
         fit_kwargs: passed to :func:`fit_gp`.
 
     Returns:
@@ -375,7 +379,13 @@ def fit_hyperparameters(
     rmse: dict[float, float] = {}
     converged: dict[float, bool] = {}
     budget = fit_kwargs.get("max_iterations", MAX_ITERATIONS)
+
+    def starting(name: str) -> None:
+        if stage is not None:
+            stage(name)
+
     for nu in nus:
+        starting(f"GP nu={nu:g}: marginal likelihood on {Xf.shape[0]} states")
         hp, hist = fit_gp(Xf, yf, nu, prior_mean=prior_mean, **fit_kwargs)
         fits[nu], history[nu] = hp, hist
         converged[nu] = len(hist) < budget
@@ -385,6 +395,7 @@ def fit_hyperparameters(
     best_nu = min(rmse, key=lambda v: rmse[v])
     gp_hp = fits[best_nu]
     grid: dict[str, float] = {}
+    starting(f"SVR: C x epsilon grid ({len(svr_C) * len(svr_epsilon)} fits)")
     for c in svr_C:
         for eps in svr_epsilon:
             grid[f"{c:g},{eps:g}"] = surrogate_rmse(SVRSurrogate(gp_hp, c, eps), train)
@@ -397,6 +408,7 @@ def fit_hyperparameters(
     # chosen estimate's mean squared error on the training states
     heads = bki_heading_lengthscale if data.X.shape[-1] == 3 else (None,)
     bki_grid, pairs = {}, {}
+    starting(f"BKI: length grid ({len(bki_lengthscale) * len(heads)} fits)")
     for ls in bki_lengthscale:
         for hl in heads:
             key = f"{ls:g}" if hl is None else f"{ls:g},{hl:g}"
@@ -406,6 +418,15 @@ def fit_hyperparameters(
     bki_ls, bki_hl = pairs[bki_best]
     bki_var = max(bki_grid[bki_best] ** 2, 1e-6)
     bki_held = surrogate_rmse(BKISurrogate(bki_ls, bki_var, heading_lengthscale=bki_hl), held)
+    if progress is not None:
+        progress(1)
+    for nu, ok in converged.items():
+        if not ok:
+            warnings.warn(
+                f"the GP fit with nu = {nu:g} stopped at the iteration cap ({budget}) without "
+                f"converging ({Xf.shape[0]} states; more states may help)",
+                FitConvergenceWarning, stacklevel=2,
+            )  # fmt: skip
     return FitResult(
         hyperparameters=Hyperparameters(gp_hp, c_best, eps_best, bki_ls, bki_var, bki_hl),
         loss_history=history,

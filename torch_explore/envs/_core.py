@@ -10,6 +10,7 @@ the egocentric observation crops. :class:`~torch_explore.envs.ExplorationEnv` is
 
 from __future__ import annotations
 
+import itertools
 import math
 from dataclasses import dataclass
 
@@ -201,19 +202,44 @@ class Episodes:
 
     def frame(self, i: int) -> np.ndarray:
         """`H' x W' x 3` uint8 picture of episode ``i``: the belief (white free, black
-        occupied, grey unknown), its trajectory (blue) and the robot (red); image row 0 is the
-        map's top, each cell at least one pixel, small maps enlarged."""
+        occupied, grey unknown), its trajectory (a blue line) and the robot (a red disc of at
+        least 0.1 m radius, with a dark tick along its heading: the pose's over headings, else the
+        direction of its last move); image row 0 is the map's top, each cell at least one
+        pixel, small maps enlarged."""
         st = self.state
         p = torch.sigmoid(st.logodds[i].float()).numpy()
         grey = np.round(255.0 * (1.0 - p)).astype(np.uint8)
-        img = np.repeat(grey[:, :, None], 3, axis=2)
         h, w = grey.shape
-        pts = torch.tensor(self.trajectory[i] or [tuple(st.pose[i].tolist())])
-        rc = world_to_cell(pts, st.resolution, st.origin).numpy()
-        rc[:, 0] = rc[:, 0].clip(0, h - 1)
-        rc[:, 1] = rc[:, 1].clip(0, w - 1)
-        img[rc[:, 0], rc[:, 1]] = (40, 90, 220)
-        img[rc[-1, 0], rc[-1, 1]] = (220, 30, 30)
         scale = max(1, 480 // max(h, w))
-        img = img[::-1]
-        return np.ascontiguousarray(img.repeat(scale, axis=0).repeat(scale, axis=1))
+        img = np.repeat(grey[::-1, :, None], 3, axis=2).repeat(scale, 0).repeat(scale, 1)
+        ox, oy = st.origin
+        px = scale / st.resolution  # pixels per metre
+
+        def pixels(xy: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+            """Image (rows, cols) of world points `N x 2`, clipped to the image."""
+            cols = np.clip(((xy[:, 0] - ox) * px).astype(int), 0, img.shape[1] - 1)
+            rows = np.clip((img.shape[0] - (xy[:, 1] - oy) * px).astype(int), 0,
+                           img.shape[0] - 1)  # fmt: skip
+            return rows, cols
+
+        def line(a: np.ndarray, b: np.ndarray, color: tuple[int, int, int]) -> None:
+            n = int(np.ceil(np.abs(b - a).max() * px)) + 2
+            t = np.linspace(0.0, 1.0, n)[:, None]
+            img[pixels(a + t * (b - a))] = color
+
+        pose = st.pose[i].double().numpy()
+        path = np.array(self.trajectory[i] or [tuple(pose.tolist())], dtype=np.float64)[:, :2]
+        for a, b in itertools.pairwise(path):
+            line(a, b, (40, 90, 220))
+        radius = max(4.0, 0.1 * px)
+        rr, cc = np.ogrid[: img.shape[0], : img.shape[1]]
+        row, col = (v[0] for v in pixels(pose[None, :2]))
+        img[(rr - row) ** 2 + (cc - col) ** 2 <= radius**2] = (220, 30, 30)
+        move = path[-1] - path[-2] if len(path) > 1 else np.zeros(2)
+        heading = pose[2] if pose.shape[0] == 3 else np.arctan2(move[1], move[0])
+        if pose.shape[0] == 3 or np.abs(move).max() > 0:
+            tip = pose[:2] + 2.0 * radius / px * np.array([np.cos(heading), np.sin(heading)])
+            for d in (-1, 0, 1):  # three pixels wide
+                off = np.array([d, d]) / px
+                line(pose[:2] + off, tip + off, (60, 0, 0))
+        return np.ascontiguousarray(img)

@@ -67,6 +67,7 @@ def run_trials(
     on_step: Callable[[int], None] | None = None,
     oracle: Sequence[bool] | None = None,
     on_finish: Callable[[int, TrialResult], None] | None = None,
+    on_progress: Callable[[float], None] | None = None,
 ) -> list[TrialResult]:
     """Run trials in lockstep.
 
@@ -83,6 +84,9 @@ def run_trials(
             (outside the timed step) and record the oracle's best MI and, for gp / svr, the
             RMSE of the candidates' values against it (beyond the paper).
         on_finish: called with ``(index, result)`` as soon as a trial terminates.
+        on_progress: called after every iteration with the batch's progress towards the
+            entropy threshold in [0, 1]: the mean over trials of the share of the attainable
+            entropy reduction achieved so far (1 for a trial at its threshold).
 
     Returns:
         One :class:`TrialResult` per trial, in order.
@@ -112,6 +116,8 @@ def run_trials(
             progress(len(done))
         if on_step is not None:
             on_step(1)
+        if on_progress is not None:
+            on_progress(roster.reduction())
     roster.finish_running(progress)
     return roster.results()
 
@@ -175,6 +181,17 @@ class _Roster:
         for i, _ in done:
             self.termination[i] = "entropy"
         return done
+
+    def reduction(self) -> float:
+        """The mean over trials of the share of the attainable entropy reduction achieved."""
+        st, a = self.state, self.active
+        trials = torch.tensor(self.trial_of[:a], dtype=torch.long)
+        initial = self.initial[trials]
+        share = (initial - st.entropy[:a]) / (initial - st.thresholds[:a]).clamp_min(1e-12)
+        done = sum(min(1.0, max(0.0, (r.initial_entropy - r.final_entropy)
+                                / max(r.initial_entropy - r.entropy_threshold, 1e-12)))
+                   for r in self.finished.values())  # fmt: skip
+        return (float(share.clamp(0.0, 1.0).sum()) + done) / len(self.worlds)
 
     def finish(self, i: int, row: int) -> None:
         """Trial ``i``, in row ``row``, is done: its :class:`TrialResult`."""
