@@ -8,7 +8,8 @@ VENV ?= .venv
 TORCH ?= torch==2.13.0
 OUT ?= runs/demo
 BIN := $(VENV)/bin
-STAMP := $(VENV)/.torch-explore-installed
+# one stamp per TORCH value: `make test TORCH=...` reinstalls PyTorch into an existing .venv
+STAMP := $(VENV)/.torch-explore-installed-$(shell printf '%s' '$(TORCH)' | cksum | cut -d' ' -f1)
 
 .PHONY: demo test test-slow lint format bench clean
 
@@ -19,6 +20,7 @@ $(STAMP): $(BIN)/python pyproject.toml
 	$(BIN)/python -m pip install --quiet --upgrade pip
 	$(BIN)/python -m pip install --quiet "$(TORCH)"
 	$(BIN)/python -m pip install --quiet -e ".[dev]"
+	rm -f $(VENV)/.torch-explore-installed*
 	touch $(STAMP)
 
 demo: $(STAMP)

@@ -215,7 +215,8 @@ def test_a_field_of_view_experiment(tmp_path):
     assert len(rows) == 4 and {int(r["steps"]) for r in rows} == {6}
     bad = tmp_path / "bad.yaml"
     for text, match in [("fov_degrees: 0\n", "fov"), ("num_beams: 0\n", "num_beams"),
-                        ("headings: 0\n", "headings")]:  # fmt: skip
+                        ("headings: 0\n", "headings"),
+                        ("robot_radius: -0.1\n", "robot_radius")]:  # fmt: skip
         bad.write_text(text)
         with pytest.raises(te.ConfigurationError, match=match):
             load_experiment_config(bad)

@@ -92,3 +92,35 @@ def test_robot_radius_is_checked():
     _, grid, robot = scanned_belief(scans=1)
     with pytest.raises(te.InvalidValueError, match="robot_radius"):
         te.action_space(grid, robot, te.RangeSensor(), robot_radius="wide")
+
+
+def test_a_frontier_path_leaves_through_the_robots_own_footprint():
+    """A robot standing 0.05 m from a wall with a 0.15 m radius: the cells around it lack the
+    clearance, yet it stands there already; its path may leave through its own footprint (as
+    its action space does) and keeps the clearance beyond it."""
+    from scipy import ndimage
+
+    from torch_explore.strategies.frontier import frontier_plan
+
+    lo = np.full((20, 40), -1.0)
+    lo[:, 10] = 2.0  # a wall along column 10
+    lo[:, 30:] = 0.0  # unknown beyond column 30: the frontier is column 29
+    start = (10, 11)
+    assert frontier_plan(lo, start, 0.05, 0.15, 1.0) is None  # trapped without its footprint
+    path, _, _ = frontier_plan(lo, start, 0.05, 0.15, 1.0, footprint=0.15)
+    assert path[0] == start and path[-1][1] == 29
+    room = ndimage.distance_transform_edt(lo <= 0) * 0.05
+    for r, c in path:
+        own = math.hypot(r - start[0], c - start[1]) * 0.05 <= 0.15 + 1e-9
+        assert own or room[r, c] >= 0.15, (r, c)
+
+
+def test_a_frontier_robot_with_a_footprint_leaves_a_tight_start():
+    """Trial 6 of the baselines on the unstructured map starts near an obstacle: with a 0.15 m
+    radius the frontier robot was exhausted at step 0 before its path could leave its own
+    footprint."""
+    world = te.unstructured(seed=0)
+    start = torch.tensor([2.525, 5.325])
+    config = te.ExplorationConfig(strategy="frontier", robot_radius=0.15, max_steps=30)
+    result = te.run_trial(world, start, config, seed=6)
+    assert len(result.steps) == 30 and result.final_coverage > 2 * result.initial_coverage

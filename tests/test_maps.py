@@ -208,3 +208,12 @@ class TestLoaders:
             te.load_image_map(dungeon_png, 0.0)
         with pytest.raises(te.MapFileError, match="start colour"):
             te.load_image_map(dungeon_png, 0.05, start_color=(1, 2, 3))
+
+
+def test_reprs_summarise_instead_of_printing_tensors():
+    world = te.maze(seed=0)
+    text = repr(world)
+    assert text.startswith("GridMap('maze', 120 x 180 cells = 9 x 6 m") and "tensor" not in text
+    grid = te.OccupancyGrid.unknown((2, 3, 4))
+    assert repr(grid) == ("OccupancyGrid(batch (2,), 3 x 4 cells, resolution=0.05, "
+                          "origin=(0.0, 0.0), float32, cpu, known 0.0 %)")  # fmt: skip

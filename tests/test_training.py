@@ -24,6 +24,9 @@ from torch_explore.training import (
     fit_hyperparameters,
 )
 
+#: the fits here stop at small iteration caps on purpose (the warning has its own test)
+pytestmark = pytest.mark.filterwarnings("ignore::torch_explore.exceptions.FitConvergenceWarning")
+
 
 @pytest.fixture(scope="module")
 def small_data():
@@ -256,9 +259,11 @@ def test_cli_fit_over_headings(tmp_path):
 
 def test_fit_names_its_stages_and_warns_when_a_fit_is_cut_short(small_data):
     stages, done = [], []
-    with pytest.warns(FitConvergenceWarning, match=r"nu = 0.5 stopped at the iteration cap \(3\)"):
+    with pytest.warns(FitConvergenceWarning) as caught:
         fit_hyperparameters(small_data, max_iterations=3, stage=stages.append,
                             progress=done.append)  # fmt: skip
+    said = [str(w.message) for w in caught]
+    assert len(said) == 3 and "nu = 0.5 stopped at the iteration cap (3)" in said[0]
     assert [s.split(":")[0] for s in stages] == [
         "GP nu=0.5",
         "GP nu=1.5",

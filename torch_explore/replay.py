@@ -27,6 +27,7 @@ from __future__ import annotations
 import csv
 import json
 import math
+import shutil
 import time
 from bisect import bisect_left
 from collections.abc import Iterator, Sequence
@@ -513,6 +514,7 @@ def write_bag(
     pose: str = "odom",
     laser_offset: tuple[float, float, float] = (0.0, 0.0, 0.0),
     map_to_odom: tuple[float, float, float] = (0.0, 0.0, 0.0),
+    overwrite: bool = False,
 ) -> Path:
     """Write scans and poses as a ROS bag, as a robot would record them (for example from a
     simulated trial, to try :func:`replay_bag`).
@@ -529,14 +531,15 @@ def write_bag(
             ``base_link -> laser`` (``laser_offset``).
         laser_offset: the scanner's pose ``(x, y, yaw)`` on the base.
         map_to_odom: with ``pose="tf"``, the odometry frame's pose in the map.
+        overwrite: replace a bag already at ``path`` (else refused).
 
     Returns:
         The bag's path.
 
     Raises:
         ConfigurationError: rosbags is not installed.
-        InvalidValueError: lengths that differ, ``ros`` other than 1 or 2, or an unknown
-            ``pose``.
+        InvalidValueError: lengths that differ, ``ros`` other than 1 or 2, an unknown ``pose``,
+            or a bag at ``path`` without ``overwrite``.
     """
     rb = _rosbags()
     if ros not in (1, 2):
@@ -557,8 +560,15 @@ def write_bag(
     if _TF_TYPE not in store.types:  # ROS 1 Noetic's store lacks tf2_msgs
         store.register(rb.typesys.get_types_from_msg(
             "geometry_msgs/TransformStamped[] transforms", _TF_TYPE))  # fmt: skip
-    T = store.types
+    T = store.types  # the message classes
     path = Path(path)
+    if path.exists():
+        if not overwrite:
+            raise InvalidValueError(f"{path} exists: pass overwrite=True to replace it")
+        if path.is_dir():
+            shutil.rmtree(path)
+        else:
+            path.unlink()
 
     def header(t: float, frame: str):
         stamp = T["builtin_interfaces/msg/Time"](sec=int(t), nanosec=round((t % 1.0) * 1e9))

@@ -36,7 +36,10 @@ fov90.yaml``)::
     num_beams: 90                  # its beams (default 360)
     headings: 8                    # headings per cell (default: 1 at 360 degrees, else 8)
 
-(``steps.csv`` records the poses, with their headings over ``(x, y, theta)``.)
+(``steps.csv`` records the poses, with their headings over ``(x, y, theta)``.) A robot with a
+footprint keeps its clearance from believed obstacles (``experiments/footprint.yaml``)::
+
+    robot_radius: 0.15             # metres (default 0, the paper's point robot)
 
 Trial ``t`` of every case on a map starts at the ``t``-th of ``trials`` seeded free positions
 and uses seed ``seed * 100003 + t``, so all cases see the same starts and the same Sobol
@@ -154,6 +157,7 @@ class ExperimentConfig:
     fov_degrees: float = 360.0
     num_beams: int = 360
     headings: int | None = None
+    robot_radius: float = 0.0
     source: str = field(default="", compare=False)
 
     def __post_init__(self) -> None:
@@ -182,7 +186,8 @@ class ExperimentConfig:
         try:
             ExplorationConfig(sensor=self.sensor(), headings=self.headings,
                               info_threshold=self.info_threshold,
-                              entropy_fraction=self.entropy_fraction)  # fmt: skip
+                              entropy_fraction=self.entropy_fraction,
+                              robot_radius=self.robot_radius)  # fmt: skip
         except ConfigurationError as err:
             raise ConfigurationError(f"{where}{err}") from None
 
@@ -208,6 +213,7 @@ class ExperimentConfig:
             check_positive_int(f"{where}{name}", getattr(self, name), err, minimum=0)
         check_real(f"{where}fov_degrees", self.fov_degrees, err, 0.0, 360.0, open_minimum=True,
                    unit="degrees")  # fmt: skip
+        check_real(f"{where}robot_radius", self.robot_radius, err, 0.0, unit="metres")
         if not isinstance(self.marker_start, bool):
             raise err(f"{where}marker_start must be true or false, got {self.marker_start!r}")
         if self.hyperparameters is not None and not isinstance(self.hyperparameters, str):
@@ -276,6 +282,7 @@ class ExperimentConfig:
             samples=case.samples, max_steps=self.max_steps,
             info_threshold=self.info_threshold, entropy_fraction=self.entropy_fraction,
             hyperparameters=hp, sensor=self.sensor(), headings=self.headings,
+            robot_radius=self.robot_radius,
         )  # fmt: skip
 
 

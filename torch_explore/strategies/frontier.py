@@ -43,6 +43,7 @@ def frontier_plan(
     resolution: float,
     clearance: float,
     gain: float,
+    footprint: float = 0.0,
 ) -> tuple[list[tuple[int, int]], float, int] | None:
     """The path to the lowest-cost reachable frontier of one belief.
 
@@ -53,6 +54,9 @@ def frontier_plan(
         clearance: metres a path keeps from believed-occupied cells (the robot's own cell is
             always allowed).
         gain: the weight of a frontier's size in the cost.
+        footprint: the robot's radius in metres: the believed-free cells whose centres lie
+            that close to the start cell's are passable whatever their clearance (the robot
+            stands there already and leaves through them, as ``action_space`` lets it).
 
     Returns:
         ``(path cells from the start to the goal, cost, frontier size)``, or None when no
@@ -69,6 +73,10 @@ def frontier_plan(
         return None
     room = ndimage.distance_transform_edt(~occupied) * resolution  # metres to the nearest wall
     passable = free & (room >= clearance)
+    if footprint > 0:
+        rows, cols = np.ogrid[: logodds.shape[0], : logodds.shape[1]]
+        own = ((rows - start[0]) ** 2 + (cols - start[1]) ** 2) * resolution**2
+        passable |= free & (own <= footprint**2 + 1e-12)
     passable[start] = True
     costs = np.where(passable, 1.0, np.inf)
     mcp = MCP_Geometric(costs, fully_connected=True)
@@ -135,7 +143,7 @@ class FrontierStrategy:
         clearance = max(self.clearance, problem.robot_radius)  # the robot's footprint, if wider
         for i in range(b):  # one graph search per robot
             plan = frontier_plan(lo[i], (int(cells[i, 0]), int(cells[i, 1])), res,
-                                 clearance, self.gain)  # fmt: skip
+                                 clearance, self.gain, problem.robot_radius)  # fmt: skip
             if plan is None:
                 continue
             path, cost, _ = plan

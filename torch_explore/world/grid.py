@@ -375,6 +375,15 @@ class OccupancyGrid:
         h, w = self.shape
         return RosOccupancyGrid(data.cpu(), w, h, self.resolution, self.origin)
 
+    def __repr__(self) -> str:
+        """A summary, not the tensor: batch, size, geometry, dtype, the share of known cells."""
+        h, w = self.logodds.shape[-2:]
+        known = float((self.logodds != 0).float().mean()) if self.logodds.numel() else 0.0
+        batch = f"batch {tuple(self.batch_shape)}, " if self.logodds.ndim > 2 else ""
+        return (f"OccupancyGrid({batch}{h} x {w} cells, resolution={self.resolution:g}, "
+                f"origin={self.origin}, {str(self.logodds.dtype).removeprefix('torch.')}, "
+                f"{self.logodds.device.type}, known {100 * known:.1f} %)")  # fmt: skip
+
     # ------------------------------------------------------------------ views
     @property
     def shape(self) -> tuple[int, int]:

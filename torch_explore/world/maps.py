@@ -99,6 +99,15 @@ class GridMap:
         if self.start is not None:
             object.__setattr__(self, "start", check_origin("start", self.start))
 
+    def __repr__(self) -> str:
+        """A summary, not the tensor: name, size in cells and metres, geometry, obstacles."""
+        h, w = self.occupied.shape
+        share = float(self.occupied.float().mean()) if h * w else 0.0
+        return (f"GridMap({self.name!r}, {h} x {w} cells = {w * self.resolution:g} x "
+                f"{h * self.resolution:g} m, resolution={self.resolution:g}, "
+                f"origin={self.origin}, obstacles {100 * share:.1f} %"
+                + (f", start={self.start}" if self.start is not None else "") + ")")  # fmt: skip
+
     @property
     def shape(self) -> tuple[int, int]:
         """``(H, W)``."""
