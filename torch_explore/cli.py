@@ -263,7 +263,8 @@ def _cmd_run(args: argparse.Namespace) -> int:
 
         def show(share: float) -> None:
             bar.n = 100.0 * share
-            bar.set_postfix_str(f"step {next(steps)}", refresh=True)
+            bar.set_postfix_str(f"step {next(steps)}", refresh=False)
+            bar.update(0)  # redrawn at tqdm's own pace (mininterval), not every step
 
         result = run_trial(world, start, config, seed=args.seed, on_progress=show)
         ending = TERMINATION_LABELS.get(result.termination, result.termination)

@@ -126,7 +126,8 @@ def belief_legend(ax: Axes, ground_truth: bool = False) -> Axes:
 def plot_path(ax: Axes, path, moves=None, label: bool = True) -> Axes:
     """Draw a path `N x 2|3` (metres): its moves in red, the moves flagged in ``moves`` (a dict
     ``name -> N-1`` bools, e.g. ``{"backtrack": ...}``) dashed in their own colours, the start
-    (green circle) and the end (blue square); with ``label``, each in the legend."""
+    (green circle) and the end (blue square); with ``label``, each in the legend. Flagged moves
+    are drawn over the others (a backtracking move retraces a forward one)."""
     p = torch.as_tensor(path).detach().cpu().double()[:, :2]
     flagged = torch.zeros(max(p.shape[0] - 1, 0), dtype=torch.bool)
     styles = {"backtrack": "tab:orange", "frontier": "tab:purple"}
@@ -137,7 +138,7 @@ def plot_path(ax: Axes, path, moves=None, label: bool = True) -> Axes:
         flagged |= f
         segs = torch.stack((p[:-1], p[1:]), dim=1)[f].numpy()
         ax.add_collection(LineCollection(segs, colors=styles.get(name, "tab:brown"),
-                                         linewidths=1.4, linestyles="--",
+                                         linewidths=1.4, linestyles="--", zorder=3,
                                          label=f"{name} move" if label else None))  # fmt: skip
     segs = torch.stack((p[:-1], p[1:]), dim=1)[~flagged].numpy()
     ax.add_collection(LineCollection(segs, colors="tab:red", linewidths=1.0,
