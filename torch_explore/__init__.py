@@ -48,7 +48,15 @@ from torch_explore.models import (
     load_hyperparameters,
     save_hyperparameters,
 )
-from torch_explore.planning import ActionHistory, Decision, ExplorationConfig, Planner
+from torch_explore.planning import (
+    ActionHistory,
+    Decision,
+    ExplorationConfig,
+    Planner,
+    TeamConfig,
+    TeamDecision,
+    TeamPlanner,
+)
 from torch_explore.replay import (
     BagScan,
     ReplayResult,
@@ -157,6 +165,9 @@ __all__ = [
     "ExplorationConfig",
     "StepRecord",
     "Planner",
+    "TeamConfig",
+    "TeamDecision",
+    "TeamPlanner",
     "Decision",
     "ActionHistory",
     "Strategy",

@@ -96,6 +96,17 @@ class ActionSpace:
         return ActionSpace(self.positions[index], self.cells[index], self.mask[index],
                            self.robot[index], self.radius, self.headings)  # fmt: skip
 
+    def without_cells(self, blocked: torch.Tensor) -> ActionSpace:
+        """The spaces without the actions whose cells are ``blocked`` (`*B x H x W` bool, for
+        example a team's cells and targets)."""
+        h, w = blocked.shape[-2:]
+        a = self.mask.shape[-1]
+        flat = blocked.reshape(-1, h * w)
+        cells = self.cells.reshape(flat.shape[0], a, 2)
+        hit = torch.gather(flat, 1, cells[..., 0] * w + cells[..., 1]).reshape(self.mask.shape)
+        return ActionSpace(self.positions, self.cells, self.mask & ~hit, self.robot,
+                           self.radius, self.headings)  # fmt: skip
+
 
 @dataclass(frozen=True, eq=False)
 class ActionSample:

@@ -47,7 +47,7 @@ from torch_explore._checks import check_batch_shape, check_poses
 from torch_explore._geometry import floor_coordinates, is_centred
 from torch_explore.exceptions import InvalidDtypeError, InvalidValueError
 from torch_explore.sensing.bounds import check_coordinates_in_map
-from torch_explore.sensing.casting import ranges_from_blocked
+from torch_explore.sensing.casting import cast_rays_unchecked, ranges_from_blocked
 from torch_explore.sensing.model import RangeSensor, by_heading, turned
 from torch_explore.sensing.stencils import Stencil, stacked_stencils, stencil
 from torch_explore.sensing.traversal import BeamTraversal, traverse_beams
@@ -63,6 +63,7 @@ from torch_explore.world.windows import cell_windows
 __all__ = [
     "MI_CHUNK_ELEMENTS",
     "MODELS",
+    "integrate_predicted_scans",
     "observation_gains",
     "predict_information",
 ]
@@ -445,3 +446,32 @@ def predict_information_unchecked(
         tr = traverse_beams(p[:, i : i + chunk], sensor, res, origin)
         out.append(_general_chunk(maps, start[:, i : i + chunk], tr, sensor, model))
     return torch.cat(out, dim=1).reshape(*batch, n)
+
+
+def integrate_predicted_scans(
+    grid: OccupancyGrid, poses: torch.Tensor, sensor: RangeSensor
+) -> OccupancyGrid:
+    """The belief after Algorithm 2's predicted scan at each pose: the beams are cast in the
+    belief (cells above ``sensor.occupied_threshold`` block, unknown cells do not) and the scan
+    is integrated by MapUpdate. The deterministic MI of a pose is the entropy drop from
+    ``grid`` to this belief; a team conditions a robot's MI on its teammates' chosen targets
+    with it.
+
+    Args:
+        grid: beliefs `*B x H x W`.
+        poses: `*B x 2` positions (or `*B x 3` poses) inside the grid, one per belief.
+        sensor: the sensor.
+
+    Returns:
+        A new :class:`~torch_explore.OccupancyGrid` (`*B x H x W`).
+    """
+    check_poses("poses", poses, lead="*B")
+    check_batch_shape("poses", poses, grid.batch_shape, 1, "*B x 2 (or 3)")
+    thr = sensor.occupied_threshold
+    cut = -math.inf if thr == 0 else math.log(thr / (1.0 - thr))
+    blocked = grid.logodds > cut
+    h, w = grid.shape
+    flat = blocked.reshape(-1, h, w)
+    p = poses.reshape(flat.shape[0], 1, poses.shape[-1]).to(grid.logodds.dtype)
+    ranges = cast_rays_unchecked(flat, p, sensor, grid.resolution, grid.origin)[:, 0]
+    return grid.integrate_scan(poses, ranges.reshape(*grid.batch_shape, -1), sensor)

@@ -17,15 +17,20 @@ from torch_explore.planning.config import (
 )
 from torch_explore.planning.history import ActionHistory
 from torch_explore.planning.planner import Decision, Planner
+from torch_explore.planning.team import COORDINATIONS, TeamConfig, TeamDecision, TeamPlanner
 
 __all__ = [
     "DEFAULT_HEADINGS",
     "FALLBACKS",
     "FREE_THRESHOLD",
     "STRATEGIES",
+    "COORDINATIONS",
     "ActionHistory",
     "Decision",
     "ExplorationConfig",
     "Planner",
+    "TeamConfig",
+    "TeamDecision",
+    "TeamPlanner",
     "step_seed",
 ]

@@ -60,7 +60,7 @@ from torch_explore.planning.config import FREE_THRESHOLD, ExplorationConfig, ste
 from torch_explore.planning.history import ActionHistory
 from torch_explore.sensing.bounds import check_poses_in_map
 from torch_explore.strategies import DecisionProblem, StrategyValues
-from torch_explore.world.grid import OccupancyGrid
+from torch_explore.world.grid import OccupancyGrid, world_to_cell
 
 __all__ = ["SEED_RANGE", "Decision", "Planner"]
 
@@ -135,6 +135,16 @@ class Decision:
         """`*B x A` bool, the ActionSet: actions whose value exceeds the threshold (sampled
         actions by their MI, predicted ones by their prediction)."""
         return self.action_values > self.info_threshold
+
+
+def _in_blocked(blocked: torch.Tensor, xy: torch.Tensor, g: OccupancyGrid) -> torch.Tensor:
+    """`n` bool: the cell of each of the `n x 2|3` poses is blocked (`n x H x W`); a pose off
+    the grid is not."""
+    h, w = blocked.shape[-2:]
+    rc = world_to_cell(xy[:, :2], g.resolution, g.origin)
+    inside = (rc[:, 0] >= 0) & (rc[:, 0] < h) & (rc[:, 1] >= 0) & (rc[:, 1] < w)
+    rows, cols = rc[:, 0].clamp(0, h - 1), rc[:, 1].clamp(0, w - 1)
+    return inside & blocked[torch.arange(blocked.shape[0]), rows, cols]
 
 
 def _reshape_space(space: ActionSpace, batch: torch.Size) -> ActionSpace:
@@ -400,14 +410,29 @@ class Planner:
             frontier=d.frontier.reshape(batch),
         )  # fmt: skip
 
-    def decide_unchecked(self, g: OccupancyGrid, p: torch.Tensor, act: torch.Tensor) -> Decision:
+    def decide_unchecked(
+        self,
+        g: OccupancyGrid,
+        p: torch.Tensor,
+        act: torch.Tensor,
+        blocked: torch.Tensor | None = None,
+        known: OccupancyGrid | None = None,
+    ) -> Decision:
         """:meth:`decide` without the checks and reshapes, for drivers that validated their
-        inputs (the lockstep simulation, the environments' policy).
+        inputs (the lockstep simulation, the environments' policy, the team planner).
 
         Args:
             g: flattened beliefs `n x H x W` of robots ``act``.
             p: `n x 2` (or `n x 3`) poses inside the grid, in the beliefs' dtype.
             act: `n` int64 flattened indices of the robots deciding (distinct).
+            blocked: `n x H x W` bool, cells no target may lie in (a team's: its teammates'
+                cells and targets), or None. Blocked cells leave the action space (and so
+                the samples); a waypoint or a backtracking target in a blocked cell is not
+                taken: the robot waits where it is this time (not informative, not
+                backtracked, not exhausted; its history unchanged).
+            known: the beliefs the action space is built on (believed-free, visible cells),
+                when ``g`` is a belief to value the actions on that holds more than is known
+                (a team's, with its teammates' predicted scans); default ``g``.
 
         Returns:
             The flattened :class:`Decision` (`n`).
@@ -425,10 +450,13 @@ class Planner:
         steps = self._steps[act] + 1
         # --- MI of the Sobol samples (Algorithm 2)
         t0 = time.perf_counter()
-        space = action_space_unchecked(g, p[:, :2], sensor, config.action_radius, FREE_THRESHOLD,
-                                       config.robot_radius)  # fmt: skip
+        base = g if known is None else known
+        space = action_space_unchecked(base, p[:, :2], sensor, config.action_radius,
+                                       FREE_THRESHOLD, config.robot_radius)  # fmt: skip
         if headings > 1:  # each cell with each heading (rotating in place included)
-            space = with_headings(space, headings, p, g)
+            space = with_headings(space, headings, p, base)
+        if blocked is not None:
+            space = space.without_cells(blocked)
         seeds = [step_seed(self.seeds[i], s) for i, s in zip(act.tolist(), steps.tolist(),
                                                              strict=True)]  # fmt: skip
         sample = sample_actions(space, config.samples, seeds)
@@ -477,8 +505,17 @@ class Planner:
         # --- backtracking on the history
         prev, has_prev = history.previous(act, p)  # a new exploration's history has no previous
         can_back = has_prev & self._backtracks
-        back = ~ok & can_back
-        stuck = ~ok & ~can_back
+        wait = torch.zeros_like(ok)
+        if blocked is not None:  # a waypoint or a step back onto a teammate's cell: wait
+            in_cell = _in_blocked(blocked, target, g)
+            frontier = frontier & ~in_cell
+            wait = ok & in_cell
+            ok = ok & ~in_cell
+            back_blocked = ~ok & ~wait & can_back & _in_blocked(blocked, prev, g)
+            wait = wait | back_blocked
+            can_back = can_back & ~back_blocked
+        back = ~ok & can_back & ~wait
+        stuck = ~ok & ~can_back & ~wait
         new = torch.where(ok.unsqueeze(1), target, torch.where(back.unsqueeze(1), prev, p))
         decision = Decision(new, best, ok, back, stuck, space, sample, mi_s, values, t_mi,
                             t_strategy, time.perf_counter() - t_start,

@@ -1,0 +1,198 @@
+"""Teams of robots sharing one belief (issue 23): the TeamPlanner against slow references
+(conditional MI recomputed on beliefs built beam by beam), a team of one against the Planner
+and run_trials bit for bit, batched = one by one, the cell rules, the metrics against a
+recount, and bad input."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+import torch
+from reference import ref_cast, ref_integrate
+
+import torch_explore as te
+from torch_explore.information import integrate_predicted_scans
+from torch_explore.simulation.teams import run_team_trial, run_team_trials
+
+
+def scanned(world, poses, sensor=None):
+    """The belief after one true scan at each pose."""
+    sensor = sensor or te.RangeSensor()
+    grid = world.unknown_grid()
+    for p in poses:
+        r = te.cast_rays(world.occupied, p.view(1, -1), sensor, world.resolution)[0]
+        grid = grid.integrate_scan(p, r, sensor)
+    return grid
+
+
+@pytest.fixture(scope="module")
+def world():
+    return te.maze(seed=0)
+
+
+def test_a_team_of_one_is_the_planner(world):
+    config = te.ExplorationConfig(strategy="gp", samples=10)
+    team, alone = te.TeamPlanner(config, 1, (2,), seed=7), te.Planner(config, (2,), seed=7)
+    poses = world.random_free_positions(2, seed=1)
+    grid = te.OccupancyGrid(scanned(world, poses).logodds.expand(2, -1, -1).clone())
+    for _ in range(4):
+        t = team.decide(grid, poses.unsqueeze(1))
+        a = alone.decide(grid, poses)
+        assert torch.equal(t.target[:, 0], a.target) and torch.equal(t.value[:, 0], a.value)
+        assert torch.equal(t.backtracked[:, 0], a.backtracked)
+        poses = a.target
+    for key, value in alone.state_dict().items():
+        assert torch.equal(team.state_dict()[key], value), key
+
+
+def test_a_team_of_one_runs_as_run_trials(world):
+    config = te.ExplorationConfig(strategy="gp", samples=10, max_steps=60)
+    starts = world.random_free_positions(2, seed=2)
+    single = te.run_trials([world] * 2, starts, config, seeds=[4, 5])
+    team = run_team_trials([world] * 2, starts.unsqueeze(1), config, 1, [4, 5])
+    for s, t in zip(single, team, strict=True):
+        assert torch.equal(s.trajectory, t.trajectories[0]) and torch.equal(s.belief, t.belief)
+        assert t.entropy[-1].item() == s.final_entropy and s.termination == t.termination
+
+
+def reference_conditioned(grid, targets, sensor):
+    """Robot j's belief under ``sequential``: its predecessors' predicted scans integrated one
+    by one, beam by beam (the slow references of casting and MapUpdate)."""
+    lo = grid.logodds.reshape(-1, *grid.shape)[0].double().numpy()
+    res, org = grid.resolution, grid.origin
+    out = [lo.copy()]
+    thr = math.log(sensor.occupied_threshold / (1 - sensor.occupied_threshold))
+    for t in targets:
+        pose = tuple(float(v) for v in t)
+        ranges = ref_cast(lo > thr, pose, sensor, res, org)
+        lo = ref_integrate(lo, pose, ranges, sensor, res, org)
+        out.append(lo.copy())
+    return out
+
+
+@pytest.mark.parametrize("coordination", ["sequential", "independent"])
+def test_each_robots_mi_is_conditioned_on_its_predecessors_targets(world, coordination):
+    sensor = te.RangeSensor()
+    poses = torch.tensor([[1.025, 0.725], [1.325, 0.725], [0.725, 1.025]])
+    grid = scanned(world, poses, sensor)
+    team = te.TeamPlanner(te.ExplorationConfig(strategy="gp", samples=10),
+                          te.TeamConfig(3, coordination), seed=3)  # fmt: skip
+    d = team.decide(grid, poses)
+    beliefs = reference_conditioned(grid, d.target[:2].tolist(), sensor)
+    for j in range(3):
+        ref = beliefs[j] if coordination == "sequential" else beliefs[0]
+        rgrid = te.OccupancyGrid(torch.from_numpy(ref).float(), grid.resolution, grid.origin)
+        dj = d.robots[j]  # over the flattened trials: one here
+        mask = dj.sample.mask[0]
+        want = te.predict_information(rgrid, dj.sample.positions[0], sensor)
+        torch.testing.assert_close(dj.sample_mi[0][mask], want[mask], rtol=1e-4, atol=1e-3)
+    if coordination == "sequential":  # conditioning changes what the later robots see
+        plain = te.predict_information(grid, d.robots[2].sample.positions[0], sensor)
+        assert not torch.allclose(plain, d.robots[2].sample_mi[0])
+
+
+def test_integrate_predicted_scans_equals_the_reference(world):
+    sensor = te.RangeSensor()
+    grid = scanned(world, world.random_free_positions(3, seed=4), sensor)
+    target = world.random_free_positions(1, seed=9)
+    got = integrate_predicted_scans(te.OccupancyGrid(grid.logodds.double()), target[0].double(),
+                                    sensor)  # fmt: skip
+    want = reference_conditioned(grid, target.tolist(), sensor)[1]
+    np.testing.assert_allclose(got.logodds.numpy(), want, atol=1e-9)
+
+
+def test_targets_never_share_a_cell_nor_land_on_a_teammate(world):
+    config = te.ExplorationConfig(strategy="gp", samples=10, max_steps=40)
+    starts = torch.tensor([[[0.425, 0.425], [0.525, 0.425], [0.425, 0.525], [0.525, 0.525]]])
+    team = te.TeamPlanner(config, te.TeamConfig(4, "sequential"), (1,), seed=0)
+    from torch_explore.simulation.teams import run_team_trials as run
+
+    res = run([world], starts, config, te.TeamConfig(4, "sequential"), [0])[0]
+    cells = [te.world_to_cell(t[:, :2], 0.05, (0.0, 0.0)) for t in res.trajectories]
+    for step in range(1, res.rounds + 1):
+        now = [tuple(c[step].tolist()) for c in cells]
+        assert len(set(now)) == 4, (step, now)  # four robots, four cells, every round
+    del team
+
+
+def test_batched_equals_one_by_one(world):
+    config = te.ExplorationConfig(strategy="da", samples=10, max_steps=25)
+    starts = torch.stack([world.random_free_positions(2, seed=s) for s in (1, 2, 3)])
+    team = te.TeamConfig(2, "sequential")
+    batch = run_team_trials([world] * 3, starts, config, team, [0, 1, 2])
+    for b, r in enumerate(batch):
+        alone = run_team_trial(world, starts[b], config, team, seed=b)
+        for x, y in zip(r.trajectories, alone.trajectories, strict=True):
+            assert torch.equal(x, y)
+        assert torch.equal(r.entropy, alone.entropy) and r.termination == alone.termination
+
+
+def test_the_metrics_against_a_recount(world):
+    config = te.ExplorationConfig(strategy="gp", samples=10, max_steps=30)
+    starts = world.random_free_positions(2, seed=6)
+    r = run_team_trial(world, starts, config, te.TeamConfig(2, "independent"), seed=1)
+    sensor = config.sensor
+    # recount: each robot's observed cells from its trajectory, scan by scan
+    seen = []
+    for traj in r.trajectories:
+        cells = np.zeros(world.shape, dtype=bool)
+        for p in traj.tolist():
+            ranges = ref_cast(world.occupied.numpy(), p, sensor, world.resolution, world.origin)
+            lo = ref_integrate(np.zeros(world.shape), p, ranges, sensor, world.resolution,
+                               world.origin)  # fmt: skip
+            cells |= lo != 0
+        seen.append(cells)
+    free = ~world.occupied.numpy()
+    from scipy import ndimage
+
+    labels, _ = ndimage.label(free)
+    x, y = starts[0].tolist()
+    reach = labels == labels[int(y / 0.05), int(x / 0.05)]
+    # observable: the start's free component and the obstacle cells bordering it (8-connected)
+    mask = reach | (ndimage.binary_dilation(reach, np.ones((3, 3), bool)) & ~free)
+    per = [int((s & mask).sum()) for s in seen]
+    union = int(((seen[0] | seen[1]) & mask).sum())
+    assert r.observed_sum[-1].item() == sum(per) and r.observed_union[-1].item() == union
+    assert r.overlap == pytest.approx(sum(per) / union - 1)
+    assert r.robot_coverage.shape == (r.rounds + 1, 2)
+    assert 0 <= r.rounds_to_coverage(0.0) <= r.rounds
+    lengths = [float(t[1:, :2].sub(t[:-1, :2]).norm(dim=1).sum()) for t in r.trajectories]
+    assert r.path_length.tolist() == pytest.approx(lengths)
+
+
+def test_bad_input_is_refused_with_names(world):
+    config = te.ExplorationConfig()
+    grid = scanned(world, world.random_free_positions(1, seed=0))
+    team = te.TeamPlanner(config, 2)
+    p = torch.tensor([[1.025, 0.725], [1.325, 0.725]])
+    with pytest.raises(te.InvalidShapeError, match="k = 2 robots"):
+        team.decide(grid, p[:1])
+    with pytest.raises(te.InvalidValueError, match="robots 0 and 1 of trial 0 stand in one cell"):
+        team.decide(grid, torch.tensor([[1.025, 0.725], [1.03, 0.73]]))
+    with pytest.raises(te.OutOfMapError):
+        team.decide(grid, torch.tensor([[1.025, 0.725], [-1.0, 0.7]]))
+    with pytest.raises(te.ConfigurationError, match="coordination must be one of"):
+        te.TeamConfig(2, "telepathy")
+    with pytest.raises(te.ConfigurationError, match="robots"):
+        te.TeamConfig(0)
+    with pytest.raises(te.InvalidShapeError, match="B x k x 2"):
+        run_team_trials([world], p, config, 2, [0])
+    with pytest.raises(te.OutOfMapError):  # a start in a wall
+        run_team_trials([world], torch.tensor([[[0.025, 0.025], [1.025, 0.725]]]), config, 2, [0])
+    with pytest.raises(te.InvalidValueError, match="one cell"):
+        run_team_trials([world], torch.tensor([[[1.025, 0.725], [1.03, 0.73]]]), config, 2, [0])
+
+
+def test_state_round_trip_and_a_state_of_another_team(world):
+    config = te.ExplorationConfig(samples=10)
+    poses = torch.tensor([[1.025, 0.725], [1.325, 0.725]])
+    grid = scanned(world, poses)
+    a = te.TeamPlanner(config, 2, seed=1)
+    a.decide(grid, poses)
+    b = te.TeamPlanner(config, 2, seed=1)
+    b.load_state_dict(a.state_dict(), grid)
+    assert torch.equal(a.decide(grid, poses).target, b.decide(grid, poses).target)
+    with pytest.raises(te.InvalidValueError, match="team of 2 robots, this planner's has 3"):
+        te.TeamPlanner(config, 3).load_state_dict(a.state_dict())
