@@ -196,3 +196,82 @@ def test_state_round_trip_and_a_state_of_another_team(world):
     assert torch.equal(a.decide(grid, poses).target, b.decide(grid, poses).target)
     with pytest.raises(te.InvalidValueError, match="team of 2 robots, this planner's has 3"):
         te.TeamPlanner(config, 3).load_state_dict(a.state_dict())
+
+
+# ---------------------------------------------------------------- frontier assignment
+
+
+def test_the_hungarian_assignment_is_the_brute_force_minimum():
+    import itertools
+
+    from torch_explore.planning.team import min_cost_assignment
+
+    rng = np.random.default_rng(0)
+    for k, f in [(2, 3), (3, 3), (3, 2), (4, 5), (1, 4)]:
+        for _ in range(20):
+            cost = rng.normal(size=(k, f))
+            cost[rng.random((k, f)) < 0.2] = np.inf  # unreachable pairs
+            got = min_cost_assignment(cost.copy())
+            assert all(np.isfinite(cost[r, c]) for r, c in got.items())
+            assert len(set(got.values())) == len(got)  # a frontier per robot at most
+            best_n, best = -1, np.inf
+            for perm in itertools.permutations(range(f), min(k, f)):
+                for rows in itertools.combinations(range(k), min(k, f)):
+                    pairs = [(r, c) for r, c in zip(rows, perm, strict=True)
+                             if np.isfinite(cost[r, c])]  # fmt: skip
+                    total = sum(cost[r, c] for r, c in pairs)
+                    if len(pairs) > best_n or (len(pairs) == best_n and total < best - 1e-12):
+                        best_n, best = len(pairs), total
+            assert len(got) == best_n
+            assert sum(cost[r, c] for r, c in got.items()) == pytest.approx(best)
+
+
+def test_burgards_discount_lowers_the_gain_near_a_taken_frontier():
+    from torch_explore.planning.team import discounted_assignment
+
+    # two robots, three frontiers: 0 and 1 close together (0.2 m), 2 far; all equally far
+    sizes = np.array([0, 20, 20, 10])  # label 0 is no frontier
+    centres = np.array([[0.0, 0.0], [4.0, 0.0], [100.0, 0.0]])  # cells
+    dist = np.array([[1.0, 1.1, 1.2], [1.0, 1.1, 1.2]])
+    gains = sizes[1:] * 0.05
+    cost = dist - gains
+    hungarian = te.planning.team.min_cost_assignment(cost.copy())
+    assert sorted(hungarian.values()) == [0, 1]  # the two big frontiers side by side
+    chosen = discounted_assignment(cost.copy(), sizes, centres, np.array([True, True]), 0.05,
+                                   1.0, 1.0)  # fmt: skip
+    # robot 0 takes frontier 0; frontier 1, 0.2 m away, keeps 20 % of its gain, so robot 1
+    # goes to frontier 2
+    assert chosen == {0: 0, 1: 2}
+
+
+def test_frontier_assign_sends_two_robots_to_two_ends_of_a_corridor():
+    from torch_explore.planning.team import assign_frontiers
+
+    lo = np.full((5, 40), 2.0)  # walls
+    lo[2, 1:39] = -1.0  # a corridor, known free
+    lo[2, 0] = lo[2, 39] = 0.0  # unknown at both ends: two frontiers
+    plan = assign_frontiers(lo, [(2, 18), (2, 21)], 0.05, 0.0, 1.0, 0.0, 0.5, False, 1.0)
+    (w0, c0), (w1, c1) = plan
+    assert w0[1] < 18 and w1[1] > 21  # each to its nearer end, not both to one
+    assert math.isfinite(c0) and math.isfinite(c1)
+    lo[2, 0] = -1.0  # one frontier left: the nearer robot takes it, the other waits
+    (w0, c0), (w1, c1) = assign_frontiers(lo, [(2, 18), (2, 21)], 0.05, 0.0, 1.0, 0.0, 0.5,
+                                          False, 1.0)  # fmt: skip
+    assert w0 is None and c0 == math.inf and w1[1] > 21
+    lo[2, 39] = -1.0  # none: both exhausted
+    assert assign_frontiers(lo, [(2, 18), (2, 21)], 0.05, 0.0, 1.0, 0.0, 0.5, False, 1.0) == [
+        (None, None), (None, None)]  # fmt: skip
+
+
+def test_frontier_assign_team_trial_runs_and_keeps_cells_distinct(world):
+    config = te.ExplorationConfig(max_steps=40)
+    starts = torch.tensor([[0.425, 0.425], [0.525, 0.425], [0.425, 0.525]])
+    for discount in (False, True):
+        team = te.TeamConfig(3, "frontier-assign", discount=discount)
+        r = run_team_trial(world, starts, config, team, seed=0)
+        cells = [te.world_to_cell(t[:, :2], 0.05, (0.0, 0.0)) for t in r.trajectories]
+        for step in range(r.rounds + 1):
+            assert len({tuple(c[step].tolist()) for c in cells}) == 3
+        assert r.coverage[-1] > 3 * r.coverage[0]
+    with pytest.raises(te.ConfigurationError, match="discount applies"):
+        te.TeamConfig(2, "sequential", discount=True)

@@ -15,7 +15,18 @@ Coordination (:data:`COORDINATIONS`):
   ``0 .. j-1`` at their chosen targets (:func:`~torch_explore.information.
   integrate_predicted_scans`), so its MI is conditional on its teammates' choices: greedy
   maximisation of the team's joint MI, which is submodular, so within ``1 - 1/e`` of the best
-  joint choice. One conditioning round per robot, batched over trials.
+  joint choice. One conditioning round per robot, batched over trials;
+* ``frontier-assign``: the multi-robot frontier baseline. The frontiers of the shared belief
+  (8-connected believed-free cells next to unknown ones, as the ``frontier`` strategy's) are
+  assigned to robots by minimum total cost ``path distance - gain * size`` (metres;
+  ``scipy.optimize.linear_sum_assignment``, the Hungarian method), replanned every round; each
+  robot moves one ``action_radius`` of travel along its path. With ``discount=True``, Burgard
+  et al. (T-RO 2005)'s coordination instead: robots take frontiers one at a time by lowest
+  cost, and each assignment multiplies the gain of every frontier within sensor range of the
+  taken goal by ``d / max_range`` (the chance it is not seen from there, ``d`` the goal
+  distance). A robot with no reachable frontier is exhausted; one left without a frontier
+  because there are fewer frontiers than robots waits. No ActionHistory is used (frontier
+  robots do not backtrack); the strategy of ``ExplorationConfig`` is not consulted.
 
 Whatever the coordination, robots never share a target cell and no target lies on a
 teammate's current cell: robot ``j``'s action space leaves out its teammates' cells and the
@@ -34,7 +45,13 @@ from dataclasses import dataclass
 
 import torch
 
-from torch_explore._checks import check_batch_shape, check_finite, check_poses, check_positive_int
+from torch_explore._checks import (
+    check_batch_shape,
+    check_finite,
+    check_poses,
+    check_positive_int,
+    check_real,
+)
 from torch_explore.exceptions import (
     ConfigurationError,
     InvalidDtypeError,
@@ -45,12 +62,26 @@ from torch_explore.information import integrate_predicted_scans
 from torch_explore.planning.config import ExplorationConfig
 from torch_explore.planning.planner import Decision, Planner
 from torch_explore.sensing.bounds import check_poses_in_map
-from torch_explore.world.grid import OccupancyGrid, world_to_cell
+from torch_explore.strategies.frontier import (
+    frontier_cells,
+    nearest_goals,
+    travel_distances,
+    waypoint,
+)
+from torch_explore.world.grid import OccupancyGrid, cell_to_world, world_to_cell
 
-__all__ = ["COORDINATIONS", "TeamConfig", "TeamDecision", "TeamPlanner"]
+__all__ = [
+    "COORDINATIONS",
+    "TeamConfig",
+    "TeamDecision",
+    "TeamPlanner",
+    "assign_frontiers",
+    "discounted_assignment",
+    "min_cost_assignment",
+]
 
 #: The coordinations a :class:`TeamConfig` accepts.
-COORDINATIONS = ("independent", "sequential")
+COORDINATIONS = ("independent", "sequential", "frontier-assign")
 
 
 @dataclass(frozen=True)
@@ -60,6 +91,11 @@ class TeamConfig:
     Args:
         robots: ``k``, the robots per trial (>= 1).
         coordination: one of :data:`COORDINATIONS`.
+        discount: with ``frontier-assign``, Burgard et al.'s utility discount instead of the
+            Hungarian assignment (see the module docstring).
+        clearance: with ``frontier-assign``, metres a path keeps from believed obstacles (the
+            ``frontier`` strategy's 0.1 m; the robot radius when wider).
+        gain: with ``frontier-assign``, the weight of a frontier's size (explore_lite's 1).
 
     Raises:
         ConfigurationError: ``robots`` < 1 or an unknown coordination (named with the valid
@@ -68,6 +104,9 @@ class TeamConfig:
 
     robots: int = 2
     coordination: str = "sequential"
+    discount: bool = False
+    clearance: float = 0.1
+    gain: float = 1.0
 
     def __post_init__(self) -> None:
         check_positive_int("robots", self.robots, ConfigurationError)
@@ -75,6 +114,12 @@ class TeamConfig:
             raise ConfigurationError(
                 f"coordination must be one of {', '.join(COORDINATIONS)}, got {self.coordination!r}"
             )
+        if not isinstance(self.discount, bool):
+            raise ConfigurationError(f"discount must be True or False, got {self.discount!r}")
+        if self.discount and self.coordination != "frontier-assign":
+            raise ConfigurationError("discount applies to coordination='frontier-assign' only")
+        check_real("clearance", self.clearance, ConfigurationError, 0.0, unit="metres")
+        check_real("gain", self.gain, ConfigurationError, 0.0)
 
 
 @dataclass(frozen=True, eq=False)
@@ -260,6 +305,8 @@ class TeamPlanner:
         h, w = g.shape
         rows = torch.arange(n)
         trials = rows if trials is None else trials
+        if self.team.coordination == "frontier-assign":
+            return self._assign(g, p, start)
         cells = world_to_cell(p[..., :2], g.resolution, g.origin)  # n x k x 2
         here = torch.zeros(n, k, h, w, dtype=torch.bool)
         here[rows.view(-1, 1), torch.arange(k), cells[..., 0], cells[..., 1]] = True
@@ -290,3 +337,143 @@ class TeamPlanner:
             done=exhausted.all(dim=1), robots=tuple(decisions),
             seconds=time.perf_counter() - start,
         )  # fmt: skip
+
+    def _assign(self, g: OccupancyGrid, p: torch.Tensor, start: float) -> TeamDecision:
+        """``frontier-assign``: frontiers to robots, one waypoint along each robot's path."""
+        n, k = p.shape[0], self.robots
+        res, origin = g.resolution, g.origin
+        cells = world_to_cell(p[..., :2], res, origin).cpu().numpy()  # n x k x 2
+        radius = self.config.robot_radius
+        clearance = max(self.team.clearance, radius)
+        step = self.config.action_radius
+        target = p.clone()
+        value = torch.full((n, k), -math.inf, dtype=torch.float64)
+        informative = torch.zeros(n, k, dtype=torch.bool)
+        exhausted = torch.zeros(n, k, dtype=torch.bool)
+        for t in range(n):
+            lo = g.logodds[t].detach().cpu().numpy()
+            plan = assign_frontiers(lo, [tuple(int(v) for v in c) for c in cells[t]], res,
+                                    clearance, self.team.gain, radius, step, self.team.discount,
+                                    self.config.sensor.max_range)  # fmt: skip
+            for j, (way, cost) in enumerate(plan):
+                if way is None:
+                    exhausted[t, j] = cost is None
+                    continue
+                target[t, j, :2] = cell_to_world(torch.tensor(way), res, origin, p.dtype)
+                value[t, j], informative[t, j] = -cost, True
+        return TeamDecision(
+            target=target, value=value, informative=informative,
+            backtracked=torch.zeros_like(informative),
+            waiting=~informative & ~exhausted, exhausted=exhausted,
+            done=exhausted.all(dim=1), robots=(), seconds=time.perf_counter() - start,
+        )  # fmt: skip
+
+
+def assign_frontiers(
+    logodds,
+    starts: list[tuple[int, int]],
+    resolution: float,
+    clearance: float,
+    gain: float,
+    footprint: float,
+    step: float,
+    discount: bool,
+    max_range: float,
+) -> list[tuple[tuple[int, int] | None, float | None]]:
+    """Frontiers of one belief assigned to ``k`` robots (see the module docstring).
+
+    Args:
+        logodds: `H x W` the shared belief (numpy).
+        starts: the robots' cells ``(row, col)``, distinct.
+        resolution: metres per cell.
+        clearance: metres a path keeps from believed obstacles.
+        gain: the weight of a frontier's size.
+        footprint: the robot's radius (its paths may leave through its own footprint).
+        step: metres of travel to each waypoint.
+        discount: Burgard et al.'s sequential discount instead of the Hungarian assignment.
+        max_range: the sensor's range (the discount's reach), metres.
+
+    Returns:
+        Per robot ``(waypoint cell, cost)``; ``(None, None)`` when it reaches no frontier
+        (exhausted), ``(None, inf)`` when it was left without one or its waypoint is a
+        teammate's cell or target (it waits). Paths may pass teammates (they move).
+    """
+    import numpy as np
+    from scipy import ndimage
+
+    k = len(starts)
+    frontier = frontier_cells(logodds)
+    for c in starts:
+        frontier[c] = False
+    labels, count = ndimage.label(frontier, structure=np.ones((3, 3), dtype=bool))
+    sizes = np.bincount(labels.ravel(), minlength=count + 1)
+    searches, goal_of = [], []
+    cost = np.full((k, count), np.inf)
+    for j, c in enumerate(starts):  # teammates do not block paths; waypoints avoid them
+        dist, mcp = travel_distances(logodds, c, resolution, clearance, footprint)
+        searches.append(mcp)
+        reach = frontier & np.isfinite(dist)
+        goals, which = nearest_goals(labels, count, reach, dist)
+        cost[j, which - 1] = dist.ravel()[goals] * resolution - gain * sizes[which] * resolution
+        goal_of.append(dict(zip((which - 1).tolist(), goals.tolist(), strict=True)))
+    reachable = np.isfinite(cost).any(axis=1)
+    if discount:
+        centres = np.array(ndimage.center_of_mass(frontier, labels, range(1, count + 1)))
+        centres = centres.reshape(count, 2)
+        chosen = discounted_assignment(cost, sizes, centres, reachable, resolution, gain,
+                                       max_range)  # fmt: skip
+    else:
+        chosen = min_cost_assignment(cost)
+    out: list[tuple[tuple[int, int] | None, float | None]] = []
+    taken = set(starts)
+    for j in range(k):
+        f = chosen.get(j)
+        if not reachable[j] or f is None:
+            out.append((None, None if not reachable[j] else math.inf))
+            continue
+        goal = np.unravel_index(goal_of[j][f], logodds.shape)
+        path = [tuple(int(v) for v in q) for q in searches[j].traceback(goal)]
+        way = waypoint(path, resolution, step)
+        if way in taken and way != starts[j]:
+            out.append((None, math.inf))  # a teammate's cell or target: wait this round
+            continue
+        taken.add(way)
+        out.append((way, float(cost[j, f])))
+    return out
+
+
+def min_cost_assignment(cost) -> dict[int, int]:
+    """Robot -> frontier of least total cost (unreachable pairs never chosen)."""
+    import numpy as np
+    from scipy.optimize import linear_sum_assignment
+
+    if cost.size == 0:
+        return {}
+    big = np.where(np.isfinite(cost), cost, 1e12)
+    rows, cols = linear_sum_assignment(big)
+    return {int(r): int(c) for r, c in zip(rows, cols, strict=True) if np.isfinite(cost[r, c])}
+
+
+def discounted_assignment(cost, sizes, centres, reachable, resolution, gain, max_range):
+    """Burgard et al.: robots take frontiers one at a time by lowest (discounted) cost; each
+    taken frontier scales the gain of every frontier whose centre lies within sensor range of
+    its centre by ``d / max_range``. ``cost`` is updated in place to the discounted costs of
+    the pairs taken."""
+    import numpy as np
+
+    gains = sizes[1:].astype(np.float64) * resolution * gain
+    dists = cost + gains  # the path distances, metres
+    chosen: dict[int, int] = {}
+    free = [j for j in range(cost.shape[0]) if reachable[j]]
+    while free:
+        util = dists[free] - gains
+        if not np.isfinite(util).any():
+            break
+        r, f = np.unravel_index(int(np.argmin(np.where(np.isfinite(util), util, np.inf))),
+                                util.shape)  # fmt: skip
+        j = free.pop(int(r))
+        chosen[j], cost[j, f] = int(f), util[r, f]
+        d = np.hypot(*(centres - centres[f]).T) * resolution
+        near = d < max_range
+        gains[near] *= d[near] / max_range
+    return chosen

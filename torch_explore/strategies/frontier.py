@@ -31,10 +31,78 @@ from torch_explore.exceptions import ConfigurationError
 from torch_explore.strategies.base import DecisionProblem, StrategyValues, register_strategy
 from torch_explore.world.grid import cell_to_world, world_to_cell
 
-__all__ = ["FrontierStrategy", "frontier_plan"]
+__all__ = [
+    "FrontierStrategy",
+    "frontier_cells",
+    "frontier_plan",
+    "nearest_goals",
+    "travel_distances",
+    "waypoint",
+]
 
 _FOUR = ndimage.generate_binary_structure(2, 1)
 _EIGHT = ndimage.generate_binary_structure(2, 2)
+
+
+def frontier_cells(logodds: np.ndarray) -> np.ndarray:
+    """`H x W` bool: believed-free cells (log-odds < 0) with an unknown (exactly 0) 4-neighbour."""
+    free, unknown = logodds < 0, logodds == 0
+    return free & ndimage.binary_dilation(unknown, structure=_FOUR)
+
+
+def travel_distances(
+    logodds: np.ndarray,
+    start: tuple[int, int],
+    resolution: float,
+    clearance: float,
+    footprint: float = 0.0,
+    blocked: np.ndarray | None = None,
+):
+    """Shortest path lengths (in cells) from ``start`` over the passable cells, and the search.
+
+    Passable: believed-free cells at least ``clearance`` metres (cell centres, scipy's EDT) from
+    every believed-occupied cell, the believed-free cells within ``footprint`` of the start (the
+    robot leaves through its own footprint), and the start; ``blocked`` cells (`H x W` bool, a
+    team's other robots) are not, except the start.
+
+    Returns:
+        ``(dist, mcp)``: `H x W` float distances (inf where unreachable) and scikit-image's
+        ``MCP_Geometric`` (``mcp.traceback(goal)`` gives a path).
+    """
+    from skimage.graph import MCP_Geometric
+
+    free, occupied = logodds < 0, logodds > 0
+    room = ndimage.distance_transform_edt(~occupied) * resolution  # metres to the nearest wall
+    passable = free & (room >= clearance)
+    if footprint > 0:
+        rows, cols = np.ogrid[: logodds.shape[0], : logodds.shape[1]]
+        own = ((rows - start[0]) ** 2 + (cols - start[1]) ** 2) * resolution**2
+        passable |= free & (own <= footprint**2 + 1e-12)
+    if blocked is not None:
+        passable &= ~blocked
+    passable[start] = True
+    costs = np.where(passable, 1.0, np.inf)
+    mcp = MCP_Geometric(costs, fully_connected=True)
+    dist, _ = mcp.find_costs([start])
+    return dist, mcp
+
+
+def nearest_goals(labels: np.ndarray, count: int, reach: np.ndarray, dist: np.ndarray):
+    """Per frontier (label ``1 .. count``) with a reachable cell, its nearest reachable cell.
+
+    Returns:
+        ``(goals, which)``: flat indices of the goal cells and their frontiers' labels, by label.
+    """
+    flat = labels.ravel()
+    d = np.where(reach, dist, np.inf).ravel()
+    cells = np.flatnonzero(reach.ravel())
+    if cells.size == 0:
+        return cells, cells
+    order = np.lexsort((d[cells], flat[cells]))  # by label, then by distance
+    cells = cells[order]
+    first = np.concatenate(([True], flat[cells][1:] != flat[cells][:-1]))
+    goals = cells[first]
+    return goals, flat[goals]
 
 
 def frontier_plan(
@@ -62,43 +130,32 @@ def frontier_plan(
         ``(path cells from the start to the goal, cost, frontier size)``, or None when no
         frontier is reachable.
     """
-    from skimage.graph import MCP_Geometric
-
-    free = logodds < 0
-    unknown = logodds == 0
-    occupied = logodds > 0
-    frontier = free & ndimage.binary_dilation(unknown, structure=_FOUR)
+    frontier = frontier_cells(logodds)
     frontier[start] = False  # standing on it: the scan there has seen its neighbours
     if not frontier.any():
         return None
-    room = ndimage.distance_transform_edt(~occupied) * resolution  # metres to the nearest wall
-    passable = free & (room >= clearance)
-    if footprint > 0:
-        rows, cols = np.ogrid[: logodds.shape[0], : logodds.shape[1]]
-        own = ((rows - start[0]) ** 2 + (cols - start[1]) ** 2) * resolution**2
-        passable |= free & (own <= footprint**2 + 1e-12)
-    passable[start] = True
-    costs = np.where(passable, 1.0, np.inf)
-    mcp = MCP_Geometric(costs, fully_connected=True)
-    dist, _ = mcp.find_costs([start])
+    dist, mcp = travel_distances(logodds, start, resolution, clearance, footprint)
     reach = frontier & np.isfinite(dist)
     if not reach.any():
         return None
     labels, count = ndimage.label(frontier, structure=_EIGHT)
-    flat = labels.ravel()
-    sizes = np.bincount(flat, minlength=count + 1)
+    sizes = np.bincount(labels.ravel(), minlength=count + 1)
+    goals, which = nearest_goals(labels, count, reach, dist)
     d = np.where(reach, dist, np.inf).ravel()
-    # per frontier: its nearest reachable cell (lexsort: by label, then by distance)
-    cells = np.flatnonzero(reach.ravel())
-    order = np.lexsort((d[cells], flat[cells]))
-    cells = cells[order]
-    first = np.concatenate(([True], flat[cells][1:] != flat[cells][:-1]))
-    goals = cells[first]
-    cost = d[goals] * resolution - gain * sizes[flat[goals]] * resolution
+    cost = d[goals] * resolution - gain * sizes[which] * resolution
     best = int(np.argmin(cost))
     goal = np.unravel_index(goals[best], logodds.shape)
     path = [tuple(int(v) for v in p) for p in mcp.traceback(goal)]
-    return path, float(cost[best]), int(sizes[flat[goals[best]]])
+    return path, float(cost[best]), int(sizes[which[best]])
+
+
+def waypoint(path: list[tuple[int, int]], resolution: float, step: float) -> tuple[int, int]:
+    """The cell of ``path`` at most ``step`` metres of travel from its start (at least one cell
+    on, unless the path is the start alone)."""
+    p = np.asarray(path, dtype=np.float64)
+    travel = np.concatenate(([0.0], np.cumsum(np.hypot(*np.diff(p, axis=0).T)) * resolution))
+    k = int(np.searchsorted(travel, step + 1e-9, side="right")) - 1
+    return path[max(k, 1) if len(path) > 1 else 0]
 
 
 @register_strategy
@@ -147,10 +204,7 @@ class FrontierStrategy:
             if plan is None:
                 continue
             path, cost, _ = plan
-            p = np.asarray(path, dtype=np.float64)
-            travel = np.concatenate(([0.0], np.cumsum(np.hypot(*np.diff(p, axis=0).T)) * res))
-            k = int(np.searchsorted(travel, step + 1e-9, side="right")) - 1
-            way[i] = path[max(k, 1) if len(path) > 1 else 0]
+            way[i] = waypoint(path, res, step)
             value[i], found[i] = -cost, True
         dtype = problem.sample_mi.dtype
         pos = cell_to_world(torch.from_numpy(way), res, origin, problem.robot.dtype)
