@@ -89,6 +89,7 @@ __all__ = [
     "Case",
     "ExperimentConfig",
     "load_experiment_config",
+    "read_config_mapping",
     "run_batch_rows",
     "run_experiment",
     "step_columns",
@@ -286,12 +287,12 @@ class ExperimentConfig:
         )  # fmt: skip
 
 
-def load_experiment_config(path: str | Path) -> ExperimentConfig:
-    """Read an experiment YAML file.
+def read_config_mapping(path: str | Path, known: set[str]) -> dict:
+    """An experiment YAML file's mapping, its keys checked against ``known``.
 
     Raises:
-        ConfigurationError: the file is missing, not YAML, or has unknown or invalid keys; the
-            message names the file.
+        ConfigurationError: the file is missing, not UTF-8, not YAML or not a mapping, or has
+            unknown keys (each named with the nearest known one); the message names the file.
     """
     p = Path(path)
     try:
@@ -306,7 +307,6 @@ def load_experiment_config(path: str | Path) -> ExperimentConfig:
         raise ConfigurationError(f"{p}: malformed YAML ({' '.join(str(err).split())})") from None
     if not isinstance(doc, dict):
         raise ConfigurationError(f"{p}: expected a mapping of experiment keys")
-    known = {f.name for f in fields(ExperimentConfig)} - {"source"}
     unknown = sorted(set(map(str, doc)) - known)
     if unknown:
         hints = []
@@ -316,6 +316,18 @@ def load_experiment_config(path: str | Path) -> ExperimentConfig:
         raise ConfigurationError(
             f"{p}: unknown key(s) {', '.join(hints)}; the keys are {', '.join(sorted(known))}"
         )
+    return doc
+
+
+def load_experiment_config(path: str | Path) -> ExperimentConfig:
+    """Read an experiment YAML file.
+
+    Raises:
+        ConfigurationError: the file is missing, not YAML, or has unknown or invalid keys; the
+            message names the file.
+    """
+    p = Path(path)
+    doc = read_config_mapping(p, {f.name for f in fields(ExperimentConfig)} - {"source"})
     for key in ("maps", "strategies", "samples"):
         if key in doc:
             v = doc[key]
