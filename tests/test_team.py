@@ -275,3 +275,51 @@ def test_frontier_assign_team_trial_runs_and_keeps_cells_distinct(world):
         assert r.coverage[-1] > 3 * r.coverage[0]
     with pytest.raises(te.ConfigurationError, match="discount applies"):
         te.TeamConfig(2, "sequential", discount=True)
+
+
+# ---------------------------------------------------------------- command line and experiments
+
+
+def test_the_command_line_runs_a_team(tmp_path):
+    import json
+
+    from torch_explore.cli import main
+
+    out = tmp_path / "team"
+    argv = ["run", "--map", "maze", "--strategy", "da", "--robots", "3", "--coordination",
+            "sequential", "--team-starts", "near", "--max-steps", "15", "--out", str(out),
+            "--quiet"]  # fmt: skip
+    assert main(argv) == 0
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["robots"] == 3 and summary["rounds"] == 15 and len(summary["starts"]) == 3
+    assert len(summary["coverage"]) == 16 and (out / "trajectory.png").stat().st_size > 0
+    rows = (out / "steps.csv").read_text().splitlines()
+    assert rows[0].startswith("round,entropy,coverage,overlap,robot0_x") and len(rows) == 17
+    bad = ["run", "--robots", "2", "--start", "1", "1", "--out", str(tmp_path / "x")]
+    assert main(bad) == 2
+
+
+def test_a_team_experiment_resumes_and_its_starts_are_seeded(tmp_path):
+    from torch_explore.cli import main
+    from torch_explore.experiments import read_results
+    from torch_explore.simulation.teams import team_starts
+
+    config = tmp_path / "teams.yaml"
+    config.write_text("maps: [maze]\nstrategies: [da]\nrobots: [1, 2]\ncoordinations: "
+                      "[sequential, independent, frontier-assign]\nstarts: [near]\ntrials: 2\n"
+                      "max_steps: 5\nbatch_size: 2\n")  # fmt: skip
+    out = tmp_path / "out"
+    args = ["experiment", "--config", str(config), "--out", str(out), "--quiet"]
+    assert main(args) == 0
+    rows = read_results(out)
+    names = sorted({r["strategy"] for r in rows})
+    assert names == ["da/independent/k1/near", "da/independent/k2/near",
+                     "da/sequential/k2/near", "frontier/frontier-assign/k1/near",
+                     "frontier/frontier-assign/k2/near"]  # fmt: skip
+    assert len(rows) == 10
+    assert main(args) == 0 and len(read_results(out)) == 10  # resumed: nothing repeated
+    world = te.maze(seed=0)
+    a, b = team_starts(world, 4, 3, "near"), team_starts(world, 4, 3, "near")
+    assert torch.equal(a, b) and (a - a[0]).norm(dim=1).max() <= 0.5 + 1e-6
+    config.write_text("maps: [maze]\nrobots: [2]\ncoordination: [sequential]\n")
+    assert main(args) == 2  # "coordination (did you mean coordinations?)"

@@ -36,8 +36,10 @@ import torch
 
 from torch_explore import __version__
 from torch_explore.exceptions import FitConvergenceWarning, InvalidValueError, TorchExploreError
+from torch_explore.planning.team import COORDINATIONS
 from torch_explore.sensing.casting import cast_rays
 from torch_explore.sensing.model import RangeSensor
+from torch_explore.simulation.teams import START_MODES
 from torch_explore.strategies import available_strategies
 from torch_explore.world.maps import BUILTIN_MAPS, load_map
 
@@ -246,6 +248,8 @@ def _cmd_run(args: argparse.Namespace) -> int:
                                info_threshold=args.info_threshold,
                                fallback=args.fallback, sensor=sensor,
                                headings=args.headings)  # fmt: skip
+    if args.robots > 1 or args.coordination is not None:
+        return _run_team(args, world, config)
     if args.start is not None:
         start = torch.tensor(args.start, dtype=torch.float32)
         world.check_free("--start", start)
@@ -291,8 +295,99 @@ def _cmd_run(args: argparse.Namespace) -> int:
     return 0
 
 
+def _run_team(args: argparse.Namespace, world, config) -> int:
+    """``run --robots K``: one team trial, its summary, rounds and figure."""
+    import csv
+
+    from torch_explore.planning.team import TeamConfig
+    from torch_explore.plotting import plot_team_trajectory, plt
+    from torch_explore.simulation.teams import run_team_trial, team_starts
+
+    team = TeamConfig(args.robots, args.coordination or "sequential")
+    if args.start is not None:
+        raise InvalidValueError("--start places one robot; a team's starts come from --team-starts")
+    starts = team_starts(world, team.robots, args.seed, args.team_starts)
+    out = _out_folder(args.out, ("summary.json", "steps.csv", "trajectory.png"))
+    res = run_team_trial(world, starts, config, team, seed=args.seed)
+    ending = TERMINATION_LABELS.get(res.termination, res.termination)
+    summary = {
+        "map": world.name, "strategy": args.strategy, "samples": args.samples,
+        "robots": team.robots, "coordination": team.coordination, "starts": starts.tolist(),
+        "team_starts": args.team_starts, "seed": args.seed, "rounds": res.rounds,
+        "termination": res.termination, "rounds_to_90": res.rounds_to_coverage(0.9),
+        "rounds_to_99": res.rounds_to_coverage(0.99),
+        "rounds_to_threshold": res.rounds_to_threshold, "total_path": res.total_path,
+        "robot_paths": res.path_length.tolist(), "overlap": res.overlap,
+        "coverage_spread": res.coverage_spread, "final_coverage": float(res.coverage[-1]),
+        "entropy": res.entropy.tolist(), "coverage": res.coverage.tolist(),
+        "entropy_threshold": res.entropy_threshold,
+        "mean_round_seconds": res.mean_round_seconds,
+    }  # fmt: skip
+    (out / "summary.json").write_text(json.dumps(summary, indent=2))
+    with open(out / "steps.csv", "w", newline="") as fh:
+        writer = csv.writer(fh)
+        writer.writerow(
+            ["round", "entropy", "coverage", "overlap"]
+            + [f"robot{j}_{a}" for j in range(team.robots) for a in ("x", "y")]
+        )
+        union = res.observed_union.clamp_min(1.0)
+        for t in range(res.rounds + 1):
+            writer.writerow(
+                [
+                    t,
+                    float(res.entropy[t]),
+                    float(res.coverage[t]),
+                    float(res.observed_sum[t] / union[t] - 1.0),
+                ]
+                + [float(v) for tr in res.trajectories for v in tr[t, :2]]
+            )
+    title = (
+        f"{world.name}: {team.robots} robots, {team.coordination}, "
+        f"{strategy_label(args.strategy, args.samples)}: {res.rounds} rounds ({ending})"
+    )
+    fig = plot_team_trajectory(world, res, title)
+    fig.savefig(out / "trajectory.png", dpi=100)
+    plt.close(fig)
+    if not args.quiet:
+        print(
+            f"{world.name} / {team.robots} robots {team.coordination}: {res.rounds} rounds, "
+            f"{ending}; coverage {100 * float(res.coverage[-1]):.1f} %, path "
+            f"{res.total_path:.1f} m in all, overlap {res.overlap:.2f}; wrote {out}/"
+            "summary.json, steps.csv, trajectory.png"
+        )
+    return 0
+
+
+def _cmd_team_experiment(args: argparse.Namespace) -> int:
+    from tqdm import tqdm
+
+    from torch_explore.experiments.teams import load_team_config, run_team_experiment, total_trials
+
+    config = load_team_config(args.config)
+    _out_folder(args.out, ("results.csv", "steps.csv"))
+    with tqdm(total=total_trials(config), unit="trial", desc="team experiment",
+              disable=args.quiet, file=sys.stderr) as bar:  # fmt: skip
+        bar.update(total_trials(config) - len(_pending_team_trials(config, args.out)))
+        ran = run_team_experiment(config, args.out, progress=bar.update)
+    if not args.quiet:
+        print(f"{ran} new team trials; wrote {args.out}/results.csv and steps.csv")
+    return 0
+
+
+def _pending_team_trials(config, out: str) -> list:
+    from torch_explore.experiments import read_results
+
+    rows = read_results(out) if Path(out).exists() else []
+    done = {(r["map"], r["strategy"], int(r["trial"])) for r in rows}
+    return [(c.map, c.name, t) for c in config.cases() for t in range(config.trials)
+            if (c.map, c.name, t) not in done]  # fmt: skip
+
+
 def _cmd_experiment(args: argparse.Namespace) -> int:
     from tqdm import tqdm
+
+    if _is_team_config(args.config):
+        return _cmd_team_experiment(args)
 
     from torch_explore.experiments import (
         load_experiment_config,
@@ -336,6 +431,17 @@ def _cmd_experiment(args: argparse.Namespace) -> int:
         print(f"{info['new_trials']} new trials ({done} already there) in "
               f"{info['wall_seconds']:.1f} s; wrote {names} in {args.out}")  # fmt: skip
     return 0
+
+
+def _is_team_config(path: str) -> bool:
+    """A team experiment's YAML has a ``robots`` key."""
+    import yaml
+
+    try:
+        doc = yaml.safe_load(Path(path).read_text(encoding="utf-8"))
+    except (OSError, UnicodeDecodeError, yaml.YAMLError):
+        return False  # the single-robot loader says what is wrong
+    return isinstance(doc, dict) and "robots" in doc
 
 
 def _cmd_replay(args: argparse.Namespace) -> int:
@@ -415,6 +521,12 @@ def build_parser() -> argparse.ArgumentParser:
         metavar=("R", "G", "B"),
         help="an image map's start-marker colour (the start unless --start)",
     )
+    run.add_argument("--robots", type=int, default=1,
+                     help="robots sharing one map (default 1; > 1: a team)")  # fmt: skip
+    run.add_argument("--coordination", default=None, choices=list(COORDINATIONS),
+                     help="how a team decides (default sequential)")  # fmt: skip
+    run.add_argument("--team-starts", default="far", choices=list(START_MODES),
+                     help="a team's starts: spread out (far) or from one place (near)")  # fmt: skip
     run.add_argument("--out", required=True, help="output folder")
     run.add_argument("--quiet", action="store_true", help="no progress bar or summary line")
     run.set_defaults(func=_cmd_run)

@@ -30,6 +30,7 @@ __all__ = [
     "plot_path",
     "plot_replay",
     "plot_scan",
+    "plot_team_trajectory",
     "plot_trajectory",
     "plt",
 ]
@@ -184,6 +185,53 @@ def plot_trajectory(world: GridMap, result, title: str | None = None,
         ax.set_xlim(x0, x1)
         ax.set_ylim(y0, y1)
     bottom.legend(loc="upper right", fontsize=8)
+    if title:
+        fig.suptitle(title)
+    fig.tight_layout()
+    return fig
+
+
+def plot_team_trajectory(world: GridMap, result, title: str | None = None):
+    """A team's trial (:class:`~torch_explore.simulation.teams.TeamResult`): the ground truth
+    and the final shared belief, each robot's path in its own colour (start circle, end
+    square), and the team's coverage against rounds beside them.
+
+    Returns:
+        The matplotlib figure.
+    """
+    fig = plt.figure(figsize=(12, 9.5))
+    grid = fig.add_gridspec(2, 2, width_ratios=(2.2, 1))
+    top, bottom = fig.add_subplot(grid[0, 0]), fig.add_subplot(grid[1, 0])
+    curve = fig.add_subplot(grid[:, 1])
+    plot_map(top, world, f"{world.name}: ground truth")
+    belief_legend(top, ground_truth=True)
+    belief = OccupancyGrid(result.belief, world.resolution, world.origin)
+    plot_belief(bottom, belief, "final shared belief and the robots' paths")
+    belief_legend(bottom)
+    colours = plt.get_cmap("tab10").colors
+    for j, traj in enumerate(result.trajectories):
+        p = traj.detach().cpu().double()[:, :2].numpy()
+        c = colours[j % len(colours)]
+        for ax in (top, bottom):
+            ax.plot(p[:, 0], p[:, 1], "-", color=c, lw=1.0, label=f"robot {j}")
+            ax.plot(p[0, 0], p[0, 1], "o", color=c, ms=7, mec="k")
+            ax.plot(p[-1, 0], p[-1, 1], "s", color=c, ms=6, mec="k")
+    x0, x1, y0, y1 = world.extent
+    for ax in (top, bottom):
+        ax.set_xlim(x0, x1)
+        ax.set_ylim(y0, y1)
+    bottom.legend(loc="upper right", fontsize=8, title="circle: start, square: end",
+                  title_fontsize=7)  # fmt: skip
+    rounds = torch.arange(result.coverage.numel())
+    curve.plot(rounds, 100 * result.coverage, color="k", lw=1.5, label="team")
+    for j in range(result.robots):
+        curve.plot(rounds, 100 * result.robot_coverage[:, j], color=colours[j % len(colours)],
+                   lw=0.8, label=f"robot {j}'s own scans")  # fmt: skip
+    curve.set_xlabel("round")
+    curve.set_ylabel("observable cells seen [%]")
+    curve.set_title(f"coverage (overlap {result.overlap:.2f})")
+    curve.legend(fontsize=8)
+    curve.grid(alpha=0.3)
     if title:
         fig.suptitle(title)
     fig.tight_layout()

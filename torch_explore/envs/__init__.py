@@ -14,6 +14,10 @@ the import, ``gymnasium.make("torch_explore.envs:torch_explore/Maze-v0")``):
 Every keyword of :class:`ExplorationEnv` passes through ``gymnasium.make`` (``config``,
 ``crop_cells``, ``reward_scale``, ``max_steps``, ``render_mode``, ``world``, ``map_seed``);
 ``gymnasium.make_vec(id, num_envs=n)`` builds an :class:`ExplorationVectorEnv`.
+
+Teams of robots are a PettingZoo ``ParallelEnv``, :class:`torch_explore.envs.team.
+TeamExplorationEnv` (the ``marl`` extra; imported from its module, so this package needs no
+PettingZoo).
 """
 
 from __future__ import annotations

@@ -32,7 +32,6 @@ from collections.abc import Callable
 from dataclasses import dataclass, fields
 from pathlib import Path
 
-import numpy as np
 import torch
 
 from torch_explore._checks import check_positive_int
@@ -41,28 +40,19 @@ from torch_explore.experiments.results import ResultsFiles
 from torch_explore.experiments.runner import read_config_mapping, trial_seed
 from torch_explore.planning.config import ExplorationConfig
 from torch_explore.planning.team import COORDINATIONS, TeamConfig
-from torch_explore.simulation.teams import TeamResult, run_team_trials
-from torch_explore.simulation.termination import free_components
+from torch_explore.simulation.teams import START_MODES, TeamResult, run_team_trials, team_starts
 from torch_explore.strategies import available_strategies
-from torch_explore.world.grid import world_to_cell
 from torch_explore.world.maps import BUILTIN_MAPS, GridMap, load_map
 
 __all__ = [
-    "START_MODES",
     "TEAM_RESULT_COLUMNS",
     "TEAM_STEP_COLUMNS",
     "TeamCase",
     "TeamExperimentConfig",
     "load_team_config",
     "run_team_experiment",
-    "team_starts",
     "total_trials",
 ]
-
-#: How a team's starts are drawn.
-START_MODES = ("near", "far")
-#: Within this distance of the first robot, metres, for ``near`` starts.
-NEAR_RADIUS = 0.5
 
 TEAM_RESULT_COLUMNS = (
     "map", "strategy", "samples", "trial", "seed", "robots", "coordination", "starts",
@@ -157,32 +147,6 @@ def load_team_config(path: str | Path) -> TeamExperimentConfig:
         return TeamExperimentConfig(**doc)
     except ConfigurationError as e:
         raise ConfigurationError(f"{path}: {e}") from None
-
-
-def team_starts(world: GridMap, k: int, seed: int, mode: str) -> torch.Tensor:
-    """`k x 2` distinct free starts in one free component, drawn from ``seed`` (see the module
-    docstring): robot 0 at a uniform free cell; the others uniform over that component
-    (``far``) or over its free cells within :data:`NEAR_RADIUS` of robot 0 (``near``)."""
-    rng = np.random.default_rng(seed)
-    first = world.random_free_position(seed=seed)
-    labels = free_components(world)
-    r0, c0 = (int(v) for v in world_to_cell(first, world.resolution, world.origin))
-    same = labels == labels[r0, c0]
-    if mode == "near":
-        rows, cols = np.ogrid[: same.shape[0], : same.shape[1]]
-        near = ((rows - r0) ** 2 + (cols - c0) ** 2) * world.resolution**2 <= NEAR_RADIUS**2
-        same = same & near
-    same[r0, c0] = False
-    cells = np.argwhere(same)
-    if len(cells) < k - 1:
-        raise ConfigurationError(f"{world.name}: too few free cells for {k} {mode} starts")
-    pick = cells[rng.choice(len(cells), size=k - 1, replace=False)] if k > 1 else cells[:0]
-    out = [first.double()]
-    for r, c in pick.tolist():
-        out.append(torch.tensor([world.origin[0] + (c + 0.5) * world.resolution,
-                                 world.origin[1] + (r + 0.5) * world.resolution],
-                                dtype=torch.float64))  # fmt: skip
-    return torch.stack(out).float()
 
 
 def _rows(case: TeamCase, trial: int, seed: int, res: TeamResult) -> tuple[dict, list[dict]]:

@@ -14,16 +14,30 @@ import statistics
 from collections.abc import Sequence
 from dataclasses import dataclass
 
+import numpy as np
 import torch
 
-from torch_explore.exceptions import InvalidShapeError, InvalidValueError
+from torch_explore.exceptions import ConfigurationError, InvalidShapeError, InvalidValueError
 from torch_explore.planning.config import ExplorationConfig
 from torch_explore.planning.team import TeamConfig, TeamPlanner
 from torch_explore.simulation.state import TrialState
+from torch_explore.simulation.termination import free_components
 from torch_explore.world.grid import OccupancyGrid, world_to_cell
 from torch_explore.world.maps import GridMap
 
-__all__ = ["TeamResult", "run_team_trial", "run_team_trials"]
+__all__ = [
+    "NEAR_RADIUS",
+    "START_MODES",
+    "TeamResult",
+    "run_team_trial",
+    "run_team_trials",
+    "team_starts",
+]
+
+#: How a team's starts are drawn (:func:`team_starts`).
+START_MODES = ("near", "far")
+#: Within this distance of the first robot, metres, for ``near`` starts.
+NEAR_RADIUS = 0.5
 
 
 @dataclass(frozen=True, eq=False)
@@ -261,3 +275,34 @@ def _result(t, k, seeds, trajectories, log, path, ending, state, worlds) -> Team
         entropy_threshold=float(state.thresholds[t]), round_seconds=series("seconds"),
         belief=state.logodds[t].clone(), map_name=worlds[t].name,
     )  # fmt: skip
+
+
+def team_starts(world: GridMap, k: int, seed: int, mode: str) -> torch.Tensor:
+    """`k x 2` distinct free starts in one free component, drawn from ``seed``: robot 0 at a
+    uniform free cell (``world.random_free_position(seed)``), the others uniform over the
+    free cells of its component (``far``) or over those within :data:`NEAR_RADIUS` of it
+    (``near``; a team leaving from one place).
+
+    Raises:
+        ConfigurationError: too few free cells for ``k`` starts.
+    """
+    rng = np.random.default_rng(seed)
+    first = world.random_free_position(seed=seed)
+    labels = free_components(world)
+    r0, c0 = (int(v) for v in world_to_cell(first, world.resolution, world.origin))
+    same = labels == labels[r0, c0]
+    if mode == "near":
+        rows, cols = np.ogrid[: same.shape[0], : same.shape[1]]
+        near = ((rows - r0) ** 2 + (cols - c0) ** 2) * world.resolution**2 <= NEAR_RADIUS**2
+        same = same & near
+    same[r0, c0] = False
+    cells = np.argwhere(same)
+    if len(cells) < k - 1:
+        raise ConfigurationError(f"{world.name}: too few free cells for {k} {mode} starts")
+    pick = cells[rng.choice(len(cells), size=k - 1, replace=False)] if k > 1 else cells[:0]
+    out = [first.double()]
+    for r, c in pick.tolist():
+        out.append(torch.tensor([world.origin[0] + (c + 0.5) * world.resolution,
+                                 world.origin[1] + (r + 0.5) * world.resolution],
+                                dtype=torch.float64))  # fmt: skip
+    return torch.stack(out).float()
