@@ -237,7 +237,8 @@ class TeamExplorationEnv(ParallelEnv):
         done = float(st.entropy[0]) <= float(st.thresholds[0])
         cut = self.steps >= self.max_steps and not done
         live = list(self.agents)
-        rewards = {a: (team_drop if self.reward == "shared" else float(drops[j])) * self.reward_scale
+        gain = [team_drop if self.reward == "shared" else float(d) for d in drops]
+        rewards = {a: gain[j] * self.reward_scale
                    for j, a in enumerate(self.possible_agents) if a in live}  # fmt: skip
         obs = self._observations()
         infos = {a: self._info(j) for j, a in enumerate(self.possible_agents) if a in live}
