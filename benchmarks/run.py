@@ -18,10 +18,11 @@ import bench_raycast  # noqa: E402
 import bench_scale  # noqa: E402
 import bench_scaling  # noqa: E402
 import bench_strategies  # noqa: E402
+import bench_teams  # noqa: E402
 from common import machine  # noqa: E402
 
 MODULES = [bench_raycast, bench_information, bench_scaling, bench_scale, bench_heading,
-           bench_models, bench_explorer, bench_strategies, bench_envs,
+           bench_models, bench_explorer, bench_strategies, bench_teams, bench_envs,
            bench_experiment]  # fmt: skip
 
 
