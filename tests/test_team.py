@@ -323,3 +323,14 @@ def test_a_team_experiment_resumes_and_its_starts_are_seeded(tmp_path):
     assert torch.equal(a, b) and (a - a[0]).norm(dim=1).max() <= 0.5 + 1e-6
     config.write_text("maps: [maze]\nrobots: [2]\ncoordination: [sequential]\n")
     assert main(args) == 2  # "coordination (did you mean coordinations?)"
+
+
+@pytest.mark.parametrize("strategy", ["svr", "dense", "random", "frontier", "bki-ucb"])
+def test_every_strategy_works_for_every_robot(world, strategy):
+    config = te.ExplorationConfig(strategy=strategy, samples=10, max_steps=6)
+    starts = torch.tensor([[1.025, 0.725], [1.325, 0.725], [0.725, 1.025]])
+    r = run_team_trial(world, starts, config, te.TeamConfig(3, "sequential"), seed=2)
+    assert r.rounds == 6 and float(r.entropy[-1]) < float(r.entropy[0])
+    cells = [te.world_to_cell(t[:, :2], 0.05, (0.0, 0.0)) for t in r.trajectories]
+    for step in range(r.rounds + 1):
+        assert len({tuple(c[step].tolist()) for c in cells}) == 3
