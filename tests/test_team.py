@@ -334,3 +334,19 @@ def test_every_strategy_works_for_every_robot(world, strategy):
     cells = [te.world_to_cell(t[:, :2], 0.05, (0.0, 0.0)) for t in r.trajectories]
     for step in range(r.rounds + 1):
         assert len({tuple(c[step].tolist()) for c in cells}) == 3
+
+
+def test_every_shipped_experiment_file_loads():
+    """Each YAML of experiments/ loads with its loader (team experiments have ``robots``)."""
+    from pathlib import Path
+
+    import yaml
+
+    from torch_explore.experiments import load_experiment_config
+    from torch_explore.experiments.teams import load_team_config
+
+    root = Path(__file__).resolve().parents[1] / "experiments"
+    for path in sorted(root.glob("*.yaml")):
+        team = "robots" in yaml.safe_load(path.read_text())
+        config = load_team_config(path) if team else load_experiment_config(path)
+        assert config.cases(), path

@@ -3,7 +3,7 @@ crash-safe as the single-robot protocols (:class:`~torch_explore.experiments.Res
 
 A YAML file (``experiments/teams.yaml``)::
 
-    maps: [maze, unstructured]
+    maps: [maze, unstructured]         # built-in maps or packaged floor plans (train_1 ...)
     strategies: [gp, da]               # each robot's strategy (10 Sobol samples)
     samples: 10
     robots: [1, 2, 4]
@@ -42,7 +42,7 @@ from torch_explore.planning.config import ExplorationConfig
 from torch_explore.planning.team import COORDINATIONS, TeamConfig
 from torch_explore.simulation.teams import START_MODES, TeamResult, run_team_trials, team_starts
 from torch_explore.strategies import available_strategies
-from torch_explore.world.maps import BUILTIN_MAPS, GridMap, load_map
+from torch_explore.world.maps import BUILTIN_MAPS, FLOOR_PLANS, GridMap, load_map
 
 __all__ = [
     "TEAM_RESULT_COLUMNS",
@@ -98,7 +98,8 @@ class TeamExperimentConfig:
 
     def __post_init__(self) -> None:
         err = ConfigurationError
-        for name, valid in (("maps", tuple(BUILTIN_MAPS)), ("strategies", available_strategies()),
+        maps = (*BUILTIN_MAPS, *FLOOR_PLANS)
+        for name, valid in (("maps", maps), ("strategies", available_strategies()),
                             ("coordinations", COORDINATIONS), ("starts", START_MODES)):  # fmt: skip
             v = getattr(self, name)
             if not isinstance(v, tuple) or not v or len(set(v)) != len(v):
