@@ -308,15 +308,16 @@ class TeamPlanner:
         if self.team.coordination == "frontier-assign":
             return self._assign(g, p, start)
         cells = world_to_cell(p[..., :2], g.resolution, g.origin)  # n x k x 2
-        here = torch.zeros(n, k, h, w, dtype=torch.bool)
-        here[rows.view(-1, 1), torch.arange(k), cells[..., 0], cells[..., 1]] = True
         taken = torch.zeros(n, h, w, dtype=torch.bool)  # the targets of the robots so far
         cond = g
         decisions, targets = [], []
         for j in range(k):
             blocked = None
             if k > 1:  # teammates' cells and the targets chosen before j's
-                blocked = taken | here[:, [i for i in range(k) if i != j]].any(dim=1)
+                blocked = taken.clone()
+                for i in range(k):
+                    if i != j:
+                        blocked[rows, cells[:, i, 0], cells[:, i, 1]] = True
             d = self.planner.decide_unchecked(cond, p[:, j], trials * k + j, blocked, g)
             decisions.append(d)
             targets.append(d.target)
