@@ -4,6 +4,7 @@ import csv
 import dataclasses
 
 import pytest
+import torch
 
 import torch_explore as te
 from torch_explore.cli import main
@@ -250,3 +251,35 @@ def test_cli_and_experiments_write_the_same_step_rows(tmp_path):
         for k, v in a.items():
             if not k.endswith("_seconds"):
                 assert v == b[k], k
+
+
+def test_map_instances_are_generator_seeds(tmp_path):
+    """``maze@3`` is the maze generated with seed 3 (issue 25's instances), named so."""
+    from torch_explore.experiments.runner import map_instance
+
+    assert map_instance("maze") == ("maze", None) and map_instance("maze@3") == ("maze", 3)
+    assert map_instance("maze@x") is None and map_instance("office@1") is None
+    cfg = load_experiment_config("experiments/instances.yaml")
+    world = cfg.world("unstructured@7")
+    assert world.name == "unstructured@7"
+    assert torch.equal(world.occupied, te.unstructured(seed=7).occupied)
+    assert torch.equal(cfg.world("maze@0").occupied, te.maze(seed=0).occupied)
+    bad = tmp_path / "bad.yaml"
+    bad.write_text("maps: [maze@-1]\n")
+    with pytest.raises(te.ConfigurationError, match="maze@N"):
+        load_experiment_config(bad)
+
+
+@pytest.mark.parametrize("name", ["instances.yaml", "instances_dense.yaml"])
+def test_the_instance_experiments_run_two_trials(tmp_path, name):
+    from torch_explore.cli import main
+    from torch_explore.experiments import read_results
+
+    cfg = load_experiment_config(f"experiments/{name}")
+    assert len(cfg.maps) == 20 and cfg.trials == 20
+    case = cfg.cases()[0].key
+    out = tmp_path / "out"
+    assert main(["experiment", "--config", f"experiments/{name}", "--trials", "2", "--cases",
+                 case, "--out", str(out), "--no-figures", "--quiet"]) == 0  # fmt: skip
+    rows = read_results(out)
+    assert len(rows) == 2 and {r["map"] for r in rows} == {case.split("/")[0]}

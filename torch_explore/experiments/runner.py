@@ -2,7 +2,7 @@
 
 An experiment is a YAML file (``experiments/paper.yaml``)::
 
-    maps: [maze, unstructured]     # built-in maps (generator seed: map_seed)
+    maps: [maze, unstructured]     # built-in maps (generator seed: map_seed; maze@3: seed 3)
     map_seed: 0
     strategies: [da, gp, svr]      # cases = maps x strategies x samples (gp+frontier: the
                                    # gp strategy with fallback="frontier")
@@ -53,6 +53,7 @@ trial is lost or repeated, whatever byte a crash stopped at.
 
 from __future__ import annotations
 
+import dataclasses
 import difflib
 import itertools
 import math
@@ -89,6 +90,7 @@ __all__ = [
     "Case",
     "ExperimentConfig",
     "load_experiment_config",
+    "map_instance",
     "read_config_mapping",
     "run_batch_rows",
     "run_experiment",
@@ -173,10 +175,11 @@ class ExperimentConfig:
                     f"'ros', got {spec!r}"
                 )
         for m in self.maps:
-            if m not in BUILTIN_MAPS and m not in self.map_files:
+            if map_instance(m) is None and m not in self.map_files:
                 raise ConfigurationError(
-                    f"{where}maps must be built-in maps {sorted(BUILTIN_MAPS)} or names in "
-                    f"map_files {sorted(self.map_files)}, got {m!r}"
+                    f"{where}maps must be built-in maps {sorted(BUILTIN_MAPS)} (an instance of "
+                    f"generator seed N as maze@N) or names in map_files "
+                    f"{sorted(self.map_files)}, got {m!r}"
                 )
         for s in self.strategies:
             if s.removesuffix(FRONTIER_SUFFIX) not in available_strategies():
@@ -247,8 +250,11 @@ class ExperimentConfig:
             MapFileError: a map file is missing or malformed.
             ConfigurationError: an image entry with unknown loader arguments.
         """
-        if name in BUILTIN_MAPS:
-            return BUILTIN_MAPS[name](seed=self.map_seed)
+        instance = map_instance(name)
+        if instance is not None and name not in self.map_files:
+            base, seed = instance
+            world = BUILTIN_MAPS[base](seed=self.map_seed if seed is None else seed)
+            return world if seed is None else dataclasses.replace(world, name=name)
         spec = dict(self.map_files[name])
         if "ros" in spec:
             return load_ros_map(spec.pop("ros"), **spec)
@@ -285,6 +291,17 @@ class ExperimentConfig:
             hyperparameters=hp, sensor=self.sensor(), headings=self.headings,
             robot_radius=self.robot_radius,
         )  # fmt: skip
+
+
+def map_instance(name: str) -> tuple[str, int | None] | None:
+    """``(built-in map, generator seed)`` of ``"maze"`` (seed None: the experiment's
+    ``map_seed``) or ``"maze@3"`` (seed 3); None for any other name."""
+    base, at, seed = name.partition("@")
+    if base not in BUILTIN_MAPS:
+        return None
+    if not at:
+        return base, None
+    return (base, int(seed)) if seed.isdigit() else None
 
 
 def read_config_mapping(path: str | Path, known: set[str]) -> dict:
