@@ -101,9 +101,9 @@ def tables(data, eff) -> str:
             paper = [paper_effect(a, b) for _, a, b in COMPARISONS if _ in names]
             lines.append("| paper (its one map) | " + " | ".join(
                 "-" if p is None else f"{p:+.1f}" for p in paper) + " |")  # fmt: skip
-        spread = [f"{n}: {min(c[0][1] for c in comps[n][0]):+.1f} to "
-                  f"{max(c[0][2] for c in comps[n][0]):+.1f}" for n in names[:1]]  # fmt: skip
-        lines += ["", f"Range of the per-instance means, {', '.join(spread)}.", ""]
+        spread = [f"{n} {min(c[1][0] for c in comps[n][0]):+.1f} to "
+                  f"{max(c[1][0] for c in comps[n][0]):+.1f}" for n in names]  # fmt: skip
+        lines += ["", f"Range of the per-instance means: {'; '.join(spread)}.", ""]
         means = defaultdict(list)
         for (m, s, k), v in data.items():
             if m.split("@")[0] == fam:
