@@ -467,9 +467,7 @@ def integrate_predicted_scans(
     """
     check_poses("poses", poses, lead="*B")
     check_batch_shape("poses", poses, grid.batch_shape, 1, "*B x 2 (or 3)")
-    thr = sensor.occupied_threshold
-    cut = -math.inf if thr == 0 else math.log(thr / (1.0 - thr))
-    blocked = grid.logodds > cut
+    blocked = grid.logodds > sensor.logodds_threshold
     h, w = grid.shape
     flat = blocked.reshape(-1, h, w)
     p = poses.reshape(flat.shape[0], 1, poses.shape[-1]).to(grid.logodds.dtype)

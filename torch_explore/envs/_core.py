@@ -27,11 +27,40 @@ from torch_explore.world.grid import OccupancyGrid, world_to_cell
 from torch_explore.world.maps import GridMap
 from torch_explore.world.windows import cell_windows
 
-__all__ = ["CHANNELS", "Episodes", "StepOutcome"]
+__all__ = ["CHANNELS", "Episodes", "StepOutcome", "egocentric_crops", "nearest_legal"]
 
 #: The observation crop's channels: the belief's occupancy probability (0.5 outside the map),
 #: and 1 inside the map, 0 outside.
 CHANNELS = ("probability", "inside")
+
+
+def nearest_legal(cand: torch.Tensor, mask: torch.Tensor, want: torch.Tensor) -> torch.Tensor:
+    """`k` int64: the index of the legal candidate (`k x C x 2`, legal where ``mask`` `k x C`)
+    nearest each requested point `k x 2` (Euclidean; ties to the first; 0 when none is legal)."""
+    dist = (cand.double() - want.double().unsqueeze(1)).pow(2).sum(dim=-1)
+    return torch.where(mask, dist, math.inf).argmin(dim=1)
+
+
+def egocentric_crops(
+    logodds: torch.Tensor,
+    rows: torch.Tensor,
+    poses: torch.Tensor,
+    resolution: float,
+    origin: tuple[float, float],
+    crop_cells: int,
+) -> torch.Tensor:
+    """`k x 2 x S x S` float32 crops (:data:`CHANNELS`) of beliefs ``logodds[rows]`` (`B x H x
+    W`, ``rows`` `k`) centred on the cells of `k x 2` ``poses`` (at row and column ``S // 2``;
+    rows follow the grid's); 0.5 and 0 outside the map."""
+    k, s = rows.numel(), crop_cells
+    h, w = logodds.shape[1:]
+    cells = world_to_cell(poses[:, :2], resolution, origin)  # k x 2
+    span = torch.arange(s) - s // 2
+    win = cell_windows(cells[:, 0:1], cells[:, 1:2], span, span, (h, w))  # k x S x S
+    inside = win.inside
+    at = win.batch_index(rows).view(k, s, s)
+    prob = torch.where(inside, torch.sigmoid(logodds.reshape(-1)[at].float()), 0.5)
+    return torch.stack((prob, inside.float()), dim=1).reshape(k, 2, s, s)
 
 
 @dataclass(frozen=True, eq=False)
@@ -162,10 +191,7 @@ class Episodes:
         prev, has_prev = self.history.previous(ids, pose)  # k x 2, k
         cand = torch.cat((space.positions, prev.unsqueeze(1)), dim=1)  # k x (A + 1) x 2
         mask = torch.cat((space.mask, has_prev.unsqueeze(1)), dim=1)
-        want = pose.double() + offsets.double()
-        dist = (cand.double() - want.unsqueeze(1)).pow(2).sum(dim=-1)
-        dist = torch.where(mask, dist, math.inf)
-        j = dist.argmin(dim=1)
+        j = nearest_legal(cand, mask, pose.double() + offsets.double())
         moved = mask.any(dim=1)
         target = torch.gather(cand, 1, j.view(-1, 1, 1).expand(-1, 1, 2)).squeeze(1)
         target = torch.where(moved.unsqueeze(1), target, pose)
@@ -189,16 +215,8 @@ class Episodes:
         """`k x 2 x S x S` float32 egocentric crops (:data:`CHANNELS`) centred on each robot's
         cell (at row and column ``S // 2``; rows follow the grid's, increasing with ``y``)."""
         st = self.state
-        k, s = ids.numel(), self.crop_cells
-        h, w = st.logodds.shape[1:]
-        cells = world_to_cell(st.pose[ids], st.resolution, st.origin)  # k x 2
-        span = torch.arange(s) - s // 2
-        win = cell_windows(cells[:, 0:1], cells[:, 1:2], span, span, (h, w))  # k x S x S
-        inside = win.inside
-        at = win.batch_index(ids).view(k, s, s)
-        prob = torch.sigmoid(st.logodds.reshape(-1)[at].float())
-        prob = torch.where(inside, prob, 0.5)
-        return torch.stack((prob, inside.float()), dim=1).reshape(k, 2, s, s)
+        return egocentric_crops(st.logodds, ids, st.pose[ids], st.resolution, st.origin,
+                                self.crop_cells)  # fmt: skip
 
     def frame(self, i: int) -> np.ndarray:
         """`H' x W' x 3` uint8 picture of episode ``i``: the belief (white free, black

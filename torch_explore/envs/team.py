@@ -35,6 +35,7 @@ from pettingzoo import ParallelEnv
 
 from torch_explore._checks import check_positive_int
 from torch_explore.actions import action_space_unchecked
+from torch_explore.envs._core import egocentric_crops, nearest_legal
 from torch_explore.envs.exploration import CROP_CELLS, REWARD_SCALE, action_space, resolve_world
 from torch_explore.exceptions import ConfigurationError, InvalidShapeError, InvalidValueError
 from torch_explore.planning.config import FREE_THRESHOLD, ExplorationConfig
@@ -44,7 +45,6 @@ from torch_explore.simulation.state import TrialState
 from torch_explore.simulation.teams import START_MODES, team_starts
 from torch_explore.world.grid import OccupancyGrid, world_to_cell
 from torch_explore.world.maps import GridMap
-from torch_explore.world.windows import cell_windows
 
 __all__ = ["REWARDS", "TeamExplorationEnv", "TeamPlannerPolicy"]
 
@@ -193,10 +193,8 @@ class TeamExplorationEnv(ParallelEnv):
             back_ok = bool(has_prev[j]) and not bool(blocked[0, pc[0], pc[1]])
             cand = torch.cat((space.positions[0], prev[j : j + 1], self.poses[j : j + 1]))
             mask = torch.cat((space.mask[0], torch.tensor([back_ok, True])))
-            want = self.poses[j].double() + offsets[j]
-            dist = (cand.double() - want).pow(2).sum(dim=-1)
-            dist = torch.where(mask, dist, torch.inf)
-            targets[j] = cand[int(dist.argmin())]
+            want = self.poses[j : j + 1].double() + offsets[j : j + 1]
+            targets[j] = cand[int(nearest_legal(cand[None], mask[None], want)[0])]
             if j < k - 1:
                 tc = world_to_cell(targets[j : j + 1], res, org)[0]
                 taken[0, tc[0], tc[1]] = True
@@ -250,14 +248,10 @@ class TeamExplorationEnv(ParallelEnv):
 
     # ------------------------------------------------------------------ observations
     def _observations(self) -> dict[str, dict[str, np.ndarray]]:
-        st, s = self.state, self.crop_cells
-        h, w = st.logodds.shape[1:]
-        cells = world_to_cell(self.poses, st.resolution, st.origin)
-        span = torch.arange(s) - s // 2
-        win = cell_windows(cells[:, 0:1], cells[:, 1:2], span, span, (h, w))  # k x S x S
-        at = win.batch_index(torch.zeros(self.k, dtype=torch.long)).view(self.k, s, s)
-        prob = torch.where(win.inside, torch.sigmoid(st.logodds.reshape(-1)[at].float()), 0.5)
-        crops = torch.stack((prob, win.inside.float()), dim=1).numpy()
+        st = self.state
+        rows = torch.zeros(self.k, dtype=torch.long)  # one shared belief
+        crops = egocentric_crops(st.logodds, rows, self.poses, st.resolution, st.origin,
+                                 self.crop_cells).numpy()  # fmt: skip
         poses = self.poses.numpy().astype(np.float32)
         return {a: {"belief": crops[j], "pose": poses[j].copy(),
                     "teammates": np.delete(poses, j, axis=0)}
