@@ -106,15 +106,11 @@ def test_integrate_predicted_scans_equals_the_reference(world):
 def test_targets_never_share_a_cell_nor_land_on_a_teammate(world):
     config = te.ExplorationConfig(strategy="gp", samples=10, max_steps=40)
     starts = torch.tensor([[[0.425, 0.425], [0.525, 0.425], [0.425, 0.525], [0.525, 0.525]]])
-    team = te.TeamPlanner(config, te.TeamConfig(4, "sequential"), (1,), seed=0)
-    from torch_explore.simulation.teams import run_team_trials as run
-
-    res = run([world], starts, config, te.TeamConfig(4, "sequential"), [0])[0]
+    res = run_team_trials([world], starts, config, te.TeamConfig(4, "sequential"), [0])[0]
     cells = [te.world_to_cell(t[:, :2], 0.05, (0.0, 0.0)) for t in res.trajectories]
     for step in range(1, res.rounds + 1):
         now = [tuple(c[step].tolist()) for c in cells]
         assert len(set(now)) == 4, (step, now)  # four robots, four cells, every round
-    del team
 
 
 def test_batched_equals_one_by_one(world):
