@@ -103,6 +103,39 @@ def test_integrate_predicted_scans_equals_the_reference(world):
     np.testing.assert_allclose(got.logodds.numpy(), want, atol=1e-9)
 
 
+@pytest.mark.parametrize("dtype", [torch.float32, torch.float64])
+@pytest.mark.parametrize("fov", [360.0, 90.0])
+def test_predicted_scans_at_cell_centres_equal_casting_on_the_whole_map(dtype, fov):
+    """Cell-centred poses take the stencil's window (``centred_scans``); the values are the
+    whole-map cast and MapUpdate's bit for bit, headings and windows off the map included."""
+    sensor = te.RangeSensor(num_beams=90 if fov < 360 else 360, fov=math.radians(fov))
+    g = torch.Generator().manual_seed(3)
+    h, w, origin = 40, 50, (0.3, -0.2)
+    lo = (torch.randn(2, 3, h, w, generator=g, dtype=torch.float64) * 1.5).to(dtype)
+    cells = torch.stack((torch.randint(h, (2, 3), generator=g),
+                         torch.randint(w, (2, 3), generator=g)), -1)  # fmt: skip
+    cells[0, 0] = torch.tensor([0, 0])
+    cells[1, 2] = torch.tensor([h - 1, w - 2])
+    poses = te.cell_to_world(cells, 0.05, origin, dtype)
+    if fov < 360:
+        heading = torch.rand(2, 3, 1, generator=g, dtype=torch.float64) * 2 * math.pi
+        poses = torch.cat((poses, heading.to(dtype)), -1)
+    grid = te.OccupancyGrid(lo, 0.05, origin)
+    got = integrate_predicted_scans(grid, poses, sensor)
+    blocked = (lo > sensor.logodds_threshold).reshape(-1, h, w)
+    ranges = te.cast_rays(blocked, poses.reshape(6, 1, -1), sensor, 0.05, origin)[:, 0]
+    want = grid.integrate_scan(poses, ranges.reshape(2, 3, -1), sensor)
+    assert torch.equal(got.logodds, want.logodds) and got.logodds.dtype == dtype
+    assert not torch.equal(got.logodds, lo) and torch.equal(grid.logodds, lo)  # a new grid
+    off = poses.clone()
+    off[..., 0] += 0.013  # continuous poses: the whole-map path
+    ranges = te.cast_rays(blocked, off.reshape(6, 1, -1), sensor, 0.05, origin)[:, 0]
+    want = grid.integrate_scan(off, ranges.reshape(2, 3, -1), sensor)
+    assert torch.equal(integrate_predicted_scans(grid, off, sensor).logodds, want.logodds)
+    with pytest.raises(te.OutOfMapError):
+        integrate_predicted_scans(grid, poses + 10.0, sensor)
+
+
 def test_targets_never_share_a_cell_nor_land_on_a_teammate(world):
     config = te.ExplorationConfig(strategy="gp", samples=10, max_steps=40)
     starts = torch.tensor([[[0.425, 0.425], [0.525, 0.425], [0.425, 0.525], [0.525, 0.525]]])
@@ -346,3 +379,16 @@ def test_every_shipped_experiment_file_loads():
         team = "robots" in yaml.safe_load(path.read_text())
         config = load_team_config(path) if team else load_experiment_config(path)
         assert config.cases(), path
+
+
+def test_sequential_teams_with_a_limited_field_of_view(world):
+    """Poses (x, y, theta): teammates' predicted scans turn with their headings (the whole-map
+    path used to refuse them)."""
+    sensor = te.RangeSensor(num_beams=90, fov=math.pi / 2)
+    hp = te.load_hyperparameters("experiments/hyperparameters_fov90.json")
+    config = te.ExplorationConfig(strategy="gp", samples=10, max_steps=6, sensor=sensor,
+                                  hyperparameters=hp)  # fmt: skip
+    starts = torch.stack([world.random_free_positions(2, seed=s) for s in (1, 2)])
+    res = run_team_trials([world] * 2, starts, config, te.TeamConfig(2, "sequential"), [0, 1])
+    assert all(r.rounds == 6 and r.trajectories[0].shape == (7, 3) for r in res)
+    assert all(bool((r.entropy.diff() < 0).any()) for r in res)

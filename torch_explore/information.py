@@ -46,11 +46,11 @@ from torch_explore._caching import tensor_cache
 from torch_explore._checks import check_batch_shape, check_poses
 from torch_explore._geometry import floor_coordinates, is_centred
 from torch_explore.exceptions import InvalidDtypeError, InvalidValueError
-from torch_explore.sensing.bounds import check_coordinates_in_map
+from torch_explore.sensing.bounds import check_coordinates_in_map, check_poses_in_map
 from torch_explore.sensing.casting import cast_rays_unchecked, ranges_from_blocked
 from torch_explore.sensing.model import RangeSensor, by_heading, turned
 from torch_explore.sensing.stencils import Stencil, stacked_stencils, stencil
-from torch_explore.sensing.traversal import BeamTraversal, traverse_beams
+from torch_explore.sensing.traversal import BeamTraversal, centred_offset, traverse_beams
 from torch_explore.world.grid import (
     CELL_FREE,
     CELL_OCCUPIED,
@@ -58,6 +58,7 @@ from torch_explore.world.grid import (
     binary_entropy,
     scan_codes,
 )
+from torch_explore.world.scans import centred_scans
 from torch_explore.world.windows import cell_windows
 
 __all__ = [
@@ -470,6 +471,17 @@ def integrate_predicted_scans(
     blocked = grid.logodds > sensor.logodds_threshold
     h, w = grid.shape
     flat = blocked.reshape(-1, h, w)
+    if centred_offset(poses[..., :2], grid.resolution, grid.origin) is not None:
+        # cell centres: the scans in their stencils' windows (centred_scans), as the true
+        # scans are, equal to casting and integrating on the whole map (tested)
+        check_poses_in_map("poses", poses, grid.shape, grid.resolution, grid.origin)
+        out = grid.logodds.reshape(-1, h, w).clone()
+        ids = torch.arange(out.shape[0], device=out.device)
+        p = poses.reshape(out.shape[0], poses.shape[-1]).to(out.dtype)
+        centred_scans(out, flat, ids, ids, p, sensor, grid.resolution, grid.origin).write(out)
+        return OccupancyGrid.unchecked(out.reshape(grid.logodds.shape), grid.resolution,
+                                       grid.origin)  # fmt: skip
     p = poses.reshape(flat.shape[0], 1, poses.shape[-1]).to(grid.logodds.dtype)
-    ranges = cast_rays_unchecked(flat, p, sensor, grid.resolution, grid.origin)[:, 0]
-    return grid.integrate_scan(poses, ranges.reshape(*grid.batch_shape, -1), sensor)
+    res, origin = grid.resolution, grid.origin
+    ranges = by_heading(p, sensor, lambda q, s: cast_rays_unchecked(flat, q, s, res, origin))
+    return grid.integrate_scan(poses, ranges[:, 0].reshape(*grid.batch_shape, -1), sensor)

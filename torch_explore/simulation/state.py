@@ -20,6 +20,7 @@ from torch_explore.simulation.termination import (
 )
 from torch_explore.world.grid import OccupancyGrid, binary_entropy, world_to_cell
 from torch_explore.world.maps import GridMap
+from torch_explore.world.scans import ScanWindows
 
 __all__ = [
     "TrialState",
@@ -155,17 +156,24 @@ class TrialState:
         """`n` float64 share of the observable cells of rows ``ids`` out of the unknown band."""
         return self.covered[ids].double() / self.n_obs[ids].double()
 
-    def move(self, ids: torch.Tensor, targets: torch.Tensor) -> None:
+    def move(self, ids: torch.Tensor, targets: torch.Tensor) -> ScanWindows | None:
         """MapUpdate: rows ``ids`` (`n` int64, distinct) move to `n x 2` ``targets``, scan
         their true worlds there and integrate the scans; entropy, coverage, path and pose
-        follow."""
+        follow.
+
+        Returns:
+            The scans' :class:`~torch_explore.world.scans.ScanWindows` (which cells each
+            observed) when every target is a cell centre; None for continuous targets (the
+            whole-map update).
+        """
         if ids.numel() == 0:
-            return
+            return None
         res, origin, sensor = self.resolution, self.origin, self.sensor
+        windows = None
         if centred_offset(targets[:, :2], res, origin) is not None:  # only the scan's window
-            drop, gained = observe_true_scans(
+            drop, gained, windows = observe_true_scans(
                 self.logodds, self.occ, ids, self.which[ids], targets, sensor, res, origin,
-                self.masks, self.mask_of[ids],
+                self.masks, self.mask_of[ids], return_windows=True,
             )  # fmt: skip
             self.entropy[ids] -= drop
             self.covered[ids] += gained
@@ -174,6 +182,7 @@ class TrialState:
         step = (targets[:, :2].double() - self.pose[ids, :2].double()).norm(dim=1)
         self.path[ids] += step
         self.pose[ids] = targets.to(self.pose.dtype)
+        return windows
 
     def retire(self, rows: list[int], active: int) -> list[int]:
         """Move rows ``rows`` (among the first ``active``, the rows in use) behind the others:

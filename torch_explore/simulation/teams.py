@@ -183,26 +183,44 @@ def run_team_trials(
     if poses.shape[-1] < dims:
         poses = torch.cat((poses, poses.new_zeros(b, k, 1)), dim=-1)
     poses = poses[..., :dims].clone()
-    observed = torch.zeros(b, k, h, w, dtype=torch.bool)
+    masks = state.masks  # the observable cells, row state.mask_of[t] for trial t
+    # the observable cells each robot, and the team, has observed, and their counts
+    robot_seen = torch.zeros(b * k, h * w, dtype=torch.bool)
+    team_seen = torch.zeros(b, h * w, dtype=torch.bool)
+    per_robot = torch.zeros(b, k, dtype=torch.long)
+    union = torch.zeros(b, dtype=torch.long)
     rows = torch.arange(b)
 
+    def mark(robot: int, ids: torch.Tensor, cells: torch.Tensor, seen: torch.Tensor) -> None:
+        """Robot ``robot`` of trials ``ids`` observed ``cells`` (`n x M` flat indices into a
+        map, no cell twice where ``seen``) where `n x M` ``seen``; count the new ones."""
+        seen = seen & torch.take(masks, state.mask_of[ids].unsqueeze(1) * (h * w) + cells)
+        for flags, at, counts in ((robot_seen, ids * k + robot, per_robot[:, robot]),
+                                  (team_seen, ids, union)):  # fmt: skip
+            new = seen & ~flags[at.unsqueeze(1), cells]
+            counts[ids] += new.sum(dim=1)
+            flags[at.unsqueeze(1).expand_as(cells)[new], cells[new]] = True
+
     def seen_by(robot: int, at: torch.Tensor, ids: torch.Tensor) -> None:
-        """Record the cells robot ``robot``'s true scans at `n x d` ``at`` observe."""
+        """Record the cells robot ``robot``'s true scans at `n x d` ``at`` observe, on the
+        whole map (a start's scan, or a continuous pose's)."""
         grid = OccupancyGrid.unchecked(state.logodds[ids], ref.resolution, ref.origin)
         ranges = state.scanner(state.which[ids], at)
         codes = grid.observe(at.unsqueeze(1), ranges.unsqueeze(1), config.sensor)[:, 0]
-        observed[ids, robot] |= codes != 0
+        mark(robot, ids, torch.arange(h * w).expand(len(ids), -1), codes.flatten(1) != 0)
 
     def scan(robot: int, at: torch.Tensor, ids: torch.Tensor) -> None:
         """Robot ``robot`` of trials ``ids`` scans the truth at `n x d` ``at``: MapUpdate of
         the shared beliefs (entropy, team coverage), its observed cells recorded."""
-        state.move(ids, at)
-        seen_by(robot, at, ids)
+        windows = state.move(ids, at)
+        if windows is None:  # continuous poses: what they observe, on the whole map
+            seen_by(robot, at, ids)
+        else:
+            mark(robot, ids, windows.cells, windows.observed)
 
     seen_by(0, poses[:, 0], rows)
     for j in range(1, k):
         scan(j, poses[:, j], rows)
-    masks = state.masks[state.mask_of]  # b x H x W observable cells
     planner = TeamPlanner(config, team, (b,), [int(s) * k + j for s in seeds for j in range(k)])
     trajectories = [[[poses[t, j].clone()] for j in range(k)] for t in range(b)]
     path = torch.zeros(b, k, dtype=torch.float64)
@@ -210,15 +228,16 @@ def run_team_trials(
                                                        "union", "seconds")}  # fmt: skip
 
     def record(ids: list[int]) -> None:
-        seen = observed[ids] & masks[ids].unsqueeze(1)  # n x k x H x W
-        n_obs = state.n_obs[ids].double()
+        at = torch.tensor(ids)
+        entropy, coverage = state.entropy[at].tolist(), state.coverage(at).tolist()
+        shares = (per_robot[at].double() / state.n_obs[at].double().unsqueeze(1)).tolist()
+        sums, unions = per_robot[at].sum(dim=1).tolist(), union[at].tolist()
         for r, t in enumerate(ids):
-            log["entropy"][t].append(float(state.entropy[t]))
-            log["coverage"][t].append(float(state.coverage(torch.tensor([t]))[0]))
-            per = seen[r].flatten(1).sum(1).double()
-            log["robot"][t].append((per / n_obs[r]).tolist())
-            log["sum"][t].append(float(per.sum()))
-            log["union"][t].append(float(seen[r].any(0).sum()))
+            log["entropy"][t].append(entropy[r])
+            log["coverage"][t].append(coverage[r])
+            log["robot"][t].append(shares[r])
+            log["sum"][t].append(float(sums[r]))
+            log["union"][t].append(float(unions[r]))
 
     record(list(range(b)))
     ending = ["" for _ in range(b)]

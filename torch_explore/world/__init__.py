@@ -5,7 +5,9 @@
 * :mod:`~torch_explore.world.maps`: :class:`GridMap` ground truths, the paper's generated maps,
   the packaged floor plans, ROS map_server and image loaders;
 * :mod:`~torch_explore.world.windows`: the clamped window gather around cells that every
-  local computation reads the map through.
+  local computation reads the map through;
+* :mod:`~torch_explore.world.scans`: scans of occupancy maps from cell centres, integrated in
+  their stencils' windows (the simulation's true scans, a team's predicted ones).
 """
 
 from torch_explore.world.grid import (
@@ -30,6 +32,7 @@ from torch_explore.world.maps import (
     save_ros_map,
     unstructured,
 )
+from torch_explore.world.scans import ScanWindows, centred_scans
 from torch_explore.world.windows import CellWindows, cell_windows
 
 __all__ = [
@@ -41,9 +44,11 @@ __all__ = [
     "GridMap",
     "OccupancyGrid",
     "RosOccupancyGrid",
+    "ScanWindows",
     "binary_entropy",
     "cell_to_world",
     "cell_windows",
+    "centred_scans",
     "floor_plan",
     "load_image_map",
     "load_map",

@@ -1,0 +1,114 @@
+"""Cell-centred scans of occupancy maps, integrated in a window of the beliefs.
+
+For a pose at a cell centre, a scan of an occupancy map needs no ray casting: along each beam of
+the cached cell-centred stencil (the cells every caster traverses from a centre, in order),
+the cells before the first occupied one are observed free and that one occupied, which is what
+``integrate_scan(pose, cast_rays(...))`` does (tested equal). Only the window the stencil
+covers is read and written. The simulation's true scans (the ground truth's cells occupied) and
+a team's predicted scans (Algorithm 2: the belief's cells above the occupied threshold) are
+both this operation.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import torch
+
+from torch_explore.sensing.model import RangeSensor
+from torch_explore.sensing.stencils import beam_windows
+from torch_explore.world.grid import OccupancyGrid, world_to_cell
+from torch_explore.world.windows import CellWindows, cell_windows
+
+__all__ = ["ScanWindows", "centred_scans"]
+
+
+@dataclass(frozen=True, eq=False)
+class ScanWindows:
+    """`n` cell-centred scans, each in the window of cells its stencil covers (`M` cells).
+
+    Attributes:
+        windows: the :class:`~torch_explore.world.CellWindows` (clamped to the map).
+        at: `n x M` int64 flat indices of the window cells into the `B x H x W` beliefs.
+        codes: `n x M` uint8 observation codes (0 unobserved or outside the map,
+            :data:`~torch_explore.world.CELL_FREE`, :data:`~torch_explore.world.CELL_OCCUPIED`).
+        before: `n x M` the beliefs' log-odds in the windows before the scans.
+        after: `n x M` the log-odds after integrating them.
+    """
+
+    windows: CellWindows
+    at: torch.Tensor
+    codes: torch.Tensor
+    before: torch.Tensor
+    after: torch.Tensor
+
+    @property
+    def cells(self) -> torch.Tensor:
+        """`n x M` int64 flat indices ``row * W + col`` of the window cells into one map."""
+        return self.windows.index.reshape(self.at.shape)
+
+    @property
+    def observed(self) -> torch.Tensor:
+        """`n x M` bool, the cell was observed (it lies in the map: no cell twice)."""
+        return self.codes > 0
+
+    def write(self, logodds: torch.Tensor) -> None:
+        """Write the scans' windows into the `B x H x W` contiguous ``logodds``, in place."""
+        if self.windows.within_map():  # the window lies in the map: write it whole
+            logodds.view(-1).index_copy_(0, self.at.view(-1), self.after.view(-1))
+        else:  # clamped indices repeat border cells: write only the observed ones
+            touched = self.codes > 0
+            logodds.view(-1)[self.at[touched]] = self.after[touched]
+
+
+def centred_scans(
+    logodds: torch.Tensor,
+    occupied: torch.Tensor,
+    trials: torch.Tensor,
+    maps: torch.Tensor,
+    poses: torch.Tensor,
+    sensor: RangeSensor,
+    resolution: float,
+    origin: tuple[float, float],
+) -> ScanWindows:
+    """Scan occupancy maps from cell-centred poses and integrate each scan in its window
+    (nothing is written: :meth:`ScanWindows.write` does).
+
+    Args:
+        logodds: `B x H x W` contiguous beliefs.
+        occupied: `Bm x H x W` bool occupancy maps the beams stop at.
+        trials: `n` int64 beliefs to scan into.
+        maps: `n` int64 map of each of them.
+        poses: `n x 2` sensor positions at cell centres, metres (or `n x 3` poses
+            ``(x, y, theta)``: the beams turn with the heading).
+        sensor: the sensor.
+        resolution: cell size in metres.
+        origin: the grids' origin.
+
+    Returns:
+        The :class:`ScanWindows`.
+    """
+    n = trials.numel()
+    _, h, w = logodds.shape
+    heading = poses[:, 2] if poses.shape[-1] == 3 else None
+    half, index, beams = beam_windows(sensor, resolution, logodds.dtype, logodds.device,
+                                       heading, n)  # fmt: skip
+    ww = 2 * half + 1
+    off = torch.arange(-half, half + 1, device=logodds.device)
+    cells = world_to_cell(poses[:, :2], resolution, origin)  # n x 2 (row, col)
+    win = cell_windows(cells[:, 0:1], cells[:, 1:2], off, off, (h, w))  # n x Ww x Ww
+    inside = win.inside.reshape(n, -1)
+    local = win.index.reshape(n, -1)  # n x Ww^2
+    at = win.batch_index(trials)
+    crop = torch.take(logodds, at)  # n x Ww^2 (take: a plain gather, faster than indexing)
+    truth = torch.take(occupied, maps.unsqueeze(1) * (h * w) + local) & inside
+    blocked_w = torch.nn.functional.pad(truth.view(torch.uint8), (0, 1))  # + a slot past
+    eb = torch.gather(blocked_w, 1, index).reshape(n, *beams)  # along each beam
+    # reached (no occupied cell before it): free, or occupied if it is the stopping cell
+    code = torch.cumsum(eb, dim=-1, dtype=torch.uint8).sub_(eb).eq_(0).mul_(eb + 1)
+    codes = torch.zeros_like(blocked_w)
+    codes.scatter_reduce_(1, index, code.reshape(n, -1), "amax")  # occupied wins
+    codes = codes[:, :-1].mul_(inside)
+    window = OccupancyGrid.unchecked(crop.reshape(n, ww, ww), resolution, origin)
+    new = window.apply_codes(codes.reshape(n, ww, ww), sensor).reshape(n, -1)
+    return ScanWindows(win, at, codes, crop, new)
