@@ -2,6 +2,8 @@ from __future__ import annotations
 
 import csv
 import dataclasses
+import json
+from pathlib import Path
 
 import pytest
 import torch
@@ -283,3 +285,54 @@ def test_the_instance_experiments_run_two_trials(tmp_path, name):
                  case, "--out", str(out), "--no-figures", "--quiet"]) == 0  # fmt: skip
     rows = read_results(out)
     assert len(rows) == 2 and {r["map"] for r in rows} == {case.split("/")[0]}
+
+
+def test_the_settings_experiments_load_and_vary_one_setting_each():
+    """Issue 25's settings study: every file differs from base.yaml in the one setting it names
+    (and, for a sensor model, in the trainer's hyperparameters for that sensor)."""
+    base = load_experiment_config("experiments/settings/base.yaml")
+    assert base.trials == 50 and base.maps == ("maze", "unstructured") and base.map_seed == 0
+    assert base.sensor() == te.RangeSensor() and base.hyperparameters is None
+    files = sorted(Path("experiments/settings").glob("*.yaml"))
+    assert len(files) == 11
+    for f in files:
+        cfg = load_experiment_config(f)
+        diff = {k.name for k in dataclasses.fields(cfg)
+                if k.compare and getattr(cfg, k.name) != getattr(base, k.name)}  # fmt: skip
+        kind = f.stem.split("_")[0]
+        expected = {"base": set(), "entropy": {"entropy_fraction"}, "info": {"info_threshold"},
+                    "samples": {"samples", "strategies"},
+                    "sensor": {"prob_hit", "prob_miss", "hyperparameters"}}[kind]  # fmt: skip
+        assert diff == expected, f
+        if kind == "sensor":
+            hp = te.load_hyperparameters(cfg.hyperparameters)
+            assert (
+                f"--prob-hit {cfg.prob_hit:g} --prob-miss {cfg.prob_miss:g}"
+                in json.loads(Path(cfg.hyperparameters).read_text())["fit"]["command"]
+            )
+            assert cfg.exploration(cfg.cases()[0]).hyperparameters == hp
+            assert cfg.sensor().prob_hit == cfg.prob_hit and cfg.sensor().prob_miss == cfg.prob_miss
+
+
+@pytest.mark.parametrize("name", ["sensor_hit0.9_miss0.2", "samples"])
+def test_the_settings_experiments_run_two_trials(tmp_path, name):
+    from torch_explore.cli import main
+    from torch_explore.experiments import read_results
+
+    out = tmp_path / "out"
+    case = {"sensor_hit0.9_miss0.2": "maze/gp/10", "samples": "unstructured/svr/5"}[name]
+    assert main(["experiment", "--config", f"experiments/settings/{name}.yaml", "--trials", "2",
+                 "--cases", case, "--out", str(out), "--no-figures", "--quiet"]) == 0  # fmt: skip
+    rows = read_results(out)
+    assert len(rows) == 2 and {r["strategy"] for r in rows} == {case.split("/")[1]}
+    assert all(r["oracle"] == "1" and float(r["mean_regret"]) >= 0 for r in rows)
+
+
+def test_a_sensor_model_in_an_experiment_is_checked(tmp_path):
+    bad = tmp_path / "bad.yaml"
+    bad.write_text("prob_hit: 0.9\nprob_miss: 0.05\n")
+    with pytest.raises(te.ConfigurationError, match=r"bad\.yaml.*clamp"):
+        load_experiment_config(bad)
+    bad.write_text("prob_hit: high\n")
+    with pytest.raises(te.ConfigurationError, match="prob_hit"):
+        load_experiment_config(bad)

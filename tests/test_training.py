@@ -16,6 +16,7 @@ from torch_explore.models.hyperparameters import (
     load_hyperparameters,
     save_hyperparameters,
 )
+from torch_explore.sensing import RangeSensor
 from torch_explore.training import (
     TRAINING_MAP_SEED_OFFSET,
     FitResult,
@@ -272,3 +273,18 @@ def test_fit_names_its_stages_and_warns_when_a_fit_is_cut_short(small_data):
         "BKI",
     ]
     assert done == [1] * len(stages)  # one step per stage
+
+
+def test_cli_fit_with_another_inverse_sensor_model(tmp_path, capsys):
+    """``--prob-hit`` / ``--prob-miss`` collect the trainer's data with that sensor (issue 25)."""
+    out = tmp_path / "hp.json"
+    args = ["fit", "--out", str(out), "--states", "8", "--seed", "1", "--samples", "10", "--quiet"]
+    assert main([*args, "--prob-hit", "0.9", "--prob-miss", "0.2"]) == 0
+    assert "--prob-hit 0.9 --prob-miss 0.2" in json.loads(out.read_text())["fit"]["command"]
+    sharp = collect_training_data(states=3, seed=1, samples=10,
+                                  sensor=RangeSensor(prob_hit=0.9, prob_miss=0.2))  # fmt: skip
+    plain = collect_training_data(states=3, seed=1, samples=10)
+    assert torch.equal(sharp.X, plain.X) and bool((sharp.y_dense > plain.y_dense).any())
+    out.unlink()
+    assert main([*args, "--prob-hit", "0.9", "--prob-miss", "0.05"]) == 2
+    assert "clamp" in capsys.readouterr().err and not out.exists()

@@ -136,7 +136,8 @@ def _cmd_fit(args: argparse.Namespace) -> int:
         raise InvalidValueError(f"--states must be at least 8, got {args.states}")
     disable = args.quiet
     with tqdm(total=args.states, desc="collecting states", disable=disable, file=sys.stderr) as bar:
-        sensor = RangeSensor(num_beams=args.beams, fov=math.radians(args.fov))
+        sensor = RangeSensor(num_beams=args.beams, fov=math.radians(args.fov),
+                             prob_hit=args.prob_hit, prob_miss=args.prob_miss)  # fmt: skip
         data = collect_training_data(maps=args.maps, states=args.states, seed=args.seed,
                                      samples=args.samples, progress=bar.update, sensor=sensor,
                                      headings=args.headings)  # fmt: skip
@@ -153,7 +154,8 @@ def _cmd_fit(args: argparse.Namespace) -> int:
         for k, v in (("out", args.out), ("maps", args.maps), ("states", args.states),
                      ("seed", args.seed), ("samples", args.samples),
                      ("prior-mean", args.prior_mean), ("fov", f"{args.fov:g}"),
-                     ("beams", args.beams), ("headings", args.headings))
+                     ("beams", args.beams), ("headings", args.headings),
+                     ("prob-hit", f"{args.prob_hit:g}"), ("prob-miss", f"{args.prob_miss:g}"))
     )  # fmt: skip
     save_hyperparameters(args.out, result, command=command)
     for nu, ok in result.converged.items():
@@ -556,6 +558,18 @@ def build_parser() -> argparse.ArgumentParser:
     fit.add_argument("--beams", type=int, default=360, help="the sensor's beams (default 360)")
     fit.add_argument("--headings", type=int, default=1,
                      help="headings per cell (> 1: fit a heading length scale)")  # fmt: skip
+    fit.add_argument(
+        "--prob-hit",
+        type=float,
+        default=0.7,
+        help="the inverse sensor model's occupancy of a hit cell (default 0.7)",
+    )
+    fit.add_argument(
+        "--prob-miss",
+        type=float,
+        default=0.4,
+        help="its occupancy of a cell a beam passes through (default 0.4)",
+    )
     fit.add_argument("--quiet", action="store_true", help="no progress bar or summary")
     fit.set_defaults(func=_cmd_fit)
     rep = sub.add_parser("replay", help="replay a ROS 1 / ROS 2 bag: the map and the "

@@ -41,6 +41,12 @@ footprint keeps its clearance from believed obstacles (``experiments/footprint.y
 
     robot_radius: 0.15             # metres (default 0, the paper's point robot)
 
+The inverse sensor model is OctoMap's 0.7 / 0.4 unless set (a sharper one, issue 25's study:
+``experiments/settings/``; the clamp stays OctoMap's 0.12 / 0.97)::
+
+    prob_hit: 0.9                  # a cell observed occupied (default 0.7)
+    prob_miss: 0.2                 # a cell observed free (default 0.4)
+
 Trial ``t`` of every case on a map starts at the ``t``-th of ``trials`` seeded free positions
 and uses seed ``seed * 100003 + t``, so all cases see the same starts and the same Sobol
 streams per step. Each finished trial is appended to ``results.csv`` at once, after its
@@ -161,6 +167,8 @@ class ExperimentConfig:
     num_beams: int = 360
     headings: int | None = None
     robot_radius: float = 0.0
+    prob_hit: float = 0.7
+    prob_miss: float = 0.4
     source: str = field(default="", compare=False)
 
     def __post_init__(self) -> None:
@@ -218,6 +226,8 @@ class ExperimentConfig:
         check_real(f"{where}fov_degrees", self.fov_degrees, err, 0.0, 360.0, open_minimum=True,
                    unit="degrees")  # fmt: skip
         check_real(f"{where}robot_radius", self.robot_radius, err, 0.0, unit="metres")
+        for name in ("prob_hit", "prob_miss"):
+            check_real(f"{where}{name}", getattr(self, name), err, 0.0, 1.0)
         if not isinstance(self.marker_start, bool):
             raise err(f"{where}marker_start must be true or false, got {self.marker_start!r}")
         if self.hyperparameters is not None and not isinstance(self.hyperparameters, str):
@@ -239,8 +249,10 @@ class ExperimentConfig:
         return ExplorationConfig(sensor=self.sensor(), headings=self.headings).pose_dims
 
     def sensor(self) -> RangeSensor:
-        """The experiment's sensor: the paper's, with ``num_beams`` over ``fov_degrees``."""
-        return RangeSensor(num_beams=self.num_beams, fov=math.radians(self.fov_degrees))
+        """The experiment's sensor: the paper's, with ``num_beams`` over ``fov_degrees`` and
+        the inverse model ``prob_hit`` / ``prob_miss``."""
+        return RangeSensor(num_beams=self.num_beams, fov=math.radians(self.fov_degrees),
+                           prob_hit=self.prob_hit, prob_miss=self.prob_miss)  # fmt: skip
 
     def world(self, name: str) -> GridMap:
         """The ground truth called ``name``: a built-in map (generator seed ``map_seed``) or

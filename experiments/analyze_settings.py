@@ -1,0 +1,199 @@
+"""Table 1's effect against the paper's unstated settings (issue 25, items 2-4); markdown, figure.
+
+    python experiments/analyze_settings.py runs/settings [docs/settings_effect.png]
+
+``runs/settings/<name>`` holds the run of ``experiments/settings/<name>.yaml`` (seed-0 maps, 50
+trials per case, the same starts and seeds in every case and setting). Per setting and map: the
+mean steps (moves to the entropy threshold or the end) of each case, and the paired differences
+DA - GP, DA - SVR and DA - dense with 95 % t intervals over the trials (every case of a setting
+shares its starts). The oracle trials (the first 10 of each case) give the surrogates' mean
+regret and RMSE against the dense oracle along the trials, and every trial its backtracking
+moves. The paper's values are its unstructured map's (Table 1, 100 trials).
+"""
+
+from __future__ import annotations
+
+import csv
+import math
+import statistics as st
+import sys
+from collections import defaultdict
+from pathlib import Path
+
+from analyze_instances import interval  # this folder's script (run as a script from it)
+
+from torch_explore.experiments.reports import PAPER_TABLE1
+
+#: ``folder -> label``, in the order of the tables and the figure (the samples' file: below).
+SETTINGS = {
+    "base": "defaults (0.7 / 0.4, 90 %, 1 bit)",
+    "sensor_hit0.9_miss0.2": "sensor 0.9 / 0.2",
+    "sensor_hit0.9_miss0.12": "sensor 0.9 / 0.12",
+    "sensor_hit0.97_miss0.12": "sensor 0.97 / 0.12",
+    "entropy_0.8": "entropy 80 %",
+    "entropy_0.95": "entropy 95 %",
+    "entropy_0.99": "entropy 99 %",
+    "info_0.5": "info 0.5 bit",
+    "info_2.0": "info 2 bits",
+    "info_5.0": "info 5 bits",
+}
+SAMPLES = (5, 10, 20, 40)
+MAPS = ("maze", "unstructured")
+
+
+def load(folder: Path) -> dict[tuple[str, str, int], dict[int, dict]]:
+    """``(map, strategy, samples) -> {trial: results row}`` of one run (numbers as floats)."""
+    out: dict = defaultdict(dict)
+    path = folder / "results.csv"
+    if not path.exists():
+        return out
+    with open(path, newline="") as fh:
+        for r in csv.DictReader(fh):
+            row = {}
+            for k, v in r.items():
+                try:
+                    row[k] = float(v)
+                except ValueError:
+                    row[k] = v
+            out[(r["map"], r["strategy"], int(r["samples"]))][int(r["trial"])] = row
+    return out
+
+
+def paired(data, m: str, a: tuple[str, int], b: tuple[str, int], col: str = "steps"):
+    da, db = data.get((m, *a)), data.get((m, *b))
+    if not da or not db:
+        return None
+    trials = sorted(set(da) & set(db))
+    return interval([da[t][col] - db[t][col] for t in trials]) if len(trials) > 1 else None
+
+
+def mean_of(data, key, col: str, oracle: bool = False) -> float:
+    rows = data.get(key, {}).values()
+    v = [r[col] for r in rows if (r["oracle"] == 1 or not oracle) and not math.isnan(r[col])]
+    return st.mean(v) if v else math.nan
+
+
+def fmt(t) -> str:
+    return "-" if t is None else f"{t[0]:+.1f} [{t[1]:+.1f}, {t[2]:+.1f}]"
+
+
+def setting_tables(runs: dict[str, dict]) -> str:
+    lines = []
+    for m in MAPS:
+        lines += [f"**{m}**: mean steps (50 trials per case) and paired differences, 95 % "
+                  "intervals", "",
+                  "| setting | DA 10 | GP 10 | SVR 10 | dense | DA - GP | DA - SVR | DA - dense |",
+                  "|---|---:|---:|---:|---:|---:|---:|---:|"]  # fmt: skip
+        for name, label in SETTINGS.items():
+            data = runs.get(name)
+            if not data:
+                continue
+            means = [mean_of(data, (m, s, 10), "steps") for s in ("da", "gp", "svr", "dense")]
+            comps = [paired(data, m, ("da", 10), (s, 10)) for s in ("gp", "svr", "dense")]
+            lines.append(f"| {label} | " + " | ".join(f"{x:.1f}" for x in means) + " | "
+                         + " | ".join(fmt(c) for c in comps) + " |")  # fmt: skip
+        if m == "unstructured":
+            p = PAPER_TABLE1["steps"]
+            lines.append(f"| paper (its map, 100 trials) | {p[('da', 10)][0]} | "
+                         f"{p[('gp', 10)][0]} | {p[('svr', 10)][0]} | - | "
+                         f"{p[('da', 10)][0] - p[('gp', 10)][0]:+.1f} | "
+                         f"{p[('da', 10)][0] - p[('svr', 10)][0]:+.1f} | - |")  # fmt: skip
+        lines.append("")
+    return "\n".join(lines)
+
+
+def samples_table(runs: dict[str, dict]) -> str:
+    merged: dict = {}
+    for name in ("base", "samples"):
+        merged.update(runs.get(name, {}))
+    lines = ["**Sobol samples** (10: the defaults' run; the same 50 starts): DA - GP and DA - "
+             "SVR, steps", "", "| map | samples | DA | GP | SVR | DA - GP | DA - SVR |",
+             "|---|---:|---:|---:|---:|---:|---:|"]  # fmt: skip
+    for m in MAPS:
+        for n in SAMPLES:
+            if (m, "da", n) not in merged:
+                continue
+            means = [mean_of(merged, (m, s, n), "steps") for s in ("da", "gp", "svr")]
+            comps = [paired(merged, m, ("da", n), (s, n)) for s in ("gp", "svr")]
+            lines.append(f"| {m} | {n} | " + " | ".join(f"{x:.1f}" for x in means) + " | "
+                         + " | ".join(fmt(c) for c in comps) + " |")  # fmt: skip
+    p = PAPER_TABLE1["steps"]
+    for n in (10, 20):
+        lines.append(f"| paper unstructured | {n} | {p[('da', n)][0]} | {p[('gp', n)][0]} | "
+                     f"{p[('svr', n)][0]} | {p[('da', n)][0] - p[('gp', n)][0]:+.1f} | "
+                     f"{p[('da', n)][0] - p[('svr', n)][0]:+.1f} |")  # fmt: skip
+    return "\n".join([*lines, ""])
+
+
+def diagnostics_table(runs: dict[str, dict]) -> str:
+    """Along the oracle trials: the strategies' mean regret (bits, against the dense oracle's
+    best action) and the surrogates' RMSE; over all trials, backtracking moves per trial."""
+    lines = ["**Along the trials** (oracle trials, 10 per case): mean regret per step in bits "
+             "(DA / GP / SVR), the surrogates' RMSE of the dense MI (GP / SVR), and backtracking "
+             "moves per trial over all 50 trials (DA / GP / SVR / dense)", "",
+             "| setting | map | regret DA / GP / SVR | RMSE GP / SVR | backtracks DA / GP / SVR "
+             "/ dense |", "|---|---|---|---|---|"]  # fmt: skip
+    for name, label in SETTINGS.items():
+        data = runs.get(name)
+        if not data:
+            continue
+        for m in MAPS:
+            reg = [mean_of(data, (m, s, 10), "mean_regret", True) for s in ("da", "gp", "svr")]
+            rmse = [mean_of(data, (m, s, 10), "mean_surrogate_rmse", True) for s in ("gp", "svr")]
+            back = [mean_of(data, (m, s, 10), "backtracks") for s in ("da", "gp", "svr", "dense")]
+            lines.append(f"| {label} | {m} | " + " / ".join(f"{x:.2f}" for x in reg) + " | "
+                         + " / ".join(f"{x:.2f}" for x in rmse) + " | "
+                         + " / ".join(f"{x:.1f}" for x in back) + " |")  # fmt: skip
+    return "\n".join([*lines, ""])
+
+
+def figure(runs: dict[str, dict], path: Path) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    names = [n for n in SETTINGS if runs.get(n)]
+    fig, axes = plt.subplots(1, len(MAPS), figsize=(13, 4.8), squeeze=False, sharey=True)
+    paper = PAPER_TABLE1["steps"][("da", 10)][0] - PAPER_TABLE1["steps"][("gp", 10)][0]
+    for ax, m in zip(axes[0], MAPS, strict=True):
+        for off, (s, colour, lab) in zip(
+            (-0.2, 0.0, 0.2),
+            (("gp", "tab:blue", "DA 10 - GP 10"), ("svr", "tab:green", "DA 10 - SVR 10"),
+             ("dense", "grey", "DA 10 - dense (the oracle's room)")),
+            strict=True,
+        ):  # fmt: skip
+            for x, n in enumerate(names):
+                c = paired(runs[n], m, ("da", 10), (s, 10))
+                if c is None:
+                    continue
+                ax.errorbar(x + off, c[0], yerr=[[c[0] - c[1]], [c[2] - c[0]]], fmt="o",
+                            color=colour, capsize=3, label=lab if x == 0 else None)  # fmt: skip
+        ax.axhline(0, color="k", lw=0.8)
+        if m == "unstructured":
+            ax.axhline(paper, color="tab:red", ls="--", label=f"the paper, DA 10 - GP 10 "
+                       f"({paper:+.1f})")  # fmt: skip
+        ax.set_xticks(range(len(names)), [SETTINGS[n] for n in names], rotation=35, ha="right",
+                      fontsize=8)  # fmt: skip
+        ax.set_ylabel("steps saved against DA 10 (95 % interval)")
+        ax.set_title(f"{m}: 50 trials per case")
+        ax.grid(alpha=0.3)
+        ax.legend(fontsize=7, loc="upper left")
+    fig.tight_layout()
+    fig.savefig(path, dpi=100)
+    plt.close(fig)
+
+
+def main(argv: list[str]) -> None:
+    figs = [a for a in argv if a.endswith(".png")]
+    root = Path(next(a for a in argv if not a.endswith(".png")))
+    runs = {p.name: load(p) for p in sorted(root.iterdir()) if p.is_dir()}
+    print(setting_tables(runs))
+    print(samples_table(runs))
+    print(diagnostics_table(runs))
+    if figs:
+        figure(runs, Path(figs[0]))
+
+
+if __name__ == "__main__":
+    main(sys.argv[1:])
