@@ -181,3 +181,29 @@ def test_connect_arguments():
         connect("tcp://127.0.0.1:1", 2)
     with pytest.raises(te.ConfigurationError, match="at least 1"):
         connect(None, 0)
+
+
+def test_a_settings_experiment_on_a_local_cluster_equals_in_process(tmp_path):
+    """Issue 25's settings (here a sensor model with its own hyperparameter file) travel to
+    the workers with the configuration."""
+    import dataclasses
+
+    from torch_explore.experiments import load_experiment_config
+
+    cfg = load_experiment_config("experiments/settings/sensor_hit0.9_miss0.2.yaml")
+    cfg = dataclasses.replace(cfg, trials=2, max_steps=15, batch_size=1, oracle_trials=1)
+    here, there = tmp_path / "here", tmp_path / "there"
+    run_experiment(cfg, here, cases=["maze/gp/10"])
+    with (
+        LocalCluster(
+            n_workers=2,
+            threads_per_worker=1,
+            processes=True,
+            host="127.0.0.1",
+            dashboard_address=None,
+        ) as cluster,  # fmt: skip
+        Client(cluster) as client,
+    ):
+        run_experiment(cfg, there, cases=["maze/gp/10"], client=client)
+    assert rows_without_timing(there) == rows_without_timing(here)
+    assert steps_sorted(there) == steps_sorted(here)

@@ -336,3 +336,29 @@ def test_a_sensor_model_in_an_experiment_is_checked(tmp_path):
     bad.write_text("prob_hit: high\n")
     with pytest.raises(te.ConfigurationError, match="prob_hit"):
         load_experiment_config(bad)
+
+
+def test_the_remedy_experiments_run_on_the_trainers_maps_only():
+    """Issue 25, item 3: GP settings are compared on the trainer's maps (generator seeds >=
+    TRAINING_MAP_SEED_OFFSET), never on the maps the report's tables come from."""
+    from torch_explore.experiments.runner import map_instance
+    from torch_explore.training import TRAINING_MAP_SEED_OFFSET
+
+    files = sorted(Path("experiments/settings/remedy").glob("*.yaml"))
+    assert len(files) >= 4
+    for f in files:
+        cfg = load_experiment_config(f)
+        assert all(map_instance(m)[1] >= TRAINING_MAP_SEED_OFFSET for m in cfg.maps), f
+        assert (cfg.prob_hit, cfg.prob_miss) == (0.9, 0.2)
+        te.load_hyperparameters(cfg.hyperparameters)
+
+
+def test_a_remedy_experiment_runs_two_trials(tmp_path):
+    from torch_explore.cli import main
+    from torch_explore.experiments import read_results
+
+    out = tmp_path / "out"
+    assert main(["experiment", "--config", "experiments/settings/remedy/gp_l0.2.yaml",
+                 "--trials", "2", "--cases", "unstructured@10001/gp/10", "--out", str(out),
+                 "--no-figures", "--quiet"]) == 0  # fmt: skip
+    assert len(read_results(out)) == 2

@@ -43,7 +43,11 @@ class RangeSensor:
     ``logit(prob_hit)``, a cell observed free adds ``logit(prob_miss)``, and the result is clamped
     to ``[logit(clamp_min), logit(clamp_max)]``. The defaults 0.7 / 0.4 / 0.12 / 0.97 are
     OctoMap's (Hornung et al., 2013), the field's common choice; beams and range are the paper's
-    (Section 5.1: 360 beams at 1 degree, 1 m).
+    (Section 5.1: 360 beams at 1 degree, 1 m). The paper does not state its inverse model; the
+    sharper variants its Table 1 is tested against (``experiments/settings/``, REPORT.md) keep
+    the clamp: ``RangeSensor(prob_hit=0.9, prob_miss=0.2)``, ``(0.9, 0.12)`` and
+    ``(0.97, 0.12)``, the last two saturating a free cell in one observation (a
+    ``prob_miss`` below ``clamp_min``, such as 0.1, needs a wider clamp).
 
     Args:
         num_beams: number of beams ``R``, evenly spread over the field of view.
