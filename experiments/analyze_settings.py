@@ -1,13 +1,14 @@
 """Table 1's effect against the paper's unstated settings (issue 25, items 2-4); markdown, figure.
 
-    python experiments/analyze_settings.py runs/settings [docs/settings_effect.png]
+    python experiments/analyze_settings.py runs/settings [runs/settings_maze] [docs/fig.png]
 
 ``runs/settings/<name>`` holds the run of ``experiments/settings/<name>.yaml`` (seed-0 maps, 50
-trials per case, the same starts and seeds in every case and setting). Per setting and map: the
-mean steps (moves to the entropy threshold or the end) of each case, and the paired differences
-DA - GP, DA - SVR and DA - dense with 95 % t intervals over the trials (every case of a setting
-shares its starts). The oracle trials (the first 10 of each case) give the surrogates' mean
-regret and RMSE against the dense oracle along the trials, and every trial its backtracking
+trials per case, the same starts and seeds in every case and setting); several roots are merged
+per setting (for example the two maps' cases run in two folders, side by side). Per setting and
+map: the mean steps (moves to the entropy threshold or the end) of each case, and the paired
+differences DA - GP, DA - SVR and DA - dense with 95 % t intervals over the trials (every case of
+a setting shares its starts). The oracle trials (the first 10 of each case) give the surrogates'
+mean regret and RMSE against the dense oracle along the trials, and every trial its backtracking
 moves. The paper's values are its unstructured map's (Table 1, 100 trials).
 """
 
@@ -22,7 +23,10 @@ from pathlib import Path
 
 from analyze_instances import interval  # this folder's script (run as a script from it)
 
+from torch_explore.experiments import load_experiment_config
 from torch_explore.experiments.reports import PAPER_TABLE1
+
+HERE = Path(__file__).parent
 
 #: ``folder -> label``, in the order of the tables and the figure (the samples' file: below).
 SETTINGS = {
@@ -125,25 +129,72 @@ def samples_table(runs: dict[str, dict]) -> str:
     return "\n".join([*lines, ""])
 
 
-def diagnostics_table(runs: dict[str, dict]) -> str:
+def step_diagnostics(folders: list[Path], threshold: float) -> dict[tuple[str, str, int], dict]:
+    """Per case, from ``steps.csv``: forward moves whose entropy drop was below ``threshold``
+    (the ActionSet's bits: the move was predicted informative but observed little), and, over
+    the oracle trials, the backtracking moves taken while the dense oracle's best action was
+    above ``threshold`` (a backtrack the exact MI would not have made), with all their
+    backtracks."""
+    trials: dict = defaultdict(list)
+    for folder in folders:
+        if not (folder / "steps.csv").exists():
+            continue
+        with open(folder / "steps.csv", newline="") as fh:
+            for r in csv.DictReader(fh):
+                trials[(r["map"], r["strategy"], int(r["samples"]), int(r["trial"]))].append(r)
+    out: dict = defaultdict(lambda: {"low_gain": [], "false_back": [], "oracle_back": []})
+    for (m, s, n, _), steps in trials.items():
+        steps.sort(key=lambda r: int(r["step"]))
+        ent = [float(r["entropy"]) for r in steps]
+        d = out[(m, s, n)]
+        fwd = [i for i in range(1, len(steps)) if steps[i]["backtrack"] == "0"]
+        d["low_gain"].append(sum(ent[i - 1] - ent[i] < threshold for i in fwd))
+        back = [float(steps[i]["oracle_mi"]) for i in range(1, len(steps))
+                if steps[i]["backtrack"] == "1"]  # fmt: skip
+        if back and not math.isnan(back[0]):
+            d["false_back"].append(sum(v > threshold for v in back))
+            d["oracle_back"].append(len(back))
+    return out
+
+
+def setting_threshold(name: str) -> float:
+    """The ``info_threshold`` of ``experiments/settings/<name>.yaml``."""
+    return load_experiment_config(HERE / "settings" / f"{name}.yaml").info_threshold
+
+
+def diagnostics_table(runs: dict[str, dict], folders: dict[str, list[Path]]) -> str:
     """Along the oracle trials: the strategies' mean regret (bits, against the dense oracle's
-    best action) and the surrogates' RMSE; over all trials, backtracking moves per trial."""
-    lines = ["**Along the trials** (oracle trials, 10 per case): mean regret per step in bits "
-             "(DA / GP / SVR), the surrogates' RMSE of the dense MI (GP / SVR), and backtracking "
-             "moves per trial over all 50 trials (DA / GP / SVR / dense)", "",
-             "| setting | map | regret DA / GP / SVR | RMSE GP / SVR | backtracks DA / GP / SVR "
-             "/ dense |", "|---|---|---|---|---|"]  # fmt: skip
+    best action) and the surrogates' RMSE; backtracks the oracle would not have made; over all
+    trials, backtracking moves and forward moves that observed less than the threshold."""
+    lines = ["**Along the trials**: mean regret per step in bits against the dense oracle's "
+             "best action and the surrogates' RMSE of the dense MI (the 10 oracle trials per "
+             "case); backtracking moves per trial, of them those taken while the oracle's best "
+             "action exceeded `info_threshold` (oracle trials: *false backtracks*); forward "
+             "moves per trial that observed less than `info_threshold` (all 50 trials)", "",
+             "| setting | map | regret DA / GP / SVR | RMSE GP / SVR | backtracks DA / GP / "
+             "SVR / dense | false backtracks DA / GP / SVR (of their backtracks) | low-gain "
+             "moves DA / GP / SVR / dense |", "|---|---|---|---|---|---|---|"]  # fmt: skip
+    strategies = ("da", "gp", "svr", "dense")
     for name, label in SETTINGS.items():
         data = runs.get(name)
         if not data:
             continue
+        steps = step_diagnostics(folders[name], setting_threshold(name))
         for m in MAPS:
-            reg = [mean_of(data, (m, s, 10), "mean_regret", True) for s in ("da", "gp", "svr")]
+            reg = [mean_of(data, (m, s, 10), "mean_regret", True) for s in strategies[:3]]
             rmse = [mean_of(data, (m, s, 10), "mean_surrogate_rmse", True) for s in ("gp", "svr")]
-            back = [mean_of(data, (m, s, 10), "backtracks") for s in ("da", "gp", "svr", "dense")]
+            back = [mean_of(data, (m, s, 10), "backtracks") for s in strategies]
+            false = []
+            for s in strategies[:3]:
+                d = steps.get((m, s, 10))
+                false.append(f"{st.mean(d['false_back']):.1f} ({st.mean(d['oracle_back']):.1f})"
+                             if d and d["false_back"] else "-")  # fmt: skip
+            low = [st.mean(steps[(m, s, 10)]["low_gain"]) if (m, s, 10) in steps else math.nan
+                   for s in strategies]  # fmt: skip
             lines.append(f"| {label} | {m} | " + " / ".join(f"{x:.2f}" for x in reg) + " | "
                          + " / ".join(f"{x:.2f}" for x in rmse) + " | "
-                         + " / ".join(f"{x:.1f}" for x in back) + " |")  # fmt: skip
+                         + " / ".join(f"{x:.1f}" for x in back) + " | " + " / ".join(false)
+                         + " | " + " / ".join(f"{x:.1f}" for x in low) + " |")  # fmt: skip
     return "\n".join([*lines, ""])
 
 
@@ -186,11 +237,21 @@ def figure(runs: dict[str, dict], path: Path) -> None:
 
 def main(argv: list[str]) -> None:
     figs = [a for a in argv if a.endswith(".png")]
-    root = Path(next(a for a in argv if not a.endswith(".png")))
-    runs = {p.name: load(p) for p in sorted(root.iterdir()) if p.is_dir()}
+    folders: dict[str, list[Path]] = defaultdict(list)
+    for root in (Path(a) for a in argv if not a.endswith(".png")):
+        for p in sorted(root.iterdir()):
+            if p.is_dir():
+                folders[p.name].append(p)
+    runs: dict[str, dict] = {}
+    for name, paths in folders.items():
+        merged: dict = defaultdict(dict)
+        for p in paths:
+            for key, rows in load(p).items():
+                merged[key].update(rows)
+        runs[name] = merged
     print(setting_tables(runs))
     print(samples_table(runs))
-    print(diagnostics_table(runs))
+    print(diagnostics_table(runs, folders))
     if figs:
         figure(runs, Path(figs[0]))
 

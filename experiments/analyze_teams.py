@@ -1,6 +1,11 @@
 """Tables and the coverage figure of the team experiment; print markdown.
 
     python experiments/analyze_teams.py runs/teams [docs/teams_coverage.png]
+    python experiments/analyze_teams.py --pooled runs/teams_floorplans
+
+``--pooled`` (many maps, few trials each: the floor plans) pools over maps instead of one table
+per map: each metric's per-map mean, then the mean over maps with a 95 % t interval from their
+spread (maps as blocks, as the instances' analysis does); speed-up per map, then averaged.
 
 Means with 95 % normal intervals over trials (a metric a trial never reached, such as rounds
 to 99 % coverage, is counted over the trials that reached it, with the count). Speed-up: the
@@ -155,7 +160,76 @@ def figure(out: Path, path: Path, cases) -> None:
     plt.close(fig)
 
 
+def t_ci(v: list[float], digits: int = 1) -> str:
+    """Mean and 95 % t interval (for the few per-map means)."""
+    from scipy import stats
+
+    v = [x for x in v if not math.isnan(x)]
+    if len(v) < 2:
+        return f"{st.mean(v):.{digits}f}" if v else "n/a"
+    m, h = st.mean(v), stats.t.ppf(0.975, len(v) - 1) * st.stdev(v) / math.sqrt(len(v))
+    return f"{m:.{digits}f} [{m - h:.{digits}f}, {m + h:.{digits}f}]"
+
+
+def pooled(cases) -> str:
+    """Per (starts, strategy, coordination, k): the mean over maps of the per-map means; paired
+    differences as :func:`paired`'s, per map, then over maps."""
+    maps = sorted({k[0] for k in cases})
+    groups = sorted({k[1:] for k in cases}, key=lambda k: (k[0] != "near", k[1] != "gp", k[1],
+                                                          k[2], k[3]))  # fmt: skip
+    lines = [f"**Pooled over {len(maps)} maps** (per-map means, then the mean over maps with a "
+             "95 % t interval over maps)", "",
+             "| starts | robots' strategy | coordination | k | rounds to 90 % | total path (m) "
+             "| overlap | speed-up (eff.) | ms / round |",
+             "|---|---|---|---:|---:|---:|---:|---:|---:|"]  # fmt: skip
+    for g in groups:
+        starts, strat, coord, k = g
+        per = {m: list(cases[(m, *g)].values()) for m in maps if (m, *g) in cases}
+        r90 = [mean([f(r, "rounds_to_90") for r in rows]) for rows in per.values()]
+        path = [mean([f(r, "total_path") for r in rows]) for rows in per.values()]
+        over = [mean([f(r, "overlap") for r in rows]) for rows in per.values()]
+        ms = [1e3 * mean([f(r, "mean_round_seconds") for r in rows]) for rows in per.values()]
+        ups = []
+        for m, rows in per.items():
+            one = cases.get((m, starts, strat, "independent" if strat != "frontier" else coord, 1))
+            if k > 1 and one:
+                ups.append(mean([f(r, "rounds_to_90") for r in one.values()])
+                           / mean([f(r, "rounds_to_90") for r in rows]))  # fmt: skip
+        sp = f"{st.mean(ups):.2f} ({st.mean(ups) / k:.2f})" if ups else ""
+        lines.append(f"| {starts} | {strat} | {coord} | {k} | {t_ci(r90)} | {t_ci(path)} | "
+                     f"{t_ci(over, 2)} | {sp} | {st.mean(ms):.1f} |")  # fmt: skip
+    lines += ["", "**Paired differences pooled over maps** (per map the mean over its trials of "
+              "the per-trial difference, then over maps): rounds to 90 % coverage and overlap", "",
+              "| starts | k | comparison | rounds to 90 % | overlap |",
+              "|---|---:|---|---:|---:|"]  # fmt: skip
+    for starts in ("near", "far"):
+        for k in (2, 4):
+            for s, other, name in (
+                ("gp", ("gp", "independent"), "gp sequential - gp independent"),
+                ("da", ("da", "independent"), "da sequential - da independent"),
+                ("gp", ("frontier", "frontier-assign"), "gp sequential - frontier-assign"),
+            ):  # fmt: skip
+                d90, dov = [], []
+                for m in maps:
+                    a, b = (
+                        cases.get((m, starts, s, "sequential", k)),
+                        cases.get((m, starts, *other, k)),
+                    )
+                    if not a or not b:
+                        continue
+                    trials = sorted(set(a) & set(b))
+                    d90.append(mean([f(a[t], "rounds_to_90") - f(b[t], "rounds_to_90")
+                                     for t in trials]))  # fmt: skip
+                    dov.append(mean([f(a[t], "overlap") - f(b[t], "overlap") for t in trials]))
+                if d90:
+                    lines.append(f"| {starts} | {k} | {name} | {t_ci(d90)} | {t_ci(dov, 3)} |")
+    return "\n".join(lines)
+
+
 def main(argv: list[str]) -> None:
+    if argv[0] == "--pooled":
+        print(pooled(load(Path(argv[1]))))
+        return
     out = Path(argv[0])
     cases = load(out)
     print(tables(cases))
