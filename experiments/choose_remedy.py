@@ -1,0 +1,93 @@
+"""Issue 25, item 3: choose the GP settings for the 0.9 / 0.2 sensor on the trainer's maps only.
+
+    python experiments/choose_remedy.py runs/remedy
+
+``runs/remedy/<name>`` holds the run of ``experiments/settings/remedy/<name>.yaml`` (the
+trainer's maps, generator seeds >= 10000; ``refs``: DA 10, SVR 10 and the dense oracle; ``gp_*``:
+GP 10 with one set of hyperparameters each). Prints, per case, the mean steps over the trainer's
+maps (the mean over maps of the per-map means, with a 95 % t interval over the maps' paired
+differences against DA 10), and writes ``experiments/settings/sensor_hit0.9_miss0.2_chosen.yaml``:
+the GP variant with the fewest mean steps, to be run on the reported seed-0 maps with the same
+starts as ``sensor_hit0.9_miss0.2.yaml`` (whose DA, SVR and dense rows are its references). The
+rule is fixed before the run: fewest mean steps; nothing of the reported maps enters it.
+"""
+
+from __future__ import annotations
+
+import csv
+import math
+import statistics as st
+import sys
+from collections import defaultdict
+from pathlib import Path
+
+import yaml
+
+HERE = Path(__file__).parent
+REMEDY = HERE / "settings" / "remedy"
+CHOSEN = HERE / "settings" / "sensor_hit0.9_miss0.2_chosen.yaml"
+
+
+def load(root: Path) -> dict[str, dict[str, dict[int, float]]]:
+    """``case -> map -> {trial: steps}``, case ``<run>/<strategy>`` (``refs/da``, ``gp_ml/gp``)."""
+    out: dict = defaultdict(lambda: defaultdict(dict))
+    for folder in sorted(p for p in root.iterdir() if p.is_dir()):
+        path = folder / "results.csv"
+        if not path.exists():
+            continue
+        with open(path, newline="") as fh:
+            for r in csv.DictReader(fh):
+                out[f"{folder.name}/{r['strategy']}"][r["map"]][int(r["trial"])] = float(r["steps"])
+    return out
+
+
+def t_interval(v: list[float]) -> str:
+    from scipy import stats
+
+    if len(v) < 2:
+        return "-"
+    m, h = st.mean(v), stats.t.ppf(0.975, len(v) - 1) * st.stdev(v) / math.sqrt(len(v))
+    return f"{m:+.1f} [{m - h:+.1f}, {m + h:+.1f}]"
+
+
+def main(argv: list[str]) -> None:
+    cases = load(Path(argv[0]))
+    da = cases.get("refs/da", {})
+    lines = ["| case | mean steps (over maps) | DA 10 - case (t interval over maps) | trials |",
+             "|---|---:|---:|---:|"]  # fmt: skip
+    means = {}
+    for case, maps in sorted(cases.items()):
+        per_map = [st.mean(t.values()) for t in maps.values()]
+        diffs = [st.mean(da[m][t] - maps[m][t] for t in maps[m] if t in da.get(m, {}))
+                 for m in maps if set(maps[m]) & set(da.get(m, {}))]  # fmt: skip
+        means[case] = st.mean(per_map)
+        n = sum(len(t) for t in maps.values())
+        lines.append(f"| {case} | {means[case]:.1f} | {t_interval(diffs)} | {n} |")
+    print("\n".join(lines))
+    gps = {c: v for c, v in means.items() if c.endswith("/gp")}
+    if not gps:
+        print("no GP variant has run yet")
+        return
+    best = min(gps, key=gps.get)
+    name = best.split("/")[0]
+    spec = yaml.safe_load((REMEDY / f"{name}.yaml").read_text())
+    hp = (REMEDY / spec["hyperparameters"]).resolve().relative_to(CHOSEN.parent.resolve())
+    print(f"\nchosen on the trainer's maps: {name} ({gps[best]:.1f} mean steps), {hp}")
+    head = [
+        "# Issue 25, item 3: the GP variant for the 0.9 / 0.2 sensor chosen on the TRAINER's maps",
+        f"# (written by experiments/choose_remedy.py from runs/remedy: {name}, the fewest mean",
+        "# steps of the GP variants there), run on the seed-0 maps with the starts and seeds of",
+        "# sensor_hit0.9_miss0.2.yaml, whose DA, SVR and dense rows are its references.",
+    ]
+    body = {
+        "maps": ["maze", "unstructured"], "map_seed": 0, "strategies": ["gp"], "samples": [10],
+        "trials": 50, "seed": 0, "max_steps": 3000, "batch_size": 50, "oracle_trials": 10,
+        "hyperparameters": str(hp), "info_threshold": 1.0, "entropy_fraction": 0.9,
+        "prob_hit": 0.9, "prob_miss": 0.2,
+    }  # fmt: skip
+    CHOSEN.write_text("\n".join(head) + "\n" + yaml.safe_dump(body, sort_keys=False))
+    print(f"wrote {CHOSEN}")
+
+
+if __name__ == "__main__":
+    main(sys.argv[1:])
