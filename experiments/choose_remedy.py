@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import csv
 import math
+import os
 import statistics as st
 import sys
 from collections import defaultdict
@@ -71,7 +72,7 @@ def main(argv: list[str]) -> None:
     best = min(gps, key=gps.get)
     name = best.split("/")[0]
     spec = yaml.safe_load((REMEDY / f"{name}.yaml").read_text())
-    hp = (REMEDY / spec["hyperparameters"]).resolve().relative_to(CHOSEN.parent.resolve())
+    hp = os.path.relpath((REMEDY / spec["hyperparameters"]).resolve(), CHOSEN.parent.resolve())
     print(f"\nchosen on the trainer's maps: {name} ({gps[best]:.1f} mean steps), {hp}")
     head = [
         "# Issue 25, item 3: the GP variant for the 0.9 / 0.2 sensor chosen on the TRAINER's maps",
@@ -82,7 +83,7 @@ def main(argv: list[str]) -> None:
     body = {
         "maps": ["maze", "unstructured"], "map_seed": 0, "strategies": ["gp"], "samples": [10],
         "trials": 50, "seed": 0, "max_steps": 3000, "batch_size": 50, "oracle_trials": 10,
-        "hyperparameters": str(hp), "info_threshold": 1.0, "entropy_fraction": 0.9,
+        "hyperparameters": hp, "info_threshold": 1.0, "entropy_fraction": 0.9,
         "prob_hit": 0.9, "prob_miss": 0.2,
     }  # fmt: skip
     CHOSEN.write_text("\n".join(head) + "\n" + yaml.safe_dump(body, sort_keys=False))

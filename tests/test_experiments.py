@@ -362,3 +362,33 @@ def test_a_remedy_experiment_runs_two_trials(tmp_path):
                  "--trials", "2", "--cases", "unstructured@10001/gp/10", "--out", str(out),
                  "--no-figures", "--quiet"]) == 0  # fmt: skip
     assert len(read_results(out)) == 2
+
+
+def test_the_remedy_choice_takes_the_fewest_steps_on_the_trainers_maps(tmp_path, monkeypatch):
+    """choose_remedy.py writes the GP variant with the fewest mean steps over the trainer's maps
+    as a loadable experiment on the reported maps, with that variant's hyperparameters."""
+    import importlib.util
+
+    spec = importlib.util.spec_from_file_location("choose_remedy", "experiments/choose_remedy.py")
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    chosen = tmp_path / "chosen.yaml"
+    monkeypatch.setattr(mod, "CHOSEN", chosen)
+    runs = tmp_path / "remedy"
+    head = "map,strategy,samples,trial,steps\n"
+    rows = {"refs": [("da", 200, 210)], "gp_ml": [("gp", 230, 200)], "gp_l0.5": [("gp", 190, 200)],
+            "gp_l0.2": [("gp", 195, 205)]}  # fmt: skip
+    for name, cases in rows.items():
+        (runs / name).mkdir(parents=True)
+        body = "".join(f"maze@10000,{s},10,{t},{v}\n" for s, *vals in cases
+                       for t, v in enumerate(vals))  # fmt: skip
+        (runs / name / "results.csv").write_text(head + body)
+    mod.main([str(runs)])
+    cfg = load_experiment_config(chosen)
+    assert "gp_l0.5" in chosen.read_text()
+    assert cfg.maps == ("maze", "unstructured") and cfg.strategies == ("gp",)
+    assert (cfg.prob_hit, cfg.prob_miss) == (0.9, 0.2)
+    hp = te.load_hyperparameters(cfg.hyperparameters)
+    ref = te.load_hyperparameters("experiments/settings/remedy/"
+                                  "hyperparameters_hit0.9_miss0.2_l0.5.json")  # fmt: skip
+    assert hp == ref
