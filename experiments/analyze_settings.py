@@ -84,13 +84,15 @@ def fmt(t) -> str:
 def setting_tables(runs: dict[str, dict]) -> str:
     lines = []
     for m in MAPS:
+        if not any(key[0] == m for data in runs.values() for key in data):
+            continue
         lines += [f"**{m}**: mean steps (50 trials per case) and paired differences, 95 % "
                   "intervals", "",
                   "| setting | DA 10 | GP 10 | SVR 10 | dense | DA - GP | DA - SVR | DA - dense |",
                   "|---|---:|---:|---:|---:|---:|---:|---:|"]  # fmt: skip
         for name, label in SETTINGS.items():
             data = runs.get(name)
-            if not data:
+            if not data or not any(key[0] == m for key in data):
                 continue
             means = [mean_of(data, (m, s, 10), "steps") for s in ("da", "gp", "svr", "dense")]
             comps = [paired(data, m, ("da", 10), (s, 10)) for s in ("gp", "svr", "dense")]
@@ -135,13 +137,16 @@ def step_diagnostics(folders: list[Path], threshold: float) -> dict[tuple[str, s
     the oracle trials, the backtracking moves taken while the dense oracle's best action was
     above ``threshold`` (a backtrack the exact MI would not have made), with all their
     backtracks."""
-    trials: dict = defaultdict(list)
-    for folder in folders:
+    trials: dict = {}
+    for folder in folders:  # a trial of an earlier folder wins
         if not (folder / "steps.csv").exists():
             continue
+        here: dict = defaultdict(list)
         with open(folder / "steps.csv", newline="") as fh:
             for r in csv.DictReader(fh):
-                trials[(r["map"], r["strategy"], int(r["samples"]), int(r["trial"]))].append(r)
+                here[(r["map"], r["strategy"], int(r["samples"]), int(r["trial"]))].append(r)
+        for key, rows in here.items():
+            trials.setdefault(key, rows)
     out: dict = defaultdict(lambda: {"low_gain": [], "false_back": [], "oracle_back": []})
     for (m, s, n, _), steps in trials.items():
         steps.sort(key=lambda r: int(r["step"]))
@@ -180,7 +185,7 @@ def diagnostics_table(runs: dict[str, dict], folders: dict[str, list[Path]]) -> 
         if not data:
             continue
         steps = step_diagnostics(folders[name], setting_threshold(name))
-        for m in MAPS:
+        for m in (m for m in MAPS if any(key[0] == m for key in data)):
             reg = [mean_of(data, (m, s, 10), "mean_regret", True) for s in strategies[:3]]
             rmse = [mean_of(data, (m, s, 10), "mean_surrogate_rmse", True) for s in ("gp", "svr")]
             back = [mean_of(data, (m, s, 10), "backtracks") for s in strategies]

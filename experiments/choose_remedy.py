@@ -6,10 +6,13 @@
 trainer's maps, generator seeds >= 10000; ``refs``: DA 10, SVR 10 and the dense oracle; ``gp_*``:
 GP 10 with one set of hyperparameters each). Prints, per case, the mean steps over the trainer's
 maps (the mean over maps of the per-map means, with a 95 % t interval over the maps' paired
-differences against DA 10), and writes ``experiments/settings/sensor_hit0.9_miss0.2_chosen.yaml``:
-the GP variant with the fewest mean steps, to be run on the reported seed-0 maps with the same
-starts as ``sensor_hit0.9_miss0.2.yaml`` (whose DA, SVR and dense rows are its references). The
-rule is fixed before the run: fewest mean steps; nothing of the reported maps enters it.
+differences against DA 10) and chooses the GP variant with the fewest mean steps. If that is
+the trainer's maximum-likelihood fit (``gp_ml``), ``sensor_hit0.9_miss0.2.yaml``'s GP rows are
+already its run on the reported maps; otherwise it writes
+``experiments/settings/chosen/sensor_hit0.9_miss0.2.yaml``, that variant on the reported seed-0
+maps with the starts of ``sensor_hit0.9_miss0.2.yaml`` (whose DA, SVR and dense rows are its
+references). The rule is fixed before the run: fewest mean steps; nothing of the reported maps
+enters it.
 """
 
 from __future__ import annotations
@@ -26,7 +29,7 @@ import yaml
 
 HERE = Path(__file__).parent
 REMEDY = HERE / "settings" / "remedy"
-CHOSEN = HERE / "settings" / "sensor_hit0.9_miss0.2_chosen.yaml"
+CHOSEN = HERE / "settings" / "chosen" / "sensor_hit0.9_miss0.2.yaml"
 
 
 def load(root: Path) -> dict[str, dict[str, dict[int, float]]]:
@@ -72,13 +75,19 @@ def main(argv: list[str]) -> None:
     best = min(gps, key=gps.get)
     name = best.split("/")[0]
     spec = yaml.safe_load((REMEDY / f"{name}.yaml").read_text())
+    if name == "gp_ml":
+        print(f"\nchosen on the trainer's maps: {name} ({gps[best]:.1f} mean steps), the "
+              "trainer's fit: sensor_hit0.9_miss0.2.yaml's GP rows are its run on the reported "
+              "maps")  # fmt: skip
+        return
+    CHOSEN.parent.mkdir(parents=True, exist_ok=True)
     hp = os.path.relpath((REMEDY / spec["hyperparameters"]).resolve(), CHOSEN.parent.resolve())
     print(f"\nchosen on the trainer's maps: {name} ({gps[best]:.1f} mean steps), {hp}")
     head = [
         "# Issue 25, item 3: the GP variant for the 0.9 / 0.2 sensor chosen on the TRAINER's maps",
         f"# (written by experiments/choose_remedy.py from runs/remedy: {name}, the fewest mean",
         "# steps of the GP variants there), run on the seed-0 maps with the starts and seeds of",
-        "# sensor_hit0.9_miss0.2.yaml, whose DA, SVR and dense rows are its references.",
+        "# ../sensor_hit0.9_miss0.2.yaml, whose DA, SVR and dense rows are its references.",
     ]
     body = {
         "maps": ["maze", "unstructured"], "map_seed": 0, "strategies": ["gp"], "samples": [10],

@@ -372,7 +372,7 @@ def test_the_remedy_choice_takes_the_fewest_steps_on_the_trainers_maps(tmp_path,
     spec = importlib.util.spec_from_file_location("choose_remedy", "experiments/choose_remedy.py")
     mod = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(mod)
-    chosen = tmp_path / "chosen.yaml"
+    chosen = tmp_path / "chosen" / "sensor.yaml"
     monkeypatch.setattr(mod, "CHOSEN", chosen)
     runs = tmp_path / "remedy"
     head = "map,strategy,samples,trial,steps\n"
@@ -392,3 +392,33 @@ def test_the_remedy_choice_takes_the_fewest_steps_on_the_trainers_maps(tmp_path,
     ref = te.load_hyperparameters("experiments/settings/remedy/"
                                   "hyperparameters_hit0.9_miss0.2_l0.5.json")  # fmt: skip
     assert hp == ref
+    # the trainer's own fit winning: nothing to run beyond sensor_hit0.9_miss0.2.yaml
+    chosen.unlink()
+    (runs / "gp_ml" / "results.csv").write_text(head + "maze@10000,gp,10,0,150\n"
+                                                "maze@10000,gp,10,1,160\n")  # fmt: skip
+    mod.main([str(runs)])
+    assert not chosen.exists()
+
+
+def test_the_sharp_sensor_on_instances_shares_the_seed0_runs_starts_and_model(tmp_path):
+    """Issue 25, item 3: settings/instances/ repeats sensor_hit0.9_miss0.2.yaml on the ten
+    unstructured instances; on instance 0 its trials are that file's first 20 (same map, starts,
+    sensor and hyperparameters), so the two runs can be compared trial by trial."""
+    from torch_explore.cli import main
+    from torch_explore.experiments import read_results
+
+    path = "experiments/settings/instances/sensor_hit0.9_miss0.2.yaml"
+    cfg = load_experiment_config(path)
+    ref = load_experiment_config("experiments/settings/sensor_hit0.9_miss0.2.yaml")
+    assert cfg.maps == tuple(f"unstructured@{i}" for i in range(10))
+    assert cfg.sensor() == ref.sensor()
+    assert te.load_hyperparameters(cfg.hyperparameters) == te.load_hyperparameters(
+        ref.hyperparameters
+    )
+    w, w0 = cfg.world("unstructured@0"), ref.world("unstructured")
+    assert torch.equal(w.occupied, w0.occupied)
+    assert torch.equal(cfg.starts(w), ref.starts(w0)[: cfg.trials])
+    out = tmp_path / "out"
+    args = ["--cases", "unstructured@3/da/10", "--out", str(out), "--no-figures", "--quiet"]
+    assert main(["experiment", "--config", path, "--trials", "2", *args]) == 0
+    assert len(read_results(out)) == 2

@@ -1,7 +1,7 @@
 # Issue 25, item 3, on the TRAINER's maps only (generator seeds >= 10000, never reported as
 # results): which GP settings let regression take the dense oracle's room under the 0.9 / 0.2
-# sensor model. The variant chosen here (fewest steps) is then run on the seed-0 maps
-# (../sensor_hit0.9_miss0.2_chosen.yaml). This file: GP 10 with the hyperparameters hyperparameters_hit0.9_miss0.2_noise0.001.json.
+# sensor model; experiments/choose_remedy.py takes the GP variant with the fewest steps
+# here to the seed-0 maps. This file: GP 10 with the hyperparameters hyperparameters_hit0.9_miss0.2_noise0.001.json.
 maps: [maze@10000, maze@10001, maze@10002, unstructured@10000, unstructured@10001, unstructured@10002]
 strategies: [gp]
 samples: [10]
