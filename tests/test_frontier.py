@@ -171,3 +171,65 @@ def test_coverage_is_counted_incrementally_right():
     cov = res.coverages()
     assert all(b >= a for a, b in itertools.pairwise(cov))  # a static world: never less known
     assert res.scans == 41 and res.decisions == 40
+
+
+def full_grid_search(lo, start, res, clearance, footprint=0.0, blocked=None):
+    """The search as it was before the crop and the dilation: scipy's EDT of the whole grid and
+    scikit-image's MCP on the whole grid."""
+    from scipy import ndimage
+    from skimage.graph import MCP_Geometric
+
+    free, occupied = lo < 0, lo > 0
+    passable = free & (ndimage.distance_transform_edt(~occupied) * res >= clearance)
+    if footprint > 0:
+        rows, cols = np.ogrid[: lo.shape[0], : lo.shape[1]]
+        passable |= free & (((rows - start[0]) ** 2 + (cols - start[1]) ** 2) * res**2
+                            <= footprint**2 + 1e-12)  # fmt: skip
+    if blocked is not None:
+        passable &= ~blocked
+    passable[start] = True
+    mcp = MCP_Geometric(np.where(passable, 1.0, np.inf), fully_connected=True)
+    dist, _ = mcp.find_costs([start])
+    return dist, mcp
+
+
+@pytest.mark.parametrize("seed", range(10))
+@pytest.mark.parametrize("res", [0.05, 0.1, 0.03])
+def test_near_obstacles_equals_the_distance_transform(seed, res):
+    from scipy import ndimage
+
+    from torch_explore.strategies.frontier import near_obstacles
+
+    g = np.random.default_rng(seed)
+    occupied = g.random((23, 31)) < [0.0, 0.01, 0.1, 0.4][seed % 4]
+    edt = ndimage.distance_transform_edt(~occupied) * res
+    for clearance in (0.0, 0.05, 0.1, 0.15, 0.1414, 2 * res, 0.37):
+        np.testing.assert_array_equal(near_obstacles(occupied, res, clearance), edt < clearance)
+
+
+@pytest.mark.parametrize("seed", range(16))
+def test_the_cropped_search_equals_the_whole_grid_search(seed):
+    """Distances bit for bit, and the same path to every reachable cell, with the free space in
+    a part of a larger grid (the crop matters), footprints and blocked cells."""
+    from torch_explore.strategies.frontier import travel_distances
+
+    g = np.random.default_rng(seed)
+    lo = np.zeros((40, 48))
+    r0, c0 = g.integers(0, 20), g.integers(0, 24)
+    sub = lo[r0 : r0 + 16, c0 : c0 + 20]
+    seen = g.random(sub.shape) < 0.8
+    occ = g.random(sub.shape) < 0.12
+    sub[seen & ~occ], sub[seen & occ] = -0.4, 0.85
+    start = (r0 + 8, c0 + 10)
+    lo[start] = -0.4
+    footprint = [0.0, 0.12][seed % 2]
+    blocked = None
+    if seed % 3 == 0:
+        blocked = np.zeros(lo.shape, dtype=bool)
+        blocked[start[0] + 2, start[1] - 1 : start[1] + 2] = True
+    clearance = [0.0, 0.06, 0.1][seed % 3]
+    dist, search = travel_distances(lo, start, 0.05, clearance, footprint, blocked)
+    want, mcp = full_grid_search(lo, start, 0.05, clearance, footprint, blocked)
+    np.testing.assert_array_equal(dist, want)
+    for goal in zip(*np.nonzero(np.isfinite(want)), strict=True):
+        assert search.traceback(goal) == [tuple(int(v) for v in p) for p in mcp.traceback(goal)]

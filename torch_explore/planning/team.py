@@ -411,8 +411,8 @@ def assign_frontiers(
     searches, goal_of = [], []
     cost = np.full((k, count), np.inf)
     for j, c in enumerate(starts):  # teammates do not block paths; waypoints avoid them
-        dist, mcp = travel_distances(logodds, c, resolution, clearance, footprint)
-        searches.append(mcp)
+        dist, search = travel_distances(logodds, c, resolution, clearance, footprint)
+        searches.append(search)
         reach = frontier & np.isfinite(dist)
         goals, which = nearest_goals(labels, count, reach, dist)
         cost[j, which - 1] = dist.ravel()[goals] * resolution - gain * sizes[which] * resolution
@@ -433,7 +433,7 @@ def assign_frontiers(
             out.append((None, None if not reachable[j] else math.inf))
             continue
         goal = np.unravel_index(goal_of[j][f], logodds.shape)
-        path = [tuple(int(v) for v in q) for q in searches[j].traceback(goal)]
+        path = searches[j].traceback(goal)
         way = waypoint(path, resolution, step)
         if way in taken and way != starts[j]:
             out.append((None, math.inf))  # a teammate's cell or target: wait this round

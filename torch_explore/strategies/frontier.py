@@ -3,8 +3,8 @@
 Frontier cells are believed-free cells (occupancy probability below 0.5, observed) with an
 unknown 4-neighbour (log-odds exactly 0: never observed); 8-connected frontier cells form one
 frontier. The robot plans shortest paths over believed-free cells at least ``clearance``
-metres from every believed-occupied cell (scipy's Euclidean distance transform for the
-clearance, scikit-image's geometric minimum-cost path for the search), and goes to the frontier
+metres from every believed-occupied cell (a dilation by the clearance's disk for the clearance,
+scikit-image's geometric minimum-cost path for the search), and goes to the frontier
 of lowest cost
 
     cost = path distance (m) - gain * size (cells) * resolution (m),
@@ -33,9 +33,11 @@ from torch_explore.world.grid import cell_to_world, world_to_cell
 
 __all__ = [
     "FrontierStrategy",
+    "TravelSearch",
     "frontier_cells",
     "frontier_plan",
     "nearest_goals",
+    "near_obstacles",
     "travel_distances",
     "waypoint",
 ]
@@ -50,6 +52,43 @@ def frontier_cells(logodds: np.ndarray) -> np.ndarray:
     return free & ndimage.binary_dilation(unknown, structure=_FOUR)
 
 
+def near_obstacles(occupied: np.ndarray, resolution: float, clearance: float) -> np.ndarray:
+    """`H x W` bool: cells whose centre lies less than ``clearance`` metres from an occupied
+    cell's centre.
+
+    The same cells as ``distance_transform_edt(~occupied) * resolution < clearance`` (scipy's
+    distances are the square roots of integer squared offsets, computed here the same way), found
+    by a dilation with the disk of those offsets: a few neighbours per cell instead of a
+    transform of the whole grid. A grid without an occupied cell takes the transform itself
+    (scipy then measures from outside the grid).
+    """
+    if clearance <= 0:
+        return np.zeros_like(occupied)
+    if not occupied.any():
+        return ndimage.distance_transform_edt(~occupied) * resolution < clearance
+    reach = math.ceil(clearance / resolution)
+    di, dj = np.mgrid[-reach : reach + 1, -reach : reach + 1]
+    disk = np.sqrt((di**2 + dj**2).astype(np.float64)) * resolution < clearance
+    return ndimage.binary_dilation(occupied, structure=disk)
+
+
+class TravelSearch:
+    """The shortest-path search of :func:`travel_distances`, in the grid's cells.
+
+    The search runs on the bounding box of the passable cells (no path leaves it); ``traceback``
+    maps cells between the box and the grid.
+    """
+
+    def __init__(self, mcp, offset: tuple[int, int]) -> None:
+        self.mcp, self.offset = mcp, offset
+
+    def traceback(self, goal) -> list[tuple[int, int]]:
+        """The cells ``(row, col)`` of the shortest path from the start to ``goal``."""
+        r0, c0 = self.offset
+        path = self.mcp.traceback((int(goal[0]) - r0, int(goal[1]) - c0))
+        return [(int(r) + r0, int(c) + c0) for r, c in path]
+
+
 def travel_distances(
     logodds: np.ndarray,
     start: tuple[int, int],
@@ -60,20 +99,20 @@ def travel_distances(
 ):
     """Shortest path lengths (in cells) from ``start`` over the passable cells, and the search.
 
-    Passable: believed-free cells at least ``clearance`` metres (cell centres, scipy's EDT) from
-    every believed-occupied cell, the believed-free cells within ``footprint`` of the start (the
-    robot leaves through its own footprint), and the start; ``blocked`` cells (`H x W` bool, a
-    team's other robots) are not, except the start.
+    Passable: believed-free cells at least ``clearance`` metres (cell centres, as scipy's EDT
+    measures) from every believed-occupied cell, the believed-free cells within ``footprint`` of
+    the start (the robot leaves through its own footprint), and the start; ``blocked`` cells
+    (`H x W` bool, a team's other robots) are not, except the start.
 
     Returns:
-        ``(dist, mcp)``: `H x W` float distances (inf where unreachable) and scikit-image's
-        ``MCP_Geometric`` (``mcp.traceback(goal)`` gives a path).
+        ``(dist, search)``: `H x W` float distances (inf where unreachable) and a
+        :class:`TravelSearch` (``search.traceback(goal)`` gives a path), scikit-image's
+        ``MCP_Geometric`` on the passable cells' bounding box.
     """
     from skimage.graph import MCP_Geometric
 
     free, occupied = logodds < 0, logodds > 0
-    room = ndimage.distance_transform_edt(~occupied) * resolution  # metres to the nearest wall
-    passable = free & (room >= clearance)
+    passable = free & ~near_obstacles(occupied, resolution, clearance)
     if footprint > 0:
         rows, cols = np.ogrid[: logodds.shape[0], : logodds.shape[1]]
         own = ((rows - start[0]) ** 2 + (cols - start[1]) ** 2) * resolution**2
@@ -81,10 +120,15 @@ def travel_distances(
     if blocked is not None:
         passable &= ~blocked
     passable[start] = True
-    costs = np.where(passable, 1.0, np.inf)
+    rows = np.flatnonzero(passable.any(axis=1))
+    cols = np.flatnonzero(passable.any(axis=0))
+    r0, r1, c0, c1 = rows[0], rows[-1] + 1, cols[0], cols[-1] + 1
+    costs = np.where(passable[r0:r1, c0:c1], 1.0, np.inf)
     mcp = MCP_Geometric(costs, fully_connected=True)
-    dist, _ = mcp.find_costs([start])
-    return dist, mcp
+    box, _ = mcp.find_costs([(start[0] - r0, start[1] - c0)])
+    dist = np.full(logodds.shape, np.inf)
+    dist[r0:r1, c0:c1] = box
+    return dist, TravelSearch(mcp, (int(r0), int(c0)))
 
 
 def nearest_goals(labels: np.ndarray, count: int, reach: np.ndarray, dist: np.ndarray):
@@ -134,7 +178,7 @@ def frontier_plan(
     frontier[start] = False  # standing on it: the scan there has seen its neighbours
     if not frontier.any():
         return None
-    dist, mcp = travel_distances(logodds, start, resolution, clearance, footprint)
+    dist, search = travel_distances(logodds, start, resolution, clearance, footprint)
     reach = frontier & np.isfinite(dist)
     if not reach.any():
         return None
@@ -145,7 +189,7 @@ def frontier_plan(
     cost = d[goals] * resolution - gain * sizes[which] * resolution
     best = int(np.argmin(cost))
     goal = np.unravel_index(goals[best], logodds.shape)
-    path = [tuple(int(v) for v in p) for p in mcp.traceback(goal)]
+    path = search.traceback(goal)
     return path, float(cost[best]), int(sizes[which[best]])
 
 
