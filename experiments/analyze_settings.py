@@ -109,24 +109,31 @@ def setting_tables(runs: dict[str, dict]) -> str:
 
 
 def samples_table(runs: dict[str, dict]) -> str:
-    merged: dict = {}
-    for name in ("base", "samples"):
-        merged.update(runs.get(name, {}))
-    lines = ["**Sobol samples** (10: the defaults' run; the same 50 starts): DA - GP and DA - "
-             "SVR, steps", "", "| map | samples | DA | GP | SVR | DA - GP | DA - SVR |",
-             "|---|---:|---:|---:|---:|---:|---:|"]  # fmt: skip
-    for m in MAPS:
-        for n in SAMPLES:
-            if (m, "da", n) not in merged:
-                continue
-            means = [mean_of(merged, (m, s, n), "steps") for s in ("da", "gp", "svr")]
-            comps = [paired(merged, m, ("da", n), (s, n)) for s in ("gp", "svr")]
-            lines.append(f"| {m} | {n} | " + " | ".join(f"{x:.1f}" for x in means) + " | "
-                         + " | ".join(fmt(c) for c in comps) + " |")  # fmt: skip
+    """DA - GP and DA - SVR against the number of samples: the defaults (``base`` with
+    ``samples``) and every setting whose folders hold other sample counts than 10 (for example
+    ``runs/settings_sensor_samples`` beside ``runs/settings``)."""
+    groups = {"defaults": {**runs.get("base", {}), **runs.get("samples", {})}}
+    for name, label in SETTINGS.items():
+        if name != "base" and any(key[2] != 10 for key in runs.get(name, {})):
+            groups[label] = runs[name]
+    lines = ["**Sobol samples** (the same 50 starts in every row of a setting): DA - GP and DA - "
+             "SVR, steps", "", "| setting | map | samples | DA | GP | SVR | DA - GP | DA - SVR |",
+             "|---|---|---:|---:|---:|---:|---:|---:|"]  # fmt: skip
+    for label, merged in groups.items():
+        for m in MAPS:
+            for n in SAMPLES:
+                if (m, "da", n) not in merged:
+                    continue
+                means = [mean_of(merged, (m, s, n), "steps") for s in ("da", "gp", "svr")]
+                comps = [paired(merged, m, ("da", n), (s, n)) for s in ("gp", "svr")]
+                lines.append(f"| {label} | {m} | {n} | "
+                             + " | ".join(f"{x:.1f}" for x in means) + " | "
+                             + " | ".join(fmt(c) for c in comps) + " |")  # fmt: skip
     p = PAPER_TABLE1["steps"]
     for n in (10, 20):
-        lines.append(f"| paper unstructured | {n} | {p[('da', n)][0]} | {p[('gp', n)][0]} | "
-                     f"{p[('svr', n)][0]} | {p[('da', n)][0] - p[('gp', n)][0]:+.1f} | "
+        lines.append(f"| paper | its unstructured map | {n} | {p[('da', n)][0]} | "
+                     f"{p[('gp', n)][0]} | {p[('svr', n)][0]} | "
+                     f"{p[('da', n)][0] - p[('gp', n)][0]:+.1f} | "
                      f"{p[('da', n)][0] - p[('svr', n)][0]:+.1f} |")  # fmt: skip
     return "\n".join([*lines, ""])
 

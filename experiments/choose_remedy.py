@@ -4,9 +4,10 @@
 
 ``runs/remedy/<name>`` holds the run of ``experiments/settings/remedy/<name>.yaml`` (the
 trainer's maps, generator seeds >= 10000; ``refs``: DA 10, SVR 10 and the dense oracle; ``gp_*``:
-GP 10 with one set of hyperparameters each). Prints, per case, the mean steps over the trainer's
-maps (the mean over maps of the per-map means, with a 95 % t interval over the maps' paired
-differences against DA 10) and chooses the GP variant with the fewest mean steps. If that is
+GP 10 with one set of hyperparameters each; ``samples``: DA, GP and SVR with 20 and 40 samples).
+Prints, per case, the mean steps over the trainer's maps (the mean over maps of the per-map
+means, with a 95 % t interval over the maps' paired differences against DA with as many
+samples) and chooses the GP 10 variant with the fewest mean steps. If that is
 the trainer's maximum-likelihood fit (``gp_ml``), ``sensor_hit0.9_miss0.2.yaml``'s GP rows are
 already its run on the reported maps; otherwise it writes
 ``experiments/settings/chosen/sensor_hit0.9_miss0.2.yaml``, that variant on the reported seed-0
@@ -33,7 +34,7 @@ CHOSEN = HERE / "settings" / "chosen" / "sensor_hit0.9_miss0.2.yaml"
 
 
 def load(root: Path) -> dict[str, dict[str, dict[int, float]]]:
-    """``case -> map -> {trial: steps}``, case ``<run>/<strategy>`` (``refs/da``, ``gp_ml/gp``)."""
+    """``case -> map -> {trial: steps}``, case ``<run>/<strategy>/<samples>`` (``refs/da/10``)."""
     out: dict = defaultdict(lambda: defaultdict(dict))
     for folder in sorted(p for p in root.iterdir() if p.is_dir()):
         path = folder / "results.csv"
@@ -41,7 +42,8 @@ def load(root: Path) -> dict[str, dict[str, dict[int, float]]]:
             continue
         with open(path, newline="") as fh:
             for r in csv.DictReader(fh):
-                out[f"{folder.name}/{r['strategy']}"][r["map"]][int(r["trial"])] = float(r["steps"])
+                case = f"{folder.name}/{r['strategy']}/{r['samples']}"
+                out[case][r["map"]][int(r["trial"])] = float(r["steps"])
     return out
 
 
@@ -56,11 +58,12 @@ def t_interval(v: list[float]) -> str:
 
 def main(argv: list[str]) -> None:
     cases = load(Path(argv[0]))
-    da = cases.get("refs/da", {})
-    lines = ["| case | mean steps (over maps) | DA 10 - case (t interval over maps) | trials |",
-             "|---|---:|---:|---:|"]  # fmt: skip
+    lines = ["| case | mean steps (over maps) | DA - case, as many samples (t interval over maps) "
+             "| trials |", "|---|---:|---:|---:|"]  # fmt: skip
     means = {}
     for case, maps in sorted(cases.items()):
+        n = case.rsplit("/", 1)[1]
+        da = cases.get("refs/da/10" if n == "10" else f"samples/da/{n}", {})
         per_map = [st.mean(t.values()) for t in maps.values()]
         diffs = [st.mean(da[m][t] - maps[m][t] for t in maps[m] if t in da.get(m, {}))
                  for m in maps if set(maps[m]) & set(da.get(m, {}))]  # fmt: skip
@@ -68,7 +71,7 @@ def main(argv: list[str]) -> None:
         n = sum(len(t) for t in maps.values())
         lines.append(f"| {case} | {means[case]:.1f} | {t_interval(diffs)} | {n} |")
     print("\n".join(lines))
-    gps = {c: v for c, v in means.items() if c.endswith("/gp")}
+    gps = {c: v for c, v in means.items() if c.endswith("/gp/10")}
     if not gps:
         print("no GP variant has run yet")
         return

@@ -378,6 +378,8 @@ def test_the_remedy_choice_takes_the_fewest_steps_on_the_trainers_maps(tmp_path,
     head = "map,strategy,samples,trial,steps\n"
     rows = {"refs": [("da", 200, 210)], "gp_ml": [("gp", 230, 200)], "gp_l0.5": [("gp", 190, 200)],
             "gp_l0.2": [("gp", 195, 205)]}  # fmt: skip
+    (runs / "samples").mkdir(parents=True)  # more samples are measured, not chosen from
+    (runs / "samples" / "results.csv").write_text(head + "maze@10000,gp,20,0,100\n")
     for name, cases in rows.items():
         (runs / name).mkdir(parents=True)
         body = "".join(f"maze@10000,{s},10,{t},{v}\n" for s, *vals in cases
@@ -422,3 +424,10 @@ def test_the_sharp_sensor_on_instances_shares_the_seed0_runs_starts_and_model(tm
     args = ["--cases", "unstructured@3/da/10", "--out", str(out), "--no-figures", "--quiet"]
     assert main(["experiment", "--config", path, "--trials", "2", *args]) == 0
     assert len(read_results(out)) == 2
+    # more samples under that sensor on the seed-0 maps: the same maps, starts and model
+    more = load_experiment_config("experiments/settings/sensor_samples/sensor_hit0.9_miss0.2.yaml")
+    assert more.samples == (20, 40) and more.maps == ref.maps and more.trials == ref.trials
+    assert more.sensor() == ref.sensor() and torch.equal(more.starts(w0), ref.starts(w0))
+    assert te.load_hyperparameters(more.hyperparameters) == te.load_hyperparameters(
+        ref.hyperparameters
+    )
