@@ -108,6 +108,41 @@ def setting_tables(runs: dict[str, dict]) -> str:
     return "\n".join(lines)
 
 
+def quantile(v: list[float], q: float) -> float:
+    """The ``q`` quantile of ``v`` (linear interpolation, numpy's default)."""
+    v = sorted(v)
+    if not v:
+        return math.nan
+    i = q * (len(v) - 1)
+    lo = math.floor(i)
+    return v[lo] + (v[min(lo + 1, len(v) - 1)] - v[lo]) * (i - lo)
+
+
+def spread_table(runs: dict[str, dict]) -> str:
+    """Per setting and map: the median and 90th percentile of the steps of DA, GP, SVR and
+    dense (a few very long trials move a mean), and the median of the paired DA - GP and DA -
+    SVR differences."""
+    lines = ["**Spread of the steps** (all 50 trials per case): median / 90th percentile, and "
+             "the median of the paired differences", "",
+             "| setting | map | DA | GP | SVR | dense | median DA - GP | median DA - SVR |",
+             "|---|---|---:|---:|---:|---:|---:|---:|"]  # fmt: skip
+    for name, label in SETTINGS.items():
+        data = runs.get(name, {})
+        for m in (m for m in MAPS if any(key[0] == m for key in data)):
+            steps = {s: data.get((m, s, 10), {}) for s in ("da", "gp", "svr", "dense")}
+            cells = [f"{quantile([r['steps'] for r in v.values()], 0.5):.0f} / "
+                     f"{quantile([r['steps'] for r in v.values()], 0.9):.0f}" if v else "-"
+                     for v in steps.values()]  # fmt: skip
+            med = []
+            for s in ("gp", "svr"):
+                both = sorted(set(steps["da"]) & set(steps[s]))
+                d = [steps["da"][t]["steps"] - steps[s][t]["steps"] for t in both]
+                med.append(f"{quantile(d, 0.5):+.1f}" if d else "-")
+            lines.append(f"| {label} | {m} | " + " | ".join(cells) + " | " + " | ".join(med)
+                         + " |")  # fmt: skip
+    return "\n".join([*lines, ""])
+
+
 def samples_table(runs: dict[str, dict]) -> str:
     """DA - GP and DA - SVR against the number of samples: the defaults (``base`` with
     ``samples``) and every setting whose folders hold other sample counts than 10 (for example
@@ -262,6 +297,7 @@ def main(argv: list[str]) -> None:
                 merged[key].update(rows)
         runs[name] = merged
     print(setting_tables(runs))
+    print(spread_table(runs))
     print(samples_table(runs))
     print(diagnostics_table(runs, folders))
     if figs:
