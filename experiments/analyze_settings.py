@@ -246,34 +246,43 @@ def diagnostics_table(runs: dict[str, dict], folders: dict[str, list[Path]]) -> 
 
 
 def figure(runs: dict[str, dict], path: Path) -> None:
+    """DA n - GP n, DA n - SVR n and DA n - dense per setting and map (n = 10 but in the
+    samples' entries), 95 % intervals; the paper's DA 10 - GP 10 as a line."""
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    names = [n for n in SETTINGS if runs.get(n)]
-    fig, axes = plt.subplots(1, len(MAPS), figsize=(13, 4.8), squeeze=False, sharey=True)
+    defaults = {**runs.get("base", {}), **runs.get("samples", {})}
+    entries = [(SETTINGS[n], runs[n], 10) for n in SETTINGS if runs.get(n)]
+    entries += [(f"{k} samples (defaults)", defaults, k) for k in SAMPLES
+                if k != 10 and any(key[2] == k for key in defaults)]  # fmt: skip
+    maps = [m for m in MAPS if any(key[0] == m for _, d, _ in entries for key in d)]
+    fig, axes = plt.subplots(1, len(maps), figsize=(7 * len(maps), 5.2), squeeze=False,
+                             sharey=True)  # fmt: skip
     paper = PAPER_TABLE1["steps"][("da", 10)][0] - PAPER_TABLE1["steps"][("gp", 10)][0]
-    for ax, m in zip(axes[0], MAPS, strict=True):
+    for ax, m in zip(axes[0], maps, strict=True):
         for off, (s, colour, lab) in zip(
             (-0.2, 0.0, 0.2),
-            (("gp", "tab:blue", "DA 10 - GP 10"), ("svr", "tab:green", "DA 10 - SVR 10"),
-             ("dense", "grey", "DA 10 - dense (the oracle's room)")),
+            (("gp", "tab:blue", "DA - GP"), ("svr", "tab:green", "DA - SVR"),
+             ("dense", "grey", "DA - dense (the oracle's room)")),
             strict=True,
         ):  # fmt: skip
-            for x, n in enumerate(names):
-                c = paired(runs[n], m, ("da", 10), (s, 10))
+            shown = False
+            for x, (_, data, n) in enumerate(entries):
+                c = paired(data, m, ("da", n), (s, n))
                 if c is None:
                     continue
                 ax.errorbar(x + off, c[0], yerr=[[c[0] - c[1]], [c[2] - c[0]]], fmt="o",
-                            color=colour, capsize=3, label=lab if x == 0 else None)  # fmt: skip
+                            color=colour, capsize=3, label=None if shown else lab)  # fmt: skip
+                shown = True
         ax.axhline(0, color="k", lw=0.8)
         if m == "unstructured":
             ax.axhline(paper, color="tab:red", ls="--", label=f"the paper, DA 10 - GP 10 "
                        f"({paper:+.1f})")  # fmt: skip
-        ax.set_xticks(range(len(names)), [SETTINGS[n] for n in names], rotation=35, ha="right",
+        ax.set_xticks(range(len(entries)), [e[0] for e in entries], rotation=35, ha="right",
                       fontsize=8)  # fmt: skip
-        ax.set_ylabel("steps saved against DA 10 (95 % interval)")
+        ax.set_ylabel("steps saved against DA (95 % interval)")
         ax.set_title(f"{m}: 50 trials per case")
         ax.grid(alpha=0.3)
         ax.legend(fontsize=7, loc="upper left")
