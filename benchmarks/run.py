@@ -8,6 +8,7 @@ from pathlib import Path
 HERE = Path(__file__).resolve().parent
 sys.path.insert(0, str(HERE))
 
+import bench_contention  # noqa: E402
 import bench_envs  # noqa: E402
 import bench_experiment  # noqa: E402
 import bench_explorer  # noqa: E402
@@ -23,7 +24,7 @@ from common import machine  # noqa: E402
 
 MODULES = [bench_raycast, bench_information, bench_scaling, bench_scale, bench_heading,
            bench_models, bench_explorer, bench_strategies, bench_teams, bench_envs,
-           bench_experiment]  # fmt: skip
+           bench_contention, bench_experiment]  # fmt: skip
 
 
 def main() -> None:
