@@ -108,14 +108,9 @@ def setting_tables(runs: dict[str, dict]) -> str:
     return "\n".join(lines)
 
 
-def quantile(v: list[float], q: float) -> float:
-    """The ``q`` quantile of ``v`` (linear interpolation, numpy's default)."""
-    v = sorted(v)
-    if not v:
-        return math.nan
-    i = q * (len(v) - 1)
-    lo = math.floor(i)
-    return v[lo] + (v[min(lo + 1, len(v) - 1)] - v[lo]) * (i - lo)
+def median_p90(v: list[float]) -> str:
+    """``median / 90th percentile`` (linear interpolation, as numpy's default)."""
+    return f"{st.median(v):.0f} / {st.quantiles(v, n=10, method='inclusive')[8]:.0f}"
 
 
 def spread_table(runs: dict[str, dict]) -> str:
@@ -130,14 +125,13 @@ def spread_table(runs: dict[str, dict]) -> str:
         data = runs.get(name, {})
         for m in (m for m in MAPS if any(key[0] == m for key in data)):
             steps = {s: data.get((m, s, 10), {}) for s in ("da", "gp", "svr", "dense")}
-            cells = [f"{quantile([r['steps'] for r in v.values()], 0.5):.0f} / "
-                     f"{quantile([r['steps'] for r in v.values()], 0.9):.0f}" if v else "-"
+            cells = [median_p90([r["steps"] for r in v.values()]) if v else "-"
                      for v in steps.values()]  # fmt: skip
             med = []
             for s in ("gp", "svr"):
                 both = sorted(set(steps["da"]) & set(steps[s]))
                 d = [steps["da"][t]["steps"] - steps[s][t]["steps"] for t in both]
-                med.append(f"{quantile(d, 0.5):+.1f}" if d else "-")
+                med.append(f"{st.median(d):+.1f}" if d else "-")
             lines.append(f"| {label} | {m} | " + " | ".join(cells) + " | " + " | ".join(med)
                          + " |")  # fmt: skip
     return "\n".join([*lines, ""])
@@ -179,16 +173,13 @@ def step_diagnostics(folders: list[Path], threshold: float) -> dict[tuple[str, s
     the oracle trials, the backtracking moves taken while the dense oracle's best action was
     above ``threshold`` (a backtrack the exact MI would not have made), with all their
     backtracks."""
-    trials: dict = {}
-    for folder in folders:  # a trial of an earlier folder wins
+    trials: dict = defaultdict(list)
+    for folder in folders:  # the folders of one setting hold different cases
         if not (folder / "steps.csv").exists():
             continue
-        here: dict = defaultdict(list)
         with open(folder / "steps.csv", newline="") as fh:
             for r in csv.DictReader(fh):
-                here[(r["map"], r["strategy"], int(r["samples"]), int(r["trial"]))].append(r)
-        for key, rows in here.items():
-            trials.setdefault(key, rows)
+                trials[(r["map"], r["strategy"], int(r["samples"]), int(r["trial"]))].append(r)
     out: dict = defaultdict(lambda: {"low_gain": [], "false_back": [], "oracle_back": []})
     for (m, s, n, _), steps in trials.items():
         steps.sort(key=lambda r: int(r["step"]))

@@ -23,6 +23,8 @@ import sys
 from collections import defaultdict
 from pathlib import Path
 
+from analyze_instances import interval  # this folder's script (run as a script from it)
+
 
 def ci(v: list[float], digits: int = 1) -> str:
     v = [x for x in v if not math.isnan(x)]
@@ -162,13 +164,11 @@ def figure(out: Path, path: Path, cases) -> None:
 
 def t_ci(v: list[float], digits: int = 1) -> str:
     """Mean and 95 % t interval (for the few per-map means)."""
-    from scipy import stats
-
     v = [x for x in v if not math.isnan(x)]
     if len(v) < 2:
         return f"{st.mean(v):.{digits}f}" if v else "n/a"
-    m, h = st.mean(v), stats.t.ppf(0.975, len(v) - 1) * st.stdev(v) / math.sqrt(len(v))
-    return f"{m:.{digits}f} [{m - h:.{digits}f}, {m + h:.{digits}f}]"
+    m, lo, hi = interval(v)
+    return f"{m:.{digits}f} [{lo:.{digits}f}, {hi:.{digits}f}]"
 
 
 def pooled(cases) -> str:

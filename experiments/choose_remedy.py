@@ -19,7 +19,6 @@ enters it.
 from __future__ import annotations
 
 import csv
-import math
 import os
 import statistics as st
 import sys
@@ -27,6 +26,7 @@ from collections import defaultdict
 from pathlib import Path
 
 import yaml
+from analyze_instances import fmt, interval  # this folder's script (run as a script from it)
 
 HERE = Path(__file__).parent
 REMEDY = HERE / "settings" / "remedy"
@@ -47,15 +47,6 @@ def load(root: Path) -> dict[str, dict[str, dict[int, float]]]:
     return out
 
 
-def t_interval(v: list[float]) -> str:
-    from scipy import stats
-
-    if len(v) < 2:
-        return "-"
-    m, h = st.mean(v), stats.t.ppf(0.975, len(v) - 1) * st.stdev(v) / math.sqrt(len(v))
-    return f"{m:+.1f} [{m - h:+.1f}, {m + h:+.1f}]"
-
-
 def main(argv: list[str]) -> None:
     cases = load(Path(argv[0]))
     lines = ["| case | mean steps (over maps) | DA - case, as many samples (t interval over maps) "
@@ -68,8 +59,9 @@ def main(argv: list[str]) -> None:
         diffs = [st.mean(da[m][t] - maps[m][t] for t in maps[m] if t in da.get(m, {}))
                  for m in maps if set(maps[m]) & set(da.get(m, {}))]  # fmt: skip
         means[case] = st.mean(per_map)
-        n = sum(len(t) for t in maps.values())
-        lines.append(f"| {case} | {means[case]:.1f} | {t_interval(diffs)} | {n} |")
+        trials = sum(len(t) for t in maps.values())
+        gain = fmt(interval(diffs)) if len(diffs) > 1 else "-"
+        lines.append(f"| {case} | {means[case]:.1f} | {gain} | {trials} |")
     print("\n".join(lines))
     gps = {c: v for c, v in means.items() if c.endswith("/gp/10")}
     if not gps:

@@ -369,6 +369,7 @@ def test_the_remedy_choice_takes_the_fewest_steps_on_the_trainers_maps(tmp_path,
     as a loadable experiment on the reported maps, with that variant's hyperparameters."""
     import importlib.util
 
+    monkeypatch.syspath_prepend("experiments")  # the script imports its folder's analyze_instances
     spec = importlib.util.spec_from_file_location("choose_remedy", "experiments/choose_remedy.py")
     mod = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(mod)
