@@ -11,7 +11,7 @@ BIN := $(VENV)/bin
 # one stamp per TORCH value: `make test TORCH=...` reinstalls PyTorch into an existing .venv
 STAMP := $(VENV)/.torch-explore-installed-$(shell printf '%s' '$(TORCH)' | cksum | cut -d' ' -f1)
 
-.PHONY: demo test test-slow lint format bench clean
+.PHONY: demo test test-eager test-slow lint format bench clean
 
 $(BIN)/python:
 	$(PYTHON) -m venv $(VENV)
@@ -30,8 +30,18 @@ lint: $(STAMP)
 	$(BIN)/ruff check .
 	$(BIN)/ruff format --check .
 
+# the tests of everything the fused kernels compute, again with the fused path switched off:
+# the eager torch reference stays green (and bit-identical where its tests say so)
+EAGER_TESTS := tests/test_information.py tests/test_fov.py tests/test_heading_exploration.py \
+	tests/test_actions.py tests/test_planner_identity.py tests/test_simulation.py \
+	tests/test_planner.py tests/test_properties.py
+
 test: lint
 	$(BIN)/python -m pytest
+	TORCH_EXPLORE_FUSED=0 $(BIN)/python -m pytest -q $(EAGER_TESTS)
+
+test-eager: $(STAMP)
+	TORCH_EXPLORE_FUSED=0 $(BIN)/python -m pytest
 
 test-slow: $(STAMP)
 	$(BIN)/python -m pytest -m slow

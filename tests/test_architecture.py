@@ -33,7 +33,7 @@ LAYERS: dict[str, set[str]] = {
     | {"plotting", "api"},
     "api": set(),  # torch_explore/__init__.py: the public API, may import every part
 }
-FLOOR = {"exceptions", "_checks", "_geometry", "_caching"}
+FLOOR = {"exceptions", "_checks", "_geometry", "_caching", "fused"}
 
 
 def modules() -> dict[str, Path]:

@@ -40,16 +40,18 @@ import math
 from dataclasses import dataclass
 from typing import Literal
 
+import numpy as np
 import torch
 
 from torch_explore._caching import tensor_cache
 from torch_explore._checks import check_batch_shape, check_poses
 from torch_explore._geometry import floor_coordinates, is_centred
 from torch_explore.exceptions import InvalidDtypeError, InvalidValueError
+from torch_explore.fused import array, launch, runs_fused, sensor_constants
 from torch_explore.sensing.bounds import check_coordinates_in_map, check_poses_in_map
 from torch_explore.sensing.casting import cast_rays_unchecked, ranges_from_blocked
 from torch_explore.sensing.model import RangeSensor, by_heading, turned
-from torch_explore.sensing.stencils import Stencil, stacked_stencils, stencil
+from torch_explore.sensing.stencils import Stencil, stacked_stencils, stencil, stencil_tries
 from torch_explore.sensing.traversal import BeamTraversal, centred_offset, traverse_beams
 from torch_explore.world.grid import (
     CELL_FREE,
@@ -338,6 +340,98 @@ def _crops(
     return maps, start
 
 
+def _fused_information(
+    logodds: torch.Tensor,
+    rows: torch.Tensor | None,
+    cells: torch.Tensor,
+    heading: torch.Tensor | None,
+    sensor: RangeSensor,
+    resolution: float,
+    model: str,
+) -> torch.Tensor | None:
+    """Predicted MI of cell-centred poses by the fused kernel (the eager path's values to
+    rounding: :mod:`torch_explore.fused`).
+
+    Args:
+        logodds: `B x H x W` beliefs (CPU, float32 or float64).
+        rows: `Bf` int64: the belief row of each batch row of poses (None: row ``b`` of
+            ``logodds`` for batch row ``b``).
+        cells: `Bf x n x 2` int64 ``(column, row)`` of the poses' cells, inside the map.
+        heading: `Bf x n` headings (radians) or None (all 0).
+        sensor: the sensor.
+        resolution: the cell size in metres.
+        model: ``"deterministic"`` or ``"expected"``.
+
+    Returns:
+        `Bf x n` MI in bits, in ``logodds``' dtype; None where the kernel cannot run (warned
+        once; the caller takes the eager path).
+    """
+    bf, n = cells.shape[:2]
+    if heading is None:
+        values, which = (0.0,), np.zeros((bf, n), dtype=np.int32)
+    else:
+        u, inv = torch.unique(heading, return_inverse=True)
+        values, which = tuple(u.tolist()), inv.reshape(bf, n).to(torch.int32).numpy()
+    tr = stencil_tries(sensor, float(resolution), logodds.dtype, values)
+    out = np.empty((bf, n), dtype=np.float64)
+    args = (
+        array(logodds.detach()),
+        np.arange(bf, dtype=np.int64) if rows is None else array(rows),
+        array(cells),
+        which,
+        tr.node_row,
+        tr.node_col,
+        tr.node_parent,
+        tr.node_beams,
+        tr.node_start,
+        tr.half,
+        model == "deterministic",
+        *sensor_constants(sensor, logodds.dtype),
+        out,
+    )
+    if not launch("stencil_mi", args):
+        return None
+    result = torch.from_numpy(out)
+    return result if logodds.dtype == torch.float64 else result.to(logodds.dtype)
+
+
+def _fused_general_information(
+    logodds: torch.Tensor,
+    rows: torch.Tensor | None,
+    coords: torch.Tensor,
+    cells: torch.Tensor,
+    sensor: RangeSensor,
+    resolution: float,
+    model: str,
+) -> torch.Tensor | None:
+    """Predicted MI of poses anywhere in their cells by the fused kernel: ``coords`` `Bf x n x
+    2` their grid coordinates (:func:`floor_coordinates`, in the poses' dtype), ``cells``
+    their floors as int64 ``(column, row)``; heading 0 (other headings come here through
+    :func:`by_heading`). None where the kernel cannot run."""
+    bf, n = cells.shape[:2]
+    dtype = logodds.dtype
+    np_dtype = np.float32 if dtype == torch.float32 else np.float64
+    out = np.empty((bf, n), dtype=np.float64)
+    args = (
+        array(logodds.detach()),
+        np.arange(bf, dtype=np.int64) if rows is None else array(rows),
+        array(coords.detach().to(dtype)),
+        array(cells),
+        array(sensor.beam_directions(dtype)),
+        np_dtype(resolution),
+        np_dtype(np.finfo(np_dtype).tiny),
+        float(np_dtype(sensor.max_range)),  # compared in the poses' dtype, as eager does
+        sensor.max_crossings(resolution),
+        model == "deterministic",
+        *sensor_constants(sensor, dtype),
+        out,
+    )
+    if not launch("general_mi", args):
+        return None
+    result = torch.from_numpy(out)
+    return result if dtype == torch.float64 else result.to(dtype)
+
+
 def predict_information(
     grid: OccupancyGrid,
     poses: torch.Tensor,
@@ -419,6 +513,11 @@ def predict_information_unchecked(
             )
         heading = poses[..., 2]
     cells = low.to(torch.int64).view(bf, n, 2)  # column, row
+    if centred and runs_fused(lo):
+        hd = None if heading is None else heading.reshape(bf, n)
+        mi = _fused_information(lo, rows, cells, hd, sensor, res, model)
+        if mi is not None:
+            return mi.reshape(*batch, n)
     maps, start = _crops(lo, cells, k, sensor, model, seen_only=centred, select=rows)
     if centred:
         values, which, slots = [0.0], None, None
@@ -441,6 +540,10 @@ def predict_information_unchecked(
               for i in range(0, m, chunk)]  # fmt: skip
         mi = (mi[0] if len(mi) == 1 else torch.cat(mi, dim=2)).view(bf, -1)
         return (mi if slots is None else mi.gather(1, slots)).reshape(*batch, n)
+    if runs_fused(lo):
+        mi = _fused_general_information(lo, rows, g.view(bf, n, 2), cells, sensor, res, model)
+        if mi is not None:
+            return mi.reshape(*batch, n)
     out = []
     chunk = max(1, MI_CHUNK_ELEMENTS // max(1, bf * sensor.num_beams * 2 * k))
     for i in range(0, n, chunk):

@@ -25,7 +25,14 @@ from torch_explore.sensing.laserscan import LaserScan, check_ranges, prepare_ran
 from torch_explore.sensing.model import RangeSensor, by_heading, turned
 from torch_explore.sensing.raycaster import CLEARANCE_SHAPES, RayCaster, clearance_tables
 from torch_explore.sensing.scanner import SCAN_CASTER_POSES, MapScanner
-from torch_explore.sensing.stencils import Stencil, beam_windows, stacked_stencils, stencil
+from torch_explore.sensing.stencils import (
+    Stencil,
+    StencilTries,
+    beam_windows,
+    stacked_stencils,
+    stencil,
+    stencil_tries,
+)
 from torch_explore.sensing.traversal import (
     CENTRE_TOLERANCE,
     RANGE_SNAP_CELLS,
@@ -50,6 +57,7 @@ __all__ = [
     "RangeSensor",
     "RayCaster",
     "Stencil",
+    "StencilTries",
     "beam_windows",
     "by_heading",
     "cast_rays",
@@ -65,6 +73,7 @@ __all__ = [
     "snap_ranges",
     "stacked_stencils",
     "stencil",
+    "stencil_tries",
     "traverse_beams",
     "traverse_grid",
     "traverse_segments",

@@ -11,6 +11,7 @@ from __future__ import annotations
 import functools
 from dataclasses import dataclass
 
+import numpy as np
 import torch
 
 from torch_explore._caching import normal_mode, tensor_cache
@@ -20,9 +21,11 @@ from torch_explore.sensing.traversal import traverse_beams
 
 __all__ = [
     "Stencil",
+    "StencilTries",
     "beam_windows",
     "stacked_stencils",
     "stencil",
+    "stencil_tries",
 ]
 
 
@@ -115,6 +118,75 @@ def stacked_stencils(
     local = torch.stack([torch.where(loc == len(c), n_cells, loc)
                          for loc, c in zip(locals_, lists, strict=True)])  # fmt: skip
     return Stencil(local, half, table)
+
+
+@dataclass(frozen=True, eq=False)
+class StencilTries:
+    """The cached stencils of some headings as tries of their beams, for the MI kernels.
+
+    Each heading's beams, from their first cell past the pose's own (slot 1) on, with shared
+    prefixes merged: a node is a beam prefix. The nodes are listed by depth (a node after
+    its parent, and the nodes of one depth independent of each other, which lets the CPU
+    overlap them), so walking them in order follows every beam while visiting a shared prefix
+    once.
+
+    Attributes:
+        node_row: `T` int32 row offset (from the pose's cell) of each node's cell, headings
+            one after another.
+        node_col: `T` int32 column offset.
+        node_parent: `T` int64 index of each node's parent, ``T`` for a beam's first cell
+            (whose parent is the pose's own cell).
+        node_beams: `T` float64 number of beams through each node.
+        node_start: `G + 1` int64: heading ``g``'s nodes are ``node_start[g]:node_start[g+1]``.
+        half: the window half width that holds every heading's cells.
+    """
+
+    node_row: np.ndarray
+    node_col: np.ndarray
+    node_parent: np.ndarray
+    node_beams: np.ndarray
+    node_start: np.ndarray
+    half: int
+
+
+@tensor_cache(maxsize=32)
+def stencil_tries(
+    sensor: RangeSensor, resolution: float, dtype: torch.dtype, headings: tuple[float, ...]
+) -> StencilTries:
+    """The :class:`StencilTries` of the sensor turned to each of ``headings`` (cached)."""
+    rows, cols, parents, beams, node_start, halves = [], [], [], [], [0], []
+    for h in headings:
+        st = stencil(turned(sensor, h), resolution, dtype, torch.device("cpu"))
+        halves.append(st.half)
+        ww = st.width
+        index: dict[tuple[tuple[int, int], ...], int] = {}  # prefix -> node, first seen
+        count: list[int] = []
+        for beam in st.beams.numpy():
+            path = tuple((int(v) // ww - st.half, int(v) % ww - st.half) for v in beam
+                         if v < ww * ww)  # fmt: skip
+            for d in range(1, len(path) + 1):
+                node = index.setdefault(path[:d], len(index))
+                if node == len(count):
+                    count.append(0)
+                count[node] += 1
+        order = sorted(index, key=len)  # by depth (stable: first seen first)
+        slot = {prefix: node_start[-1] + i for i, prefix in enumerate(order)}
+        for prefix in order:
+            rows.append(prefix[-1][0])
+            cols.append(prefix[-1][1])
+            parents.append(slot[prefix[:-1]] if len(prefix) > 1 else -1)
+            beams.append(count[index[prefix]])
+        node_start.append(len(rows))
+    parent = np.array(parents, dtype=np.int64)
+    parent[parent < 0] = len(parent)
+    return StencilTries(
+        node_row=np.array(rows, dtype=np.int32),
+        node_col=np.array(cols, dtype=np.int32),
+        node_parent=parent,
+        node_beams=np.array(beams, dtype=np.float64),
+        node_start=np.array(node_start, dtype=np.int64),
+        half=max(halves),
+    )
 
 
 def beam_windows(

@@ -1,0 +1,286 @@
+"""The fused path (Numba kernels) against the eager torch reference, and its switch.
+
+The fused MI sums in another order than the eager tensor program, so the two agree to rounding
+(1e-5 relative, the bound the fused path promises), not bit for bit; the fused kernel computes
+each pose on its own, so its batched calls equal its per-item calls stacked, bit for bit.
+"""
+
+from __future__ import annotations
+
+import math
+import subprocess
+import sys
+import warnings
+
+import numpy as np
+import pytest
+import torch
+
+import torch_explore as te
+from torch_explore import fused
+from torch_explore.information import predict_information_unchecked
+
+pytestmark = pytest.mark.skipif(
+    not (fused.fused_available() and fused.fused_enabled()),
+    reason="the fused path is off (TORCH_EXPLORE_FUSED=0) or Numba cannot run here",
+)
+
+RES = 0.05
+SENSORS = {
+    "360": te.RangeSensor(num_beams=120, max_range=0.7),
+    "90": te.RangeSensor(num_beams=45, max_range=0.7, fov=math.pi / 2),
+    "2rad": te.RangeSensor(num_beams=60, max_range=0.5, fov=2.0),
+    "sharp": te.RangeSensor(num_beams=90, max_range=0.6, prob_hit=0.9, prob_miss=0.2),
+}
+
+
+def belief(batch: int, h: int, w: int, seed: int, dtype=torch.float64) -> torch.Tensor:
+    """Random partial beliefs: unknown cells (exactly 0), free and occupied ones at a few
+    repeated log-odds (as integrated scans make them) and arbitrary values."""
+    g = torch.Generator().manual_seed(seed)
+    s = te.RangeSensor()
+    lo = (torch.randn(batch, h, w, generator=g, dtype=torch.float64) * 1.5).clamp(
+        s.logodds_min, s.logodds_max
+    )
+    kind = torch.rand(batch, h, w, generator=g)
+    lo = torch.where(kind < 0.35, 0.0, lo)
+    lo = torch.where((kind > 0.35) & (kind < 0.55), s.logodds_miss * 2, lo)
+    lo = torch.where((kind > 0.55) & (kind < 0.62), s.logodds_hit * 2, lo)
+    return lo.to(dtype)
+
+
+def cell_poses(batch: int, n: int, h: int, w: int, seed: int, headings: int = 0) -> torch.Tensor:
+    """`batch x n x 2` (or x 3 with ``headings`` distinct headings) cell-centre poses, some on
+    the map's border rows and columns (beams leaving the map)."""
+    g = torch.Generator().manual_seed(seed)
+    rows = torch.randint(h, (batch, n), generator=g)
+    cols = torch.randint(w, (batch, n), generator=g)
+    rows[:, 0], cols[:, 1] = 0, w - 1
+    p = te.cell_to_world(torch.stack((rows, cols), -1), RES, (0.0, 0.0), torch.float64)
+    if headings:
+        k = torch.randint(headings, (batch, n, 1), generator=g).double()
+        p = torch.cat((p, k * (2 * math.pi / headings) - 0.3), -1)
+    return p
+
+
+def continuous_poses(
+    batch: int, n: int, h: int, w: int, seed: int, headings: int = 0, dtype=torch.float64
+) -> torch.Tensor:
+    """`batch x n x 2` (or x 3) poses anywhere in their cells, some exactly on cell
+    boundaries and corners (crossings at distance 0, beams through grid corners)."""
+    g = torch.Generator().manual_seed(seed)
+    p = torch.rand(batch, n, 2, generator=g, dtype=torch.float64)
+    p = p * torch.tensor([w * RES, h * RES], dtype=torch.float64) * (1 - 1e-9)
+    p[:, 0] = torch.tensor([5 * RES, 7 * RES])  # a grid corner
+    p[:, 1, 1] = 3 * RES  # on a horizontal boundary
+    p[:, 2, 0] = 0.0  # on the map's left edge
+    if headings:
+        k = torch.randint(headings, (batch, n, 1), generator=g).double()
+        p = torch.cat((p, k * (2 * math.pi / headings) + 0.1), -1)
+    return p.to(dtype)
+
+
+def both_paths(grid, poses, sensor, model):
+    with fused.use_fused(False):
+        eager = te.predict_information(grid, poses, sensor, model)
+    with fused.use_fused(True):
+        got = te.predict_information(grid, poses, sensor, model)
+    return got, eager
+
+
+@pytest.mark.parametrize("model", ["deterministic", "expected"])
+@pytest.mark.parametrize("sensor", sorted(SENSORS))
+@pytest.mark.parametrize("headings", [0, 1, 5])
+@pytest.mark.parametrize("seed", [0, 1])
+def test_mi_matches_eager_float64(model, sensor, headings, seed):
+    h, w = 24 + 7 * seed, 30
+    lo = belief(3, h, w, seed)
+    poses = cell_poses(3, 9, h, w, seed + 5, headings)
+    got, eager = both_paths(te.OccupancyGrid(lo, RES), poses, SENSORS[sensor], model)
+    torch.testing.assert_close(got, eager, rtol=1e-5, atol=1e-9)
+    assert got.dtype == torch.float64
+
+
+@pytest.mark.parametrize("model", ["deterministic", "expected"])
+@pytest.mark.parametrize("sensor", sorted(SENSORS))
+@pytest.mark.parametrize("headings", [0, 3])
+@pytest.mark.parametrize("dtype", [torch.float64, torch.float32])
+def test_continuous_poses_match_eager(model, sensor, headings, dtype):
+    """Poses anywhere (boundaries, corners, map edges, inside obstacles): the kernel's
+    traversal meets the eager traversal's cells, so the values agree to rounding."""
+    h, w = 27, 31
+    lo = belief(2, h, w, 21)
+    poses = continuous_poses(2, 10, h, w, 22, headings, dtype)
+    got, eager = both_paths(te.OccupancyGrid(lo.to(dtype), RES), poses, SENSORS[sensor], model)
+    assert got.dtype == dtype
+    tol = 1e-9 if dtype == torch.float64 else 1e-5
+    torch.testing.assert_close(got, eager, rtol=1e-5, atol=tol)
+
+
+@pytest.mark.parametrize("model", ["deterministic", "expected"])
+@pytest.mark.parametrize("headings", [0, 4])
+def test_mi_matches_eager_float32(model, headings):
+    """float32 beliefs: the kernel works in float64 inside, so it sits closer to the float64
+    truth than eager float32 does; both within 1e-5 relative of each other."""
+    lo = belief(2, 28, 33, 7)
+    poses = cell_poses(2, 12, 28, 33, 8, headings)
+    sensor = SENSORS["360"]
+    got, eager = both_paths(te.OccupancyGrid(lo.float(), RES), poses.float(), sensor, model)
+    assert got.dtype == torch.float32
+    torch.testing.assert_close(got, eager, rtol=1e-5, atol=1e-5)
+    with fused.use_fused(False):
+        truth = te.predict_information(te.OccupancyGrid(lo, RES), poses, sensor, model)
+    err_fused = (got.double() - truth).abs().max()
+    err_eager = (eager.double() - truth).abs().max()
+    assert err_fused <= err_eager + 1e-6
+
+
+@pytest.mark.parametrize("model", ["deterministic", "expected"])
+def test_batched_equals_stacked_bit_for_bit(model):
+    lo = belief(4, 26, 26, 3)
+    poses = cell_poses(4, 10, 26, 26, 4, headings=3)
+    sensor = SENSORS["90"]
+    grid = te.OccupancyGrid(lo, RES)
+    batched = te.predict_information(grid, poses, sensor, model)
+    singles = torch.stack(
+        [te.predict_information(te.OccupancyGrid(lo[b], RES), poses[b], sensor, model)
+         for b in range(4)]
+    )  # fmt: skip
+    assert torch.equal(batched, singles)
+    one_by_one = torch.stack(
+        [te.predict_information(te.OccupancyGrid(lo[0], RES), poses[0, i : i + 1], sensor,
+                                model)[0] for i in range(10)]
+    )  # fmt: skip
+    assert torch.equal(batched[0], one_by_one)
+
+
+def test_rows_select_beliefs_without_copying():
+    """``rows`` (the lockstep's live trials) gives the values of the selected beliefs."""
+    lo = belief(5, 25, 25, 11)
+    poses = cell_poses(2, 6, 25, 25, 12)
+    rows = torch.tensor([3, 1])
+    grid = te.OccupancyGrid(lo, RES)
+    sensor = SENSORS["360"]
+    for model in ("deterministic", "expected"):
+        got = predict_information_unchecked(grid, poses, sensor, model, rows=rows)
+        with fused.use_fused(False):
+            eager = predict_information_unchecked(grid, poses, sensor, model, rows=rows)
+        ref = te.predict_information(te.OccupancyGrid(lo[rows], RES), poses, sensor, model)
+        torch.testing.assert_close(got, eager, rtol=1e-5, atol=1e-9)
+        assert torch.equal(got, ref)
+
+
+def test_known_values():
+    """An unknown map: every cell in range seen free once (the doctest's 38.5 bits)."""
+    grid = te.OccupancyGrid.unknown((40, 40), RES, dtype=torch.float64)
+    mi = te.predict_information(grid, torch.tensor([[1.025, 1.025]], dtype=torch.float64),
+                                te.RangeSensor())  # fmt: skip
+    with fused.use_fused(False):
+        eager = te.predict_information(grid, torch.tensor([[1.025, 1.025]],
+                                       dtype=torch.float64), te.RangeSensor())  # fmt: skip
+    torch.testing.assert_close(mi, eager, rtol=1e-12, atol=0)
+
+
+def test_tries_cover_every_beam_cell():
+    """The trie holds each beam's cells in order: rebuilding the beams from it gives the
+    stencil's, and a node's beam count is the number of beams through its prefix."""
+    sensor = te.RangeSensor(num_beams=40, max_range=0.4)
+    st = te.sensing.stencil(sensor, RES, torch.float64, torch.device("cpu"))
+    tr = te.sensing.stencil_tries(sensor, RES, torch.float64, (0.0,))
+    n = len(tr.node_row)
+    leaves = set(range(n)) - set(tr.node_parent.tolist())
+    paths = []
+    for leaf in leaves:
+        path, q = [], leaf
+        while q != n:
+            path.append((int(tr.node_row[q]), int(tr.node_col[q])))
+            q = int(tr.node_parent[q])
+        paths.append(tuple(reversed(path)))
+    ww = st.width
+    beams = [
+        tuple((int(v) // ww - st.half, int(v) % ww - st.half) for v in b if v < ww * ww)
+        for b in st.beams.numpy()
+    ]
+    # every beam ends in a leaf unless it is a prefix of another beam
+    assert set(paths) <= set(beams)
+    assert all(any(p[: len(b)] == b for p in paths) for b in beams)
+    assert float(tr.node_beams[tr.node_parent == n].sum()) == sensor.num_beams
+    assert all(int(tr.node_parent[q]) < q or int(tr.node_parent[q]) == n for q in range(n))
+
+
+def test_switch_and_eager_fallback(monkeypatch):
+    """Off, or where the kernels cannot import, the eager path runs: with one warning."""
+    grid = te.OccupancyGrid(belief(1, 20, 20, 2)[0], RES)
+    poses = cell_poses(1, 4, 20, 20, 3)[0]
+    with fused.use_fused(False):
+        assert not fused.fused_enabled()
+        eager = te.predict_information(grid, poses, SENSORS["360"])
+    assert fused.fused_enabled()
+    monkeypatch.setattr(fused, "_module", [])
+    monkeypatch.setattr(fused, "_failed", [])
+    monkeypatch.setitem(sys.modules, "torch_explore.fused.kernels", None)  # import fails
+    with pytest.warns(fused.FusedPathWarning, match="eager torch path") as record:
+        first = te.predict_information(grid, poses, SENSORS["360"])
+        second = te.predict_information(grid, poses, SENSORS["360"])
+    assert len(record) == 1
+    assert torch.equal(first, eager) and torch.equal(second, eager)
+    assert not fused.fused_available()
+
+
+def test_a_kernel_failure_falls_back_once(monkeypatch):
+    """A Numba typing failure inside a kernel call: the eager result, one warning."""
+    from numba.core.errors import TypingError
+
+    class Broken:
+        def stencil_mi(self, *args):
+            raise TypingError("simulated")
+
+    monkeypatch.setattr(fused, "_module", [Broken()])
+    monkeypatch.setattr(fused, "_failed", [])
+    grid = te.OccupancyGrid(belief(1, 20, 20, 4)[0], RES)
+    poses = cell_poses(1, 3, 20, 20, 5)[0]
+    with fused.use_fused(False):
+        eager = te.predict_information(grid, poses, SENSORS["360"])
+    with pytest.warns(fused.FusedPathWarning, match="TypingError"):
+        got = te.predict_information(grid, poses, SENSORS["360"])
+    assert torch.equal(got, eager)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        te.predict_information(grid, poses, SENSORS["360"])  # no second warning
+
+
+def test_only_cpu_tensors_without_grad_take_the_fused_path():
+    cpu = torch.zeros(2, 2)
+    assert fused.runs_fused(cpu)
+    assert not fused.runs_fused(torch.zeros(2, 2, device="meta"))
+    assert not fused.runs_fused(torch.zeros(2, 2, requires_grad=True))
+    with fused.use_fused(False):
+        assert not fused.runs_fused(cpu)
+
+
+@pytest.mark.parametrize("value, enabled", [("0", False), ("false", False), ("1", True)])
+def test_environment_switch(value, enabled):
+    code = "import torch_explore.fused as f; print(f.fused_enabled())"
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                         env={"TORCH_EXPLORE_FUSED": value, "PATH": ""}, check=True)  # fmt: skip
+    assert out.stdout.strip() == str(enabled)
+
+
+def test_kernel_alone_on_numpy():
+    """The kernel's contract on plain arrays: one pose on an unknown map equals the eager
+    value; out-of-map cells add nothing."""
+    sensor = te.RangeSensor(num_beams=36, max_range=0.3)
+    lo = np.zeros((1, 10, 10))
+    tr = te.sensing.stencil_tries(sensor, RES, torch.float64, (0.0,))
+    out = np.empty((1, 2))
+    cells = np.array([[[5, 5], [0, 0]]], dtype=np.int64)
+    fused.launch("stencil_mi", (lo, np.zeros(1, dtype=np.int64), cells,
+                                np.zeros((1, 2), dtype=np.int32), tr.node_row, tr.node_col,
+                                tr.node_parent, tr.node_beams, tr.node_start, tr.half, True,
+                                *fused.sensor_constants(sensor, torch.float64), out))  # fmt: skip
+    grid = te.OccupancyGrid(torch.zeros(10, 10, dtype=torch.float64), RES)
+    p = te.cell_to_world(torch.tensor([[5, 5], [0, 0]]), RES, (0.0, 0.0), torch.float64)
+    with fused.use_fused(False):
+        eager = te.predict_information(grid, p, sensor)
+    np.testing.assert_allclose(out[0], eager.numpy(), rtol=1e-12)
+    assert out[0, 1] < out[0, 0]  # the corner pose sees a quarter of the disk

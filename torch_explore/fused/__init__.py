@@ -1,0 +1,162 @@
+"""Fused CPU kernels for the hot loops (Numba), with eager torch as the reference path.
+
+The eager implementations (:mod:`torch_explore.information`, ...) are tensor programs of a few
+hundred small operations per call; at the sizes of one decision step (10 candidates, 360 beams,
+~25 cells each) their cost is the operations' dispatch, not the arithmetic. The kernels here
+compute the same quantities in one compiled loop per call, reading the belief in place:
+
+* ``stencil_mi``: the predicted MI of cell-centred poses (both beam models, any field of view
+  and headings), the action space's and the planner's candidates
+  (:func:`~torch_explore.predict_information`).
+
+Equivalence: the kernels evaluate the same formulas (entropies, inverse sensor model, clamps,
+the beams' cells from the same cached stencils) in float64 and return the caller's dtype, but
+sum in another order, so they equal the eager path to rounding (tested within 1e-5 relative
+over random grids, poses, headings, fields of view, batches and both dtypes), not bit for bit.
+Every pose is computed on its own, so a batched call equals its items stacked, bit for bit.
+
+The mechanism was chosen by measurement (``benchmarks/NOTES.md``): Numba's ``njit`` with
+``cache=True`` needs no compiler at install or run time (llvmlite ships LLVM in its wheel),
+compiles on first use and caches the machine code on disk (``NUMBA_CACHE_DIR`` moves the cache).
+
+The fused path runs on CPU tensors when Numba imports and it is enabled: by default, unless the
+environment sets ``TORCH_EXPLORE_FUSED=0``, or :func:`set_fused` turned it off. Where it cannot
+run (Numba missing or failing to compile), the eager path runs, with one warning. CUDA tensors
+always take the eager path.
+"""
+
+from __future__ import annotations
+
+import functools
+import importlib
+import os
+import warnings
+from collections.abc import Iterator
+from contextlib import contextmanager
+
+import numpy as np
+import torch
+
+__all__ = [
+    "FUSED_ENV",
+    "FusedPathWarning",
+    "fused_available",
+    "fused_enabled",
+    "set_fused",
+    "array",
+    "launch",
+    "runs_fused",
+    "sensor_constants",
+    "use_fused",
+]
+
+#: Environment variable that turns the fused path off when set to ``0`` (``false``, ``no``).
+FUSED_ENV = "TORCH_EXPLORE_FUSED"
+
+
+class FusedPathWarning(RuntimeWarning):
+    """The fused kernels cannot run here; the eager torch path runs instead (warned once)."""
+
+
+_state = {"enabled": os.environ.get(FUSED_ENV, "1").strip().lower() not in ("0", "false", "no")}
+_module: list = []
+_failed: list[str] = []
+
+
+def _disable(reason: str) -> None:
+    """Fall back to eager for the rest of the process, warning once."""
+    if not _failed:
+        warnings.warn(
+            f"torch_explore's fused kernels cannot run ({reason}); using the eager torch path",
+            FusedPathWarning,
+            stacklevel=4,
+        )
+    _failed.append(reason)
+
+
+def _kernels():
+    """The kernels module, imported on first use (None where Numba cannot run)."""
+    if _failed:
+        return None
+    if not _module:
+        try:
+            kernels = importlib.import_module("torch_explore.fused.kernels")
+        except Exception as err:  # Numba missing, or an incompatible NumPy / llvmlite
+            _disable(f"{type(err).__name__}: {err}")
+            return None
+        _module.append(kernels)
+    return _module[0]
+
+
+def fused_available() -> bool:
+    """Whether the fused kernels can run in this process (Numba imports)."""
+    return _kernels() is not None
+
+
+def fused_enabled() -> bool:
+    """Whether the fused path is switched on (it still needs :func:`fused_available`)."""
+    return bool(_state["enabled"])
+
+
+def set_fused(enabled: bool) -> None:
+    """Switch the fused path on or off for this process (the eager path is the reference)."""
+    _state["enabled"] = bool(enabled)
+
+
+@contextmanager
+def use_fused(enabled: bool) -> Iterator[None]:
+    """Context manager: the fused path on (or off) inside the block, restored after it.
+
+    Example:
+        >>> with use_fused(False):  # the eager reference
+        ...     pass
+    """
+    before = _state["enabled"]
+    _state["enabled"] = bool(enabled)
+    try:
+        yield
+    finally:
+        _state["enabled"] = before
+
+
+def runs_fused(*tensors: torch.Tensor) -> bool:
+    """Whether a call on ``tensors`` takes the fused path: enabled, available, all on CPU and
+    not requiring gradients."""
+    if not _state["enabled"]:
+        return False
+    if any(t.device.type != "cpu" or t.requires_grad for t in tensors):
+        return False
+    return _kernels() is not None
+
+
+def array(t: torch.Tensor) -> np.ndarray:
+    """The NumPy view of a CPU tensor's memory (copied only when not contiguous)."""
+    return (t if t.is_contiguous() else t.contiguous()).numpy()
+
+
+@functools.lru_cache(maxsize=64)
+def sensor_constants(sensor, dtype: torch.dtype) -> tuple[float, float, float, float, float]:
+    """The sensor's log-odds hit, miss, clamps and blocking threshold for the kernels (which
+    compute in float64); the threshold rounded to ``dtype`` first, as the eager path compares
+    beliefs of that dtype with it."""
+    thr = sensor.logodds_threshold
+    if dtype == torch.float32 and np.isfinite(thr):
+        thr = float(np.float32(thr))
+    return (sensor.logodds_hit, sensor.logodds_miss, sensor.logodds_min, sensor.logodds_max,
+            thr)  # fmt: skip
+
+
+def launch(name: str, args: tuple) -> bool:
+    """Run the kernel ``name`` of :mod:`torch_explore.fused.kernels` on ``args`` (NumPy arrays
+    and scalars; outputs written in place); False (with the one warning) where it cannot run."""
+    kernels = _kernels()
+    if kernels is None:
+        return False
+    try:
+        getattr(kernels, name)(*args)
+    except Exception as err:  # a Numba typing or lowering failure: eager from here on
+        if type(err).__module__.startswith("numba"):
+            _disable(f"{type(err).__name__}: {err}")
+            return False
+        raise
+    return True

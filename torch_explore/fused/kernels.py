@@ -1,0 +1,295 @@
+"""The Numba kernels behind :mod:`torch_explore.fused` (private: import it through there).
+
+Each kernel is a plain loop over poses, beams and cells on NumPy views of the tensors' memory,
+compiled by Numba on first use and cached on disk (``cache=True``). Per-cell quantities
+(entropy drops, occupancy probabilities) are computed once per call and cell, on first touch,
+in a memo over the bounding box of a trial's poses and their beams' reach.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit
+
+__all__ = ["general_mi", "stencil_mi"]
+
+_LN2 = math.log(2.0)
+#: Slots of the per-call table of log-odds values met and their gains (a power of 2).
+_SLOTS = 256
+_MIX = np.uint64(0x9E3779B97F4A7C15)  # Fibonacci hashing of the value's bits
+_SHIFT = np.uint64(56)  # 64 - log2(_SLOTS)
+
+
+@njit(cache=True, inline="always")
+def _entropy(lo):
+    """Bits of a Bernoulli cell at log-odds ``lo`` (``binary_entropy``'s formula)."""
+    a = abs(lo)
+    if math.isinf(a):
+        return 0.0
+    e = math.exp(-a)
+    return (math.log1p(e) + a * (e / (1.0 + e))) / _LN2
+
+
+@njit(cache=True, inline="always")
+def _clamped(lo, inc, lo_min, lo_max):
+    v = lo + inc
+    return min(max(v, lo_min), lo_max)
+
+
+@njit(cache=True, inline="always")
+def _fill(x, deterministic, hit, miss, lo_min, lo_max, threshold, cell):
+    """What the MI needs of a cell at log-odds ``x``, into ``cell`` (3): deterministic, the
+    gain if a beam reaches it, 1.0 if it blocks, and the gain if observed occupied;
+    expected, the occupancy probability and the gains if observed free and occupied."""
+    h0 = _entropy(x)
+    if deterministic:
+        blocks = x > threshold
+        occupied = h0 - _entropy(_clamped(x, hit, lo_min, lo_max))
+        cell[0] = occupied if blocks else h0 - _entropy(_clamped(x, miss, lo_min, lo_max))
+        cell[1] = 1.0 if blocks else 0.0
+        cell[2] = occupied
+    else:
+        cell[0] = 1.0 / (1.0 + math.exp(-x))
+        cell[1] = h0 - _entropy(_clamped(x, miss, lo_min, lo_max))
+        cell[2] = h0 - _entropy(_clamped(x, hit, lo_min, lo_max))
+
+
+@njit(cache=True)
+def stencil_mi(lo, rows, cells, which, node_row, node_col, node_parent, node_beams,
+               node_start, half, deterministic, hit, miss, lo_min, lo_max, threshold,
+               out):  # fmt: skip
+    """MI of cell-centred poses (see ``torch_explore.fused.stencil_information``).
+
+    The beams are walked as their trie (``StencilTries``): a prefix that several beams
+    share once. Deterministic model: a node is reached when its parent is reached and does
+    not block (the pose's own cell always is), and every reached cell counts once per pose.
+    Expected model: each beam's terms ``P_k dH_occ(k) + S_k dH_free(k)``, a shared prefix's
+    once, weighted by its number of beams.
+    """
+    h, w = lo.shape[1], lo.shape[2]
+    bf, n = cells.shape[0], cells.shape[1]
+    keys = np.full(_SLOTS, np.nan)
+    table = np.zeros((_SLOTS, 3))
+    # per node (and the pose's own cell last): the survival probability (expected), or
+    # whether the node is reached and does not block (deterministic)
+    nt = node_row.shape[0]
+    survive = np.ones(nt + 1)
+    passes = np.zeros(nt + 1, dtype=np.uint8)
+    offset = np.empty(nt, dtype=np.int64)
+    for b in range(bf):
+        t = rows[b]
+        cmin, cmax = cells[b, 0, 0], cells[b, 0, 0]
+        rmin, rmax = cells[b, 0, 1], cells[b, 0, 1]
+        for i in range(1, n):
+            cmin = min(cmin, cells[b, i, 0])
+            cmax = max(cmax, cells[b, i, 0])
+            rmin = min(rmin, cells[b, i, 1])
+            rmax = max(rmax, cells[b, i, 1])
+        # the trial's crop: its poses' cells and every cell their beams reach; cells past
+        # the map are computed already, as nothing (no gain, no probability, not blocking)
+        c0, r0 = cmin - half, rmin - half
+        wc, hc = cmax - cmin + 2 * half + 1, rmax - rmin + 2 * half + 1
+        size = hc * wc
+        value = np.zeros((size, 3))  # past the map: all 0
+        stamp = np.zeros(size, dtype=np.int32)
+        # poses close together: every cell of the crop looked up at once; spread out (the
+        # crop much larger than what their beams reach): the cells their beams meet
+        dense = size <= 4 * n * (2 * half + 1) ** 2
+        done = np.zeros(0 if dense else size, dtype=np.uint8)
+        if dense:
+            for y in range(max(0, -r0), min(hc, h - r0)):
+                for x in range(max(0, -c0), min(wc, w - c0)):
+                    _lookup(lo[t, r0 + y, c0 + x], value[y * wc + x], keys, table,
+                            deterministic, hit, miss, lo_min, lo_max, threshold)  # fmt: skip
+        for q in range(nt):
+            offset[q] = node_row[q] * wc + node_col[q]
+        for i in range(n):
+            g = which[b, i]
+            base = (cells[b, i, 1] - r0) * wc + (cells[b, i, 0] - c0)
+            q0, q1 = node_start[g], node_start[g + 1]
+            if not dense:
+                row, col = cells[b, i, 1], cells[b, i, 0]
+                for q in range(q0 - 1, q1):
+                    own = q < q0
+                    j = base if own else base + offset[q]
+                    rr = row if own else row + node_row[q]
+                    cc = col if own else col + node_col[q]
+                    if done[j] == 0 and 0 <= rr < h and 0 <= cc < w:
+                        _lookup(lo[t, rr, cc], value[j], keys, table, deterministic, hit,
+                                miss, lo_min, lo_max, threshold)  # fmt: skip
+                    done[j] = 1
+            if deterministic:
+                stamp[base] = i + 1
+                passes[nt] = value[base, 1] == 0.0
+                total = value[base, 0] + _walk_deterministic(
+                    base, q0, q1, offset, node_parent, value, stamp, i + 1, passes
+                )
+            else:
+                total = _walk_expected(base, q0, q1, offset, node_parent, node_beams, value,
+                                       survive)  # fmt: skip
+            out[b, i] = total
+
+
+@njit(cache=True, inline="always")
+def _walk_deterministic(base, q0, q1, offset, parent, value, stamp, mark, passes):
+    """Gains of the cells the beams of one pose reach, each once (trie nodes ``q0:q1``)."""
+    total = 0.0
+    for q in range(q0, q1):
+        j = base + offset[q]
+        if passes[parent[q]]:
+            if stamp[j] != mark:
+                stamp[j] = mark
+                total += value[j, 0]
+            passes[q] = value[j, 1] == 0.0
+        else:
+            passes[q] = 0
+    return total
+
+
+@njit(cache=True, inline="always")
+def _walk_expected(base, q0, q1, offset, parent, beams, value, survive):
+    """The expected model's information of one pose's beams (trie nodes ``q0:q1``)."""
+    total = 0.0
+    for q in range(q0, q1):
+        j = base + offset[q]
+        o = value[j, 0]
+        before = survive[parent[q]]
+        s = before * (1.0 - o)
+        total += beams[q] * (value[j, 2] * o * before + value[j, 1] * s)
+        survive[q] = s
+    return total
+
+
+@njit(cache=True, inline="always")
+def _lookup(x, cell, keys, table, deterministic, hit, miss, lo_min, lo_max, threshold):
+    """Cell values at log-odds ``x`` (any float dtype; computed in float64) into ``cell``:
+    beliefs hold few distinct log-odds (unknown cells, free cells seen k times...), so a
+    small table of the values met spares most cells their transcendental functions (the same
+    numbers either way)."""
+    v = np.float64(x)
+    slot = np.int64((v.view(np.uint64) * _MIX) >> _SHIFT)
+    if keys[slot] != v:
+        keys[slot] = v
+        _fill(v, deterministic, hit, miss, lo_min, lo_max, threshold, table[slot])
+    cell[0] = table[slot, 0]
+    cell[1] = table[slot, 1]
+    cell[2] = table[slot, 2]
+
+
+@njit(cache=True)
+def general_mi(lo, rows, coords, cells, dirs, res, tiny, max_range, num_k, deterministic,
+               hit, miss, lo_min, lo_max, threshold, out):  # fmt: skip
+    """MI of poses anywhere in their cells (see ``torch_explore.information``): every beam
+    traversed exactly (Amanatides-Woo), its crossings computed in the poses' dtype with the
+    eager traversal's expressions and merged in the same order (at an exact corner the beam
+    enters the diagonal cell once), so each beam meets the same cells as the eager path."""
+    h, w = lo.shape[1], lo.shape[2]
+    bf, n = cells.shape[0], cells.shape[1]
+    nr = dirs.shape[0]
+    one = coords.dtype.type(1.0)
+    keys = np.full(_SLOTS, np.nan)
+    table = np.zeros((_SLOTS, 3))
+    half = num_k
+    for b in range(bf):
+        t = rows[b]
+        cmin, cmax = cells[b, 0, 0], cells[b, 0, 0]
+        rmin, rmax = cells[b, 0, 1], cells[b, 0, 1]
+        for i in range(1, n):
+            cmin = min(cmin, cells[b, i, 0])
+            cmax = max(cmax, cells[b, i, 0])
+            rmin = min(rmin, cells[b, i, 1])
+            rmax = max(rmax, cells[b, i, 1])
+        c0, r0 = cmin - half, rmin - half
+        wc, hc = cmax - cmin + 2 * half + 1, rmax - rmin + 2 * half + 1
+        size = hc * wc
+        value = np.zeros((size, 3))  # past the map: all 0
+        done = np.zeros(size, dtype=np.uint8)
+        stamp = np.zeros(size, dtype=np.int32)
+        for i in range(n):
+            row0, col0 = cells[b, i, 1], cells[b, i, 0]
+            fx = coords[b, i, 0] - coords.dtype.type(col0)
+            fy = coords[b, i, 1] - coords.dtype.type(row0)
+            base = (row0 - r0) * wc + (col0 - c0)
+            total = 0.0
+            if deterministic:
+                _cell(lo, t, row0, col0, h, w, base, done, value, keys, table, True, hit,
+                      miss, lo_min, lo_max, threshold)  # fmt: skip
+                if value[base, 1] != 0.0:
+                    # in a blocking cell every range is 0: each beam's end point is observed
+                    # occupied, in the cell a crossing at distance 0 enters (a pose on a
+                    # cell boundary) or the own cell
+                    for r in range(nr):
+                        dx, dy = dirs[r, 0], dirs[r, 1]
+                        rr = row0 - 1 if dy < 0 and fy == 0 else row0
+                        cc = col0 - 1 if dx < 0 and fx == 0 else col0
+                        j = base + (rr - row0) * wc + (cc - col0)
+                        _cell(lo, t, rr, cc, h, w, j, done, value, keys, table, True, hit,
+                              miss, lo_min, lo_max, threshold)  # fmt: skip
+                        if stamp[j] != i + 1:
+                            stamp[j] = i + 1
+                            total += value[j, 2]
+                    out[b, i] = total
+                    continue
+                stamp[base] = i + 1
+            seen = False  # some beam has a range > 0: the own cell is observed free
+            for r in range(nr):
+                dx, dy = dirs[r, 0], dirs[r, 1]
+                sx = 1 if dx > 0 else (-1 if dx < 0 else 0)
+                sy = 1 if dy > 0 else (-1 if dy < 0 else 0)
+                first_x = one - fx if dx > 0 else (fx if dx < 0 else one)
+                first_y = one - fy if dy > 0 else (fy if dy < 0 else one)
+                delta_x = res / max(abs(dx), tiny)
+                delta_y = res / max(abs(dy), tiny)
+                ix, iy = 0, 0
+                prev_r, prev_c = row0, col0
+                survive = 1.0
+                while ix < num_k or iy < num_k:
+                    tx = (first_x + coords.dtype.type(ix)) * delta_x
+                    ty = (first_y + coords.dtype.type(iy)) * delta_y
+                    if iy >= num_k or (ix < num_k and tx <= ty):
+                        tt = tx
+                        ix += 1
+                        rr = row0 + sy * (iy + (1 if iy < num_k and ty == tx else 0))
+                        cc = col0 + sx * ix
+                    else:
+                        tt = ty
+                        iy += 1
+                        rr = row0 + sy * iy
+                        cc = col0 + sx * ix
+                    if tt >= max_range:
+                        seen = True  # nothing blocks within range
+                        break
+                    if rr == prev_r and cc == prev_c:
+                        continue  # both crossings of a corner: the diagonal cell once
+                    prev_r, prev_c = rr, cc
+                    j = base + (rr - row0) * wc + (cc - col0)
+                    _cell(lo, t, rr, cc, h, w, j, done, value, keys, table, deterministic,
+                          hit, miss, lo_min, lo_max, threshold)  # fmt: skip
+                    if deterministic:
+                        if stamp[j] != i + 1:
+                            stamp[j] = i + 1
+                            total += value[j, 0]
+                        if value[j, 1] != 0.0:
+                            seen = seen or tt > 0
+                            break
+                    else:
+                        o = value[j, 0]
+                        s = survive * (1.0 - o)
+                        total += value[j, 2] * o * survive + value[j, 1] * s
+                        survive = s
+            if deterministic and seen:
+                total += value[base, 0]
+            out[b, i] = total
+
+
+@njit(cache=True, inline="always")
+def _cell(lo, t, rr, cc, h, w, j, done, value, keys, table, deterministic, hit, miss, lo_min,
+          lo_max, threshold):  # fmt: skip
+    """Look cell ``(rr, cc)`` of belief ``t`` up into ``value[j]`` once (0 past the map)."""
+    if done[j] == 0:
+        done[j] = 1
+        if 0 <= rr < h and 0 <= cc < w:
+            _lookup(lo[t, rr, cc], value[j], keys, table, deterministic, hit, miss, lo_min,
+                    lo_max, threshold)  # fmt: skip
