@@ -274,13 +274,68 @@ def test_kernel_alone_on_numpy():
     tr = te.sensing.stencil_tries(sensor, RES, torch.float64, (0.0,))
     out = np.empty((1, 2))
     cells = np.array([[[5, 5], [0, 0]]], dtype=np.int64)
-    fused.launch("stencil_mi", (lo, np.zeros(1, dtype=np.int64), cells,
+    ran, _ = fused.launch("stencil_mi", (lo, np.zeros(1, dtype=np.int64), cells,
                                 np.zeros((1, 2), dtype=np.int32), tr.node_row, tr.node_col,
                                 tr.node_parent, tr.node_beams, tr.node_start, tr.half, True,
                                 *fused.sensor_constants(sensor, torch.float64), out))  # fmt: skip
+    assert ran
     grid = te.OccupancyGrid(torch.zeros(10, 10, dtype=torch.float64), RES)
     p = te.cell_to_world(torch.tensor([[5, 5], [0, 0]]), RES, (0.0, 0.0), torch.float64)
     with fused.use_fused(False):
         eager = te.predict_information(grid, p, sensor)
     np.testing.assert_allclose(out[0], eager.numpy(), rtol=1e-12)
     assert out[0, 1] < out[0, 0]  # the corner pose sees a quarter of the disk
+
+
+@pytest.mark.parametrize("nu", [0.5, 1.5, 2.5])
+@pytest.mark.parametrize("dims", [2, 3])
+def test_gp_matches_eager(nu, dims):
+    """Fit and predict (mean and variance), masked samples, a batch: the eager Cholesky
+    backend's values to rounding; float32 inputs nearer the float64 truth than eager's."""
+    from torch_explore.models import GPSurrogate, MaternHyperparameters
+
+    g = torch.Generator().manual_seed(int(nu * 10) + dims)
+    hp = MaternHyperparameters(nu=nu, lengthscale=0.3, outputscale=20.0, noise=0.05,
+                               heading_lengthscale=0.8 if dims == 3 else None)  # fmt: skip
+    X = torch.rand(3, 10, dims, generator=g, dtype=torch.float64)
+    y = torch.rand(3, 10, generator=g, dtype=torch.float64) * 40
+    mask = torch.rand(3, 10, generator=g) > 0.2
+    Xs = torch.rand(3, 200, dims, generator=g, dtype=torch.float64)
+    with fused.use_fused(False):
+        mean_e, var_e = GPSurrogate(hp).fit(X, y, mask).predict(Xs)
+        mean_32e, _ = GPSurrogate(hp).fit(X.float(), y.float(), mask).predict(Xs.float())
+        # the float64 truth of the float32 inputs
+        r = [t.float().double() for t in (X, y, Xs)]
+        truth = GPSurrogate(hp).fit(r[0], r[1], mask).predict(r[2])[0]
+    mean_f, var_f = GPSurrogate(hp).fit(X, y, mask).predict(Xs)
+    torch.testing.assert_close(mean_f, mean_e, rtol=1e-5, atol=1e-9)
+    torch.testing.assert_close(var_f, var_e, rtol=1e-5, atol=1e-9)
+    mean_32f, var_32f = GPSurrogate(hp).fit(X.float(), y.float(), mask).predict(Xs.float())
+    assert mean_32f.dtype == var_32f.dtype == torch.float32
+    torch.testing.assert_close(mean_32f.double(), truth, rtol=1e-5, atol=1e-5)
+    assert (mean_32f.double() - truth).abs().max() <= (mean_32e.double() - truth).abs().max()
+    # batched equals its items stacked, bit for bit
+    one = GPSurrogate(hp).fit(X[1:2], y[1:2], mask[1:2]).predict(Xs[1:2])
+    assert torch.equal(one[0], mean_f[1:2]) and torch.equal(one[1], var_f[1:2])
+
+
+def test_gp_jitter_and_failure_like_eager():
+    """Repeated samples without noise need jitter (same values as eager); a matrix no jitter
+    can save raises the eager path's error."""
+    from torch_explore.exceptions import InvalidValueError
+    from torch_explore.models import GPSurrogate, MaternHyperparameters
+
+    hp = MaternHyperparameters(nu=2.5, lengthscale=0.3, outputscale=4.0, noise=1e-12)
+    X = torch.tensor([[[0.0, 0.0], [0.0, 0.0], [0.1, 0.2]]], dtype=torch.float64)
+    y = torch.tensor([[1.0, 1.0, 3.0]], dtype=torch.float64)
+    Xs = torch.rand(1, 20, 2, dtype=torch.float64)
+    with fused.use_fused(False):
+        eager = GPSurrogate(hp).fit(X, y).predict(Xs)[0]
+    torch.testing.assert_close(GPSurrogate(hp).fit(X, y).predict(Xs)[0], eager, rtol=1e-5,
+                               atol=1e-6)  # fmt: skip
+    nan = MaternHyperparameters(nu=2.5, lengthscale=0.3, outputscale=4.0, noise=1e-12)
+    bad = X.clone()
+    bad[0, 2, 0] = float("nan")
+    for f in (False, True):
+        with fused.use_fused(f), pytest.raises(InvalidValueError):
+            GPSurrogate(nan).fit(bad, y, validate=False)

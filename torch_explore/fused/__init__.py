@@ -7,7 +7,11 @@ compute the same quantities in one compiled loop per call, reading the belief in
 
 * ``stencil_mi``: the predicted MI of cell-centred poses (both beam models, any field of view
   and headings), the action space's and the planner's candidates
-  (:func:`~torch_explore.predict_information`).
+  (:func:`~torch_explore.predict_information`);
+* ``general_mi``: the same at poses anywhere in their cells, each beam traversed exactly in
+  the kernel (the eager traversal's crossings, in the poses' dtype, merged in its order);
+* ``gp_fit`` / ``gp_predict``: the Matérn GP's Cholesky fit and posterior mean / variance
+  (:class:`~torch_explore.models.GPSurrogate`'s default backend).
 
 Equivalence: the kernels evaluate the same formulas (entropies, inverse sensor model, clamps,
 the beams' cells from the same cached stencils) in float64 and return the caller's dtype, but
@@ -146,17 +150,22 @@ def sensor_constants(sensor, dtype: torch.dtype) -> tuple[float, float, float, f
             thr)  # fmt: skip
 
 
-def launch(name: str, args: tuple) -> bool:
+def launch(name: str, args: tuple) -> tuple[bool, object]:
     """Run the kernel ``name`` of :mod:`torch_explore.fused.kernels` on ``args`` (NumPy arrays
-    and scalars; outputs written in place); False (with the one warning) where it cannot run."""
+    and scalars; outputs written in place).
+
+    Returns:
+        ``(True, the kernel's return value)``, or ``(False, None)`` where it cannot run (with
+        the one warning; the caller takes the eager path).
+    """
     kernels = _kernels()
     if kernels is None:
-        return False
+        return False, None
     try:
-        getattr(kernels, name)(*args)
+        result = getattr(kernels, name)(*args)
     except Exception as err:  # a Numba typing or lowering failure: eager from here on
         if type(err).__module__.startswith("numba"):
             _disable(f"{type(err).__name__}: {err}")
-            return False
+            return False, None
         raise
-    return True
+    return True, result

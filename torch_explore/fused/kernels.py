@@ -13,7 +13,7 @@ import math
 import numpy as np
 from numba import njit
 
-__all__ = ["general_mi", "stencil_mi"]
+__all__ = ["general_mi", "gp_fit", "gp_predict", "stencil_mi"]
 
 _LN2 = math.log(2.0)
 #: Slots of the per-call table of log-odds values met and their gains (a power of 2).
@@ -293,3 +293,113 @@ def _cell(lo, t, rr, cc, h, w, j, done, value, keys, table, deterministic, hit, 
         if 0 <= rr < h and 0 <= cc < w:
             _lookup(lo[t, rr, cc], value[j], keys, table, deterministic, hit, miss, lo_min,
                     lo_max, threshold)  # fmt: skip
+
+
+@njit(cache=True, inline="always")
+def _matern(d, nu_code):
+    """The Matérn correlation of a scaled distance (``nu_code`` 0, 1, 2: nu = 1/2, 3/2, 5/2)."""
+    if nu_code == 0:
+        return math.exp(-d)
+    if nu_code == 1:
+        s = math.sqrt(3.0) * d
+        return (1.0 + s) * math.exp(-s)
+    s = math.sqrt(5.0) * d
+    return (1.0 + s + s * s / 3.0) * math.exp(-s)
+
+
+@njit(cache=True, inline="always")
+def _kernel(xa, xb, nu_code, lengthscale, outputscale, heading_lengthscale):
+    """``matern_kernel`` of two feature rows: ``(x, y)`` or ``(x, y, cos theta, sin theta)``."""
+    d = math.sqrt((xa[0] - xb[0]) ** 2 + (xa[1] - xb[1]) ** 2) / lengthscale
+    k = outputscale * _matern(d, nu_code)
+    if xa.shape[0] == 4:
+        dh = math.sqrt((xa[2] - xb[2]) ** 2 + (xa[3] - xb[3]) ** 2) / heading_lengthscale
+        k *= _matern(dh, nu_code)
+    return k
+
+
+@njit(cache=True)
+def gp_fit(x, y, m, nu_code, lengthscale, outputscale, heading_lengthscale, noise, mean,
+           chol, alpha):  # fmt: skip
+    """The GP's Cholesky factor ``chol`` (`B x n x n`) and weights ``alpha`` (`B x n`) of
+    samples ``x`` (`B x n x F` features), MI ``y`` and mask ``m`` (1.0 / 0.0), as
+    ``GPSurrogate.fit`` computes them (jitter from ``1e-6 outputscale`` up, tenfold, where the
+    factorisation fails). Returns False where even ``outputscale`` of jitter does not help."""
+    bf, n = x.shape[0], x.shape[1]
+    kmat = np.empty((n, n))
+    for b in range(bf):
+        for i in range(n):
+            for j in range(n):
+                k = _kernel(x[b, i], x[b, j], nu_code, lengthscale, outputscale,
+                            heading_lengthscale) * m[b, i] * m[b, j]  # fmt: skip
+                if i == j:  # observed samples: + noise; masked ones: an identity row
+                    k += noise * m[b, i] + (1.0 - m[b, i])
+                kmat[i, j] = k
+        jitter = 1e-6 * outputscale
+        while not _cholesky(kmat, chol[b]):
+            if jitter > outputscale:
+                return False
+            for i in range(n):
+                kmat[i, i] += jitter
+            jitter *= 10.0
+        # alpha = K^-1 (y - mean) m by two triangular solves
+        for i in range(n):
+            s = (y[b, i] - mean) * m[b, i]
+            for j in range(i):
+                s -= chol[b, i, j] * alpha[b, j]
+            alpha[b, i] = s / chol[b, i, i]
+        for i in range(n - 1, -1, -1):
+            s = alpha[b, i]
+            for j in range(i + 1, n):
+                s -= chol[b, j, i] * alpha[b, j]
+            alpha[b, i] = s / chol[b, i, i]
+    return True
+
+
+@njit(cache=True)
+def _cholesky(a, out):
+    """Lower Cholesky factor of ``a`` into ``out``; False if ``a`` is not positive definite."""
+    n = a.shape[0]
+    for j in range(n):
+        s = a[j, j]
+        for k in range(j):
+            s -= out[j, k] * out[j, k]
+        if not s > 0.0:
+            return False
+        d = math.sqrt(s)
+        out[j, j] = d
+        for i in range(j + 1, n):
+            t = a[i, j]
+            for k in range(j):
+                t -= out[i, k] * out[j, k]
+            out[i, j] = t / d
+        for i in range(j):
+            out[i, j] = 0.0
+    return True
+
+
+@njit(cache=True)
+def gp_predict(x, m, chol, alpha, xs, nu_code, lengthscale, outputscale, heading_lengthscale,
+               mean, variance, out_mean, out_var):  # fmt: skip
+    """``GPSurrogate.predict`` of queries ``xs`` (`B x q x F`): the posterior mean into
+    ``out_mean`` and, with ``variance``, the latent variance (clamped at 0) into ``out_var``."""
+    bf, n, q = x.shape[0], x.shape[1], xs.shape[1]
+    ks = np.empty(n)
+    for b in range(bf):
+        for a in range(q):
+            mu = 0.0
+            for i in range(n):
+                ks[i] = _kernel(x[b, i], xs[b, a], nu_code, lengthscale, outputscale,
+                                heading_lengthscale) * m[b, i]  # fmt: skip
+                mu += ks[i] * alpha[b, i]
+            out_mean[b, a] = mean + mu
+            if variance:
+                # v = L^-1 ks, in place
+                ss = 0.0
+                for i in range(n):
+                    s = ks[i]
+                    for j in range(i):
+                        s -= chol[b, i, j] * ks[j]
+                    ks[i] = s / chol[b, i, i]
+                    ss += ks[i] * ks[i]
+                out_var[b, a] = max(outputscale - ss, 0.0)

@@ -19,12 +19,15 @@ sample at all the prediction is the prior.
 
 from __future__ import annotations
 
+import math
 from typing import ClassVar
 
 import gpytorch
+import numpy as np
 import torch
 
 from torch_explore.exceptions import InvalidValueError
+from torch_explore.fused import launch, runs_fused
 from torch_explore.models.base import (
     PRIOR_MEANS,
     MaternHyperparameters,
@@ -33,7 +36,7 @@ from torch_explore.models.base import (
     check_training_data,
 )
 from torch_explore.models.hyperparameters import Hyperparameters
-from torch_explore.models.kernels import heading_features, matern_kernel
+from torch_explore.models.kernels import NU_VALUES, heading_features, matern_kernel
 
 __all__ = ["BACKENDS", "GPSurrogate", "MaternExactGP", "make_likelihood", "robust_cholesky"]
 
@@ -169,6 +172,80 @@ def robust_cholesky(K: torch.Tensor, scale: float) -> torch.Tensor:
     return L
 
 
+def _features(x: torch.Tensor, bf: int) -> np.ndarray:
+    """`Bf x n x F` float64 kernel features of `*B x n x D` inputs for the fused kernels."""
+    f = x if x.shape[-1] == 2 else heading_features(x)
+    return f.detach().to(torch.float64).reshape(bf, *f.shape[-2:]).contiguous().numpy()
+
+
+def _fused_fit(
+    X: torch.Tensor, y: torch.Tensor, m: torch.Tensor, hp: MaternHyperparameters
+) -> tuple[torch.Tensor, torch.Tensor] | None:
+    """``(L, alpha)`` of :meth:`GPSurrogate.fit` by the fused kernel (float64 inside, the
+    inputs' dtype out), or None where it cannot run."""
+    batch, n = X.shape[:-2], X.shape[-2]
+    bf = math.prod(batch)
+    chol = np.zeros((bf, n, n))
+    alpha = np.zeros((bf, n))
+    args = (
+        _features(X, bf),
+        y.detach().to(torch.float64).reshape(bf, n).contiguous().numpy(),
+        m.to(torch.float64).reshape(bf, n).contiguous().numpy(),
+        NU_VALUES.index(hp.nu),
+        float(hp.lengthscale),
+        float(hp.outputscale),
+        float(hp.heading_lengthscale or 1.0),
+        float(hp.noise),
+        float(hp.mean),
+        chol,
+        alpha,
+    )
+    ran, ok = launch("gp_fit", args)
+    if not ran:
+        return None
+    if not ok:
+        raise InvalidValueError("kernel matrix is not positive definite even with jitter")
+    L = torch.from_numpy(chol).to(X.dtype).reshape(*batch, n, n)
+    return L, torch.from_numpy(alpha).to(X.dtype).reshape(*batch, n, 1)
+
+
+def _fused_predict(
+    X: torch.Tensor,
+    m: torch.Tensor,
+    L: torch.Tensor,
+    alpha: torch.Tensor,
+    Xs: torch.Tensor,
+    hp: MaternHyperparameters,
+    variance: bool,
+) -> tuple[torch.Tensor, torch.Tensor | None] | None:
+    """:meth:`GPSurrogate.predict` by the fused kernel, or None where it cannot run."""
+    batch, n, q = X.shape[:-2], X.shape[-2], Xs.shape[-2]
+    bf = math.prod(batch)
+    mean = np.empty((bf, q))
+    var = np.empty((bf, q) if variance else (0, 0))
+    args = (
+        _features(X, bf),
+        m.to(torch.float64).reshape(bf, n).contiguous().numpy(),
+        L.to(torch.float64).reshape(bf, n, n).contiguous().numpy(),
+        alpha.to(torch.float64).reshape(bf, n).contiguous().numpy(),
+        _features(Xs, bf),
+        NU_VALUES.index(hp.nu),
+        float(hp.lengthscale),
+        float(hp.outputscale),
+        float(hp.heading_lengthscale or 1.0),
+        float(hp.mean),
+        variance,
+        mean,
+        var,
+    )
+    if not launch("gp_predict", args)[0]:
+        return None
+    out_mean = torch.from_numpy(mean).to(Xs.dtype).reshape(*batch, q)
+    if not variance:
+        return out_mean, None
+    return out_mean, torch.from_numpy(var).to(Xs.dtype).reshape(*batch, q)
+
+
 class GPSurrogate:
     """GP regression with fixed Matérn hyperparameters: ``fit(X, y).predict(Xs)``.
 
@@ -235,6 +312,11 @@ class GPSurrogate:
         n = X.shape[-2]
         m = mask.to(X.dtype)
         check_heading_inputs(X, hp.heading_lengthscale, "the GP")
+        if runs_fused(X, y):
+            fitted = _fused_fit(X, y, m, hp)
+            if fitted is not None:
+                self._fitted = (X, m, *fitted)
+                return self
         K = matern_kernel(X, X, hp.nu, hp.lengthscale, hp.outputscale, hp.heading_lengthscale)
         K = K * (m.unsqueeze(-1) * m.unsqueeze(-2))
         eye = torch.eye(n, dtype=X.dtype, device=X.device)
@@ -295,6 +377,10 @@ class GPSurrogate:
                 post = self._model(Xs)
                 return post.mean, post.variance.clamp_min(0.0) if variance else None
         _, m, L, alpha = self._fitted
+        if runs_fused(Xs):
+            out = _fused_predict(X, m, L, alpha, Xs, hp, variance)
+            if out is not None:
+                return out
         Ks = matern_kernel(X, Xs, hp.nu, hp.lengthscale, hp.outputscale, hp.heading_lengthscale)
         Ks = Ks * m.unsqueeze(-1)
         mean = hp.mean + (Ks * alpha).sum(dim=-2)
