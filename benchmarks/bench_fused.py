@@ -119,7 +119,7 @@ def page_fault_rows() -> list[Row]:
         rows.append(Row(f"fused: expected-model MI of 20 candidates, {'fused' if f else 'eager'}"
                         " path, minor page faults per call", faults, unit="faults",
                         target="gone" if f else "-",
-                        note=f"{sys_ms:.3f} ms system time and {wall:.3f} ms wall per call"))  # fmt: skip
+                        note=f"{sys_ms:.3f} ms system, {wall:.3f} ms wall per call"))  # fmt: skip
     return rows
 
 

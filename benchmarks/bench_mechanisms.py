@@ -90,10 +90,20 @@ def run() -> list[Row]:
             c_cold = c_warm = None
             print("torch.compile failed:", err.stderr[-500:], file=sys.stderr)
     what = "expected-model MI of 10 cell-centred poses, 120 x 180 belief, 1 thread"
-    rows.append(Row(f"mechanisms: eager predict_information, {what}", library["median_ms"],
-                    note=f"min {library['min_ms']:.3f} ms"))
-    rows.append(Row(f"mechanisms: its core tensor program alone, eager, {what}",
-                    eager["median_ms"], note=f"min {eager['min_ms']:.3f} ms"))
+    rows.append(
+        Row(
+            f"mechanisms: eager predict_information, {what}",
+            library["median_ms"],
+            note=f"min {library['min_ms']:.3f} ms",
+        )
+    )
+    rows.append(
+        Row(
+            f"mechanisms: its core tensor program alone, eager, {what}",
+            eager["median_ms"],
+            note=f"min {eager['min_ms']:.3f} ms",
+        )
+    )
     rows.append(Row(f"mechanisms: Numba njit (torch_explore.fused), {what}", warm["median_ms"],
                     peer="eager predict_information", peer_ms=library["median_ms"],
                     note=f"min {warm['min_ms']:.3f} ms; first call {cold['first_s']:.2f} s "

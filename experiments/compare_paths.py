@@ -58,8 +58,9 @@ def main(eager_root: Path, fused_root: Path) -> None:
     print(f"- trials identical step for step: {n - len(split)} of {n}")
     if split:
         q = st.quantiles(split, n=4) if len(split) > 1 else [split[0]] * 3
-        print(f"- the others part at step {split[0]} at the earliest; quartiles of the first "
-              f"differing step {q[0]:.0f} / {q[1]:.0f} / {q[2]:.0f}, latest {split[-1]}")  # fmt: skip
+        print(f"- the others part at step {split[0]} at the earliest; quartiles of the "
+              f"first differing step {q[0]:.0f} / {q[1]:.0f} / {q[2]:.0f}, latest "
+              f"{split[-1]}")  # fmt: skip
     print()
     cases = sorted({k[:3] for k in eager})
     print("| case | trials identical | steps, eager | steps, fused | fused - eager (paired) | "

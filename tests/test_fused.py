@@ -339,3 +339,42 @@ def test_gp_jitter_and_failure_like_eager():
     for f in (False, True):
         with fused.use_fused(f), pytest.raises(InvalidValueError):
             GPSurrogate(nan).fit(bad, y, validate=False)
+
+
+@pytest.mark.parametrize("dtype", [torch.float64, torch.float32])
+@pytest.mark.parametrize("headings", [0, 3])
+@pytest.mark.parametrize("sensor", ["360", "90"])
+def test_true_scans_match_eager(dtype, headings, sensor):
+    """The simulation's true scans: the beliefs updated bit for bit as the eager path does,
+    the coverage counts equal, the entropy drops equal to rounding."""
+    from torch_explore.simulation.scans import observe_true_scans
+
+    g = torch.Generator().manual_seed(31 + headings)
+    h, w = 30, 34
+    lo = belief(5, h, w, 40, dtype)
+    occ = torch.rand(2, h, w, generator=g) < 0.15
+    obs = torch.rand(3, h, w, generator=g) < 0.8
+    trials = torch.tensor([4, 0, 2, 3])
+    maps = torch.tensor([1, 0, 1, 0])
+    poses = cell_poses(1, 4, h, w, 41, headings)[0].to(dtype)
+    out = {}
+    for f in (False, True):
+        x = lo.clone()
+        with fused.use_fused(f):
+            drop, gained = observe_true_scans(
+                x,
+                occ,
+                trials,
+                maps,
+                poses,
+                SENSORS[sensor],
+                RES,
+                (0.0, 0.0),
+                obs,
+                torch.tensor([2, 0, 1, 1]),
+            )
+        out[f] = (x, drop, gained)
+    assert torch.equal(out[True][0], out[False][0])
+    assert torch.equal(out[True][2], out[False][2])
+    torch.testing.assert_close(out[True][1], out[False][1], rtol=1e-5, atol=1e-5)
+    assert not torch.equal(out[True][0], lo)  # something was observed

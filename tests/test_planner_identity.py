@@ -19,6 +19,8 @@ from pathlib import Path
 import pytest
 from make_lockstep_reference import CASES, lockstep_cases
 
+from torch_explore.fused import use_fused
+
 REFERENCE = json.loads((Path(__file__).parent / "data" / "lockstep_reference.json").read_text())
 
 
@@ -36,8 +38,12 @@ FAST = {("maze", "da", 10), ("maze", "gp", 10), ("unstructured", "svr", 10),
     ],
 )
 def test_lockstep_results_bit_identical(case):
+    """On the eager path, the reference (the fused path rounds differently: its agreement is
+    statistical, experiments/compare_paths.py)."""
     key = "/".join(map(str, case))
-    want, got = REFERENCE[key], lockstep_cases([case])[key]
+    with use_fused(False):
+        got = lockstep_cases([case])[key]
+    want = REFERENCE[key]
     assert got["terminated"] == want["terminated"]
     assert got["actions"] == want["actions"]
     for g, w in zip(got["entropy"], want["entropy"], strict=True):

@@ -82,10 +82,10 @@ def test_scanner_small_and_large_batches_agree():
 def test_steps_run_in_inference_mode_but_leave_no_inference_tensors():
     from torch_explore.actions import _sight_stencil, _sobol_tables
     from torch_explore.planning.config import ExplorationConfig
-    from torch_explore.sensing.stencils import stencil
+    from torch_explore.sensing.stencils import stencil, stencil_tries
     from torch_explore.simulation.lockstep import run_trial
 
-    for cache in (stencil, _sight_stencil, _sobol_tables):
+    for cache in (stencil, stencil_tries, _sight_stencil, _sobol_tables):
         cache.cache_clear()  # built afresh inside the run's inference-mode steps
     world = te.maze(seed=1)
     cfg = ExplorationConfig(strategy="gp", samples=10, max_steps=4)

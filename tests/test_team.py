@@ -47,14 +47,25 @@ def test_a_team_of_one_is_the_planner(world):
         assert torch.equal(team.state_dict()[key], value), key
 
 
-def test_a_team_of_one_runs_as_run_trials(world):
+@pytest.mark.parametrize("fused", [False, True])
+def test_a_team_of_one_runs_as_run_trials(world, fused):
+    """Bit for bit on the eager path; on the fused one the team's scans (which need their
+    windows) stay eager while run_trials' are fused: the same beliefs and trajectories, the
+    entropies to rounding."""
+    from torch_explore.fused import use_fused
+
     config = te.ExplorationConfig(strategy="gp", samples=10, max_steps=60)
     starts = world.random_free_positions(2, seed=2)
-    single = te.run_trials([world] * 2, starts, config, seeds=[4, 5])
-    team = run_team_trials([world] * 2, starts.unsqueeze(1), config, 1, [4, 5])
+    with use_fused(fused):
+        single = te.run_trials([world] * 2, starts, config, seeds=[4, 5])
+        team = run_team_trials([world] * 2, starts.unsqueeze(1), config, 1, [4, 5])
     for s, t in zip(single, team, strict=True):
         assert torch.equal(s.trajectory, t.trajectories[0]) and torch.equal(s.belief, t.belief)
-        assert t.entropy[-1].item() == s.final_entropy and s.termination == t.termination
+        assert s.termination == t.termination
+        if fused:
+            assert t.entropy[-1].item() == pytest.approx(s.final_entropy, rel=1e-7)
+        else:
+            assert t.entropy[-1].item() == s.final_entropy
 
 
 def reference_conditioned(grid, targets, sensor):

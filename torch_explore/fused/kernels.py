@@ -13,7 +13,7 @@ import math
 import numpy as np
 from numba import njit
 
-__all__ = ["general_mi", "gp_fit", "gp_predict", "stencil_mi"]
+__all__ = ["general_mi", "gp_fit", "gp_predict", "stencil_mi", "true_scans"]
 
 _LN2 = math.log(2.0)
 #: Slots of the per-call table of log-odds values met and their gains (a power of 2).
@@ -403,3 +403,57 @@ def gp_predict(x, m, chol, alpha, xs, nu_code, lengthscale, outputscale, heading
                     ks[i] = s / chol[b, i, i]
                     ss += ks[i] * ks[i]
                 out_var[b, a] = max(outputscale - ss, 0.0)
+
+
+@njit(cache=True)
+def true_scans(lo, occupied, trials, maps, cells, which, node_row, node_col, node_parent,
+               node_start, half, hit, miss, lo_min, lo_max, observable, observable_index,
+               known, drop, gained):  # fmt: skip
+    """Cell-centred scans of true maps integrated into beliefs in place (the values of
+    ``observe_true_scans``; the belief update bit for bit).
+
+    Along each beam of the pose's stencil trie the cells up to and including the first
+    occupied one of ``occupied[maps[i]]`` are observed (free before it, occupied there), each
+    once per scan; belief ``lo[trials[i]]`` gets the log-odds increment, clamped, in its own
+    dtype (``hit``, ``miss`` and the clamps are given in it). ``drop[i]``: the entropy drop
+    (cell entropies in float64 when ``float64_entropy``, else of the dtype's values, summed in
+    float64); ``gained[i]``: cells of ``observable[observable_index[i]]`` that left the
+    unknown band ``|l| < known``.
+    """
+    h, w = lo.shape[1], lo.shape[2]
+    n = trials.shape[0]
+    nt = node_row.shape[0]
+    passes = np.zeros(nt + 1, dtype=np.uint8)
+    ww = 2 * half + 1
+    stamp = np.zeros(ww * ww, dtype=np.int32)
+    for i in range(n):
+        t, mp, g, ob = trials[i], maps[i], which[i], observable_index[i]
+        row, col = cells[i, 1], cells[i, 0]
+        total = 0.0
+        count = 0
+        for q in range(node_start[g] - 1, node_start[g + 1]):
+            own = q < node_start[g]
+            if own:
+                rr, cc = row, col
+            else:
+                if not passes[node_parent[q]]:
+                    passes[q] = 0
+                    continue
+                rr, cc = row + node_row[q], col + node_col[q]
+            if rr < 0 or rr >= h or cc < 0 or cc >= w:
+                passes[q] = 1  # past the map: not observed, does not block
+                continue
+            blocks = occupied[mp, rr, cc]
+            passes[nt if own else q] = not blocks
+            j = (rr - row + half) * ww + (cc - col + half)
+            if stamp[j] == i + 1:
+                continue  # observed already by another beam of this scan
+            stamp[j] = i + 1
+            old = lo[t, rr, cc]
+            new = min(max(old + (hit if blocks else miss), lo_min), lo_max)
+            lo[t, rr, cc] = new
+            total += _entropy(np.float64(old)) - _entropy(np.float64(new))
+            if observable[ob, rr, cc]:
+                count += (1 if abs(new) >= known else 0) - (1 if abs(old) >= known else 0)
+        drop[i] = total
+        gained[i] = count

@@ -3,16 +3,73 @@ window of the belief."""
 
 from __future__ import annotations
 
+import numpy as np
 import torch
 
+from torch_explore.fused import array, launch, runs_fused
 from torch_explore.sensing.model import RangeSensor
+from torch_explore.sensing.stencils import stencil_tries
 from torch_explore.simulation.termination import KNOWN_LOGODDS
-from torch_explore.world.grid import binary_entropy
+from torch_explore.world.grid import binary_entropy, world_to_cell
 from torch_explore.world.scans import centred_scans
 
 __all__ = [
     "observe_true_scans",
 ]
+
+
+def _fused_true_scans(
+    logodds: torch.Tensor,
+    occupied: torch.Tensor,
+    trials: torch.Tensor,
+    maps: torch.Tensor,
+    poses: torch.Tensor,
+    sensor: RangeSensor,
+    resolution: float,
+    origin: tuple[float, float],
+    observable: torch.Tensor,
+    observable_index: torch.Tensor | None,
+) -> tuple[torch.Tensor, torch.Tensor] | None:
+    """:func:`observe_true_scans` by the fused kernel (the beliefs updated in place, bit for
+    bit; the entropy drops' cell entropies in float64), or None where it cannot run."""
+    if not logodds.is_contiguous():
+        return None
+    n = trials.numel()
+    heading = poses[:, 2] if poses.shape[-1] == 3 else None
+    values, which = (0.0,), np.zeros(n, dtype=np.int64)
+    if heading is not None:
+        u, inv = torch.unique(heading, return_inverse=True)
+        values, which = tuple(u.tolist()), inv.to(torch.int64).numpy()
+    tr = stencil_tries(sensor, float(resolution), logodds.dtype, values)
+    cells = world_to_cell(poses[:, :2], resolution, origin).flip(-1)  # (column, row)
+    np_dtype = np.float32 if logodds.dtype == torch.float32 else np.float64
+    drop = np.zeros(n, dtype=np.float64)
+    gained = np.zeros(n, dtype=np.int64)
+    args = (
+        array(logodds),
+        array(occupied),
+        array(trials.to(torch.int64)),
+        array(maps.to(torch.int64)),
+        array(cells.to(torch.int64)),
+        which,
+        tr.node_row,
+        tr.node_col,
+        tr.node_parent,
+        tr.node_start,
+        tr.half,
+        np_dtype(sensor.logodds_hit),
+        np_dtype(sensor.logodds_miss),
+        np_dtype(sensor.logodds_min),
+        np_dtype(sensor.logodds_max),
+        array(observable),
+        array((trials if observable_index is None else observable_index).to(torch.int64)),
+        KNOWN_LOGODDS,
+        drop,
+        gained,
+    )
+    if not launch("true_scans", args)[0]:
+        return None
+    return torch.from_numpy(drop), torch.from_numpy(gained)
 
 
 def observe_true_scans(
@@ -57,6 +114,11 @@ def observe_true_scans(
         `n` int64 the change in observable cells out of the unknown band
         (:data:`~torch_explore.simulation.KNOWN_LOGODDS`).
     """
+    if not return_windows and observable is not None and runs_fused(logodds, occupied):
+        out = _fused_true_scans(logodds, occupied, trials, maps, poses, sensor, resolution,
+                                origin, observable, observable_index)  # fmt: skip
+        if out is not None:
+            return out
     win = centred_scans(logodds, occupied, trials, maps, poses, sensor, resolution, origin)
     crop, new = win.before, win.after
     # unobserved cells (and those outside the map) keep their value: their terms cancel

@@ -156,24 +156,32 @@ class TrialState:
         """`n` float64 share of the observable cells of rows ``ids`` out of the unknown band."""
         return self.covered[ids].double() / self.n_obs[ids].double()
 
-    def move(self, ids: torch.Tensor, targets: torch.Tensor) -> ScanWindows | None:
+    def move(
+        self, ids: torch.Tensor, targets: torch.Tensor, windows: bool = True
+    ) -> ScanWindows | None:
         """MapUpdate: rows ``ids`` (`n` int64, distinct) move to `n x 2` ``targets``, scan
         their true worlds there and integrate the scans; entropy, coverage, path and pose
         follow.
 
+        Args:
+            ids: the rows that move.
+            targets: their targets (`n x 3` poses when the state has headings).
+            windows: return the scans' windows (False: the caller needs none, and the fused
+                kernel may integrate the scans).
+
         Returns:
             The scans' :class:`~torch_explore.world.scans.ScanWindows` (which cells each
-            observed) when every target is a cell centre; None for continuous targets (the
-            whole-map update).
+            observed) when every target is a cell centre and ``windows``; None otherwise
+            (continuous targets take the whole-map update).
         """
         if ids.numel() == 0:
             return None
         res, origin, sensor = self.resolution, self.origin, self.sensor
-        windows = None
+        out = None
         if centred_offset(targets[:, :2], res, origin) is not None:  # only the scan's window
-            drop, gained, windows = observe_true_scans(
+            drop, gained, *out = observe_true_scans(
                 self.logodds, self.occ, ids, self.which[ids], targets, sensor, res, origin,
-                self.masks, self.mask_of[ids], return_windows=True,
+                self.masks, self.mask_of[ids], return_windows=windows,
             )  # fmt: skip
             self.entropy[ids] -= drop
             self.covered[ids] += gained
@@ -182,7 +190,7 @@ class TrialState:
         step = (targets[:, :2].double() - self.pose[ids, :2].double()).norm(dim=1)
         self.path[ids] += step
         self.pose[ids] = targets.to(self.pose.dtype)
-        return windows
+        return out[0] if out else None
 
     def retire(self, rows: list[int], active: int) -> list[int]:
         """Move rows ``rows`` (among the first ``active``, the rows in use) behind the others:
