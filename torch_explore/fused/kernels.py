@@ -426,6 +426,8 @@ def true_scans(lo, occupied, trials, maps, cells, which, node_row, node_col, nod
     passes = np.zeros(nt + 1, dtype=np.uint8)
     ww = 2 * half + 1
     stamp = np.zeros(ww * ww, dtype=np.int32)
+    keys = np.full((2, _SLOTS), np.nan)
+    gains = np.zeros((2, _SLOTS))
     for i in range(n):
         t, mp, g, ob = trials[i], maps[i], which[i], observable_index[i]
         row, col = cells[i, 1], cells[i, 0]
@@ -452,7 +454,15 @@ def true_scans(lo, occupied, trials, maps, cells, which, node_row, node_col, nod
             old = lo[t, rr, cc]
             new = min(max(old + (hit if blocks else miss), lo_min), lo_max)
             lo[t, rr, cc] = new
-            total += _entropy(np.float64(old)) - _entropy(np.float64(new))
+            # the entropy drop depends on the old value and the code only: a small table of
+            # those met spares most cells their transcendental functions
+            v = np.float64(old)
+            code = 1 if blocks else 0
+            slot = np.int64((v.view(np.uint64) * _MIX) >> _SHIFT)
+            if keys[code, slot] != v:
+                keys[code, slot] = v
+                gains[code, slot] = _entropy(v) - _entropy(np.float64(new))
+            total += gains[code, slot]
             if observable[ob, rr, cc]:
                 count += (1 if abs(new) >= known else 0) - (1 if abs(old) >= known else 0)
         drop[i] = total
