@@ -1,25 +1,45 @@
-"""The Numba kernels behind :mod:`torch_explore.fused` (private: import it through there).
+"""The Numba kernels behind :mod:`torch_explore.fused` (called through its ``launch``).
 
-Each kernel is a plain loop over poses, beams and cells on NumPy views of the tensors' memory,
-compiled by Numba on first use and cached on disk (``cache=True``). Per-cell quantities
-(entropy drops, occupancy probabilities) are computed once per call and cell, on first touch,
-in a memo over the bounding box of a trial's poses and their beams' reach.
+Each kernel is a plain loop over trials, poses, beams and cells on NumPy views of the tensors'
+memory, compiled by Numba on first use and cached on disk (``cache=True``). The loop over
+trials is parallel (``prange``, as many threads as torch's intra-op setting, see
+``torch_explore.fused.launch``); each trial gets its own workspace, which also lets LLVM keep
+it apart from the inputs (the kernels ran 1.8-2x slower with shared workspaces, even on one
+thread). Per-cell quantities (entropy drops, occupancy probabilities) are computed once per
+call and cell, through a small table of the log-odds values met.
 """
 
 from __future__ import annotations
 
 import math
 
+import numba
 import numpy as np
-from numba import njit
+from numba import njit, prange
 
-__all__ = ["general_mi", "gp_fit", "gp_predict", "stencil_mi", "true_scans"]
+__all__ = [
+    "MAX_THREADS",
+    "general_mi",
+    "gp_fit",
+    "gp_predict",
+    "set_threads",
+    "stencil_mi",
+    "true_scans",
+]
+
+#: The most threads the kernels' parallel loops (over trials) may use (Numba's pool size).
+MAX_THREADS = numba.config.NUMBA_NUM_THREADS
 
 _LN2 = math.log(2.0)
 #: Slots of the per-call table of log-odds values met and their gains (a power of 2).
 _SLOTS = 256
 _MIX = np.uint64(0x9E3779B97F4A7C15)  # Fibonacci hashing of the value's bits
 _SHIFT = np.uint64(56)  # 64 - log2(_SLOTS)
+
+
+def set_threads(n: int) -> None:
+    """Threads of the kernels' parallel loops from now on (at most :data:`MAX_THREADS`)."""
+    numba.set_num_threads(max(1, min(int(n), MAX_THREADS)))
 
 
 @njit(cache=True, inline="always")
@@ -56,7 +76,7 @@ def _fill(x, deterministic, hit, miss, lo_min, lo_max, threshold, cell):
         cell[2] = h0 - _entropy(_clamped(x, hit, lo_min, lo_max))
 
 
-@njit(cache=True)
+@njit(cache=True, parallel=True)
 def stencil_mi(lo, rows, cells, which, node_row, node_col, node_parent, node_beams,
                node_start, half, deterministic, hit, miss, lo_min, lo_max, threshold,
                out):  # fmt: skip
@@ -70,15 +90,15 @@ def stencil_mi(lo, rows, cells, which, node_row, node_col, node_parent, node_bea
     """
     h, w = lo.shape[1], lo.shape[2]
     bf, n = cells.shape[0], cells.shape[1]
-    keys = np.full(_SLOTS, np.nan)
-    table = np.zeros((_SLOTS, 3))
-    # per node (and the pose's own cell last): the survival probability (expected), or
-    # whether the node is reached and does not block (deterministic)
     nt = node_row.shape[0]
-    survive = np.ones(nt + 1)
-    passes = np.zeros(nt + 1, dtype=np.uint8)
-    offset = np.empty(nt, dtype=np.int64)
-    for b in range(bf):
+    for b in prange(bf):  # trials in parallel (each with its own workspace)
+        keys = np.full(_SLOTS, np.nan)
+        table = np.zeros((_SLOTS, 3))
+        # per node (and the pose's own cell last): the survival probability (expected), or
+        # whether the node is reached and does not block (deterministic)
+        survive = np.ones(nt + 1)
+        passes = np.zeros(nt + 1, dtype=np.uint8)
+        offset = np.empty(nt, dtype=np.int64)
         t = rows[b]
         cmin, cmax = cells[b, 0, 0], cells[b, 0, 0]
         rmin, rmax = cells[b, 0, 1], cells[b, 0, 1]
@@ -178,7 +198,7 @@ def _lookup(x, cell, keys, table, deterministic, hit, miss, lo_min, lo_max, thre
     cell[2] = table[slot, 2]
 
 
-@njit(cache=True)
+@njit(cache=True, parallel=True)
 def general_mi(lo, rows, coords, cells, dirs, res, tiny, max_range, num_k, deterministic,
                hit, miss, lo_min, lo_max, threshold, out):  # fmt: skip
     """MI of poses anywhere in their cells (see ``torch_explore.information``): every beam
@@ -189,10 +209,10 @@ def general_mi(lo, rows, coords, cells, dirs, res, tiny, max_range, num_k, deter
     bf, n = cells.shape[0], cells.shape[1]
     nr = dirs.shape[0]
     one = coords.dtype.type(1.0)
-    keys = np.full(_SLOTS, np.nan)
-    table = np.zeros((_SLOTS, 3))
     half = num_k
-    for b in range(bf):
+    for b in prange(bf):  # trials in parallel (each with its own workspace)
+        keys = np.full(_SLOTS, np.nan)
+        table = np.zeros((_SLOTS, 3))
         t = rows[b]
         cmin, cmax = cells[b, 0, 0], cells[b, 0, 0]
         rmin, rmax = cells[b, 0, 1], cells[b, 0, 1]
@@ -318,7 +338,7 @@ def _kernel(xa, xb, nu_code, lengthscale, outputscale, heading_lengthscale):
     return k
 
 
-@njit(cache=True)
+@njit(cache=True, parallel=True)
 def gp_fit(x, y, m, nu_code, lengthscale, outputscale, heading_lengthscale, noise, mean,
            chol, alpha):  # fmt: skip
     """The GP's Cholesky factor ``chol`` (`B x n x n`) and weights ``alpha`` (`B x n`) of
@@ -326,8 +346,9 @@ def gp_fit(x, y, m, nu_code, lengthscale, outputscale, heading_lengthscale, nois
     ``GPSurrogate.fit`` computes them (jitter from ``1e-6 outputscale`` up, tenfold, where the
     factorisation fails). Returns False where even ``outputscale`` of jitter does not help."""
     bf, n = x.shape[0], x.shape[1]
-    kmat = np.empty((n, n))
-    for b in range(bf):
+    ok = np.ones(bf, dtype=np.uint8)
+    for b in prange(bf):
+        kmat = np.empty((n, n))
         for i in range(n):
             for j in range(n):
                 k = _kernel(x[b, i], x[b, j], nu_code, lengthscale, outputscale,
@@ -338,10 +359,13 @@ def gp_fit(x, y, m, nu_code, lengthscale, outputscale, heading_lengthscale, nois
         jitter = 1e-6 * outputscale
         while not _cholesky(kmat, chol[b]):
             if jitter > outputscale:
-                return False
+                ok[b] = 0
+                break
             for i in range(n):
                 kmat[i, i] += jitter
             jitter *= 10.0
+        if ok[b] == 0:
+            continue
         # alpha = K^-1 (y - mean) m by two triangular solves
         for i in range(n):
             s = (y[b, i] - mean) * m[b, i]
@@ -353,7 +377,7 @@ def gp_fit(x, y, m, nu_code, lengthscale, outputscale, heading_lengthscale, nois
             for j in range(i + 1, n):
                 s -= chol[b, j, i] * alpha[b, j]
             alpha[b, i] = s / chol[b, i, i]
-    return True
+    return ok.all()
 
 
 @njit(cache=True)
@@ -378,14 +402,14 @@ def _cholesky(a, out):
     return True
 
 
-@njit(cache=True)
+@njit(cache=True, parallel=True)
 def gp_predict(x, m, chol, alpha, xs, nu_code, lengthscale, outputscale, heading_lengthscale,
                mean, variance, out_mean, out_var):  # fmt: skip
     """``GPSurrogate.predict`` of queries ``xs`` (`B x q x F`): the posterior mean into
     ``out_mean`` and, with ``variance``, the latent variance (clamped at 0) into ``out_var``."""
     bf, n, q = x.shape[0], x.shape[1], xs.shape[1]
-    ks = np.empty(n)
-    for b in range(bf):
+    for b in prange(bf):
+        ks = np.empty(n)
         for a in range(q):
             mu = 0.0
             for i in range(n):
@@ -405,7 +429,7 @@ def gp_predict(x, m, chol, alpha, xs, nu_code, lengthscale, outputscale, heading
                 out_var[b, a] = max(outputscale - ss, 0.0)
 
 
-@njit(cache=True)
+@njit(cache=True, parallel=True)
 def true_scans(lo, occupied, trials, maps, cells, which, node_row, node_col, node_parent,
                node_start, half, hit, miss, lo_min, lo_max, observable, observable_index,
                known, drop, gained):  # fmt: skip
@@ -423,12 +447,12 @@ def true_scans(lo, occupied, trials, maps, cells, which, node_row, node_col, nod
     h, w = lo.shape[1], lo.shape[2]
     n = trials.shape[0]
     nt = node_row.shape[0]
-    passes = np.zeros(nt + 1, dtype=np.uint8)
     ww = 2 * half + 1
-    stamp = np.zeros(ww * ww, dtype=np.int32)
-    keys = np.full((2, _SLOTS), np.nan)
-    gains = np.zeros((2, _SLOTS))
-    for i in range(n):
+    for i in prange(n):  # the trials are distinct: their beliefs are updated in parallel
+        passes = np.zeros(nt + 1, dtype=np.uint8)
+        stamp = np.zeros(ww * ww, dtype=np.int32)
+        keys = np.full((2, _SLOTS), np.nan)
+        gains = np.zeros((2, _SLOTS))
         t, mp, g, ob = trials[i], maps[i], which[i], observable_index[i]
         row, col = cells[i, 1], cells[i, 0]
         total = 0.0
