@@ -378,3 +378,18 @@ def test_true_scans_match_eager(dtype, headings, sensor):
     assert torch.equal(out[True][2], out[False][2])
     torch.testing.assert_close(out[True][1], out[False][1], rtol=1e-5, atol=1e-5)
     assert not torch.equal(out[True][0], lo)  # something was observed
+
+
+@pytest.mark.parametrize("radius", [0.3, 0.5])
+def test_action_space_matches_eager_exactly(radius):
+    """The fused line of sight: the same action spaces, bit for bit (a boolean test)."""
+    lo = belief(6, 40, 44, 50)
+    grid = te.OccupancyGrid(lo, RES)
+    robots = cell_poses(1, 6, 40, 44, 51)[0]
+    sensor = te.RangeSensor()
+    with fused.use_fused(False):
+        eager = te.action_space(grid, robots, sensor, radius=radius)
+    got = te.action_space(grid, robots, sensor, radius=radius)
+    assert torch.equal(got.mask, eager.mask) and torch.equal(got.cells, eager.cells)
+    assert torch.equal(got.positions, eager.positions)
+    assert int(got.mask.sum()) > 0

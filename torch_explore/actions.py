@@ -35,6 +35,7 @@ from torch_explore._checks import (
 )
 from torch_explore._geometry import all_last, cells_and_centred
 from torch_explore.exceptions import InvalidDtypeError, InvalidValueError
+from torch_explore.fused import array, launch, runs_fused
 from torch_explore.information import MODELS, predict_information_unchecked
 from torch_explore.sensing.bounds import check_poses_in_map
 from torch_explore.sensing.model import RangeSensor
@@ -299,12 +300,20 @@ def action_space_unchecked(
         dist = (centres - rob.unsqueeze(1)).norm(dim=-1)
         ww = 2 * m + 1
         target = st.target if small else (off[:, 0] + m) * ww + (off[:, 1] + m)
-        ok = (dist <= reach + 1e-9 * res) & free_w[:, target]
-        if small:
-            seen = free_w[:, st.path.reshape(-1)].reshape(bf, *st.path.shape)
-            ok &= all_last(seen | st.off_seg)  # line of sight
-        else:  # a large reach: the same line of sight in chunks of candidates
-            ok &= _sight_in_chunks(free_w, off_cpu, m)
+        if small and runs_fused(free_w):  # the same test, in one pass over the stencil
+            ok = (dist <= reach + 1e-9 * res).contiguous()
+            args = (array(free_w.contiguous()), array(st.target), array(st.path),
+                    array(st.on_seg), array(ok))  # fmt: skip
+            fused = launch("line_of_sight", args)[0]
+        else:
+            fused = False
+        if not fused:
+            ok = (dist <= reach + 1e-9 * res) & free_w[:, target]
+            if small:
+                seen = free_w[:, st.path.reshape(-1)].reshape(bf, *st.path.shape)
+                ok &= all_last(seen | st.off_seg)  # line of sight
+            else:  # a large reach: the same line of sight in chunks of candidates
+                ok &= _sight_in_chunks(free_w, off_cpu, m)
     else:
         a = torch.arange(-m, m + 1, device=device)
         off = torch.stack(torch.meshgrid(a, a, indexing="ij"), dim=-1).reshape(-1, 2)  # A0 x 2

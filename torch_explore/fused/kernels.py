@@ -22,6 +22,7 @@ __all__ = [
     "general_mi",
     "gp_fit",
     "gp_predict",
+    "line_of_sight",
     "set_threads",
     "stencil_mi",
     "true_scans",
@@ -491,3 +492,23 @@ def true_scans(lo, occupied, trials, maps, cells, which, node_row, node_col, nod
                 count += (1 if abs(new) >= known else 0) - (1 if abs(old) >= known else 0)
         drop[i] = total
         gained[i] = count
+
+
+@njit(cache=True, parallel=True)
+def line_of_sight(free, target, path, on_seg, ok):
+    """``ok[b, a] &=`` candidate ``a``'s cell and every cell its segment enters before its end
+    are free in robot ``b``'s window ``free`` (`B x Ww^2` bool; ``target`` `A`, ``path`` and
+    ``on_seg`` `A x P` of the action space's sight stencil): the eager test, stopping at the
+    first cell that is not free."""
+    bf, na, npath = free.shape[0], target.shape[0], path.shape[1]
+    for b in prange(bf):
+        for a in range(na):
+            if not ok[b, a]:
+                continue
+            clear = free[b, target[a]]
+            p = 0
+            while clear and p < npath:
+                if on_seg[a, p] and not free[b, path[a, p]]:
+                    clear = False
+                p += 1
+            ok[b, a] = clear
