@@ -65,7 +65,6 @@ class FusedPathWarning(RuntimeWarning):
 _state = {"enabled": os.environ.get(FUSED_ENV, "1").strip().lower() not in ("0", "false", "no")}
 _module: list = []
 _failed: list[str] = []
-_threads = [0]  # the kernels' thread count last set
 
 
 def _disable(reason: str) -> None:
@@ -162,10 +161,6 @@ def launch(name: str, args: tuple) -> tuple[bool, object]:
     kernels = _kernels()
     if kernels is None:
         return False, None
-    threads = torch.get_num_threads()  # the kernels follow torch's intra-op setting
-    if _threads[0] != threads:
-        kernels.set_threads(threads)
-        _threads[0] = threads
     try:
         result = getattr(kernels, name)(*args)
     except Exception as err:  # a Numba typing or lowering failure: eager from here on

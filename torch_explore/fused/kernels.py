@@ -1,46 +1,37 @@
 """The Numba kernels behind :mod:`torch_explore.fused` (called through its ``launch``).
 
-Each kernel is a plain loop over trials, poses, beams and cells on NumPy views of the tensors'
-memory, compiled by Numba on first use and cached on disk (``cache=True``). The loop over
-trials is parallel (``prange``, as many threads as torch's intra-op setting, see
-``torch_explore.fused.launch``); each trial gets its own workspace, which also lets LLVM keep
-it apart from the inputs (the kernels ran 1.8-2x slower with shared workspaces, even on one
-thread). Per-cell quantities (entropy drops, occupancy probabilities) are computed once per
-call and cell, through a small table of the log-odds values met.
+Each kernel is a plain single-threaded loop over trials, poses, beams and cells on NumPy
+views of the tensors' memory, compiled by Numba on first use and cached on disk
+(``cache=True``). Each trial gets its own workspace, allocated inside the loop, which lets
+LLVM keep it apart from the inputs (shared workspaces ran 2x slower). Single-threaded by
+choice: Numba's parallel loops (``prange``) halved a 64-trial call alone but took a
+1-trial call from 0.5 ms to 8 ms (median) beside a busy process, even set to one thread
+(``benchmarks/NOTES.md``); parallel work belongs to processes (``--workers``). Per-cell
+quantities (entropy drops, occupancy probabilities) are computed once per call and cell,
+through a small table of the log-odds values met.
 """
 
 from __future__ import annotations
 
 import math
 
-import numba
 import numpy as np
-from numba import njit, prange
+from numba import njit
 
 __all__ = [
-    "MAX_THREADS",
     "general_mi",
     "gp_fit",
     "gp_predict",
     "line_of_sight",
-    "set_threads",
     "stencil_mi",
     "true_scans",
 ]
-
-#: The most threads the kernels' parallel loops (over trials) may use (Numba's pool size).
-MAX_THREADS = numba.config.NUMBA_NUM_THREADS
 
 _LN2 = math.log(2.0)
 #: Slots of the per-call table of log-odds values met and their gains (a power of 2).
 _SLOTS = 256
 _MIX = np.uint64(0x9E3779B97F4A7C15)  # Fibonacci hashing of the value's bits
 _SHIFT = np.uint64(56)  # 64 - log2(_SLOTS)
-
-
-def set_threads(n: int) -> None:
-    """Threads of the kernels' parallel loops from now on (at most :data:`MAX_THREADS`)."""
-    numba.set_num_threads(max(1, min(int(n), MAX_THREADS)))
 
 
 @njit(cache=True, inline="always")
@@ -77,7 +68,7 @@ def _fill(x, deterministic, hit, miss, lo_min, lo_max, threshold, cell):
         cell[2] = h0 - _entropy(_clamped(x, hit, lo_min, lo_max))
 
 
-@njit(cache=True, parallel=True)
+@njit(cache=True)
 def stencil_mi(lo, rows, cells, which, node_row, node_col, node_parent, node_beams,
                node_start, half, deterministic, hit, miss, lo_min, lo_max, threshold,
                out):  # fmt: skip
@@ -92,7 +83,7 @@ def stencil_mi(lo, rows, cells, which, node_row, node_col, node_parent, node_bea
     h, w = lo.shape[1], lo.shape[2]
     bf, n = cells.shape[0], cells.shape[1]
     nt = node_row.shape[0]
-    for b in prange(bf):  # trials in parallel (each with its own workspace)
+    for b in range(bf):  # each trial with its own workspace
         keys = np.full(_SLOTS, np.nan)
         table = np.zeros((_SLOTS, 3))
         # per node (and the pose's own cell last): the survival probability (expected), or
@@ -199,7 +190,7 @@ def _lookup(x, cell, keys, table, deterministic, hit, miss, lo_min, lo_max, thre
     cell[2] = table[slot, 2]
 
 
-@njit(cache=True, parallel=True)
+@njit(cache=True)
 def general_mi(lo, rows, coords, cells, dirs, res, tiny, max_range, num_k, deterministic,
                hit, miss, lo_min, lo_max, threshold, out):  # fmt: skip
     """MI of poses anywhere in their cells (see ``torch_explore.information``): every beam
@@ -211,7 +202,7 @@ def general_mi(lo, rows, coords, cells, dirs, res, tiny, max_range, num_k, deter
     nr = dirs.shape[0]
     one = coords.dtype.type(1.0)
     half = num_k
-    for b in prange(bf):  # trials in parallel (each with its own workspace)
+    for b in range(bf):  # each trial with its own workspace
         keys = np.full(_SLOTS, np.nan)
         table = np.zeros((_SLOTS, 3))
         t = rows[b]
@@ -339,7 +330,7 @@ def _kernel(xa, xb, nu_code, lengthscale, outputscale, heading_lengthscale):
     return k
 
 
-@njit(cache=True, parallel=True)
+@njit(cache=True)
 def gp_fit(x, y, m, nu_code, lengthscale, outputscale, heading_lengthscale, noise, mean,
            chol, alpha):  # fmt: skip
     """The GP's Cholesky factor ``chol`` (`B x n x n`) and weights ``alpha`` (`B x n`) of
@@ -348,7 +339,7 @@ def gp_fit(x, y, m, nu_code, lengthscale, outputscale, heading_lengthscale, nois
     factorisation fails). Returns False where even ``outputscale`` of jitter does not help."""
     bf, n = x.shape[0], x.shape[1]
     ok = np.ones(bf, dtype=np.uint8)
-    for b in prange(bf):
+    for b in range(bf):
         kmat = np.empty((n, n))
         for i in range(n):
             for j in range(n):
@@ -403,13 +394,13 @@ def _cholesky(a, out):
     return True
 
 
-@njit(cache=True, parallel=True)
+@njit(cache=True)
 def gp_predict(x, m, chol, alpha, xs, nu_code, lengthscale, outputscale, heading_lengthscale,
                mean, variance, out_mean, out_var):  # fmt: skip
     """``GPSurrogate.predict`` of queries ``xs`` (`B x q x F`): the posterior mean into
     ``out_mean`` and, with ``variance``, the latent variance (clamped at 0) into ``out_var``."""
     bf, n, q = x.shape[0], x.shape[1], xs.shape[1]
-    for b in prange(bf):
+    for b in range(bf):
         ks = np.empty(n)
         for a in range(q):
             mu = 0.0
@@ -430,7 +421,7 @@ def gp_predict(x, m, chol, alpha, xs, nu_code, lengthscale, outputscale, heading
                 out_var[b, a] = max(outputscale - ss, 0.0)
 
 
-@njit(cache=True, parallel=True)
+@njit(cache=True)
 def true_scans(lo, occupied, trials, maps, cells, which, node_row, node_col, node_parent,
                node_start, half, hit, miss, lo_min, lo_max, observable, observable_index,
                known, drop, gained):  # fmt: skip
@@ -449,7 +440,7 @@ def true_scans(lo, occupied, trials, maps, cells, which, node_row, node_col, nod
     n = trials.shape[0]
     nt = node_row.shape[0]
     ww = 2 * half + 1
-    for i in prange(n):  # the trials are distinct: their beliefs are updated in parallel
+    for i in range(n):  # distinct trials, each with its own workspace
         passes = np.zeros(nt + 1, dtype=np.uint8)
         stamp = np.zeros(ww * ww, dtype=np.int32)
         keys = np.full((2, _SLOTS), np.nan)
@@ -494,14 +485,14 @@ def true_scans(lo, occupied, trials, maps, cells, which, node_row, node_col, nod
         gained[i] = count
 
 
-@njit(cache=True, parallel=True)
+@njit(cache=True)
 def line_of_sight(free, target, path, on_seg, ok):
     """``ok[b, a] &=`` candidate ``a``'s cell and every cell its segment enters before its end
     are free in robot ``b``'s window ``free`` (`B x Ww^2` bool; ``target`` `A`, ``path`` and
     ``on_seg`` `A x P` of the action space's sight stencil): the eager test, stopping at the
     first cell that is not free."""
     bf, na, npath = free.shape[0], target.shape[0], path.shape[1]
-    for b in prange(bf):
+    for b in range(bf):
         for a in range(na):
             if not ok[b, a]:
                 continue
