@@ -518,6 +518,10 @@ def predict_information_unchecked(
         mi = _fused_information(lo, rows, cells, hd, sensor, res, model)
         if mi is not None:
             return mi.reshape(*batch, n)
+    if not centred and runs_fused(lo):
+        mi = _fused_general_information(lo, rows, g.view(bf, n, 2), cells, sensor, res, model)
+        if mi is not None:
+            return mi.reshape(*batch, n)
     maps, start = _crops(lo, cells, k, sensor, model, seen_only=centred, select=rows)
     if centred:
         values, which, slots = [0.0], None, None
@@ -540,10 +544,6 @@ def predict_information_unchecked(
               for i in range(0, m, chunk)]  # fmt: skip
         mi = (mi[0] if len(mi) == 1 else torch.cat(mi, dim=2)).view(bf, -1)
         return (mi if slots is None else mi.gather(1, slots)).reshape(*batch, n)
-    if runs_fused(lo):
-        mi = _fused_general_information(lo, rows, g.view(bf, n, 2), cells, sensor, res, model)
-        if mi is not None:
-            return mi.reshape(*batch, n)
     out = []
     chunk = max(1, MI_CHUNK_ELEMENTS // max(1, bf * sensor.num_beams * 2 * k))
     for i in range(0, n, chunk):

@@ -51,21 +51,21 @@ def _clamped(lo, inc, lo_min, lo_max):
 
 
 @njit(cache=True, inline="always")
-def _fill(x, deterministic, hit, miss, lo_min, lo_max, threshold, cell):
-    """What the MI needs of a cell at log-odds ``x``, into ``cell`` (3): deterministic, the
-    gain if a beam reaches it, 1.0 if it blocks, and the gain if observed occupied;
+def _fill(x, deterministic, hit, miss, lo_min, lo_max, threshold, table, slot):
+    """What the MI needs of a cell at log-odds ``x``, into ``table[slot]`` (3): deterministic,
+    the gain if a beam reaches it, 1.0 if it blocks, and the gain if observed occupied;
     expected, the occupancy probability and the gains if observed free and occupied."""
     h0 = _entropy(x)
     if deterministic:
         blocks = x > threshold
         occupied = h0 - _entropy(_clamped(x, hit, lo_min, lo_max))
-        cell[0] = occupied if blocks else h0 - _entropy(_clamped(x, miss, lo_min, lo_max))
-        cell[1] = 1.0 if blocks else 0.0
-        cell[2] = occupied
+        table[slot, 0] = occupied if blocks else h0 - _entropy(_clamped(x, miss, lo_min, lo_max))
+        table[slot, 1] = 1.0 if blocks else 0.0
+        table[slot, 2] = occupied
     else:
-        cell[0] = 1.0 / (1.0 + math.exp(-x))
-        cell[1] = h0 - _entropy(_clamped(x, miss, lo_min, lo_max))
-        cell[2] = h0 - _entropy(_clamped(x, hit, lo_min, lo_max))
+        table[slot, 0] = 1.0 / (1.0 + math.exp(-x))
+        table[slot, 1] = h0 - _entropy(_clamped(x, miss, lo_min, lo_max))
+        table[slot, 2] = h0 - _entropy(_clamped(x, hit, lo_min, lo_max))
 
 
 @njit(cache=True)
@@ -113,7 +113,7 @@ def stencil_mi(lo, rows, cells, which, node_row, node_col, node_parent, node_bea
         if dense:
             for y in range(max(0, -r0), min(hc, h - r0)):
                 for x in range(max(0, -c0), min(wc, w - c0)):
-                    _lookup(lo[t, r0 + y, c0 + x], value[y * wc + x], keys, table,
+                    _lookup(lo[t, r0 + y, c0 + x], value, y * wc + x, keys, table,
                             deterministic, hit, miss, lo_min, lo_max, threshold)  # fmt: skip
         for q in range(nt):
             offset[q] = node_row[q] * wc + node_col[q]
@@ -129,7 +129,7 @@ def stencil_mi(lo, rows, cells, which, node_row, node_col, node_parent, node_bea
                     rr = row if own else row + node_row[q]
                     cc = col if own else col + node_col[q]
                     if done[j] == 0 and 0 <= rr < h and 0 <= cc < w:
-                        _lookup(lo[t, rr, cc], value[j], keys, table, deterministic, hit,
+                        _lookup(lo[t, rr, cc], value, j, keys, table, deterministic, hit,
                                 miss, lo_min, lo_max, threshold)  # fmt: skip
                     done[j] = 1
             if deterministic:
@@ -175,8 +175,8 @@ def _walk_expected(base, q0, q1, offset, parent, beams, value, survive):
 
 
 @njit(cache=True, inline="always")
-def _lookup(x, cell, keys, table, deterministic, hit, miss, lo_min, lo_max, threshold):
-    """Cell values at log-odds ``x`` (any float dtype; computed in float64) into ``cell``:
+def _lookup(x, value, j, keys, table, deterministic, hit, miss, lo_min, lo_max, threshold):
+    """Cell values at log-odds ``x`` (any float dtype; computed in float64) into ``value[j]``:
     beliefs hold few distinct log-odds (unknown cells, free cells seen k times...), so a
     small table of the values met spares most cells their transcendental functions (the same
     numbers either way)."""
@@ -184,10 +184,10 @@ def _lookup(x, cell, keys, table, deterministic, hit, miss, lo_min, lo_max, thre
     slot = np.int64((v.view(np.uint64) * _MIX) >> _SHIFT)
     if keys[slot] != v:
         keys[slot] = v
-        _fill(v, deterministic, hit, miss, lo_min, lo_max, threshold, table[slot])
-    cell[0] = table[slot, 0]
-    cell[1] = table[slot, 1]
-    cell[2] = table[slot, 2]
+        _fill(v, deterministic, hit, miss, lo_min, lo_max, threshold, table, slot)
+    value[j, 0] = table[slot, 0]
+    value[j, 1] = table[slot, 1]
+    value[j, 2] = table[slot, 2]
 
 
 @njit(cache=True)
@@ -219,6 +219,14 @@ def general_mi(lo, rows, coords, cells, dirs, res, tiny, max_range, num_k, deter
         value = np.zeros((size, 3))  # past the map: all 0
         done = np.zeros(size, dtype=np.uint8)
         stamp = np.zeros(size, dtype=np.int32)
+        if size <= 4 * n * (2 * half + 1) ** 2:  # poses close together: the crop at once
+            for y in range(hc):
+                for x in range(wc):
+                    done[y * wc + x] = 1
+                    gy, gx = r0 + y, c0 + x
+                    if 0 <= gy < h and 0 <= gx < w:
+                        _lookup(lo[t, gy, gx], value, y * wc + x, keys, table, deterministic,
+                                hit, miss, lo_min, lo_max, threshold)  # fmt: skip
         for i in range(n):
             row0, col0 = cells[b, i, 1], cells[b, i, 0]
             fx = coords[b, i, 0] - coords.dtype.type(col0)
@@ -257,19 +265,22 @@ def general_mi(lo, rows, coords, cells, dirs, res, tiny, max_range, num_k, deter
                 ix, iy = 0, 0
                 prev_r, prev_c = row0, col0
                 survive = 1.0
+                # the next crossing of each axis, as the eager traversal computes crossing k
+                tx = first_x * delta_x
+                ty = first_y * delta_y
                 while ix < num_k or iy < num_k:
-                    tx = (first_x + coords.dtype.type(ix)) * delta_x
-                    ty = (first_y + coords.dtype.type(iy)) * delta_y
                     if iy >= num_k or (ix < num_k and tx <= ty):
                         tt = tx
                         ix += 1
                         rr = row0 + sy * (iy + (1 if iy < num_k and ty == tx else 0))
                         cc = col0 + sx * ix
+                        tx = (first_x + coords.dtype.type(ix)) * delta_x
                     else:
                         tt = ty
                         iy += 1
                         rr = row0 + sy * iy
                         cc = col0 + sx * ix
+                        ty = (first_y + coords.dtype.type(iy)) * delta_y
                     if tt >= max_range:
                         seen = True  # nothing blocks within range
                         break
@@ -277,8 +288,9 @@ def general_mi(lo, rows, coords, cells, dirs, res, tiny, max_range, num_k, deter
                         continue  # both crossings of a corner: the diagonal cell once
                     prev_r, prev_c = rr, cc
                     j = base + (rr - row0) * wc + (cc - col0)
-                    _cell(lo, t, rr, cc, h, w, j, done, value, keys, table, deterministic,
-                          hit, miss, lo_min, lo_max, threshold)  # fmt: skip
+                    if done[j] == 0:  # (the test here: a call per entry costs 3x the walk)
+                        _cell(lo, t, rr, cc, h, w, j, done, value, keys, table, deterministic,
+                              hit, miss, lo_min, lo_max, threshold)  # fmt: skip
                     if deterministic:
                         if stamp[j] != i + 1:
                             stamp[j] = i + 1
@@ -303,7 +315,7 @@ def _cell(lo, t, rr, cc, h, w, j, done, value, keys, table, deterministic, hit, 
     if done[j] == 0:
         done[j] = 1
         if 0 <= rr < h and 0 <= cc < w:
-            _lookup(lo[t, rr, cc], value[j], keys, table, deterministic, hit, miss, lo_min,
+            _lookup(lo[t, rr, cc], value, j, keys, table, deterministic, hit, miss, lo_min,
                     lo_max, threshold)  # fmt: skip
 
 
