@@ -393,3 +393,51 @@ def test_action_space_matches_eager_exactly(radius):
     assert torch.equal(got.mask, eager.mask) and torch.equal(got.cells, eager.cells)
     assert torch.equal(got.positions, eager.positions)
     assert int(got.mask.sum()) > 0
+
+
+def test_parallel_variants_equal_the_serial_kernels_bit_for_bit(monkeypatch):
+    """Batches of PARALLEL_MIN_BATCH trials or more take the kernels' parallel variants when
+    torch runs two threads or more: each trial is computed as the serial loop does it."""
+    from torch_explore.fused import kernels
+    from torch_explore.models import GPSurrogate, MaternHyperparameters
+    from torch_explore.simulation.scans import observe_true_scans
+
+    calls = []
+    for name in ("stencil_mi", "general_mi", "gp_predict", "true_scans"):
+        real = getattr(kernels, name + "_parallel")
+        monkeypatch.setattr(kernels, name + "_parallel",
+                            lambda *a, _r=real, _n=name: calls.append(_n) or _r(*a))  # fmt: skip
+
+    b = fused.PARALLEL_MIN_BATCH + 2
+    lo = belief(b, 26, 30, 60)
+    grid = te.OccupancyGrid(lo, RES)
+    centred = cell_poses(b, 6, 26, 30, 61, headings=2)
+    anywhere = continuous_poses(b, 6, 26, 30, 62)
+    hp = MaternHyperparameters(nu=2.5, lengthscale=0.3, outputscale=10.0, noise=0.05)
+    g = torch.Generator().manual_seed(63)
+    X, y = torch.rand(b, 10, 2, generator=g, dtype=torch.float64), torch.rand(b, 10, generator=g)
+    Xs = torch.rand(b, 50, 2, generator=g, dtype=torch.float64)
+    occ = torch.rand(1, 26, 30, generator=g) < 0.2
+    obs = torch.ones(1, 26, 30, dtype=torch.bool)
+    trials = torch.arange(b)
+    out = {}
+    before = torch.get_num_threads()
+    try:
+        for threads in (1, 2):
+            torch.set_num_threads(threads)
+            beliefs = lo.clone()
+            zero = torch.zeros(b, dtype=torch.long)
+            scans = observe_true_scans(beliefs, occ, trials, zero, cell_poses(1, b, 26, 30, 64)[0],
+                                       SENSORS["360"], RES, (0.0, 0.0), obs, zero)  # fmt: skip
+            out[threads] = (
+                te.predict_information(grid, centred, SENSORS["90"], "expected"),
+                te.predict_information(grid, anywhere, SENSORS["360"]),
+                GPSurrogate(hp).fit(X, y.double()).predict(Xs)[0],
+                beliefs,
+                *scans,
+            )
+    finally:
+        torch.set_num_threads(before)
+    assert sorted(set(calls)) == ["general_mi", "gp_predict", "stencil_mi", "true_scans"]
+    for one, two in zip(out[1], out[2], strict=True):
+        assert torch.equal(one, two)

@@ -389,7 +389,7 @@ def _fused_information(
         *sensor_constants(sensor, logodds.dtype),
         out,
     )
-    if not launch("stencil_mi", args)[0]:
+    if not launch("stencil_mi", args, batch=bf)[0]:
         return None
     result = torch.from_numpy(out)
     return result if logodds.dtype == torch.float64 else result.to(logodds.dtype)
@@ -426,7 +426,7 @@ def _fused_general_information(
         *sensor_constants(sensor, dtype),
         out,
     )
-    if not launch("general_mi", args)[0]:
+    if not launch("general_mi", args, batch=bf)[0]:
         return None
     result = torch.from_numpy(out)
     return result if dtype == torch.float64 else result.to(dtype)

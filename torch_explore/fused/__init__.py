@@ -44,6 +44,7 @@ import torch
 __all__ = [
     "FUSED_ENV",
     "FusedPathWarning",
+    "PARALLEL_MIN_BATCH",
     "fused_available",
     "fused_enabled",
     "set_fused",
@@ -150,9 +151,18 @@ def sensor_constants(sensor, dtype: torch.dtype) -> tuple[float, float, float, f
             thr)  # fmt: skip
 
 
-def launch(name: str, args: tuple) -> tuple[bool, object]:
+#: Batches (trials) from which a kernel with a parallel variant runs it, when torch has more
+#: than one intra-op thread: parallel loops over trials halve a 64-trial call on two cores but
+#: wait on a busy core as torch's own threads do (benchmarks/NOTES.md), so they follow the
+#: thread setting the user chose for torch, and small calls never take them.
+PARALLEL_MIN_BATCH = 8
+
+
+def launch(name: str, args: tuple, batch: int = 1) -> tuple[bool, object]:
     """Run the kernel ``name`` of :mod:`torch_explore.fused.kernels` on ``args`` (NumPy arrays
-    and scalars; outputs written in place).
+    and scalars; outputs written in place). A ``batch`` of at least
+    :data:`PARALLEL_MIN_BATCH` items runs the kernel's ``_parallel`` variant, where it has one,
+    on ``torch.get_num_threads()`` threads when that is above 1.
 
     Returns:
         ``(True, the kernel's return value)``, or ``(False, None)`` where it cannot run (with
@@ -161,8 +171,15 @@ def launch(name: str, args: tuple) -> tuple[bool, object]:
     kernels = _kernels()
     if kernels is None:
         return False, None
+    threads = torch.get_num_threads()
+    fn = getattr(kernels, name)
+    if batch >= PARALLEL_MIN_BATCH and threads > 1 and hasattr(kernels, name + "_parallel"):
+        import numba
+
+        numba.set_num_threads(min(threads, numba.config.NUMBA_NUM_THREADS))
+        fn = getattr(kernels, name + "_parallel")
     try:
-        result = getattr(kernels, name)(*args)
+        result = fn(*args)
     except Exception as err:  # a Numba typing or lowering failure: eager from here on
         if type(err).__module__.startswith("numba"):
             _disable(f"{type(err).__name__}: {err}")

@@ -1,14 +1,12 @@
 """The Numba kernels behind :mod:`torch_explore.fused` (called through its ``launch``).
 
-Each kernel is a plain single-threaded loop over trials, poses, beams and cells on NumPy
-views of the tensors' memory, compiled by Numba on first use and cached on disk
-(``cache=True``). Each trial gets its own workspace, allocated inside the loop, which lets
-LLVM keep it apart from the inputs (shared workspaces ran 2x slower). Single-threaded by
-choice: Numba's parallel loops (``prange``) halved a 64-trial call alone but took a
-1-trial call from 0.5 ms to 8 ms (median) beside a busy process, even set to one thread
-(``benchmarks/NOTES.md``); parallel work belongs to processes (``--workers``). Per-cell
-quantities (entropy drops, occupancy probabilities) are computed once per call and cell,
-through a small table of the log-odds values met.
+Each kernel is a loop over trials, poses, beams and cells on NumPy views of the tensors'
+memory, compiled by Numba on first use and cached on disk (``cache=True``). The batched ones
+compute one item (a trial) in ``_<name>_item``, with its own workspace, and loop over items in
+``<name>`` (serial) and ``<name>_parallel`` (``prange``), which ``torch_explore.fused.launch``
+picks for large batches when torch runs more than one intra-op thread. Per-cell quantities
+(entropy drops, occupancy probabilities) are computed once per call and cell, through a small
+table of the log-odds values met.
 """
 
 from __future__ import annotations
@@ -16,15 +14,19 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from numba import njit
+from numba import njit, prange
 
 __all__ = [
     "general_mi",
+    "general_mi_parallel",
     "gp_fit",
     "gp_predict",
+    "gp_predict_parallel",
     "line_of_sight",
     "stencil_mi",
+    "stencil_mi_parallel",
     "true_scans",
+    "true_scans_parallel",
 ]
 
 _LN2 = math.log(2.0)
@@ -69,9 +71,7 @@ def _fill(x, deterministic, hit, miss, lo_min, lo_max, threshold, table, slot):
 
 
 @njit(cache=True)
-def stencil_mi(lo, rows, cells, which, node_row, node_col, node_parent, node_beams,
-               node_start, half, deterministic, hit, miss, lo_min, lo_max, threshold,
-               out):  # fmt: skip
+def stencil_mi(*args):
     """MI of cell-centred poses (see ``torch_explore.fused.stencil_information``).
 
     The beams are walked as their trie (``StencilTries``): a prefix that several beams
@@ -80,68 +80,83 @@ def stencil_mi(lo, rows, cells, which, node_row, node_col, node_parent, node_bea
     Expected model: each beam's terms ``P_k dH_occ(k) + S_k dH_free(k)``, a shared prefix's
     once, weighted by its number of beams.
     """
+    for b in range(args[2].shape[0]):
+        _stencil_mi_item(b, *args)
+
+
+@njit(cache=True, parallel=True)
+def stencil_mi_parallel(*args):
+    """``stencil_mi`` with its items in parallel (``prange``; large batches only)."""
+    for b in prange(args[2].shape[0]):
+        _stencil_mi_item(b, *args)
+
+
+@njit(cache=True)
+def _stencil_mi_item(b, lo, rows, cells, which, node_row, node_col, node_parent, node_beams,
+                     node_start, half, deterministic, hit, miss, lo_min, lo_max, threshold,
+                     out):  # fmt: skip
+    """One item (b) of ``stencil_mi``."""
     h, w = lo.shape[1], lo.shape[2]
-    bf, n = cells.shape[0], cells.shape[1]
+    n = cells.shape[1]
     nt = node_row.shape[0]
-    for b in range(bf):  # each trial with its own workspace
-        keys = np.full(_SLOTS, np.nan)
-        table = np.zeros((_SLOTS, 3))
-        # per node (and the pose's own cell last): the survival probability (expected), or
-        # whether the node is reached and does not block (deterministic)
-        survive = np.ones(nt + 1)
-        passes = np.zeros(nt + 1, dtype=np.uint8)
-        offset = np.empty(nt, dtype=np.int64)
-        t = rows[b]
-        cmin, cmax = cells[b, 0, 0], cells[b, 0, 0]
-        rmin, rmax = cells[b, 0, 1], cells[b, 0, 1]
-        for i in range(1, n):
-            cmin = min(cmin, cells[b, i, 0])
-            cmax = max(cmax, cells[b, i, 0])
-            rmin = min(rmin, cells[b, i, 1])
-            rmax = max(rmax, cells[b, i, 1])
-        # the trial's crop: its poses' cells and every cell their beams reach; cells past
-        # the map are computed already, as nothing (no gain, no probability, not blocking)
-        c0, r0 = cmin - half, rmin - half
-        wc, hc = cmax - cmin + 2 * half + 1, rmax - rmin + 2 * half + 1
-        size = hc * wc
-        value = np.zeros((size, 3))  # past the map: all 0
-        stamp = np.zeros(size, dtype=np.int32)
-        # poses close together: every cell of the crop looked up at once; spread out (the
-        # crop much larger than what their beams reach): the cells their beams meet
-        dense = size <= 4 * n * (2 * half + 1) ** 2
-        done = np.zeros(0 if dense else size, dtype=np.uint8)
-        if dense:
-            for y in range(max(0, -r0), min(hc, h - r0)):
-                for x in range(max(0, -c0), min(wc, w - c0)):
-                    _lookup(lo[t, r0 + y, c0 + x], value, y * wc + x, keys, table,
-                            deterministic, hit, miss, lo_min, lo_max, threshold)  # fmt: skip
-        for q in range(nt):
-            offset[q] = node_row[q] * wc + node_col[q]
-        for i in range(n):
-            g = which[b, i]
-            base = (cells[b, i, 1] - r0) * wc + (cells[b, i, 0] - c0)
-            q0, q1 = node_start[g], node_start[g + 1]
-            if not dense:
-                row, col = cells[b, i, 1], cells[b, i, 0]
-                for q in range(q0 - 1, q1):
-                    own = q < q0
-                    j = base if own else base + offset[q]
-                    rr = row if own else row + node_row[q]
-                    cc = col if own else col + node_col[q]
-                    if done[j] == 0 and 0 <= rr < h and 0 <= cc < w:
-                        _lookup(lo[t, rr, cc], value, j, keys, table, deterministic, hit,
-                                miss, lo_min, lo_max, threshold)  # fmt: skip
-                    done[j] = 1
-            if deterministic:
-                stamp[base] = i + 1
-                passes[nt] = value[base, 1] == 0.0
-                total = value[base, 0] + _walk_deterministic(
-                    base, q0, q1, offset, node_parent, value, stamp, i + 1, passes
-                )
-            else:
-                total = _walk_expected(base, q0, q1, offset, node_parent, node_beams, value,
-                                       survive)  # fmt: skip
-            out[b, i] = total
+    keys = np.full(_SLOTS, np.nan)
+    table = np.zeros((_SLOTS, 3))
+    # per node (and the pose's own cell last): the survival probability (expected), or
+    # whether the node is reached and does not block (deterministic)
+    survive = np.ones(nt + 1)
+    passes = np.zeros(nt + 1, dtype=np.uint8)
+    offset = np.empty(nt, dtype=np.int64)
+    t = rows[b]
+    cmin, cmax = cells[b, 0, 0], cells[b, 0, 0]
+    rmin, rmax = cells[b, 0, 1], cells[b, 0, 1]
+    for i in range(1, n):
+        cmin = min(cmin, cells[b, i, 0])
+        cmax = max(cmax, cells[b, i, 0])
+        rmin = min(rmin, cells[b, i, 1])
+        rmax = max(rmax, cells[b, i, 1])
+    # the trial's crop: its poses' cells and every cell their beams reach; cells past
+    # the map are computed already, as nothing (no gain, no probability, not blocking)
+    c0, r0 = cmin - half, rmin - half
+    wc, hc = cmax - cmin + 2 * half + 1, rmax - rmin + 2 * half + 1
+    size = hc * wc
+    value = np.zeros((size, 3))  # past the map: all 0
+    stamp = np.zeros(size, dtype=np.int32)
+    # poses close together: every cell of the crop looked up at once; spread out (the
+    # crop much larger than what their beams reach): the cells their beams meet
+    dense = size <= 4 * n * (2 * half + 1) ** 2
+    done = np.zeros(0 if dense else size, dtype=np.uint8)
+    if dense:
+        for y in range(max(0, -r0), min(hc, h - r0)):
+            for x in range(max(0, -c0), min(wc, w - c0)):
+                _lookup(lo[t, r0 + y, c0 + x], value, y * wc + x, keys, table,
+                        deterministic, hit, miss, lo_min, lo_max, threshold)  # fmt: skip
+    for q in range(nt):
+        offset[q] = node_row[q] * wc + node_col[q]
+    for i in range(n):
+        g = which[b, i]
+        base = (cells[b, i, 1] - r0) * wc + (cells[b, i, 0] - c0)
+        q0, q1 = node_start[g], node_start[g + 1]
+        if not dense:
+            row, col = cells[b, i, 1], cells[b, i, 0]
+            for q in range(q0 - 1, q1):
+                own = q < q0
+                j = base if own else base + offset[q]
+                rr = row if own else row + node_row[q]
+                cc = col if own else col + node_col[q]
+                if done[j] == 0 and 0 <= rr < h and 0 <= cc < w:
+                    _lookup(lo[t, rr, cc], value, j, keys, table, deterministic, hit,
+                            miss, lo_min, lo_max, threshold)  # fmt: skip
+                done[j] = 1
+        if deterministic:
+            stamp[base] = i + 1
+            passes[nt] = value[base, 1] == 0.0
+            total = value[base, 0] + _walk_deterministic(
+                base, q0, q1, offset, node_parent, value, stamp, i + 1, passes
+            )
+        else:
+            total = _walk_expected(base, q0, q1, offset, node_parent, node_beams, value,
+                                   survive)  # fmt: skip
+        out[b, i] = total
 
 
 @njit(cache=True, inline="always")
@@ -191,121 +206,134 @@ def _lookup(x, value, j, keys, table, deterministic, hit, miss, lo_min, lo_max, 
 
 
 @njit(cache=True)
-def general_mi(lo, rows, coords, cells, dirs, res, tiny, max_range, num_k, deterministic,
-               hit, miss, lo_min, lo_max, threshold, out):  # fmt: skip
+def general_mi(*args):
     """MI of poses anywhere in their cells (see ``torch_explore.information``): every beam
     traversed exactly (Amanatides-Woo), its crossings computed in the poses' dtype with the
     eager traversal's expressions and merged in the same order (at an exact corner the beam
     enters the diagonal cell once), so each beam meets the same cells as the eager path."""
+    for b in range(args[3].shape[0]):
+        _general_mi_item(b, *args)
+
+
+@njit(cache=True, parallel=True)
+def general_mi_parallel(*args):
+    """``general_mi`` with its items in parallel (``prange``; large batches only)."""
+    for b in prange(args[3].shape[0]):
+        _general_mi_item(b, *args)
+
+
+@njit(cache=True)
+def _general_mi_item(b, lo, rows, coords, cells, dirs, res, tiny, max_range, num_k,
+                     deterministic, hit, miss, lo_min, lo_max, threshold, out):  # fmt: skip
+    """One item (b) of ``general_mi``."""
     h, w = lo.shape[1], lo.shape[2]
-    bf, n = cells.shape[0], cells.shape[1]
+    n = cells.shape[1]
     nr = dirs.shape[0]
     one = coords.dtype.type(1.0)
     half = num_k
-    for b in range(bf):  # each trial with its own workspace
-        keys = np.full(_SLOTS, np.nan)
-        table = np.zeros((_SLOTS, 3))
-        t = rows[b]
-        cmin, cmax = cells[b, 0, 0], cells[b, 0, 0]
-        rmin, rmax = cells[b, 0, 1], cells[b, 0, 1]
-        for i in range(1, n):
-            cmin = min(cmin, cells[b, i, 0])
-            cmax = max(cmax, cells[b, i, 0])
-            rmin = min(rmin, cells[b, i, 1])
-            rmax = max(rmax, cells[b, i, 1])
-        c0, r0 = cmin - half, rmin - half
-        wc, hc = cmax - cmin + 2 * half + 1, rmax - rmin + 2 * half + 1
-        size = hc * wc
-        value = np.zeros((size, 3))  # past the map: all 0
-        done = np.zeros(size, dtype=np.uint8)
-        stamp = np.zeros(size, dtype=np.int32)
-        if size <= 4 * n * (2 * half + 1) ** 2:  # poses close together: the crop at once
-            for y in range(hc):
-                for x in range(wc):
-                    done[y * wc + x] = 1
-                    gy, gx = r0 + y, c0 + x
-                    if 0 <= gy < h and 0 <= gx < w:
-                        _lookup(lo[t, gy, gx], value, y * wc + x, keys, table, deterministic,
-                                hit, miss, lo_min, lo_max, threshold)  # fmt: skip
-        for i in range(n):
-            row0, col0 = cells[b, i, 1], cells[b, i, 0]
-            fx = coords[b, i, 0] - coords.dtype.type(col0)
-            fy = coords[b, i, 1] - coords.dtype.type(row0)
-            base = (row0 - r0) * wc + (col0 - c0)
-            total = 0.0
-            if deterministic:
-                _cell(lo, t, row0, col0, h, w, base, done, value, keys, table, True, hit,
-                      miss, lo_min, lo_max, threshold)  # fmt: skip
-                if value[base, 1] != 0.0:
-                    # in a blocking cell every range is 0: each beam's end point is observed
-                    # occupied, in the cell a crossing at distance 0 enters (a pose on a
-                    # cell boundary) or the own cell
-                    for r in range(nr):
-                        dx, dy = dirs[r, 0], dirs[r, 1]
-                        rr = row0 - 1 if dy < 0 and fy == 0 else row0
-                        cc = col0 - 1 if dx < 0 and fx == 0 else col0
-                        j = base + (rr - row0) * wc + (cc - col0)
-                        _cell(lo, t, rr, cc, h, w, j, done, value, keys, table, True, hit,
-                              miss, lo_min, lo_max, threshold)  # fmt: skip
-                        if stamp[j] != i + 1:
-                            stamp[j] = i + 1
-                            total += value[j, 2]
-                    out[b, i] = total
-                    continue
-                stamp[base] = i + 1
-            seen = False  # some beam has a range > 0: the own cell is observed free
-            for r in range(nr):
-                dx, dy = dirs[r, 0], dirs[r, 1]
-                sx = 1 if dx > 0 else (-1 if dx < 0 else 0)
-                sy = 1 if dy > 0 else (-1 if dy < 0 else 0)
-                first_x = one - fx if dx > 0 else (fx if dx < 0 else one)
-                first_y = one - fy if dy > 0 else (fy if dy < 0 else one)
-                delta_x = res / max(abs(dx), tiny)
-                delta_y = res / max(abs(dy), tiny)
-                ix, iy = 0, 0
-                prev_r, prev_c = row0, col0
-                survive = 1.0
-                # the next crossing of each axis, as the eager traversal computes crossing k
-                tx = first_x * delta_x
-                ty = first_y * delta_y
-                while ix < num_k or iy < num_k:
-                    if iy >= num_k or (ix < num_k and tx <= ty):
-                        tt = tx
-                        ix += 1
-                        rr = row0 + sy * (iy + (1 if iy < num_k and ty == tx else 0))
-                        cc = col0 + sx * ix
-                        tx = (first_x + coords.dtype.type(ix)) * delta_x
-                    else:
-                        tt = ty
-                        iy += 1
-                        rr = row0 + sy * iy
-                        cc = col0 + sx * ix
-                        ty = (first_y + coords.dtype.type(iy)) * delta_y
-                    if tt >= max_range:
-                        seen = True  # nothing blocks within range
-                        break
-                    if rr == prev_r and cc == prev_c:
-                        continue  # both crossings of a corner: the diagonal cell once
-                    prev_r, prev_c = rr, cc
+    keys = np.full(_SLOTS, np.nan)
+    table = np.zeros((_SLOTS, 3))
+    t = rows[b]
+    cmin, cmax = cells[b, 0, 0], cells[b, 0, 0]
+    rmin, rmax = cells[b, 0, 1], cells[b, 0, 1]
+    for i in range(1, n):
+        cmin = min(cmin, cells[b, i, 0])
+        cmax = max(cmax, cells[b, i, 0])
+        rmin = min(rmin, cells[b, i, 1])
+        rmax = max(rmax, cells[b, i, 1])
+    c0, r0 = cmin - half, rmin - half
+    wc, hc = cmax - cmin + 2 * half + 1, rmax - rmin + 2 * half + 1
+    size = hc * wc
+    value = np.zeros((size, 3))  # past the map: all 0
+    done = np.zeros(size, dtype=np.uint8)
+    stamp = np.zeros(size, dtype=np.int32)
+    if size <= 4 * n * (2 * half + 1) ** 2:  # poses close together: the crop at once
+        for y in range(hc):
+            for x in range(wc):
+                done[y * wc + x] = 1
+                gy, gx = r0 + y, c0 + x
+                if 0 <= gy < h and 0 <= gx < w:
+                    _lookup(lo[t, gy, gx], value, y * wc + x, keys, table, deterministic,
+                            hit, miss, lo_min, lo_max, threshold)  # fmt: skip
+    for i in range(n):
+        row0, col0 = cells[b, i, 1], cells[b, i, 0]
+        fx = coords[b, i, 0] - coords.dtype.type(col0)
+        fy = coords[b, i, 1] - coords.dtype.type(row0)
+        base = (row0 - r0) * wc + (col0 - c0)
+        total = 0.0
+        if deterministic:
+            _cell(lo, t, row0, col0, h, w, base, done, value, keys, table, True, hit,
+                  miss, lo_min, lo_max, threshold)  # fmt: skip
+            if value[base, 1] != 0.0:
+                # in a blocking cell every range is 0: each beam's end point is observed
+                # occupied, in the cell a crossing at distance 0 enters (a pose on a
+                # cell boundary) or the own cell
+                for r in range(nr):
+                    dx, dy = dirs[r, 0], dirs[r, 1]
+                    rr = row0 - 1 if dy < 0 and fy == 0 else row0
+                    cc = col0 - 1 if dx < 0 and fx == 0 else col0
                     j = base + (rr - row0) * wc + (cc - col0)
-                    if done[j] == 0:  # (the test here: a call per entry costs 3x the walk)
-                        _cell(lo, t, rr, cc, h, w, j, done, value, keys, table, deterministic,
-                              hit, miss, lo_min, lo_max, threshold)  # fmt: skip
-                    if deterministic:
-                        if stamp[j] != i + 1:
-                            stamp[j] = i + 1
-                            total += value[j, 0]
-                        if value[j, 1] != 0.0:
-                            seen = seen or tt > 0
-                            break
-                    else:
-                        o = value[j, 0]
-                        s = survive * (1.0 - o)
-                        total += value[j, 2] * o * survive + value[j, 1] * s
-                        survive = s
-            if deterministic and seen:
-                total += value[base, 0]
-            out[b, i] = total
+                    _cell(lo, t, rr, cc, h, w, j, done, value, keys, table, True, hit,
+                          miss, lo_min, lo_max, threshold)  # fmt: skip
+                    if stamp[j] != i + 1:
+                        stamp[j] = i + 1
+                        total += value[j, 2]
+                out[b, i] = total
+                continue
+            stamp[base] = i + 1
+        seen = False  # some beam has a range > 0: the own cell is observed free
+        for r in range(nr):
+            dx, dy = dirs[r, 0], dirs[r, 1]
+            sx = 1 if dx > 0 else (-1 if dx < 0 else 0)
+            sy = 1 if dy > 0 else (-1 if dy < 0 else 0)
+            first_x = one - fx if dx > 0 else (fx if dx < 0 else one)
+            first_y = one - fy if dy > 0 else (fy if dy < 0 else one)
+            delta_x = res / max(abs(dx), tiny)
+            delta_y = res / max(abs(dy), tiny)
+            ix, iy = 0, 0
+            prev_r, prev_c = row0, col0
+            survive = 1.0
+            # the next crossing of each axis, as the eager traversal computes crossing k
+            tx = first_x * delta_x
+            ty = first_y * delta_y
+            while ix < num_k or iy < num_k:
+                if iy >= num_k or (ix < num_k and tx <= ty):
+                    tt = tx
+                    ix += 1
+                    rr = row0 + sy * (iy + (1 if iy < num_k and ty == tx else 0))
+                    cc = col0 + sx * ix
+                    tx = (first_x + coords.dtype.type(ix)) * delta_x
+                else:
+                    tt = ty
+                    iy += 1
+                    rr = row0 + sy * iy
+                    cc = col0 + sx * ix
+                    ty = (first_y + coords.dtype.type(iy)) * delta_y
+                if tt >= max_range:
+                    seen = True  # nothing blocks within range
+                    break
+                if rr == prev_r and cc == prev_c:
+                    continue  # both crossings of a corner: the diagonal cell once
+                prev_r, prev_c = rr, cc
+                j = base + (rr - row0) * wc + (cc - col0)
+                if done[j] == 0:  # (the test here: a call per entry costs 3x the walk)
+                    _cell(lo, t, rr, cc, h, w, j, done, value, keys, table, deterministic,
+                          hit, miss, lo_min, lo_max, threshold)  # fmt: skip
+                if deterministic:
+                    if stamp[j] != i + 1:
+                        stamp[j] = i + 1
+                        total += value[j, 0]
+                    if value[j, 1] != 0.0:
+                        seen = seen or tt > 0
+                        break
+                else:
+                    o = value[j, 0]
+                    s = survive * (1.0 - o)
+                    total += value[j, 2] * o * survive + value[j, 1] * s
+                    survive = s
+        if deterministic and seen:
+            total += value[base, 0]
+        out[b, i] = total
 
 
 @njit(cache=True, inline="always")
@@ -407,36 +435,47 @@ def _cholesky(a, out):
 
 
 @njit(cache=True)
-def gp_predict(x, m, chol, alpha, xs, nu_code, lengthscale, outputscale, heading_lengthscale,
-               mean, variance, out_mean, out_var):  # fmt: skip
+def gp_predict(*args):
     """``GPSurrogate.predict`` of queries ``xs`` (`B x q x F`): the posterior mean into
     ``out_mean`` and, with ``variance``, the latent variance (clamped at 0) into ``out_var``."""
-    bf, n, q = x.shape[0], x.shape[1], xs.shape[1]
-    for b in range(bf):
-        ks = np.empty(n)
-        for a in range(q):
-            mu = 0.0
-            for i in range(n):
-                ks[i] = _kernel(x[b, i], xs[b, a], nu_code, lengthscale, outputscale,
-                                heading_lengthscale) * m[b, i]  # fmt: skip
-                mu += ks[i] * alpha[b, i]
-            out_mean[b, a] = mean + mu
-            if variance:
-                # v = L^-1 ks, in place
-                ss = 0.0
-                for i in range(n):
-                    s = ks[i]
-                    for j in range(i):
-                        s -= chol[b, i, j] * ks[j]
-                    ks[i] = s / chol[b, i, i]
-                    ss += ks[i] * ks[i]
-                out_var[b, a] = max(outputscale - ss, 0.0)
+    for b in range(args[0].shape[0]):
+        _gp_predict_item(b, *args)
+
+
+@njit(cache=True, parallel=True)
+def gp_predict_parallel(*args):
+    """``gp_predict`` with its items in parallel (``prange``; large batches only)."""
+    for b in prange(args[0].shape[0]):
+        _gp_predict_item(b, *args)
 
 
 @njit(cache=True)
-def true_scans(lo, occupied, trials, maps, cells, which, node_row, node_col, node_parent,
-               node_start, half, hit, miss, lo_min, lo_max, observable, observable_index,
-               known, drop, gained):  # fmt: skip
+def _gp_predict_item(b, x, m, chol, alpha, xs, nu_code, lengthscale, outputscale,
+                     heading_lengthscale, mean, variance, out_mean, out_var):  # fmt: skip
+    """One item (b) of ``gp_predict``."""
+    n, q = x.shape[1], xs.shape[1]
+    ks = np.empty(n)
+    for a in range(q):
+        mu = 0.0
+        for i in range(n):
+            ks[i] = _kernel(x[b, i], xs[b, a], nu_code, lengthscale, outputscale,
+                            heading_lengthscale) * m[b, i]  # fmt: skip
+            mu += ks[i] * alpha[b, i]
+        out_mean[b, a] = mean + mu
+        if variance:
+            # v = L^-1 ks, in place
+            ss = 0.0
+            for i in range(n):
+                s = ks[i]
+                for j in range(i):
+                    s -= chol[b, i, j] * ks[j]
+                ks[i] = s / chol[b, i, i]
+                ss += ks[i] * ks[i]
+            out_var[b, a] = max(outputscale - ss, 0.0)
+
+
+@njit(cache=True)
+def true_scans(*args):
     """Cell-centred scans of true maps integrated into beliefs in place (the values of
     ``observe_true_scans``; the belief update bit for bit).
 
@@ -448,53 +487,67 @@ def true_scans(lo, occupied, trials, maps, cells, which, node_row, node_col, nod
     float64); ``gained[i]``: cells of ``observable[observable_index[i]]`` that left the
     unknown band ``|l| < known``.
     """
+    for i in range(args[2].shape[0]):
+        _true_scans_item(i, *args)
+
+
+@njit(cache=True, parallel=True)
+def true_scans_parallel(*args):
+    """``true_scans`` with its items in parallel (``prange``; large batches only)."""
+    for i in prange(args[2].shape[0]):
+        _true_scans_item(i, *args)
+
+
+@njit(cache=True)
+def _true_scans_item(i, lo, occupied, trials, maps, cells, which, node_row, node_col,
+                     node_parent, node_start, half, hit, miss, lo_min, lo_max, observable,
+                     observable_index, known, drop, gained):  # fmt: skip
+    """One item (i) of ``true_scans``."""
     h, w = lo.shape[1], lo.shape[2]
-    n = trials.shape[0]
     nt = node_row.shape[0]
     ww = 2 * half + 1
-    for i in range(n):  # distinct trials, each with its own workspace
-        passes = np.zeros(nt + 1, dtype=np.uint8)
-        stamp = np.zeros(ww * ww, dtype=np.int32)
-        keys = np.full((2, _SLOTS), np.nan)
-        gains = np.zeros((2, _SLOTS))
-        t, mp, g, ob = trials[i], maps[i], which[i], observable_index[i]
-        row, col = cells[i, 1], cells[i, 0]
-        total = 0.0
-        count = 0
-        for q in range(node_start[g] - 1, node_start[g + 1]):
-            own = q < node_start[g]
-            if own:
-                rr, cc = row, col
-            else:
-                if not passes[node_parent[q]]:
-                    passes[q] = 0
-                    continue
-                rr, cc = row + node_row[q], col + node_col[q]
-            if rr < 0 or rr >= h or cc < 0 or cc >= w:
-                passes[q] = 1  # past the map: not observed, does not block
+    passes = np.zeros(nt + 1, dtype=np.uint8)
+    stamp = np.zeros(ww * ww, dtype=np.int32)
+    keys = np.full((2, _SLOTS), np.nan)
+    gains = np.zeros((2, _SLOTS))
+    t, mp, g, ob = trials[i], maps[i], which[i], observable_index[i]
+    row, col = cells[i, 1], cells[i, 0]
+    total = 0.0
+    count = 0
+    for q in range(node_start[g] - 1, node_start[g + 1]):
+        own = q < node_start[g]
+        if own:
+            rr, cc = row, col
+        else:
+            if not passes[node_parent[q]]:
+                passes[q] = 0
                 continue
-            blocks = occupied[mp, rr, cc]
-            passes[nt if own else q] = not blocks
-            j = (rr - row + half) * ww + (cc - col + half)
-            if stamp[j] == i + 1:
-                continue  # observed already by another beam of this scan
-            stamp[j] = i + 1
-            old = lo[t, rr, cc]
-            new = min(max(old + (hit if blocks else miss), lo_min), lo_max)
-            lo[t, rr, cc] = new
-            # the entropy drop depends on the old value and the code only: a small table of
-            # those met spares most cells their transcendental functions
-            v = np.float64(old)
-            code = 1 if blocks else 0
-            slot = np.int64((v.view(np.uint64) * _MIX) >> _SHIFT)
-            if keys[code, slot] != v:
-                keys[code, slot] = v
-                gains[code, slot] = _entropy(v) - _entropy(np.float64(new))
-            total += gains[code, slot]
-            if observable[ob, rr, cc]:
-                count += (1 if abs(new) >= known else 0) - (1 if abs(old) >= known else 0)
-        drop[i] = total
-        gained[i] = count
+            rr, cc = row + node_row[q], col + node_col[q]
+        if rr < 0 or rr >= h or cc < 0 or cc >= w:
+            passes[q] = 1  # past the map: not observed, does not block
+            continue
+        blocks = occupied[mp, rr, cc]
+        passes[nt if own else q] = not blocks
+        j = (rr - row + half) * ww + (cc - col + half)
+        if stamp[j] == i + 1:
+            continue  # observed already by another beam of this scan
+        stamp[j] = i + 1
+        old = lo[t, rr, cc]
+        new = min(max(old + (hit if blocks else miss), lo_min), lo_max)
+        lo[t, rr, cc] = new
+        # the entropy drop depends on the old value and the code only: a small table of
+        # those met spares most cells their transcendental functions
+        v = np.float64(old)
+        code = 1 if blocks else 0
+        slot = np.int64((v.view(np.uint64) * _MIX) >> _SHIFT)
+        if keys[code, slot] != v:
+            keys[code, slot] = v
+            gains[code, slot] = _entropy(v) - _entropy(np.float64(new))
+        total += gains[code, slot]
+        if observable[ob, rr, cc]:
+            count += (1 if abs(new) >= known else 0) - (1 if abs(old) >= known else 0)
+    drop[i] = total
+    gained[i] = count
 
 
 @njit(cache=True)

@@ -238,7 +238,7 @@ def _fused_predict(
         mean,
         var,
     )
-    if not launch("gp_predict", args)[0]:
+    if not launch("gp_predict", args, batch=bf)[0]:
         return None
     out_mean = torch.from_numpy(mean).to(Xs.dtype).reshape(*batch, q)
     if not variance:

@@ -67,7 +67,7 @@ def _fused_true_scans(
         drop,
         gained,
     )
-    if not launch("true_scans", args)[0]:
+    if not launch("true_scans", args, batch=n)[0]:
         return None
     return torch.from_numpy(drop), torch.from_numpy(gained)
 
