@@ -12,8 +12,10 @@ import bench_contention  # noqa: E402
 import bench_envs  # noqa: E402
 import bench_experiment  # noqa: E402
 import bench_explorer  # noqa: E402
+import bench_fused  # noqa: E402
 import bench_heading  # noqa: E402
 import bench_information  # noqa: E402
+import bench_mechanisms  # noqa: E402
 import bench_models  # noqa: E402
 import bench_raycast  # noqa: E402
 import bench_scale  # noqa: E402
@@ -24,7 +26,7 @@ from common import machine  # noqa: E402
 
 MODULES = [bench_raycast, bench_information, bench_scaling, bench_scale, bench_heading,
            bench_models, bench_explorer, bench_strategies, bench_teams, bench_envs,
-           bench_contention, bench_experiment]  # fmt: skip
+           bench_contention, bench_fused, bench_mechanisms, bench_experiment]  # fmt: skip
 
 
 def main() -> None:

@@ -276,7 +276,8 @@ def test_kernel_alone_on_numpy():
     cells = np.array([[[5, 5], [0, 0]]], dtype=np.int64)
     ran, _ = fused.launch("stencil_mi", (lo, np.zeros(1, dtype=np.int64), cells,
                                 np.zeros((1, 2), dtype=np.int32), tr.node_row, tr.node_col,
-                                tr.node_parent, tr.node_beams, tr.node_start, tr.half, True,
+                                tr.node_parent, tr.node_beams, tr.node_start, tr.pre_row,
+                                tr.pre_col, tr.pre_skip, tr.half, True,
                                 *fused.sensor_constants(sensor, torch.float64), out))  # fmt: skip
     assert ran
     grid = te.OccupancyGrid(torch.zeros(10, 10, dtype=torch.float64), RES)

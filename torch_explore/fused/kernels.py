@@ -93,18 +93,20 @@ def stencil_mi_parallel(*args):
 
 @njit(cache=True)
 def _stencil_mi_item(b, lo, rows, cells, which, node_row, node_col, node_parent, node_beams,
-                     node_start, half, deterministic, hit, miss, lo_min, lo_max, threshold,
-                     out):  # fmt: skip
+                     node_start, pre_row, pre_col, pre_skip, half, deterministic, hit, miss,
+                     lo_min, lo_max, threshold, out):  # fmt: skip
     """One item (b) of ``stencil_mi``."""
     h, w = lo.shape[1], lo.shape[2]
     n = cells.shape[1]
     nt = node_row.shape[0]
     keys = np.full(_SLOTS, np.nan)
     table = np.zeros((_SLOTS, 3))
-    # per node (and the pose's own cell last): the survival probability (expected), or
-    # whether the node is reached and does not block (deterministic)
+    # the trie in preorder for the deterministic model (a blocking cell skips its subtree),
+    # by depth for the expected one (with the survival probability of each node, and the
+    # pose's own cell last)
+    trie_row = pre_row if deterministic else node_row
+    trie_col = pre_col if deterministic else node_col
     survive = np.ones(nt + 1)
-    passes = np.zeros(nt + 1, dtype=np.uint8)
     offset = np.empty(nt, dtype=np.int64)
     t = rows[b]
     cmin, cmax = cells[b, 0, 0], cells[b, 0, 0]
@@ -131,7 +133,7 @@ def _stencil_mi_item(b, lo, rows, cells, which, node_row, node_col, node_parent,
                 _lookup(lo[t, r0 + y, c0 + x], value, y * wc + x, keys, table,
                         deterministic, hit, miss, lo_min, lo_max, threshold)  # fmt: skip
     for q in range(nt):
-        offset[q] = node_row[q] * wc + node_col[q]
+        offset[q] = trie_row[q] * wc + trie_col[q]
     for i in range(n):
         g = which[b, i]
         base = (cells[b, i, 1] - r0) * wc + (cells[b, i, 0] - c0)
@@ -141,18 +143,17 @@ def _stencil_mi_item(b, lo, rows, cells, which, node_row, node_col, node_parent,
             for q in range(q0 - 1, q1):
                 own = q < q0
                 j = base if own else base + offset[q]
-                rr = row if own else row + node_row[q]
-                cc = col if own else col + node_col[q]
+                rr = row if own else row + trie_row[q]
+                cc = col if own else col + trie_col[q]
                 if done[j] == 0 and 0 <= rr < h and 0 <= cc < w:
                     _lookup(lo[t, rr, cc], value, j, keys, table, deterministic, hit,
                             miss, lo_min, lo_max, threshold)  # fmt: skip
                 done[j] = 1
         if deterministic:
-            stamp[base] = i + 1
-            passes[nt] = value[base, 1] == 0.0
-            total = value[base, 0] + _walk_deterministic(
-                base, q0, q1, offset, node_parent, value, stamp, i + 1, passes
-            )
+            stamp[base] = i + 1  # the own cell is always observed; blocking, it ends every beam
+            total = value[base, 0]
+            if value[base, 1] == 0.0:
+                total += _walk_deterministic(base, q0, q1, offset, pre_skip, value, stamp, i + 1)
         else:
             total = _walk_expected(base, q0, q1, offset, node_parent, node_beams, value,
                                    survive)  # fmt: skip
@@ -160,18 +161,17 @@ def _stencil_mi_item(b, lo, rows, cells, which, node_row, node_col, node_parent,
 
 
 @njit(cache=True, inline="always")
-def _walk_deterministic(base, q0, q1, offset, parent, value, stamp, mark, passes):
-    """Gains of the cells the beams of one pose reach, each once (trie nodes ``q0:q1``)."""
+def _walk_deterministic(base, q0, q1, offset, skip, value, stamp, mark):
+    """Gains of the cells the beams of one pose reach, each once: the trie nodes ``q0:q1`` in
+    preorder, a blocking cell observed and its subtree (the cells behind it) skipped."""
     total = 0.0
-    for q in range(q0, q1):
+    q = q0
+    while q < q1:
         j = base + offset[q]
-        if passes[parent[q]]:
-            if stamp[j] != mark:
-                stamp[j] = mark
-                total += value[j, 0]
-            passes[q] = value[j, 1] == 0.0
-        else:
-            passes[q] = 0
+        if stamp[j] != mark:
+            stamp[j] = mark
+            total += value[j, 0]
+        q = skip[q] if value[j, 1] != 0.0 else q + 1
     return total
 
 
@@ -499,53 +499,48 @@ def true_scans_parallel(*args):
 
 
 @njit(cache=True)
-def _true_scans_item(i, lo, occupied, trials, maps, cells, which, node_row, node_col,
-                     node_parent, node_start, half, hit, miss, lo_min, lo_max, observable,
+def _true_scans_item(i, lo, occupied, trials, maps, cells, which, pre_row, pre_col, pre_skip,
+                     node_start, half, hit, miss, lo_min, lo_max, observable,
                      observable_index, known, drop, gained):  # fmt: skip
-    """One item (i) of ``true_scans``."""
+    """One item (i) of ``true_scans``: the trie in preorder from the pose's own cell, an
+    occupied cell observed and its subtree (the cells behind it on its beams) skipped."""
     h, w = lo.shape[1], lo.shape[2]
-    nt = node_row.shape[0]
     ww = 2 * half + 1
-    passes = np.zeros(nt + 1, dtype=np.uint8)
-    stamp = np.zeros(ww * ww, dtype=np.int32)
+    stamp = np.zeros(ww * ww, dtype=np.uint8)
     keys = np.full((2, _SLOTS), np.nan)
     gains = np.zeros((2, _SLOTS))
     t, mp, g, ob = trials[i], maps[i], which[i], observable_index[i]
     row, col = cells[i, 1], cells[i, 0]
     total = 0.0
     count = 0
-    for q in range(node_start[g] - 1, node_start[g + 1]):
+    q = node_start[g] - 1  # the own cell first
+    while q < node_start[g + 1]:
         own = q < node_start[g]
-        if own:
-            rr, cc = row, col
-        else:
-            if not passes[node_parent[q]]:
-                passes[q] = 0
-                continue
-            rr, cc = row + node_row[q], col + node_col[q]
-        if rr < 0 or rr >= h or cc < 0 or cc >= w:
-            passes[q] = 1  # past the map: not observed, does not block
-            continue
-        blocks = occupied[mp, rr, cc]
-        passes[nt if own else q] = not blocks
-        j = (rr - row + half) * ww + (cc - col + half)
-        if stamp[j] == i + 1:
-            continue  # observed already by another beam of this scan
-        stamp[j] = i + 1
-        old = lo[t, rr, cc]
-        new = min(max(old + (hit if blocks else miss), lo_min), lo_max)
-        lo[t, rr, cc] = new
-        # the entropy drop depends on the old value and the code only: a small table of
-        # those met spares most cells their transcendental functions
-        v = np.float64(old)
-        code = 1 if blocks else 0
-        slot = np.int64((v.view(np.uint64) * _MIX) >> _SHIFT)
-        if keys[code, slot] != v:
-            keys[code, slot] = v
-            gains[code, slot] = _entropy(v) - _entropy(np.float64(new))
-        total += gains[code, slot]
-        if observable[ob, rr, cc]:
-            count += (1 if abs(new) >= known else 0) - (1 if abs(old) >= known else 0)
+        rr = row if own else row + pre_row[q]
+        cc = col if own else col + pre_col[q]
+        nxt = q + 1
+        if 0 <= rr < h and 0 <= cc < w:  # past the map: not observed, does not block
+            blocks = occupied[mp, rr, cc]
+            if blocks:
+                nxt = node_start[g + 1] if own else pre_skip[q]
+            j = (rr - row + half) * ww + (cc - col + half)
+            if stamp[j] == 0:  # not observed yet by another beam of this scan
+                stamp[j] = 1
+                old = lo[t, rr, cc]
+                new = min(max(old + (hit if blocks else miss), lo_min), lo_max)
+                lo[t, rr, cc] = new
+                # the entropy drop depends on the old value and the code only: a small
+                # table of those met spares most cells their transcendental functions
+                v = np.float64(old)
+                code = 1 if blocks else 0
+                slot = np.int64((v.view(np.uint64) * _MIX) >> _SHIFT)
+                if keys[code, slot] != v:
+                    keys[code, slot] = v
+                    gains[code, slot] = _entropy(v) - _entropy(np.float64(new))
+                total += gains[code, slot]
+                if observable[ob, rr, cc]:
+                    count += (1 if abs(new) >= known else 0) - (1 if abs(old) >= known else 0)
+        q = nxt
     drop[i] = total
     gained[i] = count
 

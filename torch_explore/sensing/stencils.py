@@ -137,8 +137,14 @@ class StencilTries:
         node_parent: `T` int64 index of each node's parent, ``T`` for a beam's first cell
             (whose parent is the pose's own cell).
         node_beams: `T` float64 number of beams through each node.
-        node_start: `G + 1` int64: heading ``g``'s nodes are ``node_start[g]:node_start[g+1]``.
+        node_start: `G + 1` int64: heading ``g``'s nodes are ``node_start[g]:node_start[g+1]``
+            (in both orders).
         half: the window half width that holds every heading's cells.
+        pre_row: `T` int32 row offsets of the same nodes in preorder (a node before its
+            subtree, each subtree contiguous): a walk that meets a blocking cell jumps past
+            everything behind it on the beams through it.
+        pre_col: `T` int32 column offsets, in preorder.
+        pre_skip: `T` int64: the preorder index just past each node's subtree.
     """
 
     node_row: np.ndarray
@@ -147,6 +153,9 @@ class StencilTries:
     node_beams: np.ndarray
     node_start: np.ndarray
     half: int
+    pre_row: np.ndarray
+    pre_col: np.ndarray
+    pre_skip: np.ndarray
 
 
 @tensor_cache(maxsize=32)
@@ -155,6 +164,7 @@ def stencil_tries(
 ) -> StencilTries:
     """The :class:`StencilTries` of the sensor turned to each of ``headings`` (cached)."""
     rows, cols, parents, beams, node_start, halves = [], [], [], [], [0], []
+    pre_rows, pre_cols, skips = [], [], []
     for h in headings:
         st = stencil(turned(sensor, h), resolution, dtype, torch.device("cpu"))
         halves.append(st.half)
@@ -176,6 +186,17 @@ def stencil_tries(
             cols.append(prefix[-1][1])
             parents.append(slot[prefix[:-1]] if len(prefix) > 1 else -1)
             beams.append(count[index[prefix]])
+        # preorder (the prefixes sorted: a node before its subtree, each subtree contiguous)
+        pre = sorted(index)
+        at = {prefix: i for i, prefix in enumerate(pre)}
+        size = [1] * len(pre)
+        for prefix in reversed(pre):
+            if len(prefix) > 1:
+                size[at[prefix[:-1]]] += size[at[prefix]]
+        for i, prefix in enumerate(pre):
+            pre_rows.append(prefix[-1][0])
+            pre_cols.append(prefix[-1][1])
+            skips.append(node_start[-1] + i + size[i])
         node_start.append(len(rows))
     parent = np.array(parents, dtype=np.int64)
     parent[parent < 0] = len(parent)
@@ -186,6 +207,9 @@ def stencil_tries(
         node_beams=np.array(beams, dtype=np.float64),
         node_start=np.array(node_start, dtype=np.int64),
         half=max(halves),
+        pre_row=np.array(pre_rows, dtype=np.int32),
+        pre_col=np.array(pre_cols, dtype=np.int32),
+        pre_skip=np.array(skips, dtype=np.int64),
     )
 
 
