@@ -11,13 +11,20 @@ compute the same quantities in one compiled loop per call, reading the belief in
 * ``general_mi``: the same at poses anywhere in their cells, each beam traversed exactly in
   the kernel (the eager traversal's crossings, in the poses' dtype, merged in its order);
 * ``gp_fit`` / ``gp_predict``: the Matérn GP's Cholesky fit and posterior mean / variance
-  (:class:`~torch_explore.models.GPSurrogate`'s default backend).
+  (:class:`~torch_explore.models.GPSurrogate`'s default backend);
+* ``true_scans``: the simulation's cell-centred true scans integrated into the beliefs in
+  place (the beliefs bit for bit; the entropy drops with float64 cell entropies);
+* ``line_of_sight``: the action space's visibility test (bit for bit).
+
+Batched kernels have a parallel variant over trials, which :func:`launch` takes for batches of
+:data:`PARALLEL_MIN_BATCH` trials or more when torch runs more than one intra-op thread.
 
 Equivalence: the kernels evaluate the same formulas (entropies, inverse sensor model, clamps,
 the beams' cells from the same cached stencils) in float64 and return the caller's dtype, but
 sum in another order, so they equal the eager path to rounding (tested within 1e-5 relative
 over random grids, poses, headings, fields of view, batches and both dtypes), not bit for bit.
-Every pose is computed on its own, so a batched call equals its items stacked, bit for bit.
+Every pose is computed on its own, so a batched call equals its items stacked, bit for bit,
+and so do the serial and parallel variants.
 
 The mechanism was chosen by measurement (``benchmarks/NOTES.md``): Numba's ``njit`` with
 ``cache=True`` needs no compiler at install or run time (llvmlite ships LLVM in its wheel),
