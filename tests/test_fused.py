@@ -442,3 +442,20 @@ def test_parallel_variants_equal_the_serial_kernels_bit_for_bit(monkeypatch):
     assert sorted(set(calls)) == ["general_mi", "gp_predict", "stencil_mi", "true_scans"]
     for one, two in zip(out[1], out[2], strict=True):
         assert torch.equal(one, two)
+
+
+def test_warm_up_runs_the_kernels_before_timed_steps_only_on_the_fused_path(monkeypatch):
+    from torch_explore.fused import kernels
+    from torch_explore.simulation import warm_up
+
+    calls = []
+    real = kernels.stencil_mi
+    monkeypatch.setattr(kernels, "stencil_mi", lambda *a: calls.append(1) or real(*a))
+    world = te.maze(seed=0)
+    start = world.random_free_position(seed=0)
+    config = te.ExplorationConfig(strategy="gp", samples=10)
+    with fused.use_fused(False):
+        warm_up(world, start, config)
+    assert calls == []
+    warm_up(world, start, config)
+    assert calls

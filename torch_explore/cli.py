@@ -237,7 +237,7 @@ def _cmd_run(args: argparse.Namespace) -> int:
     from torch_explore.models.hyperparameters import load_hyperparameters
     from torch_explore.planning.config import ExplorationConfig
     from torch_explore.plotting import plot_trajectory, plt
-    from torch_explore.simulation.lockstep import run_trial
+    from torch_explore.simulation.lockstep import run_trial, warm_up
     from torch_explore.simulation.records import step_fields, step_rows
 
     world = load_map(args.map, resolution=args.resolution, seed=args.map_seed,
@@ -260,6 +260,7 @@ def _cmd_run(args: argparse.Namespace) -> int:
     else:
         start = world.random_free_position(seed=args.seed)
     out = _out_folder(args.out, ("summary.json", "steps.csv", "trajectory.png"))
+    warm_up(world, start, config)  # the fused kernels compiled before the timed steps
     # the bar counts what the run works towards: the share of the attainable entropy
     # reduction (the trial ends at 100 %), with the steps taken beside it
     fmt = "{l_bar}{bar}| {n:.1f}/100 % of the entropy reduction [{elapsed}{postfix}]"

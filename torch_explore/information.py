@@ -32,6 +32,11 @@ precomputed traversal stencil and are evaluated at the exact centres, as :func:`
 :meth:`OccupancyGrid.integrate_scan` do; other poses are traversed one by one (still exactly).
 Poses are processed in chunks that hold at most :data:`MI_CHUNK_ELEMENTS` (trial, pose, beam,
 crossing) elements.
+
+On CPU both models run as fused kernels by default (:mod:`torch_explore.fused`: cell-centred
+poses walk their stencil's beam trie, other poses are traversed beam by beam in the kernel);
+the tensor program here is the eager reference they are tested against (within 1e-5
+relative) and the path for CUDA tensors and gradients.
 """
 
 from __future__ import annotations

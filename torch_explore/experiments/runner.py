@@ -77,7 +77,7 @@ from torch_explore.experiments.results import ResultsFiles
 from torch_explore.models.hyperparameters import load_hyperparameters
 from torch_explore.planning.config import ExplorationConfig
 from torch_explore.sensing.model import RangeSensor
-from torch_explore.simulation.lockstep import run_trials
+from torch_explore.simulation.lockstep import run_trials, warm_up
 from torch_explore.simulation.records import (
     STEP_FIELDS,
     TrialResult,
@@ -428,6 +428,7 @@ def run_batch_rows(
     """
     world = config.world(case.map)
     starts = config.starts(world)
+    warm_up(world, starts[trials[0]], config.exploration(case), len(trials))
     results = run_trials(
         [world] * len(trials), starts[list(trials)], config.exploration(case),
         [trial_seed(config.seed, t) for t in trials],
@@ -527,6 +528,7 @@ def run_experiment(
         pass
 
     explore = {c.key: config.exploration(c) for c in chosen}
+    warmed: set = set()
     for case, batch in _pending(config, chosen, n_trials, done):
 
         def finish(j: int, res: TrialResult, batch=batch, case=case) -> None:
@@ -542,6 +544,9 @@ def run_experiment(
             if stop_after is not None and new >= stop_after:
                 raise _StopError
 
+        if case.key not in warmed:  # the fused kernels compiled before any timed step
+            warm_up(worlds[case.map], starts[case.map][batch[0]], explore[case.key], len(batch))
+            warmed.add(case.key)
         try:
             run_trials(
                 [worlds[case.map]] * len(batch),

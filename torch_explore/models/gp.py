@@ -254,7 +254,8 @@ class GPSurrogate:
 
     Args:
         hyperparameters: the :class:`MaternHyperparameters` (fitted by the trainer).
-        backend: ``"cholesky"`` (default, fast) or ``"gpytorch"`` (the ExactGP itself).
+        backend: ``"cholesky"`` (default, fast; on CPU its fit and posterior run as fused
+            kernels, :mod:`torch_explore.fused`) or ``"gpytorch"`` (the ExactGP itself).
 
     Example:
         >>> hp = MaternHyperparameters(nu=2.5, lengthscale=0.2, outputscale=4.0, noise=0.01)

@@ -10,7 +10,7 @@
 * :mod:`~torch_explore.simulation.lockstep`: :func:`run_trials`, the lockstep driver.
 """
 
-from torch_explore.simulation.lockstep import run_trial, run_trials
+from torch_explore.simulation.lockstep import run_trial, run_trials, warm_up
 from torch_explore.simulation.records import STEP_FIELDS, StepRecord, TrialResult, step_rows
 from torch_explore.simulation.scans import observe_true_scans
 from torch_explore.simulation.state import TrialState
@@ -36,4 +36,5 @@ __all__ = [
     "run_trial",
     "run_trials",
     "step_rows",
+    "warm_up",
 ]

@@ -37,6 +37,7 @@ cells) hold their beliefs (1 GiB) and little more (``benchmarks/bench_scale.py``
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import time
 from collections.abc import Callable, Iterable, Sequence
@@ -46,6 +47,7 @@ import torch
 from torch_explore._checks import check_seed
 from torch_explore.actions import dense_information
 from torch_explore.exceptions import InvalidDtypeError, InvalidShapeError, InvalidValueError
+from torch_explore.fused import PARALLEL_MIN_BATCH, fused_available, fused_enabled
 from torch_explore.information import predict_information_unchecked
 from torch_explore.planning.config import ExplorationConfig
 from torch_explore.planning.planner import Decision, Planner
@@ -54,7 +56,7 @@ from torch_explore.simulation.state import TrialState
 from torch_explore.world.grid import OccupancyGrid
 from torch_explore.world.maps import GridMap
 
-__all__ = ["run_trial", "run_trials"]
+__all__ = ["run_trial", "run_trials", "warm_up"]
 
 
 def run_trials(
@@ -368,3 +370,28 @@ def run_trial(
     if not bool(torch.isfinite(start).all()):
         raise InvalidValueError("start must be finite")
     return run_trials([world], start.view(1, -1), config, [seed], **kwargs)[0]
+
+
+def warm_up(
+    world: GridMap, start: torch.Tensor, config: ExplorationConfig, trials: int = 1
+) -> None:
+    """Compile (or load from the disk cache) the fused kernels trials of ``config`` use, so that
+    no timed step includes it: one step of one trial, and of ``trials`` in lockstep when that
+    batch takes the kernels' parallel variants (Numba compiles each kernel on first use, a few
+    seconds each on a fresh install; ~0.5 s to load them once cached). Nothing when the fused
+    path is off.
+
+    Args:
+        world: a map the trials explore.
+        start: `2` (or `3`) a start in it.
+        config: the trials' configuration (its strategy picks the kernels).
+        trials: the lockstep batch the trials will run in.
+    """
+    if not (fused_enabled() and fused_available()):
+        return
+    one = dataclasses.replace(config, max_steps=1)
+    pose = start.reshape(1, -1)
+    run_trials([world], pose, one, [0], record_computed_mi=False)
+    if trials >= PARALLEL_MIN_BATCH and torch.get_num_threads() > 1:
+        n = PARALLEL_MIN_BATCH
+        run_trials([world] * n, pose.expand(n, -1), one, list(range(n)), record_computed_mi=False)
