@@ -72,7 +72,7 @@ def _fill(x, deterministic, hit, miss, lo_min, lo_max, threshold, table, slot):
 
 @njit(cache=True)
 def stencil_mi(*args):
-    """MI of cell-centred poses (see ``torch_explore.fused.stencil_information``).
+    """MI of cell-centred poses (the fused path of ``torch_explore.predict_information``).
 
     The beams are walked as their trie (``StencilTries``): a prefix that several beams
     share once. Deterministic model: a node is reached when its parent is reached and does
