@@ -56,7 +56,13 @@ from torch_explore.fused import array, launch, runs_fused, sensor_constants
 from torch_explore.sensing.bounds import check_coordinates_in_map, check_poses_in_map
 from torch_explore.sensing.casting import cast_rays_unchecked, ranges_from_blocked
 from torch_explore.sensing.model import RangeSensor, by_heading, turned
-from torch_explore.sensing.stencils import Stencil, stacked_stencils, stencil, stencil_tries
+from torch_explore.sensing.stencils import (
+    Stencil,
+    heading_groups,
+    stacked_stencils,
+    stencil,
+    stencil_tries,
+)
 from torch_explore.sensing.traversal import BeamTraversal, centred_offset, traverse_beams
 from torch_explore.world.grid import (
     CELL_FREE,
@@ -372,11 +378,11 @@ def _fused_information(
         once; the caller takes the eager path).
     """
     bf, n = cells.shape[:2]
-    if heading is None:
-        values, which = (0.0,), np.zeros((bf, n), dtype=np.int32)
+    values, inv = heading_groups(heading)
+    if inv is None:
+        which = np.zeros((bf, n), dtype=np.int32)
     else:
-        u, inv = torch.unique(heading, return_inverse=True)
-        values, which = tuple(u.tolist()), inv.reshape(bf, n).to(torch.int32).numpy()
+        which = inv.reshape(bf, n).to(torch.int32).numpy()
     tr = stencil_tries(sensor, float(resolution), logodds.dtype, values)
     out = np.empty((bf, n), dtype=np.float64)
     args = (
@@ -532,16 +538,14 @@ def predict_information_unchecked(
             return mi.reshape(*batch, n)
     maps, start = _crops(lo, cells, k, sensor, model, seen_only=centred, select=rows)
     if centred:
-        values, which, slots = [0.0], None, None
-        if heading is not None:
-            values, which = torch.unique(heading, return_inverse=True)
-            values = values.tolist()
+        values, which = heading_groups(heading)
+        slots = None
         if len(values) == 1:
             st = stencil(turned(sensor, values[0]), res, lo.dtype, lo.device)
             start = start.unsqueeze(1)  # Bf x 1 x n
             per_pose = st.local.numel() + 3 * st.width**2
         else:
-            st = stacked_stencils(sensor, res, lo.dtype, lo.device, tuple(values))
+            st = stacked_stencils(sensor, res, lo.dtype, lo.device, values)
             start, slots = _by_heading_groups(start, which.view(bf, n), len(values))
             # each pose reads only its heading's cells
             per_pose = len(values) * (st.local[0].numel() + 3 * st.cells.shape[1])

@@ -70,6 +70,32 @@ def _fill(x, deterministic, hit, miss, lo_min, lo_max, threshold, table, slot):
         table[slot, 2] = h0 - _entropy(_clamped(x, hit, lo_min, lo_max))
 
 
+@njit(cache=True, inline="always")
+def _crop_box(cells, b, half):
+    """``(c0, r0, wc, hc)``: the first column and row and the size of trial ``b``'s crop, its
+    poses' cells (`B x n x 2` ``(column, row)``) and ``half`` cells around them."""
+    cmin, cmax = cells[b, 0, 0], cells[b, 0, 0]
+    rmin, rmax = cells[b, 0, 1], cells[b, 0, 1]
+    for i in range(1, cells.shape[1]):
+        cmin = min(cmin, cells[b, i, 0])
+        cmax = max(cmax, cells[b, i, 0])
+        rmin = min(rmin, cells[b, i, 1])
+        rmax = max(rmax, cells[b, i, 1])
+    return cmin - half, rmin - half, cmax - cmin + 2 * half + 1, rmax - rmin + 2 * half + 1
+
+
+@njit(cache=True, inline="always")
+def _fill_crop(lo, t, c0, r0, wc, hc, value, keys, table, deterministic, hit, miss, lo_min,
+               lo_max, threshold):  # fmt: skip
+    """Every in-map cell of belief ``t``'s crop looked up into ``value`` (the cells past the map
+    keep their zeros: no gain, no probability, not blocking)."""
+    h, w = lo.shape[1], lo.shape[2]
+    for y in range(max(0, -r0), min(hc, h - r0)):
+        for x in range(max(0, -c0), min(wc, w - c0)):
+            _lookup(lo[t, r0 + y, c0 + x], value, y * wc + x, keys, table, deterministic, hit,
+                    miss, lo_min, lo_max, threshold)  # fmt: skip
+
+
 @njit(cache=True)
 def stencil_mi(*args):
     """MI of cell-centred poses (the fused path of ``torch_explore.predict_information``).
@@ -106,20 +132,11 @@ def _stencil_mi_item(b, lo, rows, cells, which, node_row, node_col, node_parent,
     # pose's own cell last)
     trie_row = pre_row if deterministic else node_row
     trie_col = pre_col if deterministic else node_col
-    survive = np.ones(nt + 1)
+    survive = np.ones(0 if deterministic else nt + 1)
     offset = np.empty(nt, dtype=np.int64)
     t = rows[b]
-    cmin, cmax = cells[b, 0, 0], cells[b, 0, 0]
-    rmin, rmax = cells[b, 0, 1], cells[b, 0, 1]
-    for i in range(1, n):
-        cmin = min(cmin, cells[b, i, 0])
-        cmax = max(cmax, cells[b, i, 0])
-        rmin = min(rmin, cells[b, i, 1])
-        rmax = max(rmax, cells[b, i, 1])
-    # the trial's crop: its poses' cells and every cell their beams reach; cells past
-    # the map are computed already, as nothing (no gain, no probability, not blocking)
-    c0, r0 = cmin - half, rmin - half
-    wc, hc = cmax - cmin + 2 * half + 1, rmax - rmin + 2 * half + 1
+    # the trial's crop: its poses' cells and every cell their beams reach
+    c0, r0, wc, hc = _crop_box(cells, b, half)
     size = hc * wc
     value = np.zeros((size, 3))  # past the map: all 0
     stamp = np.zeros(size, dtype=np.int32)
@@ -128,10 +145,8 @@ def _stencil_mi_item(b, lo, rows, cells, which, node_row, node_col, node_parent,
     dense = size <= 4 * n * (2 * half + 1) ** 2
     done = np.zeros(0 if dense else size, dtype=np.uint8)
     if dense:
-        for y in range(max(0, -r0), min(hc, h - r0)):
-            for x in range(max(0, -c0), min(wc, w - c0)):
-                _lookup(lo[t, r0 + y, c0 + x], value, y * wc + x, keys, table,
-                        deterministic, hit, miss, lo_min, lo_max, threshold)  # fmt: skip
+        _fill_crop(lo, t, c0, r0, wc, hc, value, keys, table, deterministic, hit, miss,
+                   lo_min, lo_max, threshold)  # fmt: skip
     for q in range(nt):
         offset[q] = trie_row[q] * wc + trie_col[q]
     for i in range(n):
@@ -234,27 +249,15 @@ def _general_mi_item(b, lo, rows, coords, cells, dirs, res, tiny, max_range, num
     keys = np.full(_SLOTS, np.nan)
     table = np.zeros((_SLOTS, 3))
     t = rows[b]
-    cmin, cmax = cells[b, 0, 0], cells[b, 0, 0]
-    rmin, rmax = cells[b, 0, 1], cells[b, 0, 1]
-    for i in range(1, n):
-        cmin = min(cmin, cells[b, i, 0])
-        cmax = max(cmax, cells[b, i, 0])
-        rmin = min(rmin, cells[b, i, 1])
-        rmax = max(rmax, cells[b, i, 1])
-    c0, r0 = cmin - half, rmin - half
-    wc, hc = cmax - cmin + 2 * half + 1, rmax - rmin + 2 * half + 1
+    c0, r0, wc, hc = _crop_box(cells, b, half)
     size = hc * wc
     value = np.zeros((size, 3))  # past the map: all 0
     done = np.zeros(size, dtype=np.uint8)
     stamp = np.zeros(size, dtype=np.int32)
     if size <= 4 * n * (2 * half + 1) ** 2:  # poses close together: the crop at once
-        for y in range(hc):
-            for x in range(wc):
-                done[y * wc + x] = 1
-                gy, gx = r0 + y, c0 + x
-                if 0 <= gy < h and 0 <= gx < w:
-                    _lookup(lo[t, gy, gx], value, y * wc + x, keys, table, deterministic,
-                            hit, miss, lo_min, lo_max, threshold)  # fmt: skip
+        _fill_crop(lo, t, c0, r0, wc, hc, value, keys, table, deterministic, hit, miss,
+                   lo_min, lo_max, threshold)  # fmt: skip
+        done[:] = 1
     for i in range(n):
         row0, col0 = cells[b, i, 1], cells[b, i, 0]
         fx = coords[b, i, 0] - coords.dtype.type(col0)

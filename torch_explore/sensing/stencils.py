@@ -23,6 +23,7 @@ __all__ = [
     "Stencil",
     "StencilTries",
     "beam_windows",
+    "heading_groups",
     "stacked_stencils",
     "stencil",
     "stencil_tries",
@@ -213,6 +214,16 @@ def stencil_tries(
     )
 
 
+def heading_groups(heading: torch.Tensor | None) -> tuple[tuple[float, ...], torch.Tensor | None]:
+    """The distinct headings of poses, ascending, and each pose's index among them (int64, of
+    ``heading``'s shape): one stencil per distinct heading. ``((0.0,), None)`` for poses
+    without headings."""
+    if heading is None:
+        return (0.0,), None
+    values, which = torch.unique(heading, return_inverse=True)
+    return tuple(values.tolist()), which
+
+
 def beam_windows(
     sensor: RangeSensor,
     resolution: float,
@@ -224,14 +235,11 @@ def beam_windows(
     """Each of ``n`` cell-centred poses' beam cells as window indices: ``(half, index, (R, S))``
     with `n x (R S)` ``index`` into the ``(2 half + 1)^2`` window (its empty slot past it for
     short beams); ``heading`` (`n`, or None for heading 0) turns each pose's beams."""
-    values, which = [0.0], None
-    if heading is not None:
-        values, which = torch.unique(heading, return_inverse=True)
-        values = values.tolist()
+    values, which = heading_groups(heading)
     if len(values) == 1:
         st = stencil(turned(sensor, values[0]), resolution, dtype, device)
         return st.half, st.local.reshape(1, -1).expand(n, -1), tuple(st.local.shape)
-    st = stacked_stencils(sensor, resolution, dtype, device, tuple(values))
+    st = stacked_stencils(sensor, resolution, dtype, device, values)
     per = st.local.reshape(st.local.shape[0], -1)  # Hh x (R S), into each heading's list
     window = torch.gather(st.cells, 1, per)  # Hh x (R S): window indices
     return st.half, window[which], tuple(st.local.shape[1:])

@@ -8,7 +8,7 @@ import torch
 
 from torch_explore.fused import array, launch, runs_fused
 from torch_explore.sensing.model import RangeSensor
-from torch_explore.sensing.stencils import stencil_tries
+from torch_explore.sensing.stencils import heading_groups, stencil_tries
 from torch_explore.simulation.termination import KNOWN_LOGODDS
 from torch_explore.world.grid import binary_entropy, world_to_cell
 from torch_explore.world.scans import centred_scans
@@ -36,10 +36,8 @@ def _fused_true_scans(
         return None
     n = trials.numel()
     heading = poses[:, 2] if poses.shape[-1] == 3 else None
-    values, which = (0.0,), np.zeros(n, dtype=np.int64)
-    if heading is not None:
-        u, inv = torch.unique(heading, return_inverse=True)
-        values, which = tuple(u.tolist()), inv.to(torch.int64).numpy()
+    values, inv = heading_groups(heading)
+    which = np.zeros(n, dtype=np.int64) if inv is None else inv.to(torch.int64).numpy()
     tr = stencil_tries(sensor, float(resolution), logodds.dtype, values)
     cells = world_to_cell(poses[:, :2], resolution, origin).flip(-1)  # (column, row)
     np_dtype = np.float32 if logodds.dtype == torch.float32 else np.float64
