@@ -34,7 +34,7 @@ lint: $(STAMP)
 # the eager torch reference stays green (and bit-identical where its tests say so)
 EAGER_TESTS := tests/test_information.py tests/test_fov.py tests/test_heading_exploration.py \
 	tests/test_actions.py tests/test_planner_identity.py tests/test_simulation.py \
-	tests/test_planner.py tests/test_properties.py
+	tests/test_planner.py tests/test_properties.py tests/test_raycaster.py
 
 test: lint
 	$(BIN)/python -m pytest

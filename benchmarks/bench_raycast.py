@@ -4,7 +4,8 @@
 (and the same poses moved off their centres). ``cast_rays`` (the full traversal of every beam)
 and :class:`~torch_explore.RayCaster` (exact jumps over precomputed free rectangles, built once
 per map, as range_libc's casters are) are timed on the same rays as range_libc's ray marching
-and Bresenham casters.
+and Bresenham casters: the fused caster (the default on CPU) at torch's threads and on one
+thread, and the eager lockstep caster (its reference).
 """
 
 from __future__ import annotations
@@ -14,6 +15,7 @@ import subprocess
 import sys
 import time
 from collections.abc import Callable
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
@@ -21,6 +23,7 @@ import torch
 from common import Row, time_call, time_interleaved
 
 import torch_explore as te
+from torch_explore.fused import use_fused
 
 DUNGEON = Path(__file__).resolve().parents[2] / "shared" / "maps" / "dungeon" / "train_1.png"
 
@@ -79,8 +82,8 @@ def peer_rows(
             np.abs(out.astype(np.float64) * gmap.resolution - mine) <= gmap.resolution + 1e-6
         )
         target = "-"
-        if name == "ray marching" and label != "cast_rays":  # the fastest caster's target
-            target = f"<= 1.0x ({'met' if ours_ms <= ms else 'missed'})"
+        if name == "ray marching" and label.startswith("RayCaster.cast"):  # issue 24's target
+            target = f"<= 0.7x ({'met' if ours_ms <= 0.7 * ms else 'missed'})"
         note = (
             f"min of {repeats} rounds called in turn; medians {ours_med:.2f} vs {med:.2f} "
             f"({ours_med / med:.3g}x); {100 * agree:.2f} % of ranges within one cell of ours"
@@ -138,12 +141,21 @@ def run() -> list[Row]:
                 )
             )
     occ = gmap.occupied
-    return (
-        rows
-        + peer_rows(gmap, cont, sensor, lambda: caster.cast(cont), "RayCaster.cast", 60)
-        + peer_rows(
-            gmap, cont, sensor, lambda: te.cast_rays(occ, cont, sensor, 0.05), "cast_rays", 9
-        )
+    rows += peer_rows(gmap, cont, sensor, lambda: caster.cast(cont), "RayCaster.cast", 60)
+    threads = torch.get_num_threads()
+    torch.set_num_threads(1)  # range_libc is single-threaded
+    try:
+        one = peer_rows(gmap, cont, sensor, lambda: caster.cast(cont), "RayCaster.cast", 60)
+    finally:
+        torch.set_num_threads(threads)
+    rows += [replace(r, figure=r.figure.replace("(called", "one thread (called")) for r in one]
+    with use_fused(False):  # the eager lockstep caster, the fused one's reference
+        eager = peer_rows(gmap, cont, sensor, lambda: caster.cast(cont), "RayCaster.cast", 30)
+    label = "eager RayCaster.cast"
+    rows += [replace(r, figure=r.figure.replace("RayCaster.cast", label), target="-")
+             for r in eager[:1]]  # fmt: skip
+    return rows + peer_rows(
+        gmap, cont, sensor, lambda: te.cast_rays(occ, cont, sensor, 0.05), "cast_rays", 9
     )
 
 

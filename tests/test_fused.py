@@ -396,6 +396,43 @@ def test_action_space_matches_eager_exactly(radius):
     assert int(got.mask.sum()) > 0
 
 
+@pytest.mark.parametrize("dtype", [torch.float32, torch.float64])
+@pytest.mark.parametrize("seed", range(6))
+def test_ray_caster_equals_eager_bit_for_bit(seed, dtype):
+    """The fused RayCaster marches the eager caster's jumps with its expressions: the same
+    ranges bit for bit (and cast_rays'), over random maps and sensors, poses on cell centres,
+    on boundaries and corners and inside obstacles, with headings, against several maps."""
+    g = torch.Generator().manual_seed(seed)
+    h, w = 24 + 3 * seed, 30
+    res = (0.05, 0.1, 0.07)[seed % 3]
+    sensor = (te.RangeSensor(num_beams=360, max_range=1.0),
+              te.RangeSensor(num_beams=45, max_range=0.8, fov=math.pi / 2),
+              te.RangeSensor(num_beams=17, max_range=1.5))[seed % 3]  # fmt: skip
+    occ = torch.rand(2, h, w, generator=g) < 0.05 + 0.04 * seed
+    occ[:, h // 2, w // 2] = True
+    size = torch.tensor([w * res, h * res], dtype=torch.float64)
+    anywhere = torch.rand(2, 40, 2, generator=g, dtype=torch.float64) * size * 0.98 + 1e-3
+    cells = torch.floor(anywhere / res)
+    on_grid = torch.cat((cells[:, :10] * res, (cells[:, 10:20] + 0.5) * res,
+                         torch.stack(((cells[:, 20:30, 0] + 0.5) * res,
+                                      cells[:, 20:30, 1] * res), -1)), 1)  # fmt: skip
+    poses = torch.cat((anywhere, on_grid, torch.full((2, 1, 2), 0.0)), 1)
+    poses[:, -1] = torch.tensor([w // 2 + 0.3, h // 2 + 0.6]) * res  # inside an obstacle
+    poses = poses.to(dtype)
+    turned = torch.cat((poses, torch.rand(2, poses.shape[1], 1, generator=g).to(dtype) * 7), -1)
+    caster = te.RayCaster(occ, sensor, res)
+    for p in (poses, turned, poses[:, 10:20]):
+        got = caster.cast(p)
+        with fused.use_fused(False):
+            eager = caster.cast(p)
+        assert torch.equal(got, eager)
+        assert torch.equal(got, te.cast_rays(occ, p, sensor, res))
+    assert float(got.min()) < sensor.max_range  # some beams were stopped
+    one = caster.cast(poses[:, :1])
+    assert torch.equal(one, caster.cast(poses)[:, :1])  # batched == stacked
+    assert float(caster.cast(poses)[:, -1].abs().max()) == 0.0  # a pose inside an obstacle
+
+
 def test_parallel_variants_equal_the_serial_kernels_bit_for_bit(monkeypatch):
     """Batches of PARALLEL_MIN_BATCH trials or more take the kernels' parallel variants when
     torch runs two threads or more: each trial is computed as the serial loop does it."""
@@ -404,7 +441,7 @@ def test_parallel_variants_equal_the_serial_kernels_bit_for_bit(monkeypatch):
     from torch_explore.simulation.scans import observe_true_scans
 
     calls = []
-    for name in ("stencil_mi", "general_mi", "gp_predict", "true_scans"):
+    for name in ("stencil_mi", "general_mi", "gp_predict", "true_scans", "ray_march"):
         real = getattr(kernels, name + "_parallel")
         monkeypatch.setattr(kernels, name + "_parallel",
                             lambda *a, _r=real, _n=name: calls.append(_n) or _r(*a))  # fmt: skip
@@ -420,6 +457,7 @@ def test_parallel_variants_equal_the_serial_kernels_bit_for_bit(monkeypatch):
     Xs = torch.rand(b, 50, 2, generator=g, dtype=torch.float64)
     occ = torch.rand(1, 26, 30, generator=g) < 0.2
     obs = torch.ones(1, 26, 30, dtype=torch.bool)
+    caster = te.RayCaster(occ, SENSORS["360"], RES)
     trials = torch.arange(b)
     out = {}
     before = torch.get_num_threads()
@@ -436,10 +474,12 @@ def test_parallel_variants_equal_the_serial_kernels_bit_for_bit(monkeypatch):
                 GPSurrogate(hp).fit(X, y.double()).predict(Xs)[0],
                 beliefs,
                 *scans,
+                caster.cast(anywhere),
             )
     finally:
         torch.set_num_threads(before)
-    assert sorted(set(calls)) == ["general_mi", "gp_predict", "stencil_mi", "true_scans"]
+    assert sorted(set(calls)) == ["general_mi", "gp_predict", "ray_march", "stencil_mi",
+                                  "true_scans"]  # fmt: skip
     for one, two in zip(out[1], out[2], strict=True):
         assert torch.equal(one, two)
 

@@ -23,6 +23,8 @@ __all__ = [
     "gp_predict",
     "gp_predict_parallel",
     "line_of_sight",
+    "ray_march",
+    "ray_march_parallel",
     "stencil_mi",
     "stencil_mi_parallel",
     "true_scans",
@@ -566,3 +568,133 @@ def line_of_sight(free, target, path, on_seg, ok):
                     clear = False
                 p += 1
             ok[b, a] = clear
+
+
+@njit(cache=True)
+def ray_march(poses, maps, layout, geo, clearance, beam_f, beam_i, need_table, need_value,
+              max_range, jumps, out):  # fmt: skip
+    """Ranges of ``RayCaster`` (see ``torch_explore.sensing.raycaster``): each beam jumps
+    through the free rectangles of the clearance tables, every jump ending on a true boundary
+    crossing computed with the eager lockstep's expressions in the poses' dtype, so the ranges
+    equal the eager caster's (and ``cast_rays``'), bit for bit. Arguments as in
+    ``_ray_march_item``."""
+    centred = _all_centred(poses, geo)
+    for p in range(poses.shape[0]):
+        _ray_march_item(p, poses, maps, layout, geo, centred, clearance, beam_f, beam_i,
+                        need_table, need_value, max_range, jumps, out)  # fmt: skip
+
+
+@njit(cache=True, parallel=True)
+def ray_march_parallel(poses, maps, layout, geo, clearance, beam_f, beam_i, need_table,
+                       need_value, max_range, jumps, out):  # fmt: skip
+    """``ray_march`` with its poses in parallel (``prange``; large batches only)."""
+    centred = _all_centred(poses, geo)
+    for p in prange(poses.shape[0]):
+        _ray_march_item(p, poses, maps, layout, geo, centred, clearance, beam_f, beam_i,
+                        need_table, need_value, max_range, jumps, out)  # fmt: skip
+
+
+@njit(cache=True, inline="always")
+def _grid_xy(poses, p, geo):
+    """Pose ``p``'s grid coordinates, as ``grid_coordinates`` rounds them in its dtype."""
+    dt = poses.dtype.type
+    inv = dt(geo[2])
+    return (poses[p, 0] - dt(geo[0])) * inv, (poses[p, 1] - dt(geo[1])) * inv
+
+
+@njit(cache=True)
+def _all_centred(poses, geo):
+    """Whether every pose lies within ``geo[3]`` cells of its cell's centre on both axes
+    (``torch_explore._geometry.is_centred``)."""
+    half = poses.dtype.type(0.5)
+    worst = 0.0
+    for p in range(poses.shape[0]):
+        gx, gy = _grid_xy(poses, p, geo)
+        worst = max(worst, abs(gx - np.floor(gx) - half), abs(gy - np.floor(gy) - half))
+    return poses.shape[0] > 0 and worst <= geo[3]
+
+
+@njit(cache=True)
+def _ray_march_item(p, poses, maps, layout, geo, centred, clearance, beam_f, beam_i,
+                    need_table, need_value, max_range, jumps, out):  # fmt: skip
+    """Pose ``p`` of ``ray_march``. ``poses`` (`P x 2`, metres) against map ``maps[p]``;
+    ``layout``: the tables' padding ``K``, padded width, cells per map and tables per cell;
+    ``geo``: the origin, ``1 / resolution`` and the centre tolerance; ``centred``: every pose
+    is evaluated at its cell's exact centre (as every caster does when all of them are near
+    it); ``clearance`` the flat cell-major tables (uint8),
+    ``beam_f`` (`R x 6`: metres per cell on x and y and their reciprocals, the signs of the
+    first boundary ahead on x and y; the float dtype of the poses) and ``beam_i`` (`R x 5`:
+    flat steps of a column and a row, the beam's table, the rectangle's side per unit of
+    clearance on x and y), at most ``jumps`` jumps; ``out[p]`` (`R`) gets the ranges. A sector
+    of consecutive beams (`S x U` ``need_table`` / ``need_value``, as the eager caster's) whose
+    pose's cell has at least the values that end all its beams in their first jump returns
+    ``max_range`` without marching, as in the eager caster.
+
+    The eager lockstep's crossing counts ``n``, sides ``max(mul (v - 1), 1) + n - 1`` and cell
+    indices are small integers, exact in either dtype, so they are integers here; only the
+    crossing distances ``(k + first) dl`` and the comparisons with them are floats, rounded as
+    the eager caster rounds them. The count on the axis that does not make the jump is
+    estimated from ``t`` (any estimate within half a crossing of the truth works) and
+    settled by the exact comparison of crossing ``j`` with ``t``, as the eager caster does."""
+    zero = out.dtype.type(0.0)
+    limit = out.dtype.type(max_range)
+    last = clearance.shape[0] - 1
+    gx, gy = _grid_xy(poses, p, geo)
+    c0, r0 = np.floor(gx), np.floor(gy)
+    if centred:
+        gx, gy = c0 + out.dtype.type(0.5), r0 + out.dtype.type(0.5)
+    k = layout[0]
+    b = (maps[p] * layout[2] + (np.int64(r0) + k) * layout[1] + np.int64(c0) + k) * layout[3]
+    if clearance[b] == 0:  # a pose in a blocking cell sees 0 on every beam
+        for r in range(out.shape[1]):
+            out[p, r] = zero
+        return
+    fx, fy = gx - c0, gy - r0
+    one = out.dtype.type(1.0)
+    group = out.shape[1] // need_table.shape[0]
+    for s in range(need_table.shape[0]):
+        short = False  # some beam of the sector may stop before max_range
+        for u in range(need_table.shape[1]):
+            short = short or clearance[b + need_table[s, u]] < need_value[s, u]
+        for r in range(s * group, (s + 1) * group):
+            out[p, r] = _march(r, b, fx, fy, one, zero, limit, last, clearance, beam_f, beam_i,
+                               jumps) if short else limit  # fmt: skip
+
+
+@njit(cache=True, inline="always")
+def _march(r, b, fx, fy, one, zero, limit, last, clearance, beam_f, beam_i, jumps):
+    """The range of beam ``r`` from the pose in table cell ``b`` at offset ``(fx, fy)``."""
+    dl_x, dl_y, inv_x, inv_y = beam_f[r, 0], beam_f[r, 1], beam_f[r, 2], beam_f[r, 3]
+    # the first boundary ahead: 1 - f ahead of a positive direction, f of a negative one,
+    # 1 along an axis the beam is parallel to (as the eager bias + sign * f rounds)
+    sx, sy = beam_f[r, 4], beam_f[r, 5]
+    first_x = one - fx if sx > zero else (fx if sx < zero else one)
+    first_y = one - fy if sy > zero else (fy if sy < zero else one)
+    step_x, step_y, mul_x, mul_y = beam_i[r, 0], beam_i[r, 1], beam_i[r, 3], beam_i[r, 4]
+    start = b + beam_i[r, 2]
+    v = np.int64(clearance[start])
+    nx, ny = 0, 0
+    for _ in range(jumps):
+        # the crossing that leaves the free rectangle, as RayCaster._jump computes it
+        kx = max(mul_x * (v - 1), 1) + nx - 1
+        ky = max(mul_y * (v - 1), 1) + ny - 1
+        tx = (beam_f.dtype.type(kx) + first_x) * dl_x
+        ty = (beam_f.dtype.type(ky) + first_y) * dl_y
+        t = min(tx, ty)
+        if not t < limit:
+            return limit
+        if tx <= ty:
+            nx = kx + 1
+            if tx == ty:
+                ny = ky + 1
+            else:
+                jy = max(np.int64(t * inv_y - first_y + 0.5), 0)
+                ny = jy + (1 if (first_y + beam_f.dtype.type(jy)) * dl_y <= t else 0)
+        else:
+            ny = ky + 1
+            jx = max(np.int64(t * inv_x - first_x + 0.5), 0)
+            nx = jx + (1 if (first_x + beam_f.dtype.type(jx)) * dl_x <= t else 0)
+        v = np.int64(clearance[min(max(start + step_x * nx + step_y * ny, 0), last)])
+        if v == 0:  # it enters a blocking cell
+            return t
+    return limit

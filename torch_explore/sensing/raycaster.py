@@ -20,6 +20,12 @@ float32 and float64). Before any beam moves, each pose's sectors of consecutive 
 first rectangles already reach past ``max_range`` are answered from the pose's own cell (most
 of them, in open space); the other beams advance in lockstep as tensor operations, and beams
 that stop are dropped from the working set as it thins out.
+
+On CPU the fused path (:mod:`torch_explore.fused`, ``ray_march``) marches each beam the same
+way in one compiled loop, with the same floating-point expressions in the poses' dtype and
+the same sector test: the same ranges, bit for bit (tested), at about 0.5x range_libc's ray
+marching on the same rays (``benchmarks/BENCHMARKS.md``). The lockstep tensor program below
+is its reference and the path for CUDA tensors.
 """
 
 from __future__ import annotations
@@ -27,6 +33,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
+import numpy as np
 import torch
 
 from torch_explore._caching import tensor_cache
@@ -37,8 +44,9 @@ from torch_explore._checks import (
     check_positive,
     check_tensor,
 )
-from torch_explore._geometry import grid_coordinates
+from torch_explore._geometry import CENTRE_TOLERANCE, grid_coordinates
 from torch_explore.exceptions import ConfigurationError, InvalidShapeError
+from torch_explore.fused import array, launch, runs_fused
 from torch_explore.sensing.bounds import check_poses_in_map
 from torch_explore.sensing.model import RangeSensor, by_heading
 from torch_explore.sensing.traversal import centred_offset
@@ -282,12 +290,22 @@ class RayCaster:
         res, k, wp, cells = self.resolution, self._pad, self._width, self._cells
         max_range, nt = sensor.max_range, self._tables
         beams = _beam_constants(sensor, res, wp, nt, dtype, device, itype)
+        if runs_fused(poses, self._clearance):  # every beam marched in one compiled loop
+            ranges = poses.new_empty(poses.shape[0], sensor.num_beams)
+            layout = np.array([k, wp, cells, nt], dtype=np.int64)
+            geo = np.array([*self.origin, 1.0 / float(res), CENTRE_TOLERANCE])
+            args = (array(poses), array(maps), layout, geo, array(self._clearance),
+                    array(beams.fused_f), array(beams.fused_i), array(beams.fused_need[0]),
+                    array(beams.fused_need[1]), float(max_range), 2 * k + 1,
+                    ranges.numpy())  # fmt: skip
+            if launch("ray_march", args, batch=poses.shape[0])[0]:
+                return ranges
         gx, gy = grid_coordinates(poses, res, self.origin)  # P
         c0, r0 = torch.floor(gx), torch.floor(gy)
         if centred_offset(poses, res, self.origin) is not None:  # as every caster does
             gx, gy = c0 + 0.5, r0 + 0.5
-        frac = torch.stack((gx - c0, gy - r0))  # 2 x P, offset within the cell
         local = (r0.to(torch.int64) + k) * wp + (c0.to(torch.int64) + k)  # P, in a padded map
+        frac = torch.stack((gx - c0, gy - r0))  # 2 x P, offset within the cell
         base = ((maps * cells + local) * nt).to(itype)  # each pose's cell in the tables
         # a sector whose beams all leave the pose's cell through free rectangles that reach
         # past max_range returns max_range, a pose in a blocking cell 0: only the other
@@ -408,6 +426,9 @@ class _BeamConstants:
     first_bias: torch.Tensor  # 2 x S x G
     sector_i: torch.Tensor  # 3 x S x G: step_x, step_y, table offset
     within: torch.Tensor  # G: position within the sector
+    fused_f: torch.Tensor  # R x 6: dl_x, dl_y, 1 / dl_x, 1 / dl_y, sign dx, sign dy (fused)
+    fused_i: torch.Tensor  # R x 5 int64: step_x, step_y, table offset, mul_x, mul_y (fused)
+    fused_need: torch.Tensor  # 2 x S x U int64: need_table and need_value (fused)
 
 
 def _sectors(num_beams: int) -> int:
@@ -468,6 +489,12 @@ def _beam_constants(
         first_bias=bias.view(2, s, g).contiguous(),
         sector_i=torch.stack((step_x, step_y, offset)).view(3, s, g).contiguous(),
         within=torch.arange(g, device=device, dtype=itype),
+        fused_f=torch.stack((dl_x, dl_y, 1 / dl_x, 1 / dl_y, -sign[0], -sign[1])).t().contiguous(),
+        fused_i=torch.stack((step_x, step_y, offset, mul_x.to(itype), mul_y.to(itype)))
+        .t()
+        .to(torch.int64)
+        .contiguous(),
+        fused_need=torch.stack((need_table.to(torch.int64), need_value.to(torch.int64))),
     )
 
 
