@@ -418,15 +418,16 @@ def test_ray_caster_equals_eager_bit_for_bit(seed, dtype):
                                       cells[:, 20:30, 1] * res), -1)), 1)  # fmt: skip
     poses = torch.cat((anywhere, on_grid, torch.full((2, 1, 2), 0.0)), 1)
     poses[:, -1] = torch.tensor([w // 2 + 0.3, h // 2 + 0.6]) * res  # inside an obstacle
-    poses = poses.to(dtype)
+    origin = (0.0, 0.0) if seed % 2 else (-1.37, 2.113)
+    poses = (poses + torch.tensor(origin, dtype=torch.float64)).to(dtype)
     turned = torch.cat((poses, torch.rand(2, poses.shape[1], 1, generator=g).to(dtype) * 7), -1)
-    caster = te.RayCaster(occ, sensor, res)
+    caster = te.RayCaster(occ, sensor, res, origin)
     for p in (poses, turned, poses[:, 10:20]):
         got = caster.cast(p)
         with fused.use_fused(False):
             eager = caster.cast(p)
         assert torch.equal(got, eager)
-        assert torch.equal(got, te.cast_rays(occ, p, sensor, res))
+        assert torch.equal(got, te.cast_rays(occ, p, sensor, res, origin))
     assert float(got.min()) < sensor.max_range  # some beams were stopped
     one = caster.cast(poses[:, :1])
     assert torch.equal(one, caster.cast(poses)[:, :1])  # batched == stacked
