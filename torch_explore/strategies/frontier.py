@@ -212,6 +212,10 @@ class FrontierStrategy:
 
     The decision's value is the chosen frontier's negative cost in metres (larger is better),
     and it is informative whenever a frontier is reachable.
+
+    The graph search runs on the CPU (NumPy, one search per robot, as explore_lite's): the
+    belief is copied to the host once per decision and the waypoints go back to the robots'
+    device; it is the one strategy whose decision leaves the device.
     """
 
     name: ClassVar[str] = "frontier"
@@ -250,12 +254,13 @@ class FrontierStrategy:
             path, cost, _ = plan
             way[i] = waypoint(path, res, step)
             value[i], found[i] = -cost, True
-        dtype = problem.sample_mi.dtype
-        pos = cell_to_world(torch.from_numpy(way), res, origin, problem.robot.dtype)
-        pos = torch.where(torch.from_numpy(found).unsqueeze(1), pos, problem.robot[:, :2])
+        dtype, device = problem.sample_mi.dtype, problem.robot.device
+        found_t = torch.from_numpy(found).to(device)
+        pos = cell_to_world(torch.from_numpy(way).to(device), res, origin, problem.robot.dtype)
+        pos = torch.where(found_t.unsqueeze(1), pos, problem.robot[:, :2])
         return StrategyValues(
-            torch.from_numpy(value).to(dtype).unsqueeze(1),
+            torch.from_numpy(value).to(device, dtype).unsqueeze(1),
             pos.unsqueeze(1),
-            torch.full((b, 1), -1, dtype=torch.long),
-            informative=torch.from_numpy(found),
+            torch.full((b, 1), -1, dtype=torch.long, device=device),
+            informative=found_t,
         )

@@ -13,13 +13,17 @@ __all__ = ["RandomStrategy", "draw_uniform"]
 
 
 def draw_uniform(seeds: tuple[int, ...], counts: torch.Tensor) -> torch.Tensor:
-    """`B` int64 indices, each uniform in ``[0, counts[b])`` from its own seed (0 where the
-    count is 0)."""
+    """`B` int64 indices on ``counts``' device, each uniform in ``[0, counts[b])`` from its own
+    seed (0 where the count is 0).
+
+    The uniform draws come from one CPU generator per seed (the same numbers on every device)
+    and go to ``counts``' device; the counts never leave it.
+    """
     draws = torch.stack([
         torch.rand((), generator=torch.Generator().manual_seed(int(s)), dtype=torch.float64)
         for s in seeds
-    ])  # fmt: skip
-    return (draws * counts.cpu().double()).floor().long().clamp_max((counts.cpu() - 1).clamp_min(0))
+    ]).to(counts.device)  # fmt: skip
+    return (draws * counts.double()).floor().long().clamp_max((counts - 1).clamp_min(0))
 
 
 @register_strategy
@@ -36,13 +40,12 @@ class RandomStrategy:
         space = problem.space
         b, a = space.mask.shape
         counts = space.mask.sum(dim=1)
-        j = draw_uniform(problem.seeds or tuple(range(b)), counts).to(space.mask.device)
-        j = j.unsqueeze(1)  # valid actions come first in the space
+        # valid actions come first in the space
+        j = draw_uniform(problem.seeds or tuple(range(b)), counts).unsqueeze(1)
         if a == 0:
             pos = problem.robot.unsqueeze(1)
             return StrategyValues(pos.new_full((b, 1), -math.inf), pos, j.new_zeros((b, 1)))
         dim = space.positions.shape[-1]  # 2, or 3 over headings
         pos = torch.gather(space.positions, 1, j.unsqueeze(-1).expand(-1, -1, dim))
         mi = problem.information(pos).to(problem.sample_mi.dtype)
-        neg = torch.tensor(-math.inf, dtype=mi.dtype)
-        return StrategyValues(torch.where((counts > 0).unsqueeze(1), mi, neg), pos, j)
+        return StrategyValues(torch.where((counts > 0).unsqueeze(1), mi, -math.inf), pos, j)
