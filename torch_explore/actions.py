@@ -605,10 +605,12 @@ def sample_actions(space: ActionSpace, n: int, seed: int | Sequence[int]) -> Act
         u = _sobol_points(n, seeds, dtype).to(pos.device)  # Bf x n x 2
         r = space.radius * u[..., 0].sqrt()
         theta = 2.0 * math.pi * u[..., 1]
-        targets = space.robot.reshape(bf, 2).to(dtype).unsqueeze(1) + torch.stack(
-            (r * theta.cos(), r * theta.sin()), dim=-1
-        )
-        d2 = ((targets.unsqueeze(2) - pos.unsqueeze(1)) ** 2).sum(-1)  # Bf x n x A
+        robot = space.robot.reshape(bf, 2).to(dtype)
+        # squared distances dx^2 + dy^2 (the values of ((t - p) ** 2).sum(-1), whose
+        # reduction over a last dimension of 2 cost several times these elementwise ops)
+        dx = (robot[:, :1] + r * theta.cos()).unsqueeze(2) - pos[..., 0].unsqueeze(1)
+        dy = (robot[:, 1:] + r * theta.sin()).unsqueeze(2) - pos[..., 1].unsqueeze(1)
+        d2 = dx.mul_(dx).add_(dy.mul_(dy))  # Bf x n x A
     inf = torch.tensor(math.inf, dtype=dtype, device=pos.device)
     k = min(n, a)
     exhausted = counts <= n
