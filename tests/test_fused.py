@@ -434,6 +434,64 @@ def test_ray_caster_equals_eager_bit_for_bit(seed, dtype):
     assert float(caster.cast(poses)[:, -1].abs().max()) == 0.0  # a pose inside an obstacle
 
 
+@pytest.mark.parametrize("default", [torch.float32, torch.float64])
+def test_sobol_points_equal_the_engine_bit_for_bit(default):
+    """The fused Sobol points: SobolEngine(2, scramble=True, seed).draw(n) per seed, bit for
+    bit (and the eager batched product's), at both default dtypes (the engine's first point
+    goes through the default dtype)."""
+    from torch_explore.actions import _sobol_points
+
+    before = torch.get_default_dtype()
+    torch.set_default_dtype(default)
+    try:
+        for n in (1, 2, 10, 33, 64):
+            seeds = [0, 7, n, 2**31 - 1, 123456789]
+            engines = [torch.quasirandom.SobolEngine(2, True, s) for s in seeds]
+            want = torch.stack([e.draw(n, dtype=torch.float64) for e in engines])
+            for dtype in (torch.float32, torch.float64):
+                got = _sobol_points(n, seeds, dtype)
+                with fused.use_fused(False):
+                    assert torch.equal(got, _sobol_points(n, seeds, dtype))
+                assert torch.equal(got, want.to(dtype))
+    finally:
+        torch.set_default_dtype(before)
+
+
+@pytest.mark.parametrize("dtype", [torch.float32, torch.float64])
+def test_sample_actions_match_eager_bit_for_bit(dtype):
+    """The fused snapping of Sobol points to actions makes the eager choices: the same
+    samples, over small and large spaces, exhausted items and items whose points' nearest
+    actions clash (the sequential greedy), on and off the cell centres."""
+    world = te.maze(seed=1)
+    g = torch.Generator().manual_seed(5)
+    clashes = exhausted = 0
+    for radius, n, shift in ((0.15, 5, 0.0), (0.25, 10, 0.013), (0.5, 20, 0.0), (0.1, 30, 0.0)):
+        lo = (torch.rand(6, *world.shape, generator=g) * 6 - 4).to(dtype)
+        grid = te.OccupancyGrid(lo, world.resolution)
+        robots = world.random_free_positions(6, seed=int(n)).to(dtype) + shift
+        space = te.action_space(grid, robots, te.RangeSensor(), radius=radius)
+        seeds = list(range(n, n + 6))
+        got = te.sample_actions(space, n, seeds)
+        with fused.use_fused(False):
+            want = te.sample_actions(space, n, seeds)
+        for name in ("index", "positions", "mask", "exhausted"):
+            assert torch.equal(getattr(got, name), getattr(want, name))
+        exhausted += int(want.exhausted.sum())
+        # rows where the points' own nearest actions are not distinct: the greedy ran
+        from torch_explore.actions import _sobol_points
+
+        u = _sobol_points(n, seeds, dtype)
+        r, th = radius * u[..., 0].sqrt(), 2.0 * math.pi * u[..., 1]
+        t = space.robot.unsqueeze(1) + torch.stack((r * th.cos(), r * th.sin()), -1)
+        d2 = ((t.unsqueeze(2) - space.positions.unsqueeze(1)) ** 2).sum(-1)
+        near = torch.where(space.mask.unsqueeze(1), d2, math.inf).argmin(-1)[
+            :, : min(n, d2.shape[-1])
+        ]
+        distinct = torch.tensor([len(set(row.tolist())) == len(row) for row in near])
+        clashes += int((~distinct & ~want.exhausted).sum())
+    assert clashes > 0 and exhausted > 0
+
+
 def test_parallel_variants_equal_the_serial_kernels_bit_for_bit(monkeypatch):
     """Batches of PARALLEL_MIN_BATCH trials or more take the kernels' parallel variants when
     torch runs two threads or more: each trial is computed as the serial loop does it."""

@@ -535,19 +535,25 @@ def _sobol_points(n: int, seeds: Sequence[int], dtype: torch.dtype) -> torch.Ten
     Constructing 64 engines took ~9 ms per decision step.
     """
     b, nbit = len(seeds), _SOBOL_BITS
-    shift_bits = torch.empty(b, 2, 1, nbit)
-    ltm = torch.empty(b, 2, nbit, nbit)
+    shift_bits = torch.empty(b, 2, 1, nbit, dtype=torch.float32)  # (any default dtype)
+    ltm = torch.empty(b, 2, nbit, nbit, dtype=torch.float32)
     g = torch.Generator()
     for i, s in enumerate(seeds):
         g.manual_seed(int(s))
         torch.randint(2, (2, 1, nbit), generator=g, out=shift_bits[i])
         torch.randint(2, (2, nbit, nbit), generator=g, out=ltm[i])
+    gray_bits, weights = _sobol_tables(n)  # 2 x n x J, J
+    single = torch.get_default_dtype() == torch.float32
+    if single or torch.get_default_dtype() == torch.float64:
+        points = torch.empty(b, n, 2, dtype=dtype)
+        args = (array(shift_bits), array(ltm), array(gray_bits), single, points.numpy())
+        if runs_fused(points) and launch("sobol_points", args)[0]:  # the same bits at once
+            return points
     ltm = ltm.tril_()
     ltm.diagonal(0, -2, -1).fill_(1)
     # bit J-1-p of point i is the parity of: row p of the scrambling matrix against the XOR
     # (sum mod 2) of the direction numbers at the set bits of gray(i), plus the shift's bit
     # J-1-p; parity commutes with the products, so one product of integer counts does it
-    gray_bits, weights = _sobol_tables(n)  # 2 x n x J, J
     x = torch.matmul(gray_bits, ltm.transpose(-1, -2))  # B x 2 x n x J, small integers
     x.add_(shift_bits.flip(-1)).remainder_(2)
     points = torch.matmul(x.double(), weights).transpose(1, 2)  # B x n x 2, exact
@@ -606,6 +612,22 @@ def sample_actions(space: ActionSpace, n: int, seed: int | Sequence[int]) -> Act
         r = space.radius * u[..., 0].sqrt()
         theta = 2.0 * math.pi * u[..., 1]
         robot = space.robot.reshape(bf, 2).to(dtype)
+        if a and runs_fused(pos):  # the snapping below in one pass (the same choices)
+            cos_t, sin_t = theta.cos(), theta.sin()
+            index = torch.empty(bf, n, dtype=torch.long)
+            sample_mask = torch.empty(bf, n, dtype=torch.bool)
+            exhausted = torch.empty(bf, dtype=torch.bool)
+            positions = pos.new_empty(bf, n, 2)
+            args = (array(r), array(cos_t), array(sin_t), array(robot), array(pos),
+                    array(mask), index.numpy(), sample_mask.numpy(), exhausted.numpy(),
+                    positions.numpy())  # fmt: skip
+            if launch("sample_nearest", args)[0]:
+                return ActionSample(
+                    index=index.reshape(*batch, n),
+                    positions=positions.reshape(*batch, n, dim),
+                    mask=sample_mask.reshape(*batch, n),
+                    exhausted=exhausted.reshape(batch),
+                )
         # squared distances dx^2 + dy^2 (the values of ((t - p) ** 2).sum(-1), whose
         # reduction over a last dimension of 2 cost several times these elementwise ops)
         dx = (robot[:, :1] + r * theta.cos()).unsqueeze(2) - pos[..., 0].unsqueeze(1)

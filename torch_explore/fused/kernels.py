@@ -25,6 +25,8 @@ __all__ = [
     "line_of_sight",
     "ray_march",
     "ray_march_parallel",
+    "sample_nearest",
+    "sobol_points",
     "stencil_mi",
     "stencil_mi_parallel",
     "true_scans",
@@ -698,3 +700,89 @@ def _march(r, b, fx, fy, one, zero, limit, last, clearance, beam_f, beam_i, jump
         if v == 0:  # it enters a blocking cell
             return t
     return limit
+
+
+@njit(cache=True)
+def sample_nearest(r, cos_t, sin_t, robot, pos, mask, index, sample_mask, exhausted, positions):
+    """``sample_actions``' snapping of Sobol points to actions (2-D spaces): point ``i`` of
+    item ``b`` lies at ``robot[b] + r[b, i] (cos_t, sin_t)[b, i]`` (`Bf x n`, the poses' dtype)
+    and takes the nearest valid action of ``pos`` (`Bf x A x 2`, ``mask`` `Bf x A`) not taken
+    by an earlier point (each its nearest when those are all distinct, the first minimum as
+    ``argmin``); an item with ``n`` valid actions or fewer takes all of them in space order.
+    Writes ``index`` and ``sample_mask`` (`Bf x n`), ``exhausted`` (`Bf`) and ``positions``
+    (`Bf x n x 2`). The squared distances ``dx * dx + dy * dy`` are rounded in the dtype as
+    the eager path rounds them, so the choices are the same."""
+    bf, n = r.shape[0], r.shape[1]
+    na = pos.shape[1]
+    k = min(n, na)
+    taken = np.zeros(na, dtype=np.uint8)
+    for b in range(bf):
+        count = 0
+        for j in range(na):
+            count += 1 if mask[b, j] else 0
+        exhausted[b] = count <= n
+        if exhausted[b]:
+            for i in range(k):
+                index[b, i] = i
+        else:
+            clash = False
+            for i in range(k):
+                index[b, i] = _nearest(b, i, r, cos_t, sin_t, robot, pos, mask, taken, False)
+                for e in range(i):
+                    clash = clash or index[b, e] == index[b, i]
+            if clash:  # the sequential greedy, in draw order
+                taken[:] = 0
+                for i in range(k):
+                    index[b, i] = _nearest(b, i, r, cos_t, sin_t, robot, pos, mask, taken, True)
+                    taken[index[b, i]] = 1
+        for i in range(n):
+            sample_mask[b, i] = i < min(count, k)
+            if not sample_mask[b, i]:
+                index[b, i] = 0
+            positions[b, i, 0] = pos[b, index[b, i], 0]
+            positions[b, i, 1] = pos[b, index[b, i], 1]
+
+
+@njit(cache=True, inline="always")
+def _nearest(b, i, r, cos_t, sin_t, robot, pos, mask, taken, greedy):
+    """The first valid (and, ``greedy``, not taken) action nearest to point ``i`` of item ``b``
+    (0 where none is)."""
+    tx = robot[b, 0] + r[b, i] * cos_t[b, i]
+    ty = robot[b, 1] + r[b, i] * sin_t[b, i]
+    best = np.inf
+    at = 0
+    for j in range(pos.shape[1]):
+        if mask[b, j] and not (greedy and taken[j]):
+            dx = tx - pos[b, j, 0]
+            dy = ty - pos[b, j, 1]
+            d2 = dx * dx + dy * dy
+            if d2 < best:
+                best, at = d2, j
+    return at
+
+
+@njit(cache=True)
+def sobol_points(shift, scramble, counts, first_single, out):
+    """``SobolEngine(2, scramble=True, seed).draw(n)`` per item from the engine's random bits
+    (``shift`` `B x 2 x 1 x J` and ``scramble`` `B x 2 x J x J`, drawn by torch's generator
+    as the engine draws them) and ``counts`` (`2 x n x J`, the direction numbers' bits summed
+    over the set bits of gray(i)): bit ``J-1-p`` of a coordinate is the parity of row ``p`` of
+    the lower unitriangular scrambling matrix against the counts, plus the shift's bit; the
+    coordinate is their sum over ``2^(-1-p)`` (exact in float64). The first point goes through
+    float32 where ``first_single`` (as the engine's does at the default dtype). Into ``out``
+    (`B x n x 2`, the caller's dtype), the values of ``actions._sobol_points``."""
+    nb, nbit = scramble.shape[0], scramble.shape[2]
+    n = counts.shape[1]
+    for b in range(nb):
+        for d in range(2):
+            for i in range(n):
+                val = 0.0
+                for p in range(nbit):
+                    c = counts[d, i, p] + shift[b, d, 0, nbit - 1 - p]
+                    for q in range(p):
+                        c += counts[d, i, q] * scramble[b, d, p, q]
+                    if np.int64(c) % 2 == 1:
+                        val += 2.0 ** (-1 - p)
+                if i == 0 and first_single:
+                    val = np.float64(np.float32(val))
+                out[b, i, d] = val
