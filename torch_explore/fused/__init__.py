@@ -14,7 +14,11 @@ compute the same quantities in one compiled loop per call, reading the belief in
   (:class:`~torch_explore.models.GPSurrogate`'s default backend);
 * ``true_scans``: the simulation's cell-centred true scans integrated into the beliefs in
   place (the beliefs bit for bit; the entropy drops with float64 cell entropies);
-* ``line_of_sight``: the action space's visibility test (bit for bit).
+* ``line_of_sight``: the action space's visibility test (bit for bit);
+* ``sobol_points`` / ``sample_nearest``: :func:`~torch_explore.sample_actions`' scrambled Sobol
+  points from the engine's random bits and their snapping to actions (bit for bit);
+* ``ray_march``: :class:`~torch_explore.RayCaster`'s jumps through its clearance tables, the
+  eager caster's expressions in the poses' dtype (the ranges bit for bit).
 
 Batched kernels have a parallel variant over trials, which :func:`launch` takes for batches of
 :data:`PARALLEL_MIN_BATCH` trials or more when torch runs more than one intra-op thread.

@@ -12,6 +12,7 @@ from __future__ import annotations
 import torch
 
 from torch_explore.exceptions import ConfigurationError
+from torch_explore.fused import runs_fused
 from torch_explore.sensing.casting import cast_rays_unchecked
 from torch_explore.sensing.model import RangeSensor, by_heading
 from torch_explore.sensing.raycaster import RayCaster
@@ -28,8 +29,9 @@ class MapScanner:
 
     One :class:`~torch_explore.sensing.raycaster.RayCaster` holds each map once, built at the
     first call with at least :data:`SCAN_CASTER_POSES` poses (its tables cost ~1 s per
-    2000 x 2000 map; runs that scan few poses at a time never build it); smaller calls, and
-    sensors reaching beyond its tables, use ``cast_rays`` (both give identical ranges).
+    2000 x 2000 map; runs that scan few poses at a time never build it); smaller calls (on the
+    eager path: the fused caster is faster at any size once built), and sensors reaching
+    beyond its tables, use ``cast_rays`` (both give identical ranges).
 
     Args:
         occupied: `Bm x H x W` bool maps (True where a cell blocks beams).
@@ -66,7 +68,10 @@ class MapScanner:
                 self._caster.append(None)
         p = poses.unsqueeze(1)  # n x 1 x 2, or n x 1 x 3 with headings (the beams turned)
         caster = self._caster[0] if self._caster else None
-        if caster is None or poses.shape[0] < SCAN_CASTER_POSES:
+        # once built, the fused caster beats cast_rays at any size (85 us against 0.9 ms for
+        # one maze pose); the eager one only from SCAN_CASTER_POSES poses
+        small = poses.shape[0] < SCAN_CASTER_POSES and not runs_fused(poses)
+        if caster is None or small:
             one = self.occupied[maps]
 
             def cast(q: torch.Tensor, s: RangeSensor) -> torch.Tensor:
