@@ -544,10 +544,10 @@ def _sobol_points(n: int, seeds: Sequence[int], dtype: torch.dtype) -> torch.Ten
         torch.randint(2, (2, nbit, nbit), generator=g, out=ltm[i])
     gray_bits, weights = _sobol_tables(n)  # 2 x n x J, J
     single = torch.get_default_dtype() == torch.float32
-    if single or torch.get_default_dtype() == torch.float64:
+    if (single or torch.get_default_dtype() == torch.float64) and runs_fused(shift_bits):
         points = torch.empty(b, n, 2, dtype=dtype)
         args = (array(shift_bits), array(ltm), array(gray_bits), single, points.numpy())
-        if runs_fused(points) and launch("sobol_points", args)[0]:  # the same bits at once
+        if launch("sobol_points", args)[0]:  # the same bits at once
             return points
     ltm = ltm.tril_()
     ltm.diagonal(0, -2, -1).fill_(1)
