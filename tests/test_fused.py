@@ -381,19 +381,32 @@ def test_true_scans_match_eager(dtype, headings, sensor):
     assert not torch.equal(out[True][0], lo)  # something was observed
 
 
-@pytest.mark.parametrize("radius", [0.3, 0.5])
-def test_action_space_matches_eager_exactly(radius):
-    """The fused line of sight: the same action spaces, bit for bit (a boolean test)."""
-    lo = belief(6, 40, 44, 50)
-    grid = te.OccupancyGrid(lo, RES)
-    robots = cell_poses(1, 6, 40, 44, 51)[0]
-    sensor = te.RangeSensor()
+@pytest.mark.parametrize("dtype", [torch.float32, torch.float64])
+@pytest.mark.parametrize(
+    ("radius", "robot_radius", "shift", "origin"),
+    [(0.3, 0.0, 0.0, (0.0, 0.0)), (0.5, 0.0, 0.0, (-3.217, 1.5)), (0.5, 0.0, 0.013, (0.0, 0.0)),
+     (0.5, 0.05, 0.0, (1.1, -0.7)), (2.5, 0.0, 0.0, (0.0, 0.0))],
+)  # fmt: skip
+def test_action_space_matches_eager_exactly(radius, robot_radius, shift, origin, dtype):
+    """The fused candidates' centres, line of sight and compaction: the same action spaces,
+    bit for bit, for cell-centred and off-centre robots, footprints, origins, a reach beyond
+    the cached stencils, a batch shape of two dimensions."""
+    lo = belief(6, 40, 44, 50).to(dtype)
+    if robot_radius:  # sparse obstacles, so that the footprint leaves some actions
+        lo = -lo.abs()
+        lo[..., ::6, ::7] = 2.0
+    grid = te.OccupancyGrid(lo.reshape(2, 3, 40, 44), RES, origin)
+    robots = cell_poses(1, 6, 40, 44, 51)[0].to(dtype) + shift
+    robots = (robots + torch.tensor(origin, dtype=dtype)).reshape(2, 3, 2)
+    sensor = te.RangeSensor(max_range=max(1.0, radius))
+    kw = dict(radius=radius, robot_radius=robot_radius)
     with fused.use_fused(False):
-        eager = te.action_space(grid, robots, sensor, radius=radius)
-    got = te.action_space(grid, robots, sensor, radius=radius)
-    assert torch.equal(got.mask, eager.mask) and torch.equal(got.cells, eager.cells)
-    assert torch.equal(got.positions, eager.positions)
-    assert int(got.mask.sum()) > 0
+        eager = te.action_space(grid, robots, sensor, **kw)
+    got = te.action_space(grid, robots, sensor, **kw)
+    for name in ("mask", "cells", "positions", "robot"):
+        assert torch.equal(getattr(got, name), getattr(eager, name))
+        assert getattr(got, name).is_contiguous()
+    assert int(got.mask.sum()) > 0 and not bool(got.mask.all())
 
 
 @pytest.mark.parametrize("dtype", [torch.float32, torch.float64])

@@ -295,18 +295,24 @@ def action_space_unchecked(
         small = off_cpu.shape[0] * 2 * (2 * m + 2) <= SIGHT_STENCIL_ELEMENTS
         st = _sight_stencil(m, reach / res, device) if small else None  # cached when small
         off = st.offsets if small else off_cpu.to(device)
-        cells = rc.unsqueeze(1) + off  # Bf x A0 x 2
-        centres = cell_to_world(cells, res, origin, dtype)  # Bf x A0 x 2
+        fused = small and runs_fused(free_w)
+        if fused:  # the cells and their centres in one pass (the same values)
+            cells = rc.new_empty(bf, off.shape[0], 2)
+            centres = rob.new_empty(bf, off.shape[0], 2, dtype=dtype)
+            args = (array(rc), array(off), float(res), float(origin[0]), float(origin[1]),
+                    cells.numpy(), centres.numpy())  # fmt: skip
+            fused = launch("stencil_centres", args)[0]
+        if not fused:
+            cells = rc.unsqueeze(1) + off  # Bf x A0 x 2
+            centres = cell_to_world(cells, res, origin, dtype)  # Bf x A0 x 2
         dist = (centres - rob.unsqueeze(1)).norm(dim=-1)
         ww = 2 * m + 1
         target = st.target if small else (off[:, 0] + m) * ww + (off[:, 1] + m)
-        if small and runs_fused(free_w):  # the same test, in one pass over the stencil
+        if fused:  # the same test, in one pass over the stencil
             ok = (dist <= reach + 1e-9 * res).contiguous()
             args = (array(free_w.contiguous()), array(st.target), array(st.path),
                     array(st.on_seg), array(ok))  # fmt: skip
             fused = launch("line_of_sight", args)[0]
-        else:
-            fused = False
         if not fused:
             ok = (dist <= reach + 1e-9 * res) & free_w[:, target]
             if small:
@@ -345,6 +351,21 @@ def action_space_unchecked(
         at = cells[..., 0].clamp(0, h - 1) * w + cells[..., 1].clamp(0, w - 1)
         ok = ok & torch.gather(clear.reshape(bf, -1), 1, at)
     # compact: valid actions first, in stencil (row-major offset) order
+    if runs_fused(ok, cells):
+        a0 = ok.shape[1]
+        mask, slots = ok.new_empty(bf, a0), cells.new_empty(bf, a0, 2)
+        positions = torch.empty(bf, a0, 2, dtype=dtype)
+        args = (array(ok), array(cells), array(rc), float(res), float(origin[0]),
+                float(origin[1]), mask.numpy(), slots.numpy(), positions.numpy())  # fmt: skip
+        ran, n_max = launch("compact_actions", args)
+        if ran:
+            return ActionSpace(
+                positions=positions[:, :n_max].contiguous().reshape(*batch, n_max, 2),
+                cells=slots[:, :n_max].contiguous().reshape(*batch, n_max, 2),
+                mask=mask[:, :n_max].contiguous().reshape(*batch, n_max),
+                robot=robot,
+                radius=radius,
+            )
     order = torch.argsort((~ok).to(torch.int8), dim=1, stable=True)
     n_max = int(ok.sum(dim=1).max()) if bf else 0
     order = order[:, :n_max]

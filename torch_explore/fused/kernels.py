@@ -22,7 +22,9 @@ __all__ = [
     "gp_fit",
     "gp_predict",
     "gp_predict_parallel",
+    "compact_actions",
     "line_of_sight",
+    "stencil_centres",
     "ray_march",
     "ray_march_parallel",
     "sample_nearest",
@@ -786,3 +788,45 @@ def sobol_points(shift, scramble, counts, first_single, out):
                 if i == 0 and first_single:
                     val = np.float64(np.float32(val))
                 out[b, i, d] = val
+
+
+@njit(cache=True)
+def stencil_centres(rc, off, res, ox, oy, cells, centres):
+    """The candidate cells ``rc[b] + off[a]`` (`Bf x A x 2` int64 ``(row, col)``) and their
+    centres (`Bf x A x 2` ``(x, y)``, the caller's dtype) as ``cell_to_world`` computes them:
+    ``(cell + 0.5) * res + origin`` in float64, then rounded to the dtype."""
+    for b in range(rc.shape[0]):
+        for a in range(off.shape[0]):
+            r = rc[b, 0] + off[a, 0]
+            c = rc[b, 1] + off[a, 1]
+            cells[b, a, 0] = r
+            cells[b, a, 1] = c
+            centres[b, a, 0] = (np.float64(c) + 0.5) * res + ox
+            centres[b, a, 1] = (np.float64(r) + 0.5) * res + oy
+
+
+@njit(cache=True)
+def compact_actions(ok, cells, rc, res, ox, oy, mask, out_cells, positions):
+    """The action space's compaction: per item, the valid candidates (``ok`` `Bf x A`) first in
+    stencil order into ``out_cells`` (`Bf x A x 2`), the other slots the robot's cell ``rc``
+    (`Bf x 2`), ``mask`` True on the valid ones, ``positions`` the slots' cell centres (as
+    ``cell_to_world``). Returns the largest number of valid candidates of an item (the
+    slots the caller keeps), as the eager stable argsort and gathers order them."""
+    most = 0
+    for b in range(ok.shape[0]):
+        j = 0
+        for a in range(ok.shape[1]):
+            if ok[b, a]:
+                out_cells[b, j, 0] = cells[b, a, 0]
+                out_cells[b, j, 1] = cells[b, a, 1]
+                mask[b, j] = True
+                j += 1
+        most = max(most, j)
+        for a in range(j, ok.shape[1]):
+            out_cells[b, a, 0] = rc[b, 0]
+            out_cells[b, a, 1] = rc[b, 1]
+            mask[b, a] = False
+        for a in range(ok.shape[1]):
+            positions[b, a, 0] = (np.float64(out_cells[b, a, 1]) + 0.5) * res + ox
+            positions[b, a, 1] = (np.float64(out_cells[b, a, 0]) + 0.5) * res + oy
+    return most
