@@ -505,15 +505,61 @@ def test_sample_actions_match_eager_bit_for_bit(dtype):
     assert clashes > 0 and exhausted > 0
 
 
+@pytest.mark.parametrize("seed", range(4))
+def test_svr_dual_matches_eager(seed):
+    """The fused SVR dual: the eager interior-point method item by item. One item: the same
+    iterations, beta and bias to 1e-9 (the linear solves round differently); a batch: each
+    item stops at its own convergence (the eager loop runs until all have), so the
+    predictions agree to the method's tolerance; batched == stacked, bit for bit."""
+    from torch_explore.models import solve_svr_dual
+    from torch_explore.models.kernels import matern_kernel
+
+    g = torch.Generator().manual_seed(seed)
+    b, n = 12, (10, 20, 5, 2)[seed]
+    X = torch.rand(b, n, 2, generator=g, dtype=torch.float64)
+    y = torch.rand(b, n, generator=g, dtype=torch.float64) * torch.tensor([30.0, 3.0, 0.05])[
+        torch.arange(b) % 3].unsqueeze(1)  # fmt: skip
+    mask = torch.rand(b, n, generator=g) > 0.2
+    K = matern_kernel(X, X, 2.5, 0.3, 10.0)
+    beta, bias = solve_svr_dual(K, y, 10.0, 0.1, mask)
+    with fused.use_fused(False):
+        e_beta, e_bias = solve_svr_dual(K, y, 10.0, 0.1, mask)
+        one = [solve_svr_dual(K[i : i + 1], y[i : i + 1], 10.0, 0.1, mask[i : i + 1])
+               for i in range(b)]  # fmt: skip
+    for i in range(b):  # single items: the same method
+        got = solve_svr_dual(K[i : i + 1], y[i : i + 1], 10.0, 0.1, mask[i : i + 1])
+        assert torch.equal(got[0], beta[i : i + 1]) and torch.equal(got[1], bias[i : i + 1])
+        # (targets inside the tube, every third item: beta = 0 and any bias in an interval
+        # is optimal; the ill-conditioned last Newton steps round apart)
+        close = 1e-9 if i % 3 < 2 else 1e-3
+        torch.testing.assert_close(got[0], one[i][0], rtol=close, atol=close)
+        torch.testing.assert_close(got[1], one[i][1], rtol=close, atol=close)
+    Ks = matern_kernel(X, torch.rand(b, 50, 2, generator=g, dtype=torch.float64), 2.5, 0.3, 10.0)
+    pred = (Ks * beta.unsqueeze(-1)).sum(1) + bias.unsqueeze(-1)
+    e_pred = (Ks * e_beta.unsqueeze(-1)).sum(1) + e_bias.unsqueeze(-1)
+    tol = 1e-5 * (1.0 + y.abs().amax(1, keepdim=True))
+    posed = torch.arange(b) % 3 < 2  # (the eager batch had NaNs there: now guarded)
+    assert bool(((pred - e_pred).abs() <= tol)[posed].all())
+    # targets inside the tube: beta = 0, and both biases are optimal (every target within
+    # epsilon of it; masked targets do not count)
+    for bb in (bias, e_bias):
+        off = ((y - bb.unsqueeze(1)).abs() - 0.1).where(mask, -1.0)[~posed]
+        assert float(off.max()) <= 1e-6
+    assert bool((beta.abs() <= 10.0 + 1e-9).all()) and float(beta.sum(1).abs().max()) < 1e-6
+    assert not bool(beta[~mask].any())
+
+
 def test_parallel_variants_equal_the_serial_kernels_bit_for_bit(monkeypatch):
     """Batches of PARALLEL_MIN_BATCH trials or more take the kernels' parallel variants when
     torch runs two threads or more: each trial is computed as the serial loop does it."""
     from torch_explore.fused import kernels
-    from torch_explore.models import GPSurrogate, MaternHyperparameters
+    from torch_explore.models import GPSurrogate, MaternHyperparameters, solve_svr_dual
+    from torch_explore.models.kernels import matern_kernel
     from torch_explore.simulation.scans import observe_true_scans
 
     calls = []
-    for name in ("stencil_mi", "general_mi", "gp_predict", "true_scans", "ray_march"):
+    for name in ("stencil_mi", "general_mi", "gp_predict", "true_scans", "ray_march",
+                 "svr_dual"):  # fmt: skip
         real = getattr(kernels, name + "_parallel")
         monkeypatch.setattr(kernels, name + "_parallel",
                             lambda *a, _r=real, _n=name: calls.append(_n) or _r(*a))  # fmt: skip
@@ -547,11 +593,12 @@ def test_parallel_variants_equal_the_serial_kernels_bit_for_bit(monkeypatch):
                 beliefs,
                 *scans,
                 caster.cast(anywhere),
+                *solve_svr_dual(matern_kernel(X, X, 2.5, 0.3, 10.0), y.double(), 10.0, 0.1),
             )
     finally:
         torch.set_num_threads(before)
     assert sorted(set(calls)) == ["general_mi", "gp_predict", "ray_march", "stencil_mi",
-                                  "true_scans"]  # fmt: skip
+                                  "svr_dual", "true_scans"]  # fmt: skip
     for one, two in zip(out[1], out[2], strict=True):
         assert torch.equal(one, two)
 

@@ -70,3 +70,25 @@ class TestSVR:
             SVRSurrogate(HP, backend="libsvm2")
         with pytest.raises(te.InvalidValueError, match="fit before"):
             SVRSurrogate(HP).predict(torch.zeros(3, 2))
+
+
+@pytest.mark.parametrize("fused_path", [False, True])
+def test_a_batch_with_slow_items_stays_finite(fused_path):
+    """In a batch, items that converge early keep iterating until the slowest has (the eager
+    loop) and could reach z = 0 and a 0 / 0: their predictions were NaN. Now each equals its
+    own solve (to the method's tolerance) on both paths."""
+    from torch_explore.fused import use_fused
+    from torch_explore.models import solve_svr_dual
+
+    g = torch.Generator().manual_seed(0)
+    X = torch.rand(12, 10, 2, generator=g, dtype=torch.float64)
+    scale = torch.tensor([30.0, 3.0, 0.05])[torch.arange(12) % 3].unsqueeze(1)
+    y = torch.rand(12, 10, generator=g, dtype=torch.float64) * scale  # every third: slow
+    mask = torch.rand(12, 10, generator=g) > 0.2
+    K = matern_kernel(X, X, 2.5, 0.3, 10.0)
+    with use_fused(fused_path):
+        beta, bias = solve_svr_dual(K, y, 10.0, 0.1, mask)
+        assert bool(torch.isfinite(beta).all() and torch.isfinite(bias).all())
+        for i in range(0, 12, 3):  # the well-posed items
+            one = solve_svr_dual(K[i : i + 1], y[i : i + 1], 10.0, 0.1, mask[i : i + 1])
+            torch.testing.assert_close(bias[i : i + 1], one[1], rtol=1e-6, atol=1e-6)

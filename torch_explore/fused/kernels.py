@@ -31,6 +31,8 @@ __all__ = [
     "sobol_points",
     "stencil_mi",
     "stencil_mi_parallel",
+    "svr_dual",
+    "svr_dual_parallel",
     "true_scans",
     "true_scans_parallel",
 ]
@@ -830,3 +832,156 @@ def compact_actions(ok, cells, rc, res, ox, oy, mask, out_cells, positions):
             positions[b, a, 0] = (np.float64(out_cells[b, a, 1]) + 0.5) * res + ox
             positions[b, a, 1] = (np.float64(out_cells[b, a, 0]) + 0.5) * res + oy
     return most
+
+
+@njit(cache=True)
+def svr_dual(*args):
+    """``models.svr.solve_svr_dual``'s primal-dual interior-point method, item by item: the
+    same scaling, Newton systems (solved by Gaussian elimination with partial pivoting), step
+    rule and stopping test (checked every fifth iteration, per item: an item stops when it
+    has converged, where the batched eager loop runs until all have), and the same guard (an
+    item whose step is not finite keeps its iterate)."""
+    for b in range(args[0].shape[0]):
+        _svr_dual_item(b, *args)
+
+
+@njit(cache=True, parallel=True)
+def svr_dual_parallel(*args):
+    """``svr_dual`` with its items in parallel (``prange``; large batches only)."""
+    for b in prange(args[0].shape[0]):
+        _svr_dual_item(b, *args)
+
+
+@njit(cache=True, inline="always")
+def _max_step(v, dv):
+    """The largest step ``s`` with ``v + s dv >= 0`` (inf where no component decreases)."""
+    best = np.inf
+    for i in range(v.shape[0]):
+        if dv[i] < 0.0:
+            best = min(best, -v[i] / dv[i])
+    return best
+
+
+@njit(cache=True)
+def _svr_dual_item(b, kmat, y, m, C, epsilon, iterations, tol, beta, bias):
+    """Item ``b`` of ``svr_dual``: ``kmat`` `B x n x n`, ``y`` and ``m`` (1.0 / 0.0) `B x n`
+    float64; writes ``beta[b]`` (`n`) and ``bias[b]``."""
+    n = y.shape[1]
+    n2 = 2 * n
+    scale = epsilon
+    for i in range(n):
+        scale = max(scale, abs(y[b, i]) * m[b, i])
+    if not scale > 0.0:
+        scale = 1.0
+    eps = epsilon / scale
+    cap = C / scale
+    q = np.empty((n2, n2))
+    diag = 1.0
+    for i in range(n):
+        diag = max(diag, kmat[b, i, i] * m[b, i] * m[b, i])
+    big = 1e3 * (1.0 + eps + cap * diag)
+    c = np.empty(n2)
+    a = np.empty(n2)
+    for i in range(n):
+        for j in range(n):
+            k = kmat[b, i, j] * (m[b, i] * m[b, j])
+            q[i, j] = k
+            q[i, j + n] = -k
+            q[i + n, j] = -k
+            q[i + n, j + n] = k
+        ys = y[b, i] * m[b, i] / scale
+        cost = 0.0 if m[b, i] != 0.0 else big
+        c[i] = eps - ys + cost
+        c[i + n] = eps + ys + cost
+        a[i] = 1.0
+        a[i + n] = -1.0
+    z = np.full(n2, 0.5 * cap)
+    lam = np.ones(n2)
+    mu = np.ones(n2)
+    nu = 0.0
+    sigma = 0.1
+    s_up = np.empty(n2)
+    r_d = np.empty(n2)
+    mat = np.empty((n2 + 1, n2 + 1))
+    sol = np.empty(n2 + 1)
+    dz = np.empty(n2)
+    dlam = np.empty(n2)
+    dmu = np.empty(n2)
+    neg_dz = np.empty(n2)
+    for it in range(iterations):
+        gap = 0.0
+        r_p = 0.0
+        worst = 0.0
+        for i in range(n2):
+            s_up[i] = cap - z[i]
+            gap += lam[i] * z[i] + mu[i] * s_up[i]
+            acc = 0.0
+            for j in range(n2):
+                acc += q[i, j] * z[j]
+            r_d[i] = acc + c[i] - a[i] * nu - lam[i] + mu[i]
+            worst = max(worst, abs(r_d[i]))
+            r_p += a[i] * z[i]
+        gap /= 2 * n2
+        if it % 5 == 4 and gap < tol and worst < tol and abs(r_p) < tol:
+            break
+        t = sigma * gap
+        for i in range(n2):
+            for j in range(n2):
+                mat[i, j] = q[i, j]
+            mat[i, i] += lam[i] / z[i] + mu[i] / s_up[i]
+            mat[i, n2] = -a[i]
+            mat[n2, i] = a[i]
+            sol[i] = -r_d[i] + (t / z[i] - lam[i]) - (t / s_up[i] - mu[i])
+        mat[n2, n2] = 0.0
+        sol[n2] = -r_p
+        _solve(mat, sol)
+        for i in range(n2):
+            dz[i] = sol[i]
+            dlam[i] = (t - lam[i] * z[i] - lam[i] * dz[i]) / z[i]
+            dmu[i] = (t - mu[i] * s_up[i] + mu[i] * dz[i]) / s_up[i]
+            neg_dz[i] = -dz[i]
+        step = min(_max_step(z, dz), _max_step(s_up, neg_dz), _max_step(lam, dlam),
+                   _max_step(mu, dmu))  # fmt: skip
+        step = min(0.99 * step, 1.0)
+        finite = math.isfinite(step * sol[n2])
+        for i in range(n2):
+            finite = finite and math.isfinite(step * dz[i]) and math.isfinite(step * dlam[i])
+            finite = finite and math.isfinite(step * dmu[i])
+        if not finite:  # converged past the floating-point resolution: keep the iterate
+            break
+        for i in range(n2):
+            z[i] += step * dz[i]
+            lam[i] += step * dlam[i]
+            mu[i] += step * dmu[i]
+        nu += step * sol[n2]
+    for i in range(n):
+        beta[b, i] = (z[i] - z[i + n]) * m[b, i] * scale
+    bias[b] = -nu * scale
+
+
+@njit(cache=True)
+def _solve(mat, rhs):
+    """``mat x = rhs`` in place (``rhs`` becomes ``x``) by Gaussian elimination with partial
+    pivoting (``mat`` is overwritten)."""
+    n = rhs.shape[0]
+    for col in range(n):
+        piv = col
+        for r in range(col + 1, n):
+            if abs(mat[r, col]) > abs(mat[piv, col]):
+                piv = r
+        if piv != col:
+            for j in range(n):
+                mat[col, j], mat[piv, j] = mat[piv, j], mat[col, j]
+            rhs[col], rhs[piv] = rhs[piv], rhs[col]
+        d = mat[col, col]
+        for r in range(col + 1, n):
+            f = mat[r, col] / d
+            if f != 0.0:
+                for j in range(col + 1, n):
+                    mat[r, j] -= f * mat[col, j]
+                rhs[r] -= f * rhs[col]
+    for r in range(n - 1, -1, -1):
+        acc = rhs[r]
+        for j in range(r + 1, n):
+            acc -= mat[r, j] * rhs[j]
+        rhs[r] = acc / mat[r, r]

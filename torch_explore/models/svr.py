@@ -30,6 +30,7 @@ import numpy as np
 import torch
 
 from torch_explore.exceptions import ConfigurationError, InvalidValueError
+from torch_explore.fused import array, launch, runs_fused
 from torch_explore.models.base import (
     MaternHyperparameters,
     check_heading_inputs,
@@ -77,6 +78,12 @@ def solve_svr_dual(
     if n == 0:
         return y.new_zeros((*batch, 0)), y.new_zeros(batch)
     md = m.to(torch.float64)
+    if runs_fused(Kd, yd):  # the same method, item by item, in one compiled loop
+        beta, bias = yd.new_empty(bf, n), yd.new_empty(bf)
+        args = (array(Kd), array(yd), array(md), float(C), float(epsilon), int(iterations),
+                float(tol), beta.numpy(), bias.numpy())  # fmt: skip
+        if launch("svr_dual", args, batch=bf)[0]:
+            return beta.reshape(*batch, n).to(out_dtype), bias.reshape(batch).to(out_dtype)
     # scale targets so the problem is O(1): beta and b scale with y
     scale = (yd.abs() * md).amax(dim=1).clamp_min(epsilon)  # Bf
     scale = torch.where(scale > 0, scale, torch.ones_like(scale))
@@ -126,10 +133,18 @@ def solve_svr_dual(
             (max_step(z, dz), max_step(s_up, -dz), max_step(lam, dlam), max_step(mu, dmu))
         ).amin(dim=0)
         step = (0.99 * step).clamp(max=1.0).unsqueeze(1)
-        z = z + step * dz
-        lam = lam + step * dlam
-        mu = mu + step * dmu
-        nu = nu + step.squeeze(1) * dnu
+        # an item whose Newton step is not finite keeps its iterate: in a batch the loop runs
+        # on until every item has converged, and an item converged long before can reach
+        # z = 0 and a 0 / 0 (its NaN was the prediction before this guard; the values of
+        # every item whose steps stay finite are unchanged by it)
+        dn = step.squeeze(1) * dnu
+        moves = (step * dz, step * dlam, step * dmu)
+        finite = torch.isfinite(dn) & torch.stack([torch.isfinite(d).all(1) for d in moves]).all(0)
+        keep = finite.unsqueeze(1)
+        z = torch.where(keep, z + moves[0], z)
+        lam = torch.where(keep, lam + moves[1], lam)
+        mu = torch.where(keep, mu + moves[2], mu)
+        nu = torch.where(finite, nu + dn, nu)
     beta = (z[:, :n] - z[:, n:]) * md * scale.unsqueeze(1)
     b = -nu * scale
     return beta.reshape(*batch, n).to(out_dtype), b.reshape(batch).to(out_dtype)
