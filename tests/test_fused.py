@@ -505,6 +505,25 @@ def test_sample_actions_match_eager_bit_for_bit(dtype):
     assert clashes > 0 and exhausted > 0
 
 
+@pytest.mark.parametrize("dtype", [torch.float32, torch.float64])
+@pytest.mark.parametrize(("nu", "dims"), [(0.5, 2), (1.5, 3), (2.5, 2), (2.5, 3)])
+def test_weighted_kernel_sum_matches_eager(nu, dims, dtype):
+    """The SVR's prediction core, sum_i k(x_i, x_j) w_i, by the fused kernel: the eager value
+    within 1e-5 relative, for positions and poses (the heading kernel), batched."""
+    from torch_explore.models.kernels import weighted_kernel_sum
+
+    g = torch.Generator().manual_seed(7)
+    x1 = torch.rand(3, 12, dims, generator=g, dtype=torch.float64).to(dtype)
+    x2 = torch.rand(3, 40, dims, generator=g, dtype=torch.float64).to(dtype)
+    w = (torch.randn(3, 12, generator=g, dtype=torch.float64) * 4).to(dtype)
+    hl = 0.7 if dims == 3 else None
+    got = weighted_kernel_sum(x1, w, x2, nu, 0.3, 10.0, hl)
+    with fused.use_fused(False):
+        want = weighted_kernel_sum(x1, w, x2, nu, 0.3, 10.0, hl)
+    assert got.dtype == dtype and got.shape == (3, 40)
+    torch.testing.assert_close(got, want, rtol=1e-5, atol=1e-5 * float(want.abs().max()))
+
+
 @pytest.mark.parametrize("seed", range(4))
 def test_svr_dual_matches_eager(seed):
     """The fused SVR dual: the eager interior-point method item by item. One item: the same

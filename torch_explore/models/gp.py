@@ -36,7 +36,12 @@ from torch_explore.models.base import (
     check_training_data,
 )
 from torch_explore.models.hyperparameters import Hyperparameters
-from torch_explore.models.kernels import NU_VALUES, heading_features, matern_kernel
+from torch_explore.models.kernels import (
+    NU_VALUES,
+    heading_features,
+    kernel_features,
+    matern_kernel,
+)
 
 __all__ = ["BACKENDS", "GPSurrogate", "MaternExactGP", "make_likelihood", "robust_cholesky"]
 
@@ -172,12 +177,6 @@ def robust_cholesky(K: torch.Tensor, scale: float) -> torch.Tensor:
     return L
 
 
-def _features(x: torch.Tensor, bf: int) -> np.ndarray:
-    """`Bf x n x F` float64 kernel features of `*B x n x D` inputs for the fused kernels."""
-    f = x if x.shape[-1] == 2 else heading_features(x)
-    return f.detach().to(torch.float64).reshape(bf, *f.shape[-2:]).contiguous().numpy()
-
-
 def _fused_fit(
     X: torch.Tensor, y: torch.Tensor, m: torch.Tensor, hp: MaternHyperparameters
 ) -> tuple[torch.Tensor, torch.Tensor] | None:
@@ -188,7 +187,7 @@ def _fused_fit(
     chol = np.zeros((bf, n, n))
     alpha = np.zeros((bf, n))
     args = (
-        _features(X, bf),
+        kernel_features(X, bf),
         y.detach().to(torch.float64).reshape(bf, n).contiguous().numpy(),
         m.to(torch.float64).reshape(bf, n).contiguous().numpy(),
         NU_VALUES.index(hp.nu),
@@ -224,11 +223,11 @@ def _fused_predict(
     mean = np.empty((bf, q))
     var = np.empty((bf, q) if variance else (0, 0))
     args = (
-        _features(X, bf),
+        kernel_features(X, bf),
         m.to(torch.float64).reshape(bf, n).contiguous().numpy(),
         L.to(torch.float64).reshape(bf, n, n).contiguous().numpy(),
         alpha.to(torch.float64).reshape(bf, n).contiguous().numpy(),
-        _features(Xs, bf),
+        kernel_features(Xs, bf),
         NU_VALUES.index(hp.nu),
         float(hp.lengthscale),
         float(hp.outputscale),

@@ -4,9 +4,19 @@ from __future__ import annotations
 
 import math
 
+import numpy as np
 import torch
 
-__all__ = ["NU_VALUES", "heading_features", "matern_kernel", "sparse_kernel"]
+from torch_explore.fused import launch, runs_fused
+
+__all__ = [
+    "NU_VALUES",
+    "heading_features",
+    "kernel_features",
+    "matern_kernel",
+    "sparse_kernel",
+    "weighted_kernel_sum",
+]
 
 #: The smoothness values with closed forms (the half-integers GPyTorch and sklearn support).
 NU_VALUES = (0.5, 1.5, 2.5)
@@ -73,6 +83,46 @@ def heading_features(x: torch.Tensor) -> torch.Tensor:
     circle, where Euclidean distance is the chordal distance of :func:`matern_kernel`."""
     theta = x[..., 2:3]
     return torch.cat((x[..., :2], torch.cos(theta), torch.sin(theta)), dim=-1)
+
+
+def kernel_features(x: torch.Tensor, bf: int) -> np.ndarray:
+    """`Bf x n x F` float64 kernel features of `*B x n x D` inputs for the fused kernels:
+    ``(x, y)``, or :func:`heading_features` of poses."""
+    f = x if x.shape[-1] == 2 else heading_features(x)
+    return f.detach().to(torch.float64).reshape(bf, *f.shape[-2:]).contiguous().numpy()
+
+
+def weighted_kernel_sum(
+    x1: torch.Tensor,
+    weights: torch.Tensor,
+    x2: torch.Tensor,
+    nu: float,
+    lengthscale: float,
+    outputscale: float = 1.0,
+    heading_lengthscale: float | None = None,
+) -> torch.Tensor:
+    """``sum_i k(x1_i, x2_j) w_i``: `*B x m` for `*B x n x D` ``x1``, `*B x n` ``weights``
+    and `*B x m x D` ``x2`` (a kernel machine's prediction without its bias).
+
+    On CPU without gradients the fused kernel evaluates it in float64 without forming the
+    `n x m` matrix (the eager value to rounding); elsewhere ``(matern_kernel(x1, x2) *
+    weights[..., None]).sum(-2)``.
+    """
+    if runs_fused(x1, weights, x2) and nu in NU_VALUES:
+        batch, n, q = x1.shape[:-2], x1.shape[-2], x2.shape[-2]
+        bf = math.prod(batch)
+        out = np.empty((bf, q))
+        w = weights.detach().to(torch.float64).reshape(bf, n).contiguous().numpy()
+        args = (kernel_features(x1, bf), np.ones((bf, n)), np.empty((bf, 1, 1)), w,
+                kernel_features(x2, bf), NU_VALUES.index(nu), float(lengthscale),
+                float(outputscale), float(heading_lengthscale or 1.0), 0.0, False, out,
+                np.empty((0, 0)))  # fmt: skip
+        if (x1.shape[-1] == 2 or heading_lengthscale is not None) and launch(
+            "gp_predict", args, batch=bf
+        )[0]:
+            return torch.from_numpy(out).to(x2.dtype).reshape(*batch, q)
+    k = matern_kernel(x1, x2, nu, lengthscale, outputscale, heading_lengthscale)
+    return (k * weights.unsqueeze(-1)).sum(dim=-2)
 
 
 def _distance(x1: torch.Tensor, x2: torch.Tensor) -> torch.Tensor:

@@ -38,7 +38,7 @@ from torch_explore.models.base import (
     check_training_data,
 )
 from torch_explore.models.hyperparameters import Hyperparameters
-from torch_explore.models.kernels import matern_kernel
+from torch_explore.models.kernels import matern_kernel, weighted_kernel_sum
 
 __all__ = ["SVR_BACKENDS", "SVRSurrogate", "solve_svr_dual"]
 
@@ -267,5 +267,7 @@ class SVRSurrogate:
             )
         check_queries(self._fitted, Xs)
         X, beta, b = self._fitted
-        Ks = self._kernel(X, Xs)  # *B x n x m
-        return (Ks * beta.unsqueeze(-1)).sum(dim=-2) + b.unsqueeze(-1), None
+        hp = self.hyperparameters
+        mean = weighted_kernel_sum(X, beta, Xs, hp.nu, hp.lengthscale, hp.outputscale,
+                                   hp.heading_lengthscale)  # fmt: skip
+        return mean + b.unsqueeze(-1), None
