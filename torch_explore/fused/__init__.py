@@ -15,8 +15,12 @@ compute the same quantities in one compiled loop per call, reading the belief in
 * ``true_scans``: the simulation's cell-centred true scans integrated into the beliefs in
   place (the beliefs bit for bit; the entropy drops with float64 cell entropies);
 * ``line_of_sight``: the action space's visibility test (bit for bit);
+* ``stencil_centres`` / ``compact_actions``: the action space's candidate cells and centres,
+  and its compaction (bit for bit);
 * ``sobol_points`` / ``sample_nearest``: :func:`~torch_explore.sample_actions`' scrambled Sobol
   points from the engine's random bits and their snapping to actions (bit for bit);
+* ``svr_dual``: the SVR's interior-point dual, item by item (to the method's tolerance; its
+  prediction through ``gp_predict``'s posterior mean);
 * ``ray_march``: :class:`~torch_explore.RayCaster`'s jumps through its clearance tables, the
   eager caster's expressions in the poses' dtype (the ranges bit for bit).
 
