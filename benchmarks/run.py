@@ -1,4 +1,5 @@
-"""Run every benchmark and rewrite benchmarks/BENCHMARKS.md (``make bench``)."""
+"""Run every benchmark and rewrite benchmarks/BENCHMARKS.md (``make bench``), or re-measure
+some modules' rows in place (``run.py --only bench_raycast bench_fused``)."""
 
 from __future__ import annotations
 
@@ -29,7 +30,47 @@ MODULES = [bench_raycast, bench_information, bench_scaling, bench_scale, bench_h
            bench_contention, bench_fused, bench_mechanisms, bench_experiment]  # fmt: skip
 
 
+def table_line(r) -> str:
+    """One row of the table."""
+    peer_ms = "-" if r.peer_ms is None else f"{r.peer_ms:.2f}"
+    ours = f"{r.ours_ms:.2f}" if r.unit == "ms" else f"{r.ours_ms:.1f} {r.unit}"
+    return f"| {r.figure} | {ours} | {r.peer} | {peer_ms} | {r.ratio} | {r.target} | {r.note} |"
+
+
+def update(names: list[str]) -> None:
+    """Re-measure the rows of the modules ``names`` only (``run.py --only bench_raycast``):
+    a row whose figure is in the table is replaced, a new one goes after the module's last
+    row there, and a line under the machine names the modules, the date and the machine."""
+    path = HERE / "BENCHMARKS.md"
+    lines = path.read_text().splitlines()
+    by_name = {mod.__name__: mod for mod in MODULES}
+    for name in names:
+        last = None
+        for r in by_name[name].run():
+            prefix = f"| {r.figure} |"
+            at = next((i for i, line in enumerate(lines) if line.startswith(prefix)), None)
+            if at is None:  # after the module's last row, or the table's
+                end = max(i for i, line in enumerate(lines) if line.startswith("| "))
+                at = (last if last is not None else end) + 1
+                lines.insert(at, table_line(r))
+            else:
+                lines[at] = table_line(r)
+            last = at
+    machine_at = next(i for i, line in enumerate(lines) if line.startswith("**Machine:**"))
+    lines.insert(machine_at + 1, "")
+    lines.insert(machine_at + 2, f"**Re-measured:** the rows of {', '.join(names)} "
+                 f"(`benchmarks/run.py --only`), on {machine()}")  # fmt: skip
+    notes = HERE / "NOTES.md"
+    if notes.exists():  # the notes as they are now
+        cut = lines.index("## Notes") if "## Notes" in lines else len(lines)
+        lines = [*lines[:cut], *notes.read_text().strip().splitlines()]
+    path.write_text("\n".join(lines) + "\n")
+
+
 def main() -> None:
+    if len(sys.argv) > 2 and sys.argv[1] == "--only":
+        update(sys.argv[2:])
+        return
     rows = [row for mod in MODULES for row in mod.run()]
     lines = [
         "# Benchmarks",
@@ -42,12 +83,7 @@ def main() -> None:
         "| figure | ours (ms, unless marked) | peer | peer (ms) | ratio | target | note |",
         "|---|---:|---|---:|---:|---|---|",
     ]
-    for r in rows:
-        peer_ms = "-" if r.peer_ms is None else f"{r.peer_ms:.2f}"
-        ours = f"{r.ours_ms:.2f}" if r.unit == "ms" else f"{r.ours_ms:.1f} {r.unit}"
-        lines.append(
-            f"| {r.figure} | {ours} | {r.peer} | {peer_ms} | {r.ratio} | {r.target} | {r.note} |"
-        )
+    lines += [table_line(r) for r in rows]
     notes = HERE / "NOTES.md"
     if notes.exists():
         lines += ["", notes.read_text().strip()]
