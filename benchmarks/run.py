@@ -48,9 +48,10 @@ def update(names: list[str]) -> None:
         last = None
         for r in by_name[name].run():
             prefix = f"| {r.figure} |"
-            at = next((i for i, line in enumerate(lines) if line.startswith(prefix)), None)
+            cut = lines.index("## Notes") if "## Notes" in lines else len(lines)
+            at = next((i for i, line in enumerate(lines[:cut]) if line.startswith(prefix)), None)
             if at is None:  # after the module's last row, or the table's
-                end = max(i for i, line in enumerate(lines) if line.startswith("| "))
+                end = max(i for i, line in enumerate(lines[:cut]) if line.startswith("| "))
                 at = (last if last is not None else end) + 1
                 lines.insert(at, table_line(r))
             else:
