@@ -475,6 +475,8 @@ def test_sample_actions_match_eager_bit_for_bit(dtype):
     """The fused snapping of Sobol points to actions makes the eager choices: the same
     samples, over small and large spaces, exhausted items and items whose points' nearest
     actions clash (the sequential greedy), on and off the cell centres."""
+    from torch_explore.actions import _sobol_points
+
     world = te.maze(seed=1)
     g = torch.Generator().manual_seed(5)
     clashes = exhausted = 0
@@ -491,8 +493,6 @@ def test_sample_actions_match_eager_bit_for_bit(dtype):
             assert torch.equal(getattr(got, name), getattr(want, name))
         exhausted += int(want.exhausted.sum())
         # rows where the points' own nearest actions are not distinct: the greedy ran
-        from torch_explore.actions import _sobol_points
-
         u = _sobol_points(n, seeds, dtype)
         r, th = radius * u[..., 0].sqrt(), 2.0 * math.pi * u[..., 1]
         t = space.robot.unsqueeze(1) + torch.stack((r * th.cos(), r * th.sin()), -1)

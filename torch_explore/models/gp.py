@@ -38,6 +38,7 @@ from torch_explore.models.base import (
 from torch_explore.models.hyperparameters import Hyperparameters
 from torch_explore.models.kernels import (
     NU_VALUES,
+    fused_posterior,
     heading_features,
     kernel_features,
     matern_kernel,
@@ -208,43 +209,6 @@ def _fused_fit(
     return L, torch.from_numpy(alpha).to(X.dtype).reshape(*batch, n, 1)
 
 
-def _fused_predict(
-    X: torch.Tensor,
-    m: torch.Tensor,
-    L: torch.Tensor,
-    alpha: torch.Tensor,
-    Xs: torch.Tensor,
-    hp: MaternHyperparameters,
-    variance: bool,
-) -> tuple[torch.Tensor, torch.Tensor | None] | None:
-    """:meth:`GPSurrogate.predict` by the fused kernel, or None where it cannot run."""
-    batch, n, q = X.shape[:-2], X.shape[-2], Xs.shape[-2]
-    bf = math.prod(batch)
-    mean = np.empty((bf, q))
-    var = np.empty((bf, q) if variance else (0, 0))
-    args = (
-        kernel_features(X, bf),
-        m.to(torch.float64).reshape(bf, n).contiguous().numpy(),
-        L.to(torch.float64).reshape(bf, n, n).contiguous().numpy(),
-        alpha.to(torch.float64).reshape(bf, n).contiguous().numpy(),
-        kernel_features(Xs, bf),
-        NU_VALUES.index(hp.nu),
-        float(hp.lengthscale),
-        float(hp.outputscale),
-        float(hp.heading_lengthscale or 1.0),
-        float(hp.mean),
-        variance,
-        mean,
-        var,
-    )
-    if not launch("gp_predict", args, batch=bf)[0]:
-        return None
-    out_mean = torch.from_numpy(mean).to(Xs.dtype).reshape(*batch, q)
-    if not variance:
-        return out_mean, None
-    return out_mean, torch.from_numpy(var).to(Xs.dtype).reshape(*batch, q)
-
-
 class GPSurrogate:
     """GP regression with fixed Matérn hyperparameters: ``fit(X, y).predict(Xs)``.
 
@@ -378,7 +342,9 @@ class GPSurrogate:
                 return post.mean, post.variance.clamp_min(0.0) if variance else None
         _, m, L, alpha = self._fitted
         if runs_fused(Xs):
-            out = _fused_predict(X, m, L, alpha, Xs, hp, variance)
+            out = fused_posterior(X, alpha.squeeze(-1), Xs, hp.nu, hp.lengthscale,
+                                  hp.outputscale, hp.heading_lengthscale, hp.mean, m,
+                                  L if variance else None)  # fmt: skip
             if out is not None:
                 return out
         Ks = matern_kernel(X, Xs, hp.nu, hp.lengthscale, hp.outputscale, hp.heading_lengthscale)

@@ -11,6 +11,7 @@ from torch_explore.fused import launch, runs_fused
 
 __all__ = [
     "NU_VALUES",
+    "fused_posterior",
     "heading_features",
     "kernel_features",
     "matern_kernel",
@@ -92,6 +93,46 @@ def kernel_features(x: torch.Tensor, bf: int) -> np.ndarray:
     return f.detach().to(torch.float64).reshape(bf, *f.shape[-2:]).contiguous().numpy()
 
 
+def fused_posterior(
+    x1: torch.Tensor,
+    weights: torch.Tensor,
+    x2: torch.Tensor,
+    nu: float,
+    lengthscale: float,
+    outputscale: float,
+    heading_lengthscale: float | None,
+    mean: float = 0.0,
+    mask: torch.Tensor | None = None,
+    chol: torch.Tensor | None = None,
+) -> tuple[torch.Tensor, torch.Tensor | None] | None:
+    """``mean + sum_i k(x1_i, x2_j) m_i w_i`` (`*B x m`, ``x2``'s dtype) by the fused
+    ``gp_predict`` kernel, and with a Cholesky factor ``chol`` (`*B x n x n`) the latent
+    variance ``outputscale - |L^-1 k|^2`` (clamped at 0); None where the kernel cannot run.
+
+    Args:
+        x1: `*B x n x D` inputs, ``weights`` `*B x n`, ``x2`` `*B x m x D` queries.
+        mask: `*B x n` 1.0 / 0.0 (default all 1).
+    """
+    batch, n, q = x1.shape[:-2], x1.shape[-2], x2.shape[-2]
+    bf = math.prod(batch)
+    variance = chol is not None
+    out = np.empty((bf, q))
+    var = np.empty((bf, q) if variance else (0, 0))
+
+    def f64(t: torch.Tensor, *shape: int) -> np.ndarray:
+        return t.detach().to(torch.float64).reshape(bf, *shape).contiguous().numpy()
+
+    args = (kernel_features(x1, bf), np.ones((bf, n)) if mask is None else f64(mask, n),
+            f64(chol, n, n) if variance else np.empty((bf, 1, 1)), f64(weights, n),
+            kernel_features(x2, bf), NU_VALUES.index(nu), float(lengthscale),
+            float(outputscale), float(heading_lengthscale or 1.0), float(mean), variance, out,
+            var)  # fmt: skip
+    if not launch("gp_predict", args, batch=bf)[0]:
+        return None
+    out_mean = torch.from_numpy(out).to(x2.dtype).reshape(*batch, q)
+    return out_mean, torch.from_numpy(var).to(x2.dtype).reshape(*batch, q) if variance else None
+
+
 def weighted_kernel_sum(
     x1: torch.Tensor,
     weights: torch.Tensor,
@@ -108,19 +149,11 @@ def weighted_kernel_sum(
     `n x m` matrix (the eager value to rounding); elsewhere ``(matern_kernel(x1, x2) *
     weights[..., None]).sum(-2)``.
     """
-    if runs_fused(x1, weights, x2) and nu in NU_VALUES:
-        batch, n, q = x1.shape[:-2], x1.shape[-2], x2.shape[-2]
-        bf = math.prod(batch)
-        out = np.empty((bf, q))
-        w = weights.detach().to(torch.float64).reshape(bf, n).contiguous().numpy()
-        args = (kernel_features(x1, bf), np.ones((bf, n)), np.empty((bf, 1, 1)), w,
-                kernel_features(x2, bf), NU_VALUES.index(nu), float(lengthscale),
-                float(outputscale), float(heading_lengthscale or 1.0), 0.0, False, out,
-                np.empty((0, 0)))  # fmt: skip
-        if (x1.shape[-1] == 2 or heading_lengthscale is not None) and launch(
-            "gp_predict", args, batch=bf
-        )[0]:
-            return torch.from_numpy(out).to(x2.dtype).reshape(*batch, q)
+    valid = nu in NU_VALUES and (x1.shape[-1] == 2 or heading_lengthscale is not None)
+    if valid and runs_fused(x1, weights, x2):
+        out = fused_posterior(x1, weights, x2, nu, lengthscale, outputscale, heading_lengthscale)
+        if out is not None:
+            return out[0]
     k = matern_kernel(x1, x2, nu, lengthscale, outputscale, heading_lengthscale)
     return (k * weights.unsqueeze(-1)).sum(dim=-2)
 
