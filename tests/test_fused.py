@@ -320,6 +320,33 @@ def test_gp_matches_eager(nu, dims):
     assert torch.equal(one[0], mean_f[1:2]) and torch.equal(one[1], var_f[1:2])
 
 
+def test_vectorisable_exp_within_one_ulp_of_libm():
+    """The GP prediction's branch-free ``exp`` on ``x <= 0``: within 1 ulp of NumPy's (libm's)
+    over the whole range, equal to it in most inputs, exactly 1 at 0, 0 below -708 (libm's
+    subnormals) and at -inf, NaN kept."""
+    from numba import njit
+
+    from torch_explore.fused.kernels import _exp_nonpositive
+
+    @njit
+    def run(x, out):
+        for i in range(x.shape[0]):
+            out[i] = _exp_nonpositive(x[i])
+
+    rng = np.random.default_rng(0)
+    x = np.concatenate([-rng.random(200_000) * s for s in (1.0, 40.0, 708.0)])
+    x = np.concatenate([x, -np.arange(0, 708, 0.125), [-0.0, -1e-300, -5e-324]])
+    out = np.empty_like(x)
+    run(x, out)
+    ref = np.exp(x)
+    assert (np.abs(out - ref) <= np.spacing(ref)).all()
+    assert (out == ref).mean() > 0.8
+    edge = np.array([0.0, -708.5, -745.0, -1e300, -np.inf, np.nan])
+    got = np.empty_like(edge)
+    run(edge, got)
+    assert got[0] == 1.0 and (got[1:5] == 0.0).all() and np.isnan(got[5])
+
+
 def test_gp_jitter_and_failure_like_eager():
     """Repeated samples without noise need jitter (same values as eager); a matrix no jitter
     can save raises the eager path's error."""

@@ -95,13 +95,25 @@ def _crop_box(cells, b, half):
 @njit(cache=True, inline="always")
 def _fill_crop(lo, t, c0, r0, wc, hc, value, keys, table, deterministic, hit, miss, lo_min,
                lo_max, threshold):  # fmt: skip
-    """Every in-map cell of belief ``t``'s crop looked up into ``value`` (the cells past the map
-    keep their zeros: no gain, no probability, not blocking)."""
+    """Every in-map cell of belief ``t``'s crop looked up into ``value`` (`3 x size` planes;
+    the cells past the map keep their zeros: no gain, no probability, not blocking). A run of
+    equal log-odds (unknown space, a free corridor seen as often) copies the run's values."""
     h, w = lo.shape[1], lo.shape[2]
+    last = np.nan
+    v0 = v1 = v2 = 0.0
     for y in range(max(0, -r0), min(hc, h - r0)):
         for x in range(max(0, -c0), min(wc, w - c0)):
-            _lookup(lo[t, r0 + y, c0 + x], value, y * wc + x, keys, table, deterministic, hit,
-                    miss, lo_min, lo_max, threshold)  # fmt: skip
+            j = y * wc + x
+            v = lo[t, r0 + y, c0 + x]
+            if v != last:
+                _lookup(v, value, j, keys, table, deterministic, hit, miss, lo_min, lo_max,
+                        threshold)  # fmt: skip
+                last = v
+                v0, v1, v2 = value[0, j], value[1, j], value[2, j]
+            else:
+                value[0, j] = v0
+                value[1, j] = v1
+                value[2, j] = v2
 
 
 @njit(cache=True)
@@ -141,12 +153,12 @@ def _stencil_mi_item(b, lo, rows, cells, which, node_row, node_col, node_parent,
     trie_row = pre_row if deterministic else node_row
     trie_col = pre_col if deterministic else node_col
     survive = np.ones(0 if deterministic else nt + 1)
-    offset = np.empty(nt, dtype=np.int64)
+    offset = np.empty(nt, dtype=np.int32)
     t = rows[b]
     # the trial's crop: its poses' cells and every cell their beams reach
     c0, r0, wc, hc = _crop_box(cells, b, half)
     size = hc * wc
-    value = np.zeros((size, 3))  # past the map: all 0
+    value = np.zeros((3, size))  # planes (what _fill computes); past the map: all 0
     stamp = np.zeros(size, dtype=np.int32)
     # poses close together: every cell of the crop looked up at once; spread out (the
     # crop much larger than what their beams reach): the cells their beams meet
@@ -174,9 +186,10 @@ def _stencil_mi_item(b, lo, rows, cells, which, node_row, node_col, node_parent,
                 done[j] = 1
         if deterministic:
             stamp[base] = i + 1  # the own cell is always observed; blocking, it ends every beam
-            total = value[base, 0]
-            if value[base, 1] == 0.0:
-                total += _walk_deterministic(base, q0, q1, offset, pre_skip, value, stamp, i + 1)
+            total = value[0, base]
+            if value[1, base] == 0.0:
+                total += _walk_deterministic(base, q0, q1, offset, pre_skip, value[0], value[1],
+                                             stamp, i + 1)  # fmt: skip
         else:
             total = _walk_expected(base, q0, q1, offset, node_parent, node_beams, value,
                                    survive)  # fmt: skip
@@ -184,17 +197,18 @@ def _stencil_mi_item(b, lo, rows, cells, which, node_row, node_col, node_parent,
 
 
 @njit(cache=True, inline="always")
-def _walk_deterministic(base, q0, q1, offset, skip, value, stamp, mark):
+def _walk_deterministic(base, q0, q1, offset, skip, gain, blocks, stamp, mark):
     """Gains of the cells the beams of one pose reach, each once: the trie nodes ``q0:q1`` in
-    preorder, a blocking cell observed and its subtree (the cells behind it) skipped."""
+    preorder, a blocking cell observed and its subtree (the cells behind it) skipped. (A
+    cell met again adds 0.0, which leaves the sum as it is: no branch to mispredict.)"""
     total = 0.0
     q = q0
     while q < q1:
         j = base + offset[q]
-        if stamp[j] != mark:
-            stamp[j] = mark
-            total += value[j, 0]
-        q = skip[q] if value[j, 1] != 0.0 else q + 1
+        new = stamp[j] != mark
+        stamp[j] = mark
+        total += gain[j] if new else 0.0
+        q = skip[q] if blocks[j] != 0.0 else q + 1
     return total
 
 
@@ -204,10 +218,10 @@ def _walk_expected(base, q0, q1, offset, parent, beams, value, survive):
     total = 0.0
     for q in range(q0, q1):
         j = base + offset[q]
-        o = value[j, 0]
+        o = value[0, j]
         before = survive[parent[q]]
         s = before * (1.0 - o)
-        total += beams[q] * (value[j, 2] * o * before + value[j, 1] * s)
+        total += beams[q] * (value[2, j] * o * before + value[1, j] * s)
         survive[q] = s
     return total
 
@@ -223,9 +237,9 @@ def _lookup(x, value, j, keys, table, deterministic, hit, miss, lo_min, lo_max, 
     if keys[slot] != v:
         keys[slot] = v
         _fill(v, deterministic, hit, miss, lo_min, lo_max, threshold, table, slot)
-    value[j, 0] = table[slot, 0]
-    value[j, 1] = table[slot, 1]
-    value[j, 2] = table[slot, 2]
+    value[0, j] = table[slot, 0]
+    value[1, j] = table[slot, 1]
+    value[2, j] = table[slot, 2]
 
 
 @njit(cache=True)
@@ -259,7 +273,7 @@ def _general_mi_item(b, lo, rows, coords, cells, dirs, res, tiny, max_range, num
     t = rows[b]
     c0, r0, wc, hc = _crop_box(cells, b, half)
     size = hc * wc
-    value = np.zeros((size, 3))  # past the map: all 0
+    value = np.zeros((3, size))  # planes; past the map: all 0
     done = np.zeros(size, dtype=np.uint8)
     stamp = np.zeros(size, dtype=np.int32)
     if size <= 4 * n * (2 * half + 1) ** 2:  # poses close together: the crop at once
@@ -275,7 +289,7 @@ def _general_mi_item(b, lo, rows, coords, cells, dirs, res, tiny, max_range, num
         if deterministic:
             _cell(lo, t, row0, col0, h, w, base, done, value, keys, table, True, hit,
                   miss, lo_min, lo_max, threshold)  # fmt: skip
-            if value[base, 1] != 0.0:
+            if value[1, base] != 0.0:
                 # in a blocking cell every range is 0: each beam's end point is observed
                 # occupied, in the cell a crossing at distance 0 enters (a pose on a
                 # cell boundary) or the own cell
@@ -288,7 +302,7 @@ def _general_mi_item(b, lo, rows, coords, cells, dirs, res, tiny, max_range, num
                           miss, lo_min, lo_max, threshold)  # fmt: skip
                     if stamp[j] != i + 1:
                         stamp[j] = i + 1
-                        total += value[j, 2]
+                        total += value[2, j]
                 out[b, i] = total
                 continue
             stamp[base] = i + 1
@@ -333,17 +347,17 @@ def _general_mi_item(b, lo, rows, coords, cells, dirs, res, tiny, max_range, num
                 if deterministic:
                     if stamp[j] != i + 1:
                         stamp[j] = i + 1
-                        total += value[j, 0]
-                    if value[j, 1] != 0.0:
+                        total += value[0, j]
+                    if value[1, j] != 0.0:
                         seen = seen or tt > 0
                         break
                 else:
-                    o = value[j, 0]
+                    o = value[0, j]
                     s = survive * (1.0 - o)
-                    total += value[j, 2] * o * survive + value[j, 1] * s
+                    total += value[2, j] * o * survive + value[1, j] * s
                     survive = s
         if deterministic and seen:
-            total += value[base, 0]
+            total += value[0, base]
         out[b, i] = total
 
 
@@ -460,28 +474,100 @@ def gp_predict_parallel(*args):
         _gp_predict_item(b, *args)
 
 
+#: ``exp``'s range reduction: 1 / ln 2, ln 2 in two parts (the high part's trailing zeros make
+#: ``k * _LN2_HI`` exact), and 1.5 * 2^52, whose addition rounds to an integer in the low bits.
+_INV_LN2 = 1.4426950408889634
+_LN2_HI = 6.93147180369123816490e-01
+_LN2_LO = 1.90821492927058770002e-10
+_ROUND = 6755399441055744.0
+
+
+@njit(cache=True, inline="always")
+def _exp_nonpositive(x):
+    """``exp(x)`` for ``x <= 0`` within 1 ulp of libm's (equal in ~90 % of inputs, tested),
+    without a call or a branch, so that loops over it vectorise (libm's scalar ``exp`` was
+    ~80 % of a GP prediction): ``2^k e^r``, ``|r| <= ln 2 / 2``, e^r by its Taylor series to
+    degree 13 (truncation below 2e-18); 0 below -708 (where libm's result is subnormal)."""
+    kd = x * _INV_LN2 + _ROUND
+    k = kd - _ROUND
+    r = (x - k * _LN2_HI) - k * _LN2_LO
+    p = 1.0 + r * (1.0 + r * (1.0 / 2 + r * (1.0 / 6 + r * (1.0 / 24 + r * (1.0 / 120 + r * (
+        1.0 / 720 + r * (1.0 / 5040 + r * (1.0 / 40320 + r * (1.0 / 362880 + r * (
+        1.0 / 3628800 + r * (1.0 / 39916800 + r * (1.0 / 479001600 + r * (
+        1.0 / 6227020800)))))))))))))  # fmt: skip
+    scale = (np.float64(kd).view(np.int64) + np.int64(1023)) << np.int64(52)
+    v = p * np.int64(scale).view(np.float64)
+    return v if x >= -708.0 else (0.0 if x < -708.0 else x)  # (NaN stays NaN)
+
+
+@njit(cache=True, inline="always")
+def _matern_row(d, nu_code, out):
+    """``out[a] = matern(d[a])`` (``_matern``'s expressions with ``_exp_nonpositive``), one
+    loop per ``nu`` so that each vectorises."""
+    if nu_code == 0:
+        for a in range(d.shape[0]):
+            out[a] = _exp_nonpositive(-d[a])
+    elif nu_code == 1:
+        c = math.sqrt(3.0)
+        for a in range(d.shape[0]):
+            s = c * d[a]
+            out[a] = (1.0 + s) * _exp_nonpositive(-s)
+    else:
+        c = math.sqrt(5.0)
+        for a in range(d.shape[0]):
+            s = c * d[a]
+            out[a] = (1.0 + s + s * s / 3.0) * _exp_nonpositive(-s)
+
+
 @njit(cache=True)
 def _gp_predict_item(b, x, m, chol, alpha, xs, nu_code, lengthscale, outputscale,
                      heading_lengthscale, mean, variance, out_mean, out_var):  # fmt: skip
-    """One item (b) of ``gp_predict``."""
-    n, q = x.shape[1], xs.shape[1]
-    ks = np.empty(n)
+    """One item (b) of ``gp_predict``: the kernel values ``k(x_i, xs_a) m_i`` of each input
+    ``i`` against every query at once (loops over queries, which vectorise), the mean summed
+    over the inputs in order, the variance by forward substitution per query."""
+    n, q, f = x.shape[1], xs.shape[1], x.shape[2]
+    ks = np.empty((n, q))
+    d = np.empty(q)
+    k = np.empty(q)
+    mu = np.zeros(q)
+    # the queries' columns, contiguous (loads that vectorise)
+    qx, qy = np.empty(q), np.empty(q)
+    qc, qs = np.empty(q if f == 4 else 0), np.empty(q if f == 4 else 0)
     for a in range(q):
-        mu = 0.0
-        for i in range(n):
-            ks[i] = _kernel(x[b, i], xs[b, a], nu_code, lengthscale, outputscale,
-                            heading_lengthscale) * m[b, i]  # fmt: skip
-            mu += ks[i] * alpha[b, i]
-        out_mean[b, a] = mean + mu
-        if variance:
-            # v = L^-1 ks, in place
+        qx[a], qy[a] = xs[b, a, 0], xs[b, a, 1]
+        if f == 4:
+            qc[a], qs[a] = xs[b, a, 2], xs[b, a, 3]
+    for i in range(n):
+        x0, x1 = x[b, i, 0], x[b, i, 1]
+        for a in range(q):
+            d[a] = math.sqrt((x0 - qx[a]) ** 2 + (x1 - qy[a]) ** 2) / lengthscale
+        _matern_row(d, nu_code, k)
+        for a in range(q):
+            ks[i, a] = outputscale * k[a]
+        if f == 4:
+            x2, x3 = x[b, i, 2], x[b, i, 3]
+            for a in range(q):
+                d[a] = math.sqrt((x2 - qc[a]) ** 2 + (x3 - qs[a]) ** 2) / heading_lengthscale
+            _matern_row(d, nu_code, k)
+            for a in range(q):
+                ks[i, a] *= k[a]
+        mi, wi = m[b, i], alpha[b, i]
+        for a in range(q):
+            ks[i, a] *= mi
+            mu[a] += ks[i, a] * wi
+    for a in range(q):
+        out_mean[b, a] = mean + mu[a]
+    if variance:
+        v = np.empty(n)
+        for a in range(q):
+            # v = L^-1 ks[:, a]
             ss = 0.0
             for i in range(n):
-                s = ks[i]
+                s = ks[i, a]
                 for j in range(i):
-                    s -= chol[b, i, j] * ks[j]
-                ks[i] = s / chol[b, i, i]
-                ss += ks[i] * ks[i]
+                    s -= chol[b, i, j] * v[j]
+                v[i] = s / chol[b, i, i]
+                ss += v[i] * v[i]
             out_var[b, a] = max(outputscale - ss, 0.0)
 
 
@@ -774,19 +860,46 @@ def sobol_points(shift, scramble, counts, first_single, out):
     the lower unitriangular scrambling matrix against the counts, plus the shift's bit; the
     coordinate is their sum over ``2^(-1-p)`` (exact in float64). The first point goes through
     float32 where ``first_single`` (as the engine's does at the default dtype). Into ``out``
-    (`B x n x 2`, the caller's dtype), the values of ``actions._sobol_points``."""
+    (`B x n x 2`, the caller's dtype), the values of ``actions._sobol_points``.
+
+    The parities are bit masks: ``c_p = counts_p + shift + sum_{q<p} counts_q S_pq`` is odd
+    where ``counts_p``, the shift's bit and the popcount of (the counts' odd bits AND row
+    ``p``'s bits) have an odd sum; the coordinate adds distinct powers of 2 (exact in any
+    order)."""
     nb, nbit = scramble.shape[0], scramble.shape[2]
     n = counts.shape[1]
+    odd = np.zeros((2, n), dtype=np.int64)  # bit q: counts[d, i, q] is odd
+    for d in range(2):
+        for i in range(n):
+            for q in range(nbit):
+                if np.int64(counts[d, i, q]) % 2 == 1:
+                    odd[d, i] |= np.int64(1) << q
+    weight = np.empty(nbit)
+    for p in range(nbit):
+        weight[p] = 2.0 ** (-1 - p)
+    rows = np.zeros(nbit, dtype=np.int64)  # bit q < p of row p of the scrambling matrix
     for b in range(nb):
         for d in range(2):
+            for p in range(nbit):
+                m = np.int64(0)
+                for q in range(p):
+                    if scramble[b, d, p, q] != 0:
+                        m |= np.int64(1) << q
+                rows[p] = m
             for i in range(n):
                 val = 0.0
+                o = odd[d, i]
                 for p in range(nbit):
-                    c = counts[d, i, p] + shift[b, d, 0, nbit - 1 - p]
-                    for q in range(p):
-                        c += counts[d, i, q] * scramble[b, d, p, q]
-                    if np.int64(c) % 2 == 1:
-                        val += 2.0 ** (-1 - p)
+                    x = o & rows[p]
+                    x ^= x >> 32
+                    x ^= x >> 16
+                    x ^= x >> 8
+                    x ^= x >> 4
+                    x ^= x >> 2
+                    x ^= x >> 1
+                    bit = (x + (o >> p) + np.int64(shift[b, d, 0, nbit - 1 - p])) & 1
+                    if bit == 1:
+                        val += weight[p]
                 if i == 0 and first_single:
                     val = np.float64(np.float32(val))
                 out[b, i, d] = val

@@ -145,7 +145,7 @@ class StencilTries:
             subtree, each subtree contiguous): a walk that meets a blocking cell jumps past
             everything behind it on the beams through it.
         pre_col: `T` int32 column offsets, in preorder.
-        pre_skip: `T` int64: the preorder index just past each node's subtree.
+        pre_skip: `T` int32: the preorder index just past each node's subtree.
     """
 
     node_row: np.ndarray
@@ -210,7 +210,7 @@ def stencil_tries(
         half=max(halves),
         pre_row=np.array(pre_rows, dtype=np.int32),
         pre_col=np.array(pre_cols, dtype=np.int32),
-        pre_skip=np.array(skips, dtype=np.int64),
+        pre_skip=np.array(skips, dtype=np.int32),
     )
 
 
