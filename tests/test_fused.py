@@ -208,6 +208,66 @@ def test_tries_cover_every_beam_cell():
     assert all(int(tr.node_parent[q]) < q or int(tr.node_parent[q]) == n for q in range(n))
 
 
+def _beam_paths(sensor, heading=0.0):
+    st = te.sensing.stencil(te.sensing.turned(sensor, heading), RES, torch.float64,
+                            torch.device("cpu"))  # fmt: skip
+    ww = st.width
+    return [tuple((int(v) // ww - st.half, int(v) % ww - st.half) for v in b if v < ww * ww)
+            for b in st.beams.numpy()]  # fmt: skip
+
+
+@pytest.mark.parametrize("sensor", [te.RangeSensor(num_beams=40, max_range=0.4),
+                                    te.RangeSensor(num_beams=130, max_range=0.7),
+                                    te.RangeSensor(num_beams=90, fov=math.pi / 2)])  # fmt: skip
+def test_beam_order_and_word_entries(sensor):
+    """The deterministic kernel's cell lists: each heading's cells in an order that every
+    beam follows; each cell's entries (one per 64-beam word) hold exactly the beams through
+    it, each word's entries in that order with its reset at the first; the pair and the
+    extra rows name every entry of a cell."""
+    headings = (0.0, 0.7)
+    tr = te.sensing.stencil_tries(sensor, RES, torch.float64, headings)
+    words = -(-sensor.num_beams // 64)
+    for g, h in enumerate(headings):
+        paths = _beam_paths(sensor, h)
+        c0, c1 = int(tr.cell_start[g]), int(tr.cell_start[g + 1])
+        cells = list(zip(tr.cell_row[c0:c1].tolist(), tr.cell_col[c0:c1].tolist(),
+                         strict=True))  # fmt: skip
+        assert set(cells) == {c for p in paths for c in p} and len(set(cells)) == len(cells)
+        at = {c: i for i, c in enumerate(cells)}
+        for p in paths:  # every beam meets its cells in the list's order
+            assert [at[c] for c in p] == sorted(at[c] for c in p)
+        through = [0] * len(cells)
+        entries: list[list[int]] = [[] for _ in cells]
+        e0, e1 = int(tr.word_start[g]), int(tr.word_start[g + 1])
+        word = -1
+        for e in range(e0, e1):
+            c = int(tr.word_cell[e]) - c0
+            if int(tr.word_reset[e]):
+                word += 1
+            else:  # within a word: the cells in the list's order
+                assert int(tr.word_cell[e]) > int(tr.word_cell[e - 1])
+            through[c] |= int(tr.word_mask[e]) << (64 * word)
+            entries[c].append(e)
+        assert word == words - 1
+        for c, cell in enumerate(cells):
+            assert through[c] == sum(1 << r for r, p in enumerate(paths) if cell in p)
+            assert tuple(tr.cell_pair[c0 + c]) == (entries[c][0], entries[c][-1])
+        x0, x1 = int(tr.extra_start[g]), int(tr.extra_start[g + 1])
+        extra = sorted(zip((tr.extra_cell[x0:x1] - c0).tolist(), tr.extra_entry[x0:x1].tolist(),
+                           strict=True))  # fmt: skip
+        assert extra == sorted((c, e) for c, es in enumerate(entries) for e in es[1:-1])
+
+
+def test_beam_order_refuses_beams_in_opposite_orders():
+    """No order follows two beams that meet two cells in opposite orders: a clear error."""
+    from torch_explore.exceptions import InvalidValueError
+    from torch_explore.sensing.stencils import beam_order
+
+    assert beam_order([((0, 1), (0, 2)), ((0, 1), (1, 1), (0, 2))]) == [(0, 1), (1, 1), (0, 2)]
+    with pytest.raises(InvalidValueError, match="opposite orders"):
+        beam_order([((0, 1), (0, 2)), ((0, 2), (0, 1))])
+
+
 def test_switch_and_eager_fallback(monkeypatch):
     """Off, or where the kernels cannot import, the eager path runs: with one warning."""
     grid = te.OccupancyGrid(belief(1, 20, 20, 2)[0], RES)
@@ -275,9 +335,7 @@ def test_kernel_alone_on_numpy():
     out = np.empty((1, 2))
     cells = np.array([[[5, 5], [0, 0]]], dtype=np.int64)
     ran, _ = fused.launch("stencil_mi", (lo, np.zeros(1, dtype=np.int64), cells,
-                                np.zeros((1, 2), dtype=np.int32), tr.node_row, tr.node_col,
-                                tr.node_parent, tr.node_beams, tr.node_start, tr.pre_row,
-                                tr.pre_col, tr.pre_skip, tr.half, True,
+                                np.zeros((1, 2), dtype=np.int32), *tr.mi_arrays, True,
                                 *fused.sensor_constants(sensor, torch.float64), out))  # fmt: skip
     assert ran
     grid = te.OccupancyGrid(torch.zeros(10, 10, dtype=torch.float64), RES)

@@ -120,11 +120,12 @@ def _fill_crop(lo, t, c0, r0, wc, hc, value, keys, table, deterministic, hit, mi
 def stencil_mi(*args):
     """MI of cell-centred poses (the fused path of ``torch_explore.predict_information``).
 
-    The beams are walked as their trie (``StencilTries``): a prefix that several beams
-    share once. Deterministic model: a node is reached when its parent is reached and does
-    not block (the pose's own cell always is), and every reached cell counts once per pose.
-    Expected model: each beam's terms ``P_k dH_occ(k) + S_k dH_free(k)``, a shared prefix's
-    once, weighted by its number of beams.
+    Deterministic model: the cells the beams enter, in an order every beam follows
+    (``StencilTries.cell_row``), each with the set of beams through it as bits; a cell is
+    observed when one of its beams is still going (the pose's own cell always is), and a
+    blocking cell stops its beams. Expected model: the beams walked as their trie, each
+    beam's terms ``P_k dH_occ(k) + S_k dH_free(k)``, a shared prefix's once, weighted by its
+    number of beams.
     """
     for b in range(args[2].shape[0]):
         _stencil_mi_item(b, *args)
@@ -139,27 +140,30 @@ def stencil_mi_parallel(*args):
 
 @njit(cache=True)
 def _stencil_mi_item(b, lo, rows, cells, which, node_row, node_col, node_parent, node_beams,
-                     node_start, pre_row, pre_col, pre_skip, half, deterministic, hit, miss,
-                     lo_min, lo_max, threshold, out):  # fmt: skip
+                     node_start, cell_row, cell_col, cell_start, word_cell, word_mask,
+                     word_reset, word_start, cell_pair, extra_cell, extra_entry, extra_start,
+                     half, deterministic, hit, miss, lo_min, lo_max,
+                     threshold, out):  # fmt: skip
     """One item (b) of ``stencil_mi``."""
     h, w = lo.shape[1], lo.shape[2]
     n = cells.shape[1]
-    nt = node_row.shape[0]
     keys = np.full(_SLOTS, np.nan)
     table = np.zeros((_SLOTS, 3))
-    # the trie in preorder for the deterministic model (a blocking cell skips its subtree),
-    # by depth for the expected one (with the survival probability of each node, and the
-    # pose's own cell last)
-    trie_row = pre_row if deterministic else node_row
-    trie_col = pre_col if deterministic else node_col
+    # deterministic: the cells in beam order; expected: the trie by depth (with the survival
+    # probability of each node, and the pose's own cell last)
+    list_row = cell_row if deterministic else node_row
+    list_col = cell_col if deterministic else node_col
+    start = cell_start if deterministic else node_start
+    nt = list_row.shape[0]
     survive = np.ones(0 if deterministic else nt + 1)
+    reached = np.zeros(word_cell.shape[0] if deterministic else 0, dtype=np.uint8)
+    entry_offset = np.empty(word_cell.shape[0] if deterministic else 0, dtype=np.int32)
     offset = np.empty(nt, dtype=np.int32)
     t = rows[b]
     # the trial's crop: its poses' cells and every cell their beams reach
     c0, r0, wc, hc = _crop_box(cells, b, half)
     size = hc * wc
     value = np.zeros((3, size))  # planes (what _fill computes); past the map: all 0
-    stamp = np.zeros(size, dtype=np.int32)
     # poses close together: every cell of the crop looked up at once; spread out (the
     # crop much larger than what their beams reach): the cells their beams meet
     dense = size <= 4 * n * (2 * half + 1) ** 2
@@ -168,28 +172,38 @@ def _stencil_mi_item(b, lo, rows, cells, which, node_row, node_col, node_parent,
         _fill_crop(lo, t, c0, r0, wc, hc, value, keys, table, deterministic, hit, miss,
                    lo_min, lo_max, threshold)  # fmt: skip
     for q in range(nt):
-        offset[q] = trie_row[q] * wc + trie_col[q]
+        offset[q] = list_row[q] * wc + list_col[q]
+    for e in range(entry_offset.shape[0]):  # (an index less to wait for in the walk)
+        entry_offset[e] = offset[word_cell[e]]
+    gain = value[0]
+    blocks = np.zeros(size if deterministic else 0, dtype=np.uint8)  # (compact: stays in L1)
+    if dense:
+        for j in range(blocks.shape[0]):
+            blocks[j] = value[1, j] != 0.0
     for i in range(n):
         g = which[b, i]
         base = (cells[b, i, 1] - r0) * wc + (cells[b, i, 0] - c0)
-        q0, q1 = node_start[g], node_start[g + 1]
+        q0, q1 = start[g], start[g + 1]
         if not dense:
             row, col = cells[b, i, 1], cells[b, i, 0]
             for q in range(q0 - 1, q1):
                 own = q < q0
                 j = base if own else base + offset[q]
-                rr = row if own else row + trie_row[q]
-                cc = col if own else col + trie_col[q]
+                rr = row if own else row + list_row[q]
+                cc = col if own else col + list_col[q]
                 if done[j] == 0 and 0 <= rr < h and 0 <= cc < w:
                     _lookup(lo[t, rr, cc], value, j, keys, table, deterministic, hit,
                             miss, lo_min, lo_max, threshold)  # fmt: skip
+                    if deterministic:
+                        blocks[j] = value[1, j] != 0.0
                 done[j] = 1
         if deterministic:
-            stamp[base] = i + 1  # the own cell is always observed; blocking, it ends every beam
-            total = value[0, base]
+            total = value[0, base]  # the own cell is always observed; blocking, it ends every beam
             if value[1, base] == 0.0:
-                total += _walk_deterministic(base, q0, q1, offset, pre_skip, value[0], value[1],
-                                             stamp, i + 1)  # fmt: skip
+                total += _walk_beams(base, q0, q1, word_start[g], word_start[g + 1],
+                                     extra_start[g], extra_start[g + 1], offset, word_mask,
+                                     word_reset, entry_offset, cell_pair, extra_cell,
+                                     extra_entry, gain, blocks, reached)  # fmt: skip
         else:
             total = _walk_expected(base, q0, q1, offset, node_parent, node_beams, value,
                                    survive)  # fmt: skip
@@ -197,19 +211,53 @@ def _stencil_mi_item(b, lo, rows, cells, which, node_row, node_col, node_parent,
 
 
 @njit(cache=True, inline="always")
-def _walk_deterministic(base, q0, q1, offset, skip, gain, blocks, stamp, mark):
-    """Gains of the cells the beams of one pose reach, each once: the trie nodes ``q0:q1`` in
-    preorder, a blocking cell observed and its subtree (the cells behind it) skipped. (A
-    cell met again adds 0.0, which leaves the sum as it is: no branch to mispredict.)"""
-    total = 0.0
-    q = q0
-    while q < q1:
-        j = base + offset[q]
-        new = stamp[j] != mark
-        stamp[j] = mark
-        total += gain[j] if new else 0.0
-        q = skip[q] if blocks[j] != 0.0 else q + 1
-    return total
+def _beams_reached(e0, e1, x0, x1, word_mask, word_reset, entry_offset, entry_base, pair,
+                   extra_cell, extra_entry, blocks, base, reached):  # fmt: skip
+    """Which cells of one pose's beams are reached (entries ``e0:e1``, extra rows ``x0:x1``
+    of its heading): ``reached[pair[c, 0]] | reached[pair[c, 1]]`` is 1 for a reached cell.
+
+    Word by word (64 beams each), the word's cells in beam order: an entry (a cell in a word)
+    is reached when one of the word's beams through the cell is still going, and a blocking
+    cell (``blocks[base + entry_offset[e - entry_base]]`` 1) stops them (it is observed
+    itself). The beams of a word live in one register, so the walk is a chain of one AND-NOT
+    per entry, writing ``reached`` in order, without a branch; a cell with entries between
+    its first and last (next to the pose) has them folded into its first."""
+    zero = np.uint64(0)
+    going = zero
+    for e in range(e0, e1):
+        going |= word_reset[e]
+        m = word_mask[e]
+        reached[e] = (m & going) != zero
+        stop = zero - np.uint64(blocks[base + entry_offset[e - entry_base]])
+        going &= ~(m & stop)
+    for x in range(x0, x1):
+        reached[pair[extra_cell[x], 0]] |= reached[extra_entry[x]]
+
+
+@njit(cache=True, inline="always")
+def _walk_beams(base, c0, c1, e0, e1, x0, x1, offset, word_mask, word_reset, entry_offset,
+                pair, extra_cell, extra_entry, gain, blocks, reached):  # fmt: skip
+    """The deterministic MI of one pose's beams (its heading's cells ``c0:c1``) past its own
+    cell: the gains of the cells some beam reaches (``_beams_reached``), each once, times 0
+    or 1 (gains are finite), in four partial sums over the cells in beam order so that the
+    adds do not wait on each other."""
+    _beams_reached(e0, e1, x0, x1, word_mask, word_reset, entry_offset, 0, pair, extra_cell,
+                   extra_entry, blocks, base, reached)  # fmt: skip
+    s0 = s1 = s2 = s3 = 0.0
+    c = c0
+    while c + 4 <= c1:
+        s0 += gain[base + offset[c]] * np.float64(reached[pair[c, 0]] | reached[pair[c, 1]])
+        s1 += gain[base + offset[c + 1]] * np.float64(reached[pair[c + 1, 0]]
+                                                      | reached[pair[c + 1, 1]])  # fmt: skip
+        s2 += gain[base + offset[c + 2]] * np.float64(reached[pair[c + 2, 0]]
+                                                      | reached[pair[c + 2, 1]])  # fmt: skip
+        s3 += gain[base + offset[c + 3]] * np.float64(reached[pair[c + 3, 0]]
+                                                      | reached[pair[c + 3, 1]])  # fmt: skip
+        c += 4
+    while c < c1:
+        s0 += gain[base + offset[c]] * np.float64(reached[pair[c, 0]] | reached[pair[c, 1]])
+        c += 1
+    return (s0 + s1) + (s2 + s3)
 
 
 @njit(cache=True, inline="always")
@@ -596,48 +644,64 @@ def true_scans_parallel(*args):
 
 
 @njit(cache=True)
-def _true_scans_item(i, lo, occupied, trials, maps, cells, which, pre_row, pre_col, pre_skip,
-                     node_start, half, hit, miss, lo_min, lo_max, observable,
-                     observable_index, known, drop, gained):  # fmt: skip
-    """One item (i) of ``true_scans``: the trie in preorder from the pose's own cell, an
-    occupied cell observed and its subtree (the cells behind it on its beams) skipped."""
+def _true_scans_item(i, lo, occupied, trials, maps, cells, which, cell_row, cell_col,
+                     cell_start, word_cell, word_mask, word_reset, word_start, cell_pair,
+                     extra_cell, extra_entry, extra_start, half, hit, miss, lo_min, lo_max,
+                     observable, observable_index, known, drop, gained):  # fmt: skip
+    """One item (i) of ``true_scans``: the pose's own cell (occupied, it ends every beam),
+    then the beams' cells reached in the true map (``_beams_reached`` on the scan's window
+    of it; past the map a cell is not observed and does not block), observed in beam order.
+    (The update is written out in the loop: a helper called per cell, with arrays among its
+    arguments, costs ~3x the update in reference counting.)"""
     h, w = lo.shape[1], lo.shape[2]
     ww = 2 * half + 1
-    stamp = np.zeros(ww * ww, dtype=np.uint8)
     keys = np.full((2, _SLOTS), np.nan)
     gains = np.zeros((2, _SLOTS))
     t, mp, g, ob = trials[i], maps[i], which[i], observable_index[i]
     row, col = cells[i, 1], cells[i, 0]
+    c0, c1 = cell_start[g], cell_start[g + 1]
+    reached = np.empty(word_cell.shape[0], dtype=np.uint8)
+    if occupied[mp, row, col]:
+        c1 = c0  # the own cell only
+    else:
+        e0, e1 = word_start[g], word_start[g + 1]
+        blocks = np.zeros(ww * ww, dtype=np.uint8)  # the scan's window; past the map: 0
+        for y in range(max(0, half - row), min(ww, h - row + half)):
+            for x in range(max(0, half - col), min(ww, w - col + half)):
+                blocks[y * ww + x] = occupied[mp, row - half + y, col - half + x]
+        entry_offset = np.empty(e1 - e0, dtype=np.int32)
+        for e in range(e0, e1):
+            c = word_cell[e]
+            entry_offset[e - e0] = (cell_row[c] + half) * ww + cell_col[c] + half
+        _beams_reached(e0, e1, extra_start[g], extra_start[g + 1], word_mask, word_reset,
+                       entry_offset, e0, cell_pair, extra_cell, extra_entry, blocks, 0,
+                       reached)  # fmt: skip
     total = 0.0
     count = 0
-    q = node_start[g] - 1  # the own cell first
-    while q < node_start[g + 1]:
-        own = q < node_start[g]
-        rr = row if own else row + pre_row[q]
-        cc = col if own else col + pre_col[q]
-        nxt = q + 1
-        if 0 <= rr < h and 0 <= cc < w:  # past the map: not observed, does not block
-            blocks = occupied[mp, rr, cc]
-            if blocks:
-                nxt = node_start[g + 1] if own else pre_skip[q]
-            j = (rr - row + half) * ww + (cc - col + half)
-            if stamp[j] == 0:  # not observed yet by another beam of this scan
-                stamp[j] = 1
-                old = lo[t, rr, cc]
-                new = min(max(old + (hit if blocks else miss), lo_min), lo_max)
-                lo[t, rr, cc] = new
-                # the entropy drop depends on the old value and the code only: a small
-                # table of those met spares most cells their transcendental functions
-                v = np.float64(old)
-                code = 1 if blocks else 0
-                slot = np.int64((v.view(np.uint64) * _MIX) >> _SHIFT)
-                if keys[code, slot] != v:
-                    keys[code, slot] = v
-                    gains[code, slot] = _entropy(v) - _entropy(np.float64(new))
-                total += gains[code, slot]
-                if observable[ob, rr, cc]:
-                    count += (1 if abs(new) >= known else 0) - (1 if abs(old) >= known else 0)
-        q = nxt
+    for c in range(c0 - 1, c1):  # the own cell first
+        if c < c0:
+            rr, cc = row, col
+        elif reached[cell_pair[c, 0]] | reached[cell_pair[c, 1]]:
+            rr, cc = row + cell_row[c], col + cell_col[c]
+            if not (0 <= rr < h and 0 <= cc < w):
+                continue
+        else:
+            continue
+        stops = occupied[mp, rr, cc]
+        old = lo[t, rr, cc]
+        new = min(max(old + (hit if stops else miss), lo_min), lo_max)
+        lo[t, rr, cc] = new
+        # the entropy drop depends on the old value and the code only: a small table of
+        # those met spares most cells their transcendental functions
+        v = np.float64(old)
+        code = 1 if stops else 0
+        slot = np.int64((v.view(np.uint64) * _MIX) >> _SHIFT)
+        if keys[code, slot] != v:
+            keys[code, slot] = v
+            gains[code, slot] = _entropy(v) - _entropy(np.float64(new))
+        total += gains[code, slot]
+        if observable[ob, rr, cc]:
+            count += (1 if abs(new) >= known else 0) - (1 if abs(old) >= known else 0)
     drop[i] = total
     gained[i] = count
 

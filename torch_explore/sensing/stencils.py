@@ -9,6 +9,8 @@ scans of the lockstep simulation and the action space read a window of the map t
 from __future__ import annotations
 
 import functools
+import heapq
+import itertools
 from dataclasses import dataclass
 
 import numpy as np
@@ -22,6 +24,7 @@ from torch_explore.sensing.traversal import traverse_beams
 __all__ = [
     "Stencil",
     "StencilTries",
+    "beam_order",
     "beam_windows",
     "heading_groups",
     "stacked_stencils",
@@ -123,13 +126,17 @@ def stacked_stencils(
 
 @dataclass(frozen=True, eq=False)
 class StencilTries:
-    """The cached stencils of some headings as tries of their beams, for the MI kernels.
+    """The cached stencils of some headings for the fused kernels: as tries of their beams
+    (the expected model's MI) and as lists of their cells with the beams through each (the
+    deterministic model's MI and the true scans).
 
-    Each heading's beams, from their first cell past the pose's own (slot 1) on, with shared
-    prefixes merged: a node is a beam prefix. The nodes are listed by depth (a node after
-    its parent, and the nodes of one depth independent of each other, which lets the CPU
-    overlap them), so walking them in order follows every beam while visiting a shared prefix
-    once.
+    Trie: each heading's beams, from their first cell past the pose's own (slot 1) on, with
+    shared prefixes merged: a node is a beam prefix. The nodes are listed by depth (a node
+    after its parent, and the nodes of one depth independent of each other, which lets the
+    CPU overlap them), so walking them in order follows every beam while visiting a shared
+    prefix once. Cells: each distinct cell once (1,328 for the paper's sensor against 5,328
+    trie nodes), in an order every beam follows, and for each 64-beam word the cells its
+    beams enter with their bits: a walk keeps a word's beams still going in one register.
 
     Attributes:
         node_row: `T` int32 row offset (from the pose's cell) of each node's cell, headings
@@ -138,14 +145,29 @@ class StencilTries:
         node_parent: `T` int64 index of each node's parent, ``T`` for a beam's first cell
             (whose parent is the pose's own cell).
         node_beams: `T` float64 number of beams through each node.
-        node_start: `G + 1` int64: heading ``g``'s nodes are ``node_start[g]:node_start[g+1]``
-            (in both orders).
+        node_start: `G + 1` int64: heading ``g``'s nodes are ``node_start[g]:node_start[g+1]``.
         half: the window half width that holds every heading's cells.
-        pre_row: `T` int32 row offsets of the same nodes in preorder (a node before its
-            subtree, each subtree contiguous): a walk that meets a blocking cell jumps past
-            everything behind it on the beams through it.
-        pre_col: `T` int32 column offsets, in preorder.
-        pre_skip: `T` int32: the preorder index just past each node's subtree.
+        cell_row: `C` int32 row offsets of the distinct cells the beams enter (the pose's own
+            cell not among them), each heading's in an order that every beam follows (a
+            cell after every cell before it on any beam: :func:`beam_order`), headings one
+            after another.
+        cell_col: `C` int32 column offsets, in the same order.
+        cell_start: `G + 1` int64: heading ``g``'s cells are ``cell_start[g]:cell_start[g+1]``.
+        word_cell: `E` int32: the cells (indices into ``cell_row``) that the beams of each
+            64-bit word of beams enter (beam ``r`` is bit ``r % 64`` of word ``r // 64``),
+            word by word, each word's in beam order.
+        word_mask: `E` uint64: the bits of the word's beams through each of those cells.
+        word_reset: `E` uint64: all ones at the first entry of each word, 0 elsewhere (the
+            walk ORs it in: the word's beams all start going, without a branch).
+        word_start: `G + 1` int64: heading ``g``'s entries are
+            ``word_start[g]:word_start[g + 1]``.
+        cell_pair: `C x 2` int32: each cell's first and last entry (the same one for a cell
+            whose beams lie in one word).
+        extra_cell: `X` int32: the cells with entries between their first and last (beams
+            in three words or more: next to the pose), one row per such entry...
+        extra_entry: `X` int32: ...and that entry.
+        extra_start: `G + 1` int64: heading ``g``'s rows are
+            ``extra_start[g]:extra_start[g + 1]``.
     """
 
     node_row: np.ndarray
@@ -154,9 +176,75 @@ class StencilTries:
     node_beams: np.ndarray
     node_start: np.ndarray
     half: int
-    pre_row: np.ndarray
-    pre_col: np.ndarray
-    pre_skip: np.ndarray
+    cell_row: np.ndarray
+    cell_col: np.ndarray
+    cell_start: np.ndarray
+    word_cell: np.ndarray
+    word_mask: np.ndarray
+    word_reset: np.ndarray
+    word_start: np.ndarray
+    cell_pair: np.ndarray
+    extra_cell: np.ndarray
+    extra_entry: np.ndarray
+    extra_start: np.ndarray
+
+    @property
+    def beam_arrays(self) -> tuple:
+        """The cells in beam order with their beams' words, then ``half``: the arguments of
+        the kernels' deterministic walks (``stencil_mi``, ``true_scans``), in their order."""
+        return (self.cell_row, self.cell_col, self.cell_start, self.word_cell, self.word_mask,
+                self.word_reset, self.word_start, self.cell_pair, self.extra_cell,
+                self.extra_entry, self.extra_start, self.half)  # fmt: skip
+
+    @property
+    def mi_arrays(self) -> tuple:
+        """The MI kernel's arguments from the tries, in its order: the trie by depth (the
+        expected model), then :attr:`beam_arrays`."""
+        return (self.node_row, self.node_col, self.node_parent, self.node_beams,
+                self.node_start, *self.beam_arrays)  # fmt: skip
+
+
+def beam_order(paths: list[tuple[tuple[int, int], ...]]) -> list[tuple[int, int]]:
+    """The distinct cells of ``paths`` (each a beam's cells, in order) in an order that every
+    path follows: a cell comes after every cell before it on any path (a topological order
+    of the cells under "precedes on some beam", ties by first appearance).
+
+    Such an order exists for straight beams from one point: two cells in a row on a beam
+    share an edge (or a corner) that every beam crossing it crosses from the point's side,
+    so no two beams meet them in opposite orders.
+
+    Raises:
+        InvalidValueError: the paths meet some cells in opposite orders (no such order).
+    """
+    first: dict[tuple[int, int], int] = {}
+    for path in paths:
+        for cell in path:
+            first.setdefault(cell, len(first))
+    after: list[set[int]] = [set() for _ in first]
+    before = [0] * len(first)
+    for path in paths:
+        for a, b in itertools.pairwise(path):
+            i, j = first[a], first[b]
+            if j not in after[i]:
+                after[i].add(j)
+                before[j] += 1
+    ready = [i for i in range(len(first)) if before[i] == 0]
+    heapq.heapify(ready)
+    order = []
+    while ready:
+        i = heapq.heappop(ready)
+        order.append(i)
+        for j in after[i]:
+            before[j] -= 1
+            if before[j] == 0:
+                heapq.heappush(ready, j)
+    if len(order) != len(first):
+        raise InvalidValueError(
+            f"the beams meet {len(first) - len(order)} cells in opposite orders: no order of "
+            "the cells follows every beam"
+        )
+    cells = list(first)
+    return [cells[i] for i in order]
 
 
 @tensor_cache(maxsize=32)
@@ -165,16 +253,32 @@ def stencil_tries(
 ) -> StencilTries:
     """The :class:`StencilTries` of the sensor turned to each of ``headings`` (cached)."""
     rows, cols, parents, beams, node_start, halves = [], [], [], [], [0], []
-    pre_rows, pre_cols, skips = [], [], []
+    cell_rows, cell_cols, cell_start = [], [], [0]
+    # per heading, per word of beams: the entries (cell, the word's bits through it)
+    entries: list[list[list[tuple[int, int]]]] = []
     for h in headings:
         st = stencil(turned(sensor, h), resolution, dtype, torch.device("cpu"))
         halves.append(st.half)
         ww = st.width
         index: dict[tuple[tuple[int, int], ...], int] = {}  # prefix -> node, first seen
         count: list[int] = []
-        for beam in st.beams.numpy():
-            path = tuple((int(v) // ww - st.half, int(v) % ww - st.half) for v in beam
-                         if v < ww * ww)  # fmt: skip
+        paths = [tuple((int(v) // ww - st.half, int(v) % ww - st.half) for v in beam
+                       if v < ww * ww) for beam in st.beams.numpy()]  # fmt: skip
+        through: dict[tuple[int, int], int] = {}  # cell -> the beams through it, as bits
+        for r, path in enumerate(paths):
+            for cell in path:
+                through[cell] = through.get(cell, 0) | (1 << r)
+        per_word: list[list[tuple[int, int]]] = [[] for _ in range(-(-len(paths) // 64))]
+        for cell in beam_order(paths):
+            bits = through[cell]
+            for k, entry in enumerate(per_word):
+                if (bits >> (64 * k)) & (2**64 - 1):
+                    entry.append((len(cell_rows), (bits >> (64 * k)) & (2**64 - 1)))
+            cell_rows.append(cell[0])
+            cell_cols.append(cell[1])
+        cell_start.append(len(cell_rows))
+        entries.append(per_word)
+        for path in paths:
             for d in range(1, len(path) + 1):
                 node = index.setdefault(path[:d], len(index))
                 if node == len(count):
@@ -187,18 +291,24 @@ def stencil_tries(
             cols.append(prefix[-1][1])
             parents.append(slot[prefix[:-1]] if len(prefix) > 1 else -1)
             beams.append(count[index[prefix]])
-        # preorder (the prefixes sorted: a node before its subtree, each subtree contiguous)
-        pre = sorted(index)
-        at = {prefix: i for i, prefix in enumerate(pre)}
-        size = [1] * len(pre)
-        for prefix in reversed(pre):
-            if len(prefix) > 1:
-                size[at[prefix[:-1]]] += size[at[prefix]]
-        for i, prefix in enumerate(pre):
-            pre_rows.append(prefix[-1][0])
-            pre_cols.append(prefix[-1][1])
-            skips.append(node_start[-1] + i + size[i])
         node_start.append(len(rows))
+    flat: list[tuple[int, int]] = []
+    resets: list[int] = []
+    word_start, extra_start = [0], [0]
+    of_cell: list[list[int]] = [[] for _ in cell_rows]  # each cell's entries
+    extra: list[tuple[int, int]] = []
+    for per_word in entries:
+        first = len(flat)
+        for entry in per_word:
+            resets.extend([2**64 - 1] + [0] * (len(entry) - 1) if entry else [])
+            flat.extend(entry)
+        for e in range(first, len(flat)):
+            of_cell[flat[e][0]].append(e)
+        word_start.append(len(flat))
+    for g in range(len(headings)):
+        for c in range(cell_start[g], cell_start[g + 1]):
+            extra.extend((c, e) for e in of_cell[c][1:-1])
+        extra_start.append(len(extra))
     parent = np.array(parents, dtype=np.int64)
     parent[parent < 0] = len(parent)
     return StencilTries(
@@ -208,9 +318,17 @@ def stencil_tries(
         node_beams=np.array(beams, dtype=np.float64),
         node_start=np.array(node_start, dtype=np.int64),
         half=max(halves),
-        pre_row=np.array(pre_rows, dtype=np.int32),
-        pre_col=np.array(pre_cols, dtype=np.int32),
-        pre_skip=np.array(skips, dtype=np.int32),
+        cell_row=np.array(cell_rows, dtype=np.int32),
+        cell_col=np.array(cell_cols, dtype=np.int32),
+        cell_start=np.array(cell_start, dtype=np.int64),
+        word_cell=np.array([c for c, _ in flat], dtype=np.int32),
+        word_mask=np.array([m for _, m in flat], dtype=np.uint64),
+        word_reset=np.array(resets, dtype=np.uint64),
+        word_start=np.array(word_start, dtype=np.int64),
+        cell_pair=np.array([(e[0], e[-1]) for e in of_cell], dtype=np.int32).reshape(-1, 2),
+        extra_cell=np.array([c for c, _ in extra], dtype=np.int32),
+        extra_entry=np.array([e for _, e in extra], dtype=np.int32),
+        extra_start=np.array(extra_start, dtype=np.int64),
     )
 
 
