@@ -555,6 +555,29 @@ def test_sobol_points_equal_the_engine_bit_for_bit(default):
         torch.set_default_dtype(before)
 
 
+def test_kernel_random_bits_are_torch_generators(monkeypatch):
+    """The kernel's MT19937 draws torch's CPU generator's bits for random seeds in [0, 2^63)
+    (the engine's shift, then its scrambling matrices); where the once-per-process check
+    says otherwise, the samples take torch's own draws (the same points)."""
+    from torch_explore import actions
+    from torch_explore.fused import kernels
+
+    rng = np.random.default_rng(3)
+    seeds = [int(v) for v in rng.integers(0, 2**63 - 1, 40)] + [0, 2**32 - 1, 2**32]
+    shift = np.empty((len(seeds), 2, 1, 30), dtype=np.float32)
+    ltm = np.empty((len(seeds), 2, 30, 30), dtype=np.float32)
+    kernels.sobol_random_bits(np.array(seeds, dtype=np.int64), shift, ltm)
+    g = torch.Generator()
+    for i, s in enumerate(seeds):
+        g.manual_seed(s)
+        assert np.array_equal(shift[i], torch.randint(2, (2, 1, 30), generator=g).numpy())
+        assert np.array_equal(ltm[i], torch.randint(2, (2, 30, 30), generator=g).numpy())
+    assert actions._kernel_draws_like_torch()
+    fast = actions._sobol_points(10, seeds, torch.float64)
+    monkeypatch.setattr(actions, "_kernel_draws_like_torch", lambda: False)
+    assert torch.equal(actions._sobol_points(10, seeds, torch.float64), fast)
+
+
 @pytest.mark.parametrize("dtype", [torch.float32, torch.float64])
 def test_sample_actions_match_eager_bit_for_bit(dtype):
     """The fused snapping of Sobol points to actions makes the eager choices: the same

@@ -17,11 +17,13 @@ all of them are returned and the result says so (``exhausted``).
 
 from __future__ import annotations
 
+import functools
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import Literal
 
+import numpy as np
 import torch
 
 from torch_explore._caching import tensor_cache
@@ -558,11 +560,16 @@ def _sobol_points(n: int, seeds: Sequence[int], dtype: torch.dtype) -> torch.Ten
     b, nbit = len(seeds), _SOBOL_BITS
     shift_bits = torch.empty(b, 2, 1, nbit, dtype=torch.float32)  # (any default dtype)
     ltm = torch.empty(b, 2, nbit, nbit, dtype=torch.float32)
-    g = torch.Generator()
-    for i, s in enumerate(seeds):
-        g.manual_seed(int(s))
-        torch.randint(2, (2, 1, nbit), generator=g, out=shift_bits[i])
-        torch.randint(2, (2, nbit, nbit), generator=g, out=ltm[i])
+    drawn = False
+    if runs_fused(shift_bits) and _kernel_draws_like_torch():  # the same bits, ~4x faster
+        args = (np.array(seeds, dtype=np.int64), shift_bits.numpy(), ltm.numpy())
+        drawn = launch("sobol_random_bits", args)[0]
+    if not drawn:
+        g = torch.Generator()
+        for i, s in enumerate(seeds):
+            g.manual_seed(int(s))
+            torch.randint(2, (2, 1, nbit), generator=g, out=shift_bits[i])
+            torch.randint(2, (2, nbit, nbit), generator=g, out=ltm[i])
     gray_bits, weights = _sobol_tables(n)  # 2 x n x J, J
     single = torch.get_default_dtype() == torch.float32
     if (single or torch.get_default_dtype() == torch.float64) and runs_fused(shift_bits):
@@ -581,6 +588,26 @@ def _sobol_points(n: int, seeds: Sequence[int], dtype: torch.dtype) -> torch.Ten
     # the engine's first point (the shift) goes through the default dtype (float32)
     points[:, 0] = points[:, 0].to(torch.get_default_dtype()).double()
     return points.to(dtype)
+
+
+@functools.cache
+def _kernel_draws_like_torch() -> bool:
+    """Whether the fused kernel's MT19937 draws the bits torch's CPU generator draws (checked
+    once per process on a few seeds, low and above 2^32): where a torch release changed its
+    generator, the Sobol samples keep torch's bits."""
+    seeds = [0, 1, 123456789, 2**32 + 7, 2**62 + 3]
+    shift = np.empty((len(seeds), 2, 1, _SOBOL_BITS), dtype=np.float32)
+    ltm = np.empty((len(seeds), 2, _SOBOL_BITS, _SOBOL_BITS), dtype=np.float32)
+    if not launch("sobol_random_bits", (np.array(seeds, dtype=np.int64), shift, ltm))[0]:
+        return False
+    g = torch.Generator()
+    for i, s in enumerate(seeds):
+        g.manual_seed(s)
+        want = torch.randint(2, (2 + 2 * _SOBOL_BITS, _SOBOL_BITS), generator=g).float()
+        got = np.concatenate((shift[i].reshape(2, _SOBOL_BITS), ltm[i].reshape(-1, _SOBOL_BITS)))
+        if not np.array_equal(got, want.numpy()):
+            return False
+    return True
 
 
 @tensor_cache(maxsize=32)

@@ -29,6 +29,7 @@ __all__ = [
     "ray_march_parallel",
     "sample_nearest",
     "sobol_points",
+    "sobol_random_bits",
     "stencil_mi",
     "stencil_mi_parallel",
     "svr_dual",
@@ -913,6 +914,64 @@ def _nearest(b, i, r, cos_t, sin_t, robot, pos, mask, taken, greedy):
             if d2 < best:
                 best, at = d2, j
     return at
+
+
+#: MT19937's constants (the engine of torch's CPU generator).
+_MT_N, _MT_M = 624, 397
+_MT_MATRIX_A = np.uint64(0x9908B0DF)
+_MT_UPPER = np.uint64(0x80000000)
+_MT_LOWER = np.uint64(0x7FFFFFFF)
+_U32 = np.uint64(0xFFFFFFFF)
+
+
+@njit(cache=True, inline="always")
+def _mt_twist(mt):
+    """MT19937's next state, in place (``mt`` `624` uint64 holding 32-bit words)."""
+    one, zero = np.uint64(1), np.uint64(0)
+    for k in range(_MT_N - _MT_M):
+        y = (mt[k] & _MT_UPPER) | (mt[k + 1] & _MT_LOWER)
+        mt[k] = mt[k + _MT_M] ^ (y >> one) ^ (_MT_MATRIX_A if y & one else zero)
+    for k in range(_MT_N - _MT_M, _MT_N - 1):
+        y = (mt[k] & _MT_UPPER) | (mt[k + 1] & _MT_LOWER)
+        mt[k] = mt[k + _MT_M - _MT_N] ^ (y >> one) ^ (_MT_MATRIX_A if y & one else zero)
+    y = (mt[_MT_N - 1] & _MT_UPPER) | (mt[0] & _MT_LOWER)
+    mt[_MT_N - 1] = mt[_MT_M - 1] ^ (y >> one) ^ (_MT_MATRIX_A if y & one else zero)
+
+
+@njit(cache=True)
+def sobol_random_bits(seeds, shift, scramble):
+    """The random bits ``SobolEngine(2, scramble=True, seed)`` draws, per seed (`B` int64 in
+    ``[0, 2^63)``): a CPU ``torch.Generator`` seeded with it is MT19937 from the seed's low
+    32 bits, and ``torch.randint(2, ..., out=x)`` writes the low bit of one 32-bit output per
+    element of ``x`` in memory order: the shift's `2 x 1 x J` bits into ``shift[b]``, then the
+    scrambling matrices' `2 x J x J` into ``scramble[b]`` (float32, as the eager path draws
+    them; ``actions`` checks once per process that torch's generator gives the same bits)."""
+    mt = np.empty(_MT_N, dtype=np.uint64)
+    nshift, nscr = shift[0].size, scramble[0].size
+    for b in range(seeds.shape[0]):
+        mt[0] = np.uint64(seeds[b]) & _U32
+        for j in range(1, _MT_N):
+            prev = mt[j - 1]
+            mt[j] = (np.uint64(1812433253) * (prev ^ (prev >> np.uint64(30)))
+                     + np.uint64(j)) & _U32  # fmt: skip
+        left = 0
+        flat_shift = shift[b].reshape(nshift)
+        flat_scr = scramble[b].reshape(nscr)
+        for k in range(nshift + nscr):
+            if left == 0:
+                _mt_twist(mt)
+                left = _MT_N
+            y = mt[_MT_N - left]
+            left -= 1
+            y ^= y >> np.uint64(11)
+            y ^= (y << np.uint64(7)) & np.uint64(0x9D2C5680)
+            y ^= (y << np.uint64(15)) & np.uint64(0xEFC60000)
+            y ^= y >> np.uint64(18)
+            bit = np.float32(y & np.uint64(1))
+            if k < nshift:
+                flat_shift[k] = bit
+            else:
+                flat_scr[k - nshift] = bit
 
 
 @njit(cache=True)
