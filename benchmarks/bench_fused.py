@@ -4,7 +4,8 @@ both measured in this run, one intra-op thread (the threading bench_contention c
 - Decision step, one maze trial (seed-0 start, 150 steps), GP / DA / SVR 10 samples:
   ``mean_step_seconds`` of ``run_trial``, five runs per path in turn; figure the minimum of
   the runs, medians in the note. Trajectories may differ between the paths (rounding).
-- 64 GP 10 trials in lockstep on the maze (60 steps): wall time per trial-step, two runs each.
+- 64 GP 10 trials in lockstep on the maze (60 steps): wall time per trial-step, two runs each,
+  on one intra-op thread and on two (torch's default on this machine; the parallel kernels).
 - MI of 20 candidates (the expected model), minor page faults per call, fused and eager.
 - The first decision of a fresh process (``Planner.decide`` on the maze, kernels compiled on
   first use): with an empty Numba cache, and once it is on disk; the process's import and map
@@ -82,22 +83,32 @@ def lockstep_rows() -> list[Row]:
     world = te.maze(seed=0)
     starts = world.random_free_positions(64, seed=1)
     cfg = te.ExplorationConfig(strategy="gp", samples=10, max_steps=60)
-    per: dict[bool, list[float]] = {True: [], False: []}
-    for f in (True, False):
-        with use_fused(f):
-            run_trials([world] * 2, starts[:2], te.ExplorationConfig(max_steps=3), [0, 1])
-    for _ in range(2):
+    rows = []
+    for threads in (1, 2):  # the bench's one thread, and torch's default on this machine
+        if threads > (os.cpu_count() or 1):
+            continue
+        torch.set_num_threads(threads)
+        per: dict[bool, list[float]] = {True: [], False: []}
         for f in (True, False):
             with use_fused(f):
-                t0 = time.perf_counter()
-                res = run_trials([world] * 64, starts, cfg, list(range(64)))
-                wall = time.perf_counter() - t0
-            per[f].append(wall / sum(len(r.steps) for r in res) * 1e3)
-    ours, eager = min(per[True]), min(per[False])
-    return [Row("fused: 64 GP 10 trials in lockstep, maze, 60 steps, per trial-step", ours,
-                peer="the eager path, same run", peer_ms=eager,
-                target=f"<= 0.15 ms ({'met' if ours <= 0.15 else 'missed'})",
-                note="min of 2 runs, wall time incl. bookkeeping")]  # fmt: skip
+                run_trials([world] * 2, starts[:2], te.ExplorationConfig(max_steps=3), [0, 1])
+                run_trials([world] * 8, starts[:8], te.ExplorationConfig(max_steps=3),
+                           list(range(8)))  # the parallel variants compiled  # fmt: skip
+        for _ in range(2):
+            for f in (True, False):
+                with use_fused(f):
+                    t0 = time.perf_counter()
+                    res = run_trials([world] * 64, starts, cfg, list(range(64)))
+                    wall = time.perf_counter() - t0
+                per[f].append(wall / sum(len(r.steps) for r in res) * 1e3)
+        ours, eager = min(per[True]), min(per[False])
+        rows.append(Row(f"fused: 64 GP 10 trials in lockstep, maze, 60 steps, per trial-step, "
+                        f"{threads} thread{'s' if threads > 1 else ''}", ours,
+                        peer="the eager path, same run", peer_ms=eager,
+                        target=f"<= 0.15 ms ({'met' if ours <= 0.15 else 'missed'})",
+                        note="min of 2 runs, wall time incl. set-up and bookkeeping"))  # fmt: skip
+    torch.set_num_threads(1)
+    return rows
 
 
 def page_fault_rows() -> list[Row]:

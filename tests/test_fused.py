@@ -676,6 +676,15 @@ def test_svr_dual_matches_eager(seed):
     assert not bool(beta[~mask].any())
 
 
+def _space_and_sample(grid, trials):
+    """An action space (line of sight) and a Sobol sample (random bits, snapping) of robots
+    at cell centres of ``grid``'s beliefs."""
+    robots = cell_poses(1, len(trials), *grid.shape, 65)[0]
+    space = te.action_space(grid, robots, te.RangeSensor())
+    smp = te.sample_actions(space, 10, [int(t) * 7 + 1 for t in trials])
+    return space.mask, space.positions, smp.index, smp.positions
+
+
 def test_parallel_variants_equal_the_serial_kernels_bit_for_bit(monkeypatch):
     """Batches of PARALLEL_MIN_BATCH trials or more take the kernels' parallel variants when
     torch runs two threads or more: each trial is computed as the serial loop does it."""
@@ -686,7 +695,7 @@ def test_parallel_variants_equal_the_serial_kernels_bit_for_bit(monkeypatch):
 
     calls = []
     for name in ("stencil_mi", "general_mi", "gp_predict", "true_scans", "ray_march",
-                 "svr_dual"):  # fmt: skip
+                 "svr_dual", "line_of_sight", "sample_nearest", "sobol_random_bits"):  # fmt: skip
         real = getattr(kernels, name + "_parallel")
         monkeypatch.setattr(kernels, name + "_parallel",
                             lambda *a, _r=real, _n=name: calls.append(_n) or _r(*a))  # fmt: skip
@@ -721,10 +730,12 @@ def test_parallel_variants_equal_the_serial_kernels_bit_for_bit(monkeypatch):
                 *scans,
                 caster.cast(anywhere),
                 *solve_svr_dual(matern_kernel(X, X, 2.5, 0.3, 10.0), y.double(), 10.0, 0.1),
+                *_space_and_sample(grid, trials),
             )
     finally:
         torch.set_num_threads(before)
-    assert sorted(set(calls)) == ["general_mi", "gp_predict", "ray_march", "stencil_mi",
+    assert sorted(set(calls)) == ["general_mi", "gp_predict", "line_of_sight", "ray_march",
+                                  "sample_nearest", "sobol_random_bits", "stencil_mi",
                                   "svr_dual", "true_scans"]  # fmt: skip
     for one, two in zip(out[1], out[2], strict=True):
         assert torch.equal(one, two)

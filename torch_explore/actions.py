@@ -314,7 +314,7 @@ def action_space_unchecked(
             ok = (dist <= reach + 1e-9 * res).contiguous()
             args = (array(free_w.contiguous()), array(st.target), array(st.path),
                     array(st.on_seg), array(ok))  # fmt: skip
-            fused = launch("line_of_sight", args)[0]
+            fused = launch("line_of_sight", args, batch=bf)[0]
         if not fused:
             ok = (dist <= reach + 1e-9 * res) & free_w[:, target]
             if small:
@@ -563,7 +563,7 @@ def _sobol_points(n: int, seeds: Sequence[int], dtype: torch.dtype) -> torch.Ten
     drawn = False
     if runs_fused(shift_bits) and _kernel_draws_like_torch():  # the same bits, ~4x faster
         args = (np.array(seeds, dtype=np.int64), shift_bits.numpy(), ltm.numpy())
-        drawn = launch("sobol_random_bits", args)[0]
+        drawn = launch("sobol_random_bits", args, batch=b)[0]
     if not drawn:
         g = torch.Generator()
         for i, s in enumerate(seeds):
@@ -669,7 +669,7 @@ def sample_actions(space: ActionSpace, n: int, seed: int | Sequence[int]) -> Act
             args = (array(r), array(cos_t), array(sin_t), array(robot), array(pos),
                     array(mask), index.numpy(), sample_mask.numpy(), exhausted.numpy(),
                     positions.numpy())  # fmt: skip
-            if launch("sample_nearest", args)[0]:
+            if launch("sample_nearest", args, batch=bf)[0]:
                 return ActionSample(
                     index=index.reshape(*batch, n),
                     positions=positions.reshape(*batch, n, dim),

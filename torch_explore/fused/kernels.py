@@ -24,12 +24,15 @@ __all__ = [
     "gp_predict_parallel",
     "compact_actions",
     "line_of_sight",
+    "line_of_sight_parallel",
     "stencil_centres",
     "ray_march",
     "ray_march_parallel",
     "sample_nearest",
+    "sample_nearest_parallel",
     "sobol_points",
     "sobol_random_bits",
+    "sobol_random_bits_parallel",
     "stencil_mi",
     "stencil_mi_parallel",
     "svr_dual",
@@ -708,23 +711,36 @@ def _true_scans_item(i, lo, occupied, trials, maps, cells, which, cell_row, cell
 
 
 @njit(cache=True)
-def line_of_sight(free, target, path, on_seg, ok):
+def line_of_sight(*args):
     """``ok[b, a] &=`` candidate ``a``'s cell and every cell its segment enters before its end
     are free in robot ``b``'s window ``free`` (`B x Ww^2` bool; ``target`` `A`, ``path`` and
     ``on_seg`` `A x P` of the action space's sight stencil): the eager test, stopping at the
-    first cell that is not free."""
-    bf, na, npath = free.shape[0], target.shape[0], path.shape[1]
-    for b in range(bf):
-        for a in range(na):
-            if not ok[b, a]:
-                continue
-            clear = free[b, target[a]]
-            p = 0
-            while clear and p < npath:
-                if on_seg[a, p] and not free[b, path[a, p]]:
-                    clear = False
-                p += 1
-            ok[b, a] = clear
+    first cell that is not free. Arguments ``(free, target, path, on_seg, ok)``."""
+    for b in range(args[0].shape[0]):
+        _line_of_sight_item(b, *args)
+
+
+@njit(cache=True, parallel=True)
+def line_of_sight_parallel(*args):
+    """``line_of_sight`` with its items in parallel (``prange``; large batches only)."""
+    for b in prange(args[0].shape[0]):
+        _line_of_sight_item(b, *args)
+
+
+@njit(cache=True)
+def _line_of_sight_item(b, free, target, path, on_seg, ok):
+    """One item (b) of ``line_of_sight``."""
+    na, npath = target.shape[0], path.shape[1]
+    for a in range(na):
+        if not ok[b, a]:
+            continue
+        clear = free[b, target[a]]
+        p = 0
+        while clear and p < npath:
+            if on_seg[a, p] and not free[b, path[a, p]]:
+                clear = False
+            p += 1
+        ok[b, a] = clear
 
 
 @njit(cache=True)
@@ -858,7 +874,7 @@ def _march(r, b, fx, fy, one, zero, limit, last, clearance, beam_f, beam_i, jump
 
 
 @njit(cache=True)
-def sample_nearest(r, cos_t, sin_t, robot, pos, mask, index, sample_mask, exhausted, positions):
+def sample_nearest(*args):
     """``sample_actions``' snapping of Sobol points to actions (2-D spaces): point ``i`` of
     item ``b`` lies at ``robot[b] + r[b, i] (cos_t, sin_t)[b, i]`` (`Bf x n`, the poses' dtype)
     and takes the nearest valid action of ``pos`` (`Bf x A x 2`, ``mask`` `Bf x A`) not taken
@@ -866,36 +882,50 @@ def sample_nearest(r, cos_t, sin_t, robot, pos, mask, index, sample_mask, exhaus
     ``argmin``); an item with ``n`` valid actions or fewer takes all of them in space order.
     Writes ``index`` and ``sample_mask`` (`Bf x n`), ``exhausted`` (`Bf`) and ``positions``
     (`Bf x n x 2`). The squared distances ``dx * dx + dy * dy`` are rounded in the dtype as
-    the eager path rounds them, so the choices are the same."""
-    bf, n = r.shape[0], r.shape[1]
+    the eager path rounds them, so the choices are the same. Arguments ``(r, cos_t, sin_t,
+    robot, pos, mask, index, sample_mask, exhausted, positions)``."""
+    for b in range(args[0].shape[0]):
+        _sample_nearest_item(b, *args)
+
+
+@njit(cache=True, parallel=True)
+def sample_nearest_parallel(*args):
+    """``sample_nearest`` with its items in parallel (``prange``; large batches only)."""
+    for b in prange(args[0].shape[0]):
+        _sample_nearest_item(b, *args)
+
+
+@njit(cache=True)
+def _sample_nearest_item(b, r, cos_t, sin_t, robot, pos, mask, index, sample_mask, exhausted,
+                         positions):  # fmt: skip
+    """One item (b) of ``sample_nearest``."""
+    n = r.shape[1]
     na = pos.shape[1]
     k = min(n, na)
     taken = np.zeros(na, dtype=np.uint8)
-    for b in range(bf):
-        count = 0
-        for j in range(na):
-            count += 1 if mask[b, j] else 0
-        exhausted[b] = count <= n
-        if exhausted[b]:
+    count = 0
+    for j in range(na):
+        count += 1 if mask[b, j] else 0
+    exhausted[b] = count <= n
+    if exhausted[b]:
+        for i in range(k):
+            index[b, i] = i
+    else:
+        clash = False
+        for i in range(k):
+            index[b, i] = _nearest(b, i, r, cos_t, sin_t, robot, pos, mask, taken, False)
+            for e in range(i):
+                clash = clash or index[b, e] == index[b, i]
+        if clash:  # the sequential greedy, in draw order
             for i in range(k):
-                index[b, i] = i
-        else:
-            clash = False
-            for i in range(k):
-                index[b, i] = _nearest(b, i, r, cos_t, sin_t, robot, pos, mask, taken, False)
-                for e in range(i):
-                    clash = clash or index[b, e] == index[b, i]
-            if clash:  # the sequential greedy, in draw order
-                taken[:] = 0
-                for i in range(k):
-                    index[b, i] = _nearest(b, i, r, cos_t, sin_t, robot, pos, mask, taken, True)
-                    taken[index[b, i]] = 1
-        for i in range(n):
-            sample_mask[b, i] = i < min(count, k)
-            if not sample_mask[b, i]:
-                index[b, i] = 0
-            positions[b, i, 0] = pos[b, index[b, i], 0]
-            positions[b, i, 1] = pos[b, index[b, i], 1]
+                index[b, i] = _nearest(b, i, r, cos_t, sin_t, robot, pos, mask, taken, True)
+                taken[index[b, i]] = 1
+    for i in range(n):
+        sample_mask[b, i] = i < min(count, k)
+        if not sample_mask[b, i]:
+            index[b, i] = 0
+        positions[b, i, 0] = pos[b, index[b, i], 0]
+        positions[b, i, 1] = pos[b, index[b, i], 1]
 
 
 @njit(cache=True, inline="always")
@@ -939,39 +969,53 @@ def _mt_twist(mt):
 
 
 @njit(cache=True)
-def sobol_random_bits(seeds, shift, scramble):
+def sobol_random_bits(*args):
     """The random bits ``SobolEngine(2, scramble=True, seed)`` draws, per seed (`B` int64 in
     ``[0, 2^63)``): a CPU ``torch.Generator`` seeded with it is MT19937 from the seed's low
     32 bits, and ``torch.randint(2, ..., out=x)`` writes the low bit of one 32-bit output per
     element of ``x`` in memory order: the shift's `2 x 1 x J` bits into ``shift[b]``, then the
     scrambling matrices' `2 x J x J` into ``scramble[b]`` (float32, as the eager path draws
-    them; ``actions`` checks once per process that torch's generator gives the same bits)."""
+    them; ``actions`` checks once per process that torch's generator gives the same bits).
+    Arguments ``(seeds, shift, scramble)``."""
+    for b in range(args[0].shape[0]):
+        _sobol_random_bits_item(b, *args)
+
+
+@njit(cache=True, parallel=True)
+def sobol_random_bits_parallel(*args):
+    """``sobol_random_bits`` with its items in parallel (``prange``; large batches only)."""
+    for b in prange(args[0].shape[0]):
+        _sobol_random_bits_item(b, *args)
+
+
+@njit(cache=True)
+def _sobol_random_bits_item(b, seeds, shift, scramble):
+    """One item (b) of ``sobol_random_bits``."""
     mt = np.empty(_MT_N, dtype=np.uint64)
     nshift, nscr = shift[0].size, scramble[0].size
-    for b in range(seeds.shape[0]):
-        mt[0] = np.uint64(seeds[b]) & _U32
-        for j in range(1, _MT_N):
-            prev = mt[j - 1]
-            mt[j] = (np.uint64(1812433253) * (prev ^ (prev >> np.uint64(30)))
-                     + np.uint64(j)) & _U32  # fmt: skip
-        left = 0
-        flat_shift = shift[b].reshape(nshift)
-        flat_scr = scramble[b].reshape(nscr)
-        for k in range(nshift + nscr):
-            if left == 0:
-                _mt_twist(mt)
-                left = _MT_N
-            y = mt[_MT_N - left]
-            left -= 1
-            y ^= y >> np.uint64(11)
-            y ^= (y << np.uint64(7)) & np.uint64(0x9D2C5680)
-            y ^= (y << np.uint64(15)) & np.uint64(0xEFC60000)
-            y ^= y >> np.uint64(18)
-            bit = np.float32(y & np.uint64(1))
-            if k < nshift:
-                flat_shift[k] = bit
-            else:
-                flat_scr[k - nshift] = bit
+    mt[0] = np.uint64(seeds[b]) & _U32
+    for j in range(1, _MT_N):
+        prev = mt[j - 1]
+        mt[j] = (np.uint64(1812433253) * (prev ^ (prev >> np.uint64(30)))
+                 + np.uint64(j)) & _U32  # fmt: skip
+    left = 0
+    flat_shift = shift[b].reshape(nshift)
+    flat_scr = scramble[b].reshape(nscr)
+    for k in range(nshift + nscr):
+        if left == 0:
+            _mt_twist(mt)
+            left = _MT_N
+        y = mt[_MT_N - left]
+        left -= 1
+        y ^= y >> np.uint64(11)
+        y ^= (y << np.uint64(7)) & np.uint64(0x9D2C5680)
+        y ^= (y << np.uint64(15)) & np.uint64(0xEFC60000)
+        y ^= y >> np.uint64(18)
+        bit = np.float32(y & np.uint64(1))
+        if k < nshift:
+            flat_shift[k] = bit
+        else:
+            flat_scr[k - nshift] = bit
 
 
 @njit(cache=True)
