@@ -553,8 +553,10 @@ def _sobol_points(n: int, seeds: Sequence[int], dtype: torch.dtype) -> torch.Ten
     seeds at once: each seed's random bits are drawn as the engine draws them (its shift, then
     its lower-triangular scrambling matrices, from a generator seeded with it), and the points
     (the shift XOR the scrambled direction numbers at the set bits of gray(i)) are one batched
-    product of bit counts, reduced mod 2. The engine scrambles all 30 direction numbers of each
-    dimension (~40 us a seed); only the combinations the ``n`` points use are formed here.
+    product of bit counts, reduced mod 2 (on the fused path the bits come from the kernel's
+    MT19937, checked once against torch's generator). The engine scrambles all 30 direction
+    numbers of each dimension (~40 us a seed); only the combinations the ``n`` points use are
+    formed here.
     Constructing 64 engines took ~9 ms per decision step.
     """
     b, nbit = len(seeds), _SOBOL_BITS

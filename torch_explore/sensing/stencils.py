@@ -209,9 +209,10 @@ def beam_order(paths: list[tuple[tuple[int, int], ...]]) -> list[tuple[int, int]
     path follows: a cell comes after every cell before it on any path (a topological order
     of the cells under "precedes on some beam", ties by first appearance).
 
-    Such an order exists for straight beams from one point: two cells in a row on a beam
-    share an edge (or a corner) that every beam crossing it crosses from the point's side,
-    so no two beams meet them in opposite orders.
+    Such an order exists for the stencils' beams, which start at the centre of the pose's
+    cell (offset ``(0, 0)``): a straight beam moves away from that centre on each axis, so
+    every step along it raises ``|row| + |col|`` of the offset by 1 (an edge) or 2 (a
+    corner), and "precedes on some beam" has no cycle.
 
     Raises:
         InvalidValueError: the paths meet some cells in opposite orders (no such order).
