@@ -37,6 +37,28 @@ def table_line(r) -> str:
     return f"| {r.figure} | {ours} | {r.peer} | {peer_ms} | {r.ratio} | {r.target} | {r.note} |"
 
 
+REMEASURED = "**Re-measured:** the rows of "
+
+
+def newest_remeasured(lines: list[str]) -> list[str]:
+    """The table's header with each module named only on its newest "Re-measured" line (the
+    first from the top): older mentions are dropped, and a line left with none goes."""
+    seen: set[str] = set()
+    out: list[str] = []
+    for line in lines:
+        if line.startswith(REMEASURED):
+            names_part, rest = line[len(REMEASURED) :].split(" (`benchmarks/run.py --only`)", 1)
+            names = [n for n in names_part.split(", ") if n not in seen]
+            seen.update(names_part.split(", "))
+            if not names:
+                if out and out[-1] == "":
+                    out.pop()  # the blank line before it
+                continue
+            line = REMEASURED + ", ".join(names) + " (`benchmarks/run.py --only`)" + rest
+        out.append(line)
+    return out
+
+
 def update(names: list[str]) -> None:
     """Re-measure the rows of the modules ``names`` only (``run.py --only bench_raycast``):
     a row whose figure is in the table is replaced, a new one goes after the module's last
@@ -61,6 +83,7 @@ def update(names: list[str]) -> None:
     lines.insert(machine_at + 1, "")
     lines.insert(machine_at + 2, f"**Re-measured:** the rows of {', '.join(names)} "
                  f"(`benchmarks/run.py --only`), on {machine()}")  # fmt: skip
+    lines = newest_remeasured(lines)
     notes = HERE / "NOTES.md"
     if notes.exists():  # the notes as they are now
         cut = lines.index("## Notes") if "## Notes" in lines else len(lines)
