@@ -34,7 +34,8 @@ Poses are processed in chunks that hold at most :data:`MI_CHUNK_ELEMENTS` (trial
 crossing) elements.
 
 On CPU both models run as fused kernels by default (:mod:`torch_explore.fused`: cell-centred
-poses walk their stencil's beam trie, other poses are traversed beam by beam in the kernel);
+poses walk their stencil's cells in beam order by 64-beam words (deterministic) or its beam
+trie (expected), other poses are traversed beam by beam in the kernel);
 the tensor program here is the eager reference they are tested against (within 1e-5
 relative) and the path for CUDA tensors and gradients.
 """

@@ -146,8 +146,8 @@ def stencil_mi_parallel(*args):
 def _stencil_mi_item(b, lo, rows, cells, which, node_row, node_col, node_parent, node_beams,
                      node_start, cell_row, cell_col, cell_start, word_cell, word_mask,
                      word_reset, word_start, cell_pair, extra_cell, extra_entry, extra_start,
-                     half, deterministic, hit, miss, lo_min, lo_max,
-                     threshold, out):  # fmt: skip
+                     half, deterministic, hit, miss, lo_min, lo_max, threshold,
+                     out):  # fmt: skip
     """One item (b) of ``stencil_mi``."""
     h, w = lo.shape[1], lo.shape[2]
     n = cells.shape[1]
@@ -539,7 +539,7 @@ def _exp_nonpositive(x):
     """``exp(x)`` for ``x <= 0`` within 1 ulp of libm's (equal in ~90 % of inputs, tested),
     without a call or a branch, so that loops over it vectorise (libm's scalar ``exp`` was
     ~80 % of a GP prediction): ``2^k e^r``, ``|r| <= ln 2 / 2``, e^r by its Taylor series to
-    degree 13 (truncation below 2e-18); 0 below -708 (where libm's result is subnormal)."""
+    degree 13 (truncation below 5e-18); 0 below -708 (where libm's result is subnormal)."""
     kd = x * _INV_LN2 + _ROUND
     k = kd - _ROUND
     r = (x - k * _LN2_HI) - k * _LN2_LO
