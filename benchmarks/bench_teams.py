@@ -8,8 +8,9 @@ rounds each after 3 warm-up). Targets: independent at most 1.3 k, sequential at 
 the single robot's decision.
 
 Lockstep: 64 maze trials x 4 robots (``run_team_trials``, 20 rounds, GP 10) wall time per
-robot-round, against 64 single-robot trials (``run_trials``, 20 steps) per trial-step. Target:
-at most 1.5x.
+robot-round, against 64 single-robot trials (``run_trials``, 20 steps) per trial-step, each
+path warmed up first (the kernels loaded, the parallel variants included). Target: at most
+1.5x.
 
     .venv/bin/python benchmarks/bench_teams.py
 """
@@ -75,6 +76,9 @@ def lockstep() -> list[Row]:
     single = 1e3 * (time.perf_counter() - t0) / sum(len(r.steps) for r in res)
     rows = [Row("lockstep, 64 single-robot trials, GP 10, per trial-step", single)]
     starts = torch.stack([team_starts(world, 4, s, "far") for s in range(64)])
+    for c in ("independent", "sequential"):  # warmed up as the single-robot run is
+        run_team_trials([world] * 8, starts[:8], te.ExplorationConfig(max_steps=2),
+                        te.TeamConfig(4, c), list(range(8)))  # fmt: skip
     for c in ("independent", "sequential"):
         t0 = time.perf_counter()
         out = run_team_trials([world] * 64, starts, config, te.TeamConfig(4, c), list(range(64)))
