@@ -405,6 +405,27 @@ def test_vectorisable_exp_within_one_ulp_of_libm():
     assert got[0] == 1.0 and (got[1:5] == 0.0).all() and np.isnan(got[5])
 
 
+def test_gp_prediction_in_query_blocks():
+    """Queries beyond the kernel's block (512) give the values the same queries give in
+    pieces, bit for bit, mean and variance, and the eager values to rounding."""
+    from torch_explore.models import GPSurrogate, MaternHyperparameters
+
+    g = torch.Generator().manual_seed(5)
+    hp = MaternHyperparameters(nu=1.5, lengthscale=0.3, outputscale=20.0, noise=0.05)
+    X = torch.rand(2, 10, 2, generator=g, dtype=torch.float64)
+    y = torch.rand(2, 10, generator=g, dtype=torch.float64) * 40
+    Xs = torch.rand(2, 1300, 2, generator=g, dtype=torch.float64)
+    gp = GPSurrogate(hp).fit(X, y)
+    mean, var = gp.predict(Xs)
+    pieces = [gp.predict(Xs[:, i : i + 300]) for i in range(0, 1300, 300)]
+    assert torch.equal(mean, torch.cat([p[0] for p in pieces], dim=1))
+    assert torch.equal(var, torch.cat([p[1] for p in pieces], dim=1))
+    with fused.use_fused(False):
+        mean_e, var_e = GPSurrogate(hp).fit(X, y).predict(Xs)
+    torch.testing.assert_close(mean, mean_e, rtol=1e-5, atol=1e-9)
+    torch.testing.assert_close(var, var_e, rtol=1e-5, atol=1e-9)
+
+
 def test_gp_jitter_and_failure_like_eager():
     """Repeated samples without noise need jitter (same values as eager); a matrix no jitter
     can save raises the eager path's error."""

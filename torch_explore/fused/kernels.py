@@ -571,56 +571,65 @@ def _matern_row(d, nu_code, out):
             out[a] = (1.0 + s + s * s / 3.0) * _exp_nonpositive(-s)
 
 
+#: Queries a GP prediction item handles at once (its workspace is ``n`` kernel values per
+#: query: bounded for any action space).
+_QUERY_BLOCK = 512
+
+
 @njit(cache=True)
 def _gp_predict_item(b, x, m, chol, alpha, xs, nu_code, lengthscale, outputscale,
                      heading_lengthscale, mean, variance, out_mean, out_var):  # fmt: skip
-    """One item (b) of ``gp_predict``: the kernel values ``k(x_i, xs_a) m_i`` of each input
-    ``i`` against every query at once (loops over queries, which vectorise), the mean summed
-    over the inputs in order, the variance by forward substitution per query."""
+    """One item (b) of ``gp_predict``: for each block of queries, the kernel values
+    ``k(x_i, xs_a) m_i`` of each input ``i`` against the block's queries at once (loops over
+    queries, which vectorise), the mean summed over the inputs in order, the variance by
+    forward substitution per query."""
     n, q, f = x.shape[1], xs.shape[1], x.shape[2]
-    ks = np.empty((n, q))
-    d = np.empty(q)
-    k = np.empty(q)
-    mu = np.zeros(q)
+    nb = min(q, _QUERY_BLOCK)
+    ks = np.empty((n, nb))
+    d, k, mu = np.empty(nb), np.empty(nb), np.empty(nb)
     # the queries' columns, contiguous (loads that vectorise)
-    qx, qy = np.empty(q), np.empty(q)
-    qc, qs = np.empty(q if f == 4 else 0), np.empty(q if f == 4 else 0)
-    for a in range(q):
-        qx[a], qy[a] = xs[b, a, 0], xs[b, a, 1]
-        if f == 4:
-            qc[a], qs[a] = xs[b, a, 2], xs[b, a, 3]
-    for i in range(n):
-        x0, x1 = x[b, i, 0], x[b, i, 1]
-        for a in range(q):
-            d[a] = math.sqrt((x0 - qx[a]) ** 2 + (x1 - qy[a]) ** 2) / lengthscale
-        _matern_row(d, nu_code, k)
-        for a in range(q):
-            ks[i, a] = outputscale * k[a]
-        if f == 4:
-            x2, x3 = x[b, i, 2], x[b, i, 3]
-            for a in range(q):
-                d[a] = math.sqrt((x2 - qc[a]) ** 2 + (x3 - qs[a]) ** 2) / heading_lengthscale
-            _matern_row(d, nu_code, k)
-            for a in range(q):
-                ks[i, a] *= k[a]
-        mi, wi = m[b, i], alpha[b, i]
-        for a in range(q):
-            ks[i, a] *= mi
-            mu[a] += ks[i, a] * wi
-    for a in range(q):
-        out_mean[b, a] = mean + mu[a]
-    if variance:
-        v = np.empty(n)
-        for a in range(q):
-            # v = L^-1 ks[:, a]
-            ss = 0.0
-            for i in range(n):
-                s = ks[i, a]
-                for j in range(i):
-                    s -= chol[b, i, j] * v[j]
-                v[i] = s / chol[b, i, i]
-                ss += v[i] * v[i]
-            out_var[b, a] = max(outputscale - ss, 0.0)
+    qx, qy = np.empty(nb), np.empty(nb)
+    qc, qs = np.empty(nb if f == 4 else 0), np.empty(nb if f == 4 else 0)
+    v = np.empty(n)
+    for a0 in range(0, q, nb):
+        na = min(nb, q - a0)
+        for a in range(na):
+            qx[a], qy[a] = xs[b, a0 + a, 0], xs[b, a0 + a, 1]
+            if f == 4:
+                qc[a], qs[a] = xs[b, a0 + a, 2], xs[b, a0 + a, 3]
+            mu[a] = 0.0
+        for i in range(n):
+            x0, x1 = x[b, i, 0], x[b, i, 1]
+            for a in range(na):
+                d[a] = math.sqrt((x0 - qx[a]) ** 2 + (x1 - qy[a]) ** 2) / lengthscale
+            _matern_row(d[:na], nu_code, k)
+            for a in range(na):
+                ks[i, a] = outputscale * k[a]
+            if f == 4:
+                x2, x3 = x[b, i, 2], x[b, i, 3]
+                for a in range(na):
+                    d[a] = (math.sqrt((x2 - qc[a]) ** 2 + (x3 - qs[a]) ** 2)
+                            / heading_lengthscale)  # fmt: skip
+                _matern_row(d[:na], nu_code, k)
+                for a in range(na):
+                    ks[i, a] *= k[a]
+            mi, wi = m[b, i], alpha[b, i]
+            for a in range(na):
+                ks[i, a] *= mi
+                mu[a] += ks[i, a] * wi
+        for a in range(na):
+            out_mean[b, a0 + a] = mean + mu[a]
+        if variance:
+            for a in range(na):
+                # v = L^-1 ks[:, a]
+                ss = 0.0
+                for i in range(n):
+                    s = ks[i, a]
+                    for j in range(i):
+                        s -= chol[b, i, j] * v[j]
+                    v[i] = s / chol[b, i, i]
+                    ss += v[i] * v[i]
+                out_var[b, a0 + a] = max(outputscale - ss, 0.0)
 
 
 @njit(cache=True)
