@@ -424,6 +424,8 @@ def test_gp_prediction_in_query_blocks():
         mean_e, var_e = GPSurrogate(hp).fit(X, y).predict(Xs)
     torch.testing.assert_close(mean, mean_e, rtol=1e-5, atol=1e-9)
     torch.testing.assert_close(var, var_e, rtol=1e-5, atol=1e-9)
+    empty = gp.predict(Xs[:, :0])  # no query at all
+    assert empty[0].shape == empty[1].shape == (2, 0)
 
 
 def test_gp_jitter_and_failure_like_eager():

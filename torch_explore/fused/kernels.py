@@ -584,7 +584,7 @@ def _gp_predict_item(b, x, m, chol, alpha, xs, nu_code, lengthscale, outputscale
     queries, which vectorise), the mean summed over the inputs in order, the variance by
     forward substitution per query."""
     n, q, f = x.shape[1], xs.shape[1], x.shape[2]
-    nb = min(q, _QUERY_BLOCK)
+    nb = max(1, min(q, _QUERY_BLOCK))  # (no query: no block)
     ks = np.empty((n, nb))
     d, k, mu = np.empty(nb), np.empty(nb), np.empty(nb)
     # the queries' columns, contiguous (loads that vectorise)
