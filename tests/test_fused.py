@@ -185,7 +185,6 @@ def test_tries_cover_every_beam_cell():
     """The trie holds each beam's cells in order: rebuilding the beams from it gives the
     stencil's, and a node's beam count is the number of beams through its prefix."""
     sensor = te.RangeSensor(num_beams=40, max_range=0.4)
-    st = te.sensing.stencil(sensor, RES, torch.float64, torch.device("cpu"))
     tr = te.sensing.stencil_tries(sensor, RES, torch.float64, (0.0,))
     n = len(tr.node_row)
     leaves = set(range(n)) - set(tr.node_parent.tolist())
@@ -196,11 +195,7 @@ def test_tries_cover_every_beam_cell():
             path.append((int(tr.node_row[q]), int(tr.node_col[q])))
             q = int(tr.node_parent[q])
         paths.append(tuple(reversed(path)))
-    ww = st.width
-    beams = [
-        tuple((int(v) // ww - st.half, int(v) % ww - st.half) for v in b if v < ww * ww)
-        for b in st.beams.numpy()
-    ]
+    beams = _beam_paths(sensor)
     # every beam ends in a leaf unless it is a prefix of another beam
     assert set(paths) <= set(beams)
     assert all(any(p[: len(b)] == b for p in paths) for b in beams)
@@ -248,6 +243,8 @@ def test_beam_order_and_word_entries(sensor):
                 assert int(tr.word_cell[e]) > int(tr.word_cell[e - 1])
             through[c] |= int(tr.word_mask[e]) << (64 * word)
             entries[c].append(e)
+            ww = 2 * tr.half + 1  # the entry's cell in the window around the pose
+            assert int(tr.word_window[e]) == (cells[c][0] + tr.half) * ww + cells[c][1] + tr.half
         assert word == words - 1
         for c, cell in enumerate(cells):
             assert through[c] == sum(1 << r for r, p in enumerate(paths) if cell in p)

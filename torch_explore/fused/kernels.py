@@ -215,14 +215,14 @@ def _stencil_mi_item(b, lo, rows, cells, which, node_row, node_col, node_parent,
 
 
 @njit(cache=True, inline="always")
-def _beams_reached(e0, e1, x0, x1, word_mask, word_reset, entry_offset, entry_base, pair,
-                   extra_cell, extra_entry, blocks, base, reached):  # fmt: skip
+def _beams_reached(e0, e1, x0, x1, word_mask, word_reset, entry_offset, pair, extra_cell,
+                   extra_entry, blocks, base, reached):  # fmt: skip
     """Which cells of one pose's beams are reached (entries ``e0:e1``, extra rows ``x0:x1``
     of its heading): ``reached[pair[c, 0]] | reached[pair[c, 1]]`` is 1 for a reached cell.
 
     Word by word (64 beams each), the word's cells in beam order: an entry (a cell in a word)
     is reached when one of the word's beams through the cell is still going, and a blocking
-    cell (``blocks[base + entry_offset[e - entry_base]]`` 1) stops them (it is observed
+    cell (``blocks[base + entry_offset[e]]`` 1) stops them (it is observed
     itself). The beams of a word live in one register, so the walk is a chain of one AND-NOT
     per entry, writing ``reached`` in order, without a branch; a cell with entries between
     its first and last (next to the pose) has them folded into its first."""
@@ -232,7 +232,7 @@ def _beams_reached(e0, e1, x0, x1, word_mask, word_reset, entry_offset, entry_ba
         going |= word_reset[e]
         m = word_mask[e]
         reached[e] = (m & going) != zero
-        stop = zero - np.uint64(blocks[base + entry_offset[e - entry_base]])
+        stop = zero - np.uint64(blocks[base + entry_offset[e]])
         going &= ~(m & stop)
     for x in range(x0, x1):
         reached[pair[extra_cell[x], 0]] |= reached[extra_entry[x]]
@@ -245,7 +245,7 @@ def _walk_beams(base, c0, c1, e0, e1, x0, x1, offset, word_mask, word_reset, ent
     cell: the gains of the cells some beam reaches (``_beams_reached``), each once, times 0
     or 1 (gains are finite), in four partial sums over the cells in beam order so that the
     adds do not wait on each other."""
-    _beams_reached(e0, e1, x0, x1, word_mask, word_reset, entry_offset, 0, pair, extra_cell,
+    _beams_reached(e0, e1, x0, x1, word_mask, word_reset, entry_offset, pair, extra_cell,
                    extra_entry, blocks, base, reached)  # fmt: skip
     s0 = s1 = s2 = s3 = 0.0
     c = c0
@@ -659,8 +659,9 @@ def true_scans_parallel(*args):
 @njit(cache=True)
 def _true_scans_item(i, lo, occupied, trials, maps, cells, which, cell_row, cell_col,
                      cell_start, word_cell, word_mask, word_reset, word_start, cell_pair,
-                     extra_cell, extra_entry, extra_start, half, hit, miss, lo_min, lo_max,
-                     observable, observable_index, known, drop, gained):  # fmt: skip
+                     extra_cell, extra_entry, extra_start, half, word_window, hit, miss,
+                     lo_min, lo_max, observable, observable_index, known, drop,
+                     gained):  # fmt: skip
     """One item (i) of ``true_scans``: the pose's own cell (occupied, it ends every beam),
     then the beams' cells reached in the true map (``_beams_reached`` on the scan's window
     of it; past the map a cell is not observed and does not block), observed in beam order.
@@ -682,12 +683,8 @@ def _true_scans_item(i, lo, occupied, trials, maps, cells, which, cell_row, cell
         for y in range(max(0, half - row), min(ww, h - row + half)):
             for x in range(max(0, half - col), min(ww, w - col + half)):
                 blocks[y * ww + x] = occupied[mp, row - half + y, col - half + x]
-        entry_offset = np.empty(e1 - e0, dtype=np.int32)
-        for e in range(e0, e1):
-            c = word_cell[e]
-            entry_offset[e - e0] = (cell_row[c] + half) * ww + cell_col[c] + half
         _beams_reached(e0, e1, extra_start[g], extra_start[g + 1], word_mask, word_reset,
-                       entry_offset, e0, cell_pair, extra_cell, extra_entry, blocks, 0,
+                       word_window, cell_pair, extra_cell, extra_entry, blocks, 0,
                        reached)  # fmt: skip
     total = 0.0
     count = 0

@@ -168,6 +168,8 @@ class StencilTries:
         extra_entry: `X` int32: ...and that entry.
         extra_start: `G + 1` int64: heading ``g``'s rows are
             ``extra_start[g]:extra_start[g + 1]``.
+        word_window: `E` int32: each entry's cell as a flat index into the ``(2 half + 1)^2``
+            window centred on the pose's cell (the true scans' window of the map).
     """
 
     node_row: np.ndarray
@@ -187,6 +189,7 @@ class StencilTries:
     extra_cell: np.ndarray
     extra_entry: np.ndarray
     extra_start: np.ndarray
+    word_window: np.ndarray
 
     @property
     def beam_arrays(self) -> tuple:
@@ -310,6 +313,9 @@ def stencil_tries(
         for c in range(cell_start[g], cell_start[g + 1]):
             extra.extend((c, e) for e in of_cell[c][1:-1])
         extra_start.append(len(extra))
+    half = max(halves)
+    ww = 2 * half + 1
+    window = [(cell_rows[c] + half) * ww + cell_cols[c] + half for c, _ in flat]
     parent = np.array(parents, dtype=np.int64)
     parent[parent < 0] = len(parent)
     return StencilTries(
@@ -318,7 +324,7 @@ def stencil_tries(
         node_parent=parent,
         node_beams=np.array(beams, dtype=np.float64),
         node_start=np.array(node_start, dtype=np.int64),
-        half=max(halves),
+        half=half,
         cell_row=np.array(cell_rows, dtype=np.int32),
         cell_col=np.array(cell_cols, dtype=np.int32),
         cell_start=np.array(cell_start, dtype=np.int64),
@@ -330,6 +336,7 @@ def stencil_tries(
         extra_cell=np.array([c for c, _ in extra], dtype=np.int32),
         extra_entry=np.array([e for _, e in extra], dtype=np.int32),
         extra_start=np.array(extra_start, dtype=np.int64),
+        word_window=np.array(window, dtype=np.int32),
     )
 
 

@@ -51,6 +51,7 @@ def _fused_true_scans(
         array(cells.to(torch.int64)),
         which,
         *tr.beam_arrays,
+        tr.word_window,
         np_dtype(sensor.logodds_hit),
         np_dtype(sensor.logodds_miss),
         np_dtype(sensor.logodds_min),
