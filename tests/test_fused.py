@@ -19,6 +19,7 @@ import torch
 import torch_explore as te
 from torch_explore import fused
 from torch_explore.information import predict_information_unchecked
+from torch_explore.world.scans import centred_scans
 
 pytestmark = pytest.mark.skipif(
     not (fused.fused_available() and fused.fused_enabled()),
@@ -464,10 +465,12 @@ def test_true_scans_match_eager(dtype, headings, sensor):
     maps = torch.tensor([1, 0, 1, 0])
     poses = cell_poses(1, 4, h, w, 41, headings)[0].to(dtype)
     out = {}
+    flags0 = torch.rand(8, h, w, generator=g) < 0.3  # a team's records, partly set
+    rows = torch.tensor([[0, 4], [1, 5], [2, 6], [3, 7]])  # scans share no row
     for f in (False, True):
-        x = lo.clone()
+        x, flags = lo.clone(), flags0.clone()
         with fused.use_fused(f):
-            drop, gained = observe_true_scans(
+            drop, gained, new = observe_true_scans(
                 x,
                 occ,
                 trials,
@@ -478,12 +481,26 @@ def test_true_scans_match_eager(dtype, headings, sensor):
                 (0.0, 0.0),
                 obs,
                 torch.tensor([2, 0, 1, 1]),
+                marks=(flags, rows),
             )
-        out[f] = (x, drop, gained)
+        out[f] = (x, drop, gained, flags, new)
     assert torch.equal(out[True][0], out[False][0])
     assert torch.equal(out[True][2], out[False][2])
     torch.testing.assert_close(out[True][1], out[False][1], rtol=1e-5, atol=1e-5)
+    assert torch.equal(out[True][3], out[False][3]) and torch.equal(out[True][4], out[False][4])
     assert not torch.equal(out[True][0], lo)  # something was observed
+    # the flags: the observable cells each scan observed; the counts: those new to a row
+    win = centred_scans(lo.clone(), occ, trials, maps, poses, SENSORS[sensor], RES, (0.0, 0.0))
+    want, counts = flags0.clone().view(8, -1), torch.zeros(4, 2, dtype=torch.long)
+    for i, m in enumerate([2, 0, 1, 1]):
+        seen = torch.zeros(h * w, dtype=torch.bool)
+        seen[win.cells[i][win.observed[i]]] = True
+        seen &= obs[m].view(-1)
+        for q, r in enumerate(rows[i].tolist()):
+            counts[i, q] = (seen & ~want[r]).sum()
+            want[r] |= seen
+    assert torch.equal(out[True][3], want.view(8, h, w)) and torch.equal(out[True][4], counts)
+    assert int((counts > 0).sum()) >= 6  # cells were flagged
 
 
 @pytest.mark.parametrize("dtype", [torch.float32, torch.float64])
@@ -738,11 +755,14 @@ def test_parallel_variants_equal_the_serial_kernels_bit_for_bit(monkeypatch):
     try:
         for threads in (1, 2):
             torch.set_num_threads(threads)
-            beliefs = lo.clone()
+            beliefs, flags = lo.clone(), torch.zeros(2 * b, 26, 30, dtype=torch.bool)
             zero = torch.zeros(b, dtype=torch.long)
+            marks = (flags, torch.stack((trials, b + trials), 1))
             scans = observe_true_scans(beliefs, occ, trials, zero, cell_poses(1, b, 26, 30, 64)[0],
-                                       SENSORS["360"], RES, (0.0, 0.0), obs, zero)  # fmt: skip
+                                       SENSORS["360"], RES, (0.0, 0.0), obs, zero,
+                                       marks=marks)  # fmt: skip
             out[threads] = (
+                flags,
                 te.predict_information(grid, centred, SENSORS["90"], "expected"),
                 te.predict_information(grid, anywhere, SENSORS["360"]),
                 GPSurrogate(hp).fit(X, y.double()).predict(Xs)[0],

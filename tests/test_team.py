@@ -13,6 +13,7 @@ import torch
 from reference import ref_cast, ref_integrate
 
 import torch_explore as te
+from torch_explore.fused import use_fused
 from torch_explore.information import integrate_predicted_scans
 from torch_explore.simulation.teams import run_team_trial, run_team_trials
 
@@ -114,11 +115,18 @@ def test_integrate_predicted_scans_equals_the_reference(world):
     np.testing.assert_allclose(got.logodds.numpy(), want, atol=1e-9)
 
 
+@pytest.mark.parametrize("path", ["fused", "eager"])
 @pytest.mark.parametrize("dtype", [torch.float32, torch.float64])
 @pytest.mark.parametrize("fov", [360.0, 90.0])
-def test_predicted_scans_at_cell_centres_equal_casting_on_the_whole_map(dtype, fov):
-    """Cell-centred poses take the stencil's window (``centred_scans``); the values are the
-    whole-map cast and MapUpdate's bit for bit, headings and windows off the map included."""
+def test_predicted_scans_at_cell_centres_equal_casting_on_the_whole_map(dtype, fov, path):
+    """Cell-centred poses take the stencil's window (the fused kernel, or ``centred_scans``);
+    the values are the whole-map cast and MapUpdate's bit for bit, headings and windows off
+    the map included."""
+    with use_fused(path == "fused"):
+        _predicted_scans_equal_casting(dtype, fov)
+
+
+def _predicted_scans_equal_casting(dtype, fov):
     sensor = te.RangeSensor(num_beams=90 if fov < 360 else 360, fov=math.radians(fov))
     g = torch.Generator().manual_seed(3)
     h, w, origin = 40, 50, (0.3, -0.2)

@@ -72,7 +72,7 @@ from torch_explore.world.grid import (
     binary_entropy,
     scan_codes,
 )
-from torch_explore.world.scans import centred_scans
+from torch_explore.world.scans import centred_scans, fused_centred_scans
 from torch_explore.world.windows import cell_windows
 
 __all__ = [
@@ -586,7 +586,9 @@ def integrate_predicted_scans(
         out = grid.logodds.reshape(-1, h, w).clone()
         ids = torch.arange(out.shape[0], device=out.device)
         p = poses.reshape(out.shape[0], poses.shape[-1]).to(out.dtype)
-        centred_scans(out, flat, ids, ids, p, sensor, grid.resolution, grid.origin).write(out)
+        if fused_centred_scans(out, flat, ids, ids, p, sensor, grid.resolution,
+                               grid.origin) is None:  # fmt: skip
+            centred_scans(out, flat, ids, ids, p, sensor, grid.resolution, grid.origin).write(out)
         return OccupancyGrid.unchecked(out.reshape(grid.logodds.shape), grid.resolution,
                                        grid.origin)  # fmt: skip
     p = poses.reshape(flat.shape[0], 1, poses.shape[-1]).to(grid.logodds.dtype)

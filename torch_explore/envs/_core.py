@@ -198,7 +198,7 @@ class Episodes:
         back = has_prev & moved & (target == prev).all(dim=1)
         before = st.entropy[ids].clone()
         go = torch.nonzero(moved).squeeze(1)
-        st.move(ids[go], target[go], windows=False)
+        st.move(ids[go], target[go])
         drop = before - st.entropy[ids]
         # the ActionHistory: a step back forgets the current pose, any other move is recorded
         self.history.update(ids, target, moved & ~back, back)

@@ -643,7 +643,10 @@ def true_scans(*args):
     dtype (``hit``, ``miss`` and the clamps are given in it). ``drop[i]``: the entropy drop
     (cell entropies in float64 when ``float64_entropy``, else of the dtype's values, summed in
     float64); ``gained[i]``: cells of ``observable[observable_index[i]]`` that left the
-    unknown band ``|l| < known``.
+    unknown band ``|l| < known`` (no ``observable`` masks, `0 x H x W`: 0). With ``flag_rows``
+    (`n x q` int64 rows of the `F x H x W` bool ``flags``), each observable cell a scan
+    observes is flagged in the scan's rows, ``flag_new[i]`` counting those it newly flags (the
+    rows of different scans differ: the parallel variant writes them at once).
     """
     for i in range(args[2].shape[0]):
         _true_scans_item(i, *args)
@@ -660,8 +663,8 @@ def true_scans_parallel(*args):
 def _true_scans_item(i, lo, occupied, trials, maps, cells, which, cell_row, cell_col,
                      cell_start, word_cell, word_mask, word_reset, word_start, cell_pair,
                      extra_cell, extra_entry, extra_start, half, word_window, hit, miss,
-                     lo_min, lo_max, observable, observable_index, known, drop,
-                     gained):  # fmt: skip
+                     lo_min, lo_max, observable, observable_index, known, flags, flag_rows,
+                     drop, gained, flag_new):  # fmt: skip
     """One item (i) of ``true_scans``: the pose's own cell (occupied, it ends every beam),
     then the beams' cells reached in the true map (``_beams_reached`` on the scan's window
     of it; past the map a cell is not observed and does not block), observed in beam order.
@@ -688,6 +691,8 @@ def _true_scans_item(i, lo, occupied, trials, maps, cells, which, cell_row, cell
                        reached)  # fmt: skip
     total = 0.0
     count = 0
+    counting = observable.shape[0] > 0
+    nq = flag_rows.shape[1]
     for c in range(c0 - 1, c1):  # the own cell first
         if c < c0:
             rr, cc = row, col
@@ -710,8 +715,13 @@ def _true_scans_item(i, lo, occupied, trials, maps, cells, which, cell_row, cell
             keys[code, slot] = v
             gains[code, slot] = _entropy(v) - _entropy(np.float64(new))
         total += gains[code, slot]
-        if observable[ob, rr, cc]:
+        if counting and observable[ob, rr, cc]:
             count += (1 if abs(new) >= known else 0) - (1 if abs(old) >= known else 0)
+            for q in range(nq):
+                f = flag_rows[i, q]
+                if not flags[f, rr, cc]:
+                    flags[f, rr, cc] = True
+                    flag_new[i, q] += 1
     drop[i] = total
     gained[i] = count
 

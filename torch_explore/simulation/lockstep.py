@@ -299,7 +299,7 @@ def _step(
         # --- MapUpdate at the new pose
         t0 = time.perf_counter()
         moving = torch.nonzero(~dec.exhausted).squeeze(1)
-        state.move(moving, dec.target[moving], windows=False)
+        state.move(moving, dec.target[moving])
         t_up = time.perf_counter() - t0
         rows = zip(
             act.tolist(), p.tolist(), dec.target.tolist(), dec.value.double().tolist(),

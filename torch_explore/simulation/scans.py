@@ -3,68 +3,44 @@ window of the belief."""
 
 from __future__ import annotations
 
-import numpy as np
 import torch
 
-from torch_explore.fused import array, launch, runs_fused
 from torch_explore.sensing.model import RangeSensor
-from torch_explore.sensing.stencils import heading_groups, stencil_tries
 from torch_explore.simulation.termination import KNOWN_LOGODDS
-from torch_explore.world.grid import binary_entropy, world_to_cell
-from torch_explore.world.scans import centred_scans
+from torch_explore.world.grid import binary_entropy
+from torch_explore.world.scans import centred_scans, fused_centred_scans
 
 __all__ = [
+    "mark_observed",
     "observe_true_scans",
 ]
 
 
-def _fused_true_scans(
-    logodds: torch.Tensor,
-    occupied: torch.Tensor,
-    trials: torch.Tensor,
-    maps: torch.Tensor,
-    poses: torch.Tensor,
-    sensor: RangeSensor,
-    resolution: float,
-    origin: tuple[float, float],
-    observable: torch.Tensor,
-    observable_index: torch.Tensor | None,
-) -> tuple[torch.Tensor, torch.Tensor] | None:
-    """:func:`observe_true_scans` by the fused kernel (the beliefs updated in place, bit for
-    bit; the entropy drops' cell entropies in float64), or None where it cannot run."""
-    if not logodds.is_contiguous():
-        return None
-    n = trials.numel()
-    heading = poses[:, 2] if poses.shape[-1] == 3 else None
-    values, inv = heading_groups(heading)
-    which = np.zeros(n, dtype=np.int64) if inv is None else inv.to(torch.int64).numpy()
-    tr = stencil_tries(sensor, float(resolution), logodds.dtype, values)
-    cells = world_to_cell(poses[:, :2], resolution, origin).flip(-1)  # (column, row)
-    np_dtype = np.float32 if logodds.dtype == torch.float32 else np.float64
-    drop = np.zeros(n, dtype=np.float64)
-    gained = np.zeros(n, dtype=np.int64)
-    args = (
-        array(logodds),
-        array(occupied),
-        array(trials.to(torch.int64)),
-        array(maps.to(torch.int64)),
-        array(cells.to(torch.int64)),
-        which,
-        *tr.beam_arrays,
-        tr.word_window,
-        np_dtype(sensor.logodds_hit),
-        np_dtype(sensor.logodds_miss),
-        np_dtype(sensor.logodds_min),
-        np_dtype(sensor.logodds_max),
-        array(observable),
-        array((trials if observable_index is None else observable_index).to(torch.int64)),
-        KNOWN_LOGODDS,
-        drop,
-        gained,
-    )
-    if not launch("true_scans", args, batch=n)[0]:
-        return None
-    return torch.from_numpy(drop), torch.from_numpy(gained)
+def mark_observed(
+    flags: torch.Tensor, rows: torch.Tensor, cells: torch.Tensor, seen: torch.Tensor
+) -> torch.Tensor:
+    """Flag cells in place and count the new ones (a team's record of what each robot, and
+    the team, has observed).
+
+    Args:
+        flags: `F x H x W` bool flags (contiguous).
+        rows: `n x q` int64 rows of ``flags`` for each of `n` scans.
+        cells: `n x M` int64 flat indices ``row * W + col`` into one map.
+        seen: `n x M` bool, the scan observed the cell (no cell twice in a scan where seen).
+
+    Returns:
+        `n x q` int64 the cells each row newly flagged.
+    """
+    flat = flags.view(flags.shape[0], -1)
+    counts = []
+    for q in range(rows.shape[1]):
+        at = rows[:, q].unsqueeze(1)
+        new = seen & ~flat[at, cells]
+        counts.append(new.sum(dim=1))
+        flat[at.expand_as(cells)[new], cells[new]] = True
+    if not counts:
+        return torch.zeros(rows.shape, dtype=torch.int64)
+    return torch.stack(counts, dim=1)
 
 
 def observe_true_scans(
@@ -79,7 +55,7 @@ def observe_true_scans(
     observable: torch.Tensor | None = None,
     observable_index: torch.Tensor | None = None,
     float64_entropy: bool = False,
-    return_windows: bool = False,
+    marks: tuple[torch.Tensor, torch.Tensor] | None = None,
 ) -> torch.Tensor | tuple:
     """Scan the true worlds from cell-centred poses and integrate the scans, in place.
 
@@ -101,19 +77,26 @@ def observe_true_scans(
         observable_index: `n` int64 the mask of each updated trial (default ``trials``).
         float64_entropy: evaluate the cells' entropies in float64 (default: in the beliefs'
             dtype, then summed in float64).
-        return_windows: also return the :class:`~torch_explore.world.scans.ScanWindows`
-            (which cells each scan observed), last.
+        marks: with ``observable``, ``(flags, rows)``: `F x H x W` bool contiguous flags and
+            `n x q` int64 rows of them (distinct between scans): the observable cells each
+            scan observes are flagged in its rows (:func:`mark_observed`).
 
     Returns:
         `n` float64 entropy drop of each updated belief, in bits; with ``observable``, also
         `n` int64 the change in observable cells out of the unknown band
-        (:data:`~torch_explore.simulation.KNOWN_LOGODDS`).
+        (:data:`~torch_explore.simulation.KNOWN_LOGODDS`); with ``marks``, also `n x q` int64
+        the cells newly flagged in each row.
+
+    On CPU, with ``observable``, the fused kernel integrates the scans
+    (:func:`~torch_explore.world.scans.fused_centred_scans`): the beliefs, counts and flags
+    bit for bit; the drops with float64 cell entropies, equal to rounding.
     """
-    if not return_windows and observable is not None and runs_fused(logodds, occupied):
-        out = _fused_true_scans(logodds, occupied, trials, maps, poses, sensor, resolution,
-                                origin, observable, observable_index)  # fmt: skip
+    if observable is not None:
+        out = fused_centred_scans(logodds, occupied, trials, maps, poses, sensor, resolution,
+                                  origin, observable, observable_index, KNOWN_LOGODDS,
+                                  marks)  # fmt: skip
         if out is not None:
-            return out
+            return out if marks is not None else out[:2]
     win = centred_scans(logodds, occupied, trials, maps, poses, sensor, resolution, origin)
     crop, new = win.before, win.after
     # unobserved cells (and those outside the map) keep their value: their terms cancel
@@ -121,7 +104,7 @@ def observe_true_scans(
         drop = binary_entropy(crop.double()) - binary_entropy(new.double())
     else:
         drop = binary_entropy(crop).double() - binary_entropy(new).double()
-    gained = None
+    gained = flagged = None
     if observable is not None:
         _, h, w = logodds.shape
         which_obs = trials if observable_index is None else observable_index
@@ -129,6 +112,9 @@ def observe_true_scans(
         obs &= win.windows.inside.reshape(obs.shape)
         known = (new.abs() >= KNOWN_LOGODDS).to(torch.int64) - (crop.abs() >= KNOWN_LOGODDS).long()
         gained = (known * obs).sum(dim=1)
+        if marks is not None:
+            flagged = mark_observed(marks[0], marks[1], win.cells, win.observed & obs)
     win.write(logodds)
-    out = (drop.sum(dim=1),) if gained is None else (drop.sum(dim=1), gained)
-    return (*out, win) if return_windows else (out[0] if gained is None else out)
+    if gained is None:
+        return drop.sum(dim=1)
+    return (drop.sum(dim=1), gained) if flagged is None else (drop.sum(dim=1), gained, flagged)

@@ -11,7 +11,7 @@ import torch
 from torch_explore.sensing.model import RangeSensor
 from torch_explore.sensing.scanner import MapScanner
 from torch_explore.sensing.traversal import centred_offset
-from torch_explore.simulation.scans import observe_true_scans
+from torch_explore.simulation.scans import mark_observed, observe_true_scans
 from torch_explore.simulation.termination import (
     KNOWN_LOGODDS,
     component_cells,
@@ -20,7 +20,6 @@ from torch_explore.simulation.termination import (
 )
 from torch_explore.world.grid import OccupancyGrid, binary_entropy, world_to_cell
 from torch_explore.world.maps import GridMap
-from torch_explore.world.scans import ScanWindows
 
 __all__ = [
     "TrialState",
@@ -157,8 +156,11 @@ class TrialState:
         return self.covered[ids].double() / self.n_obs[ids].double()
 
     def move(
-        self, ids: torch.Tensor, targets: torch.Tensor, windows: bool = True
-    ) -> ScanWindows | None:
+        self,
+        ids: torch.Tensor,
+        targets: torch.Tensor,
+        marks: tuple[torch.Tensor, torch.Tensor] | None = None,
+    ) -> torch.Tensor | None:
         """MapUpdate: rows ``ids`` (`n` int64, distinct) move to `n x 2` ``targets``, scan
         their true worlds there and integrate the scans; entropy, coverage, path and pose
         follow.
@@ -166,31 +168,47 @@ class TrialState:
         Args:
             ids: the rows that move.
             targets: their targets (`n x 3` poses when the state has headings).
-            windows: return the scans' windows (False: the caller needs none, and the fused
-                kernel may integrate the scans).
+            marks: ``(flags, rows)``: `F x H x W` bool contiguous flags and `n x q` int64 rows
+                of them (distinct between moves): the observable cells each scan observes
+                are flagged in its rows (a team's record of what each robot has observed).
 
         Returns:
-            The scans' :class:`~torch_explore.world.scans.ScanWindows` (which cells each
-            observed) when every target is a cell centre and ``windows``; None otherwise
-            (continuous targets take the whole-map update).
+            With ``marks``, the `n x q` int64 cells newly flagged in each row; None otherwise.
         """
         if ids.numel() == 0:
-            return None
+            return None if marks is None else torch.zeros(marks[1].shape, dtype=torch.int64)
         res, origin, sensor = self.resolution, self.origin, self.sensor
-        out = None
+        flagged = None
         if centred_offset(targets[:, :2], res, origin) is not None:  # only the scan's window
-            drop, gained, *out = observe_true_scans(
+            drop, gained, *flagged = observe_true_scans(
                 self.logodds, self.occ, ids, self.which[ids], targets, sensor, res, origin,
-                self.masks, self.mask_of[ids], return_windows=windows,
+                self.masks, self.mask_of[ids], marks=marks,
             )  # fmt: skip
             self.entropy[ids] -= drop
             self.covered[ids] += gained
+            flagged = flagged[0] if flagged else None
         else:  # a continuous pose (a start given by the user): the whole-map update
             self._integrate_whole(ids, targets)
+            if marks is not None:
+                flagged = self.mark_scans(ids, targets, marks)
         step = (targets[:, :2].double() - self.pose[ids, :2].double()).norm(dim=1)
         self.path[ids] += step
         self.pose[ids] = targets.to(self.pose.dtype)
-        return out[0] if out else None
+        return flagged
+
+    def mark_scans(
+        self, ids: torch.Tensor, poses: torch.Tensor, marks: tuple[torch.Tensor, torch.Tensor]
+    ) -> torch.Tensor:
+        """Flag the observable cells that rows ``ids``' true scans at `n x 2|3` ``poses``
+        observe, on the whole map (any pose; nothing is integrated), as :meth:`move`'s
+        ``marks``; returns the `n x q` int64 cells newly flagged in each row."""
+        h, w = self.logodds.shape[1:]
+        grid = OccupancyGrid.unchecked(self.logodds[ids], self.resolution, self.origin)
+        ranges = self.scanner(self.which[ids], poses)
+        codes = grid.observe(poses.unsqueeze(1), ranges.unsqueeze(1), self.sensor)[:, 0]
+        seen = (codes.flatten(1) != 0) & self.masks[self.mask_of[ids]].flatten(1)
+        cells = torch.arange(h * w).expand(len(ids), -1)
+        return mark_observed(marks[0], marks[1], cells, seen)
 
     def retire(self, rows: list[int], active: int) -> list[int]:
         """Move rows ``rows`` (among the first ``active``, the rows in use) behind the others:

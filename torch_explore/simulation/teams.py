@@ -183,42 +183,29 @@ def run_team_trials(
     if poses.shape[-1] < dims:
         poses = torch.cat((poses, poses.new_zeros(b, k, 1)), dim=-1)
     poses = poses[..., :dims].clone()
-    masks = state.masks  # the observable cells, row state.mask_of[t] for trial t
-    # the observable cells each robot, and the team, has observed, and their counts
-    robot_seen = torch.zeros(b * k, h * w, dtype=torch.bool)
-    team_seen = torch.zeros(b, h * w, dtype=torch.bool)
+    # the observable cells each robot (row t k + j), and the team (row B k + t), has observed,
+    # and their counts
+    flags = torch.zeros(b * k + b, h, w, dtype=torch.bool)
     per_robot = torch.zeros(b, k, dtype=torch.long)
     union = torch.zeros(b, dtype=torch.long)
     rows = torch.arange(b)
 
-    def mark(robot: int, ids: torch.Tensor, cells: torch.Tensor, seen: torch.Tensor) -> None:
-        """Robot ``robot`` of trials ``ids`` observed ``cells`` (`n x M` flat indices into a
-        map, no cell twice where ``seen``) where `n x M` ``seen``; count the new ones."""
-        seen = seen & torch.take(masks, state.mask_of[ids].unsqueeze(1) * (h * w) + cells)
-        for flags, at, counts in ((robot_seen, ids * k + robot, per_robot[:, robot]),
-                                  (team_seen, ids, union)):  # fmt: skip
-            new = seen & ~flags[at.unsqueeze(1), cells]
-            counts[ids] += new.sum(dim=1)
-            flags[at.unsqueeze(1).expand_as(cells)[new], cells[new]] = True
+    def count(robot: int, ids: torch.Tensor, new: torch.Tensor) -> None:
+        """Add robot ``robot``'s newly observed cells in trials ``ids`` (`n x 2`: its own,
+        the team's) to the counts."""
+        per_robot[ids, robot] += new[:, 0]
+        union[ids] += new[:, 1]
 
-    def seen_by(robot: int, at: torch.Tensor, ids: torch.Tensor) -> None:
-        """Record the cells robot ``robot``'s true scans at `n x d` ``at`` observe, on the
-        whole map (a start's scan, or a continuous pose's)."""
-        grid = OccupancyGrid.unchecked(state.logodds[ids], ref.resolution, ref.origin)
-        ranges = state.scanner(state.which[ids], at)
-        codes = grid.observe(at.unsqueeze(1), ranges.unsqueeze(1), config.sensor)[:, 0]
-        mark(robot, ids, torch.arange(h * w).expand(len(ids), -1), codes.flatten(1) != 0)
+    def marks(robot: int, ids: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        """The flags' rows of robot ``robot`` of trials ``ids``: its own, the team's."""
+        return flags, torch.stack((ids * k + robot, b * k + ids), dim=1)
 
     def scan(robot: int, at: torch.Tensor, ids: torch.Tensor) -> None:
         """Robot ``robot`` of trials ``ids`` scans the truth at `n x d` ``at``: MapUpdate of
         the shared beliefs (entropy, team coverage), its observed cells recorded."""
-        windows = state.move(ids, at)
-        if windows is None:  # continuous poses: what they observe, on the whole map
-            seen_by(robot, at, ids)
-        else:
-            mark(robot, ids, windows.cells, windows.observed)
+        count(robot, ids, state.move(ids, at, marks(robot, ids)))
 
-    seen_by(0, poses[:, 0], rows)
+    count(0, rows, state.mark_scans(rows, poses[:, 0], marks(0, rows)))  # integrated above
     for j in range(1, k):
         scan(j, poses[:, j], rows)
     planner = TeamPlanner(config, team, (b,), [int(s) * k + j for s in seeds for j in range(k)])

@@ -6,21 +6,24 @@ the cells before the first occupied one are observed free and that one occupied,
 ``integrate_scan(pose, cast_rays(...))`` does (tested equal). Only the window the stencil
 covers is read and written. The simulation's true scans (the ground truth's cells occupied) and
 a team's predicted scans (Algorithm 2: the belief's cells above the occupied threshold) are
-both this operation.
+both this operation. On CPU, :func:`fused_centred_scans` integrates them in one kernel
+(:mod:`torch_explore.fused`), the beliefs bit for bit as ``centred_scans(...).write``.
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass
 
+import numpy as np
 import torch
 
+from torch_explore.fused import array, launch, runs_fused
 from torch_explore.sensing.model import RangeSensor
-from torch_explore.sensing.stencils import beam_windows
+from torch_explore.sensing.stencils import beam_windows, heading_groups, stencil_tries
 from torch_explore.world.grid import OccupancyGrid, world_to_cell
 from torch_explore.world.windows import CellWindows, cell_windows
 
-__all__ = ["ScanWindows", "centred_scans"]
+__all__ = ["ScanWindows", "centred_scans", "fused_centred_scans"]
 
 
 @dataclass(frozen=True, eq=False)
@@ -112,3 +115,81 @@ def centred_scans(
     window = OccupancyGrid.unchecked(crop.reshape(n, ww, ww), resolution, origin)
     new = window.apply_codes(codes.reshape(n, ww, ww), sensor).reshape(n, -1)
     return ScanWindows(win, at, codes, crop, new)
+
+
+def fused_centred_scans(
+    logodds: torch.Tensor,
+    occupied: torch.Tensor,
+    trials: torch.Tensor,
+    maps: torch.Tensor,
+    poses: torch.Tensor,
+    sensor: RangeSensor,
+    resolution: float,
+    origin: tuple[float, float],
+    observable: torch.Tensor | None = None,
+    observable_index: torch.Tensor | None = None,
+    known: float = 0.0,
+    marks: tuple[torch.Tensor, torch.Tensor] | None = None,
+) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor] | None:
+    """:func:`centred_scans` integrated into ``logodds`` in place by the fused kernel
+    (``fused.kernels.true_scans``): the beliefs bit for bit as ``centred_scans(...).write``.
+
+    Args:
+        logodds, occupied, trials, maps, poses, sensor, resolution, origin: as for
+            :func:`centred_scans` (``logodds`` updated in place).
+        observable: `Bo x H x W` bool cells that count (coverage, marks), mask
+            ``observable_index[i]`` (`n` int64; default ``trials``) for scan ``i``; None: none.
+        known: cells with ``|log-odds| >= known`` are out of the unknown band.
+        marks: ``(flags, rows)``: `F x H x W` bool contiguous flags and `n x q` int64 rows of
+            them (the rows of different scans distinct); each observable cell scan ``i``
+            observes is flagged in its rows ``rows[i]``, in place.
+
+    Returns:
+        ``(drop, gained, new)``: `n` float64 entropy drops in bits (cell entropies in float64,
+        summed in the kernel's order), `n` int64 observable cells that left the unknown band,
+        `n x q` int64 cells newly flagged in each row; or None where the fused path cannot run
+        (nothing written).
+    """
+    flags, rows = (None, None) if marks is None else marks
+    if not (runs_fused(logodds, occupied) and logodds.is_contiguous()):
+        return None
+    if flags is not None and not flags.is_contiguous():
+        return None
+    n = trials.numel()
+    _, h, w = logodds.shape
+    heading = poses[:, 2] if poses.shape[-1] == 3 else None
+    values, inv = heading_groups(heading)
+    which = np.zeros(n, dtype=np.int64) if inv is None else inv.to(torch.int64).numpy()
+    tr = stencil_tries(sensor, float(resolution), logodds.dtype, values)
+    cells = world_to_cell(poses[:, :2], resolution, origin).flip(-1)  # (column, row)
+    np_dtype = np.float32 if logodds.dtype == torch.float32 else np.float64
+    trials = trials.to(torch.int64)
+    drop = np.zeros(n, dtype=np.float64)
+    gained = np.zeros(n, dtype=np.int64)
+    q = 0 if rows is None else rows.shape[1]
+    new = np.zeros((n, q), dtype=np.int64)
+    args = (
+        array(logodds),
+        array(occupied),
+        array(trials),
+        array(maps.to(torch.int64)),
+        array(cells.to(torch.int64)),
+        which,
+        *tr.beam_arrays,
+        tr.word_window,
+        np_dtype(sensor.logodds_hit),
+        np_dtype(sensor.logodds_miss),
+        np_dtype(sensor.logodds_min),
+        np_dtype(sensor.logodds_max),
+        np.zeros((0, h, w), dtype=np.bool_) if observable is None else array(observable),
+        array(trials if observable_index is None else observable_index.to(torch.int64)),
+        float(known),
+        np.zeros((0, h, w), dtype=np.bool_) if flags is None else array(flags),
+        np.zeros((n, 0), dtype=np.int64) if rows is None else array(rows.to(torch.int64)),
+        drop,
+        gained,
+        new,
+    )
+    if not launch("true_scans", args, batch=n)[0]:
+        return None
+    return torch.from_numpy(drop), torch.from_numpy(gained), torch.from_numpy(new)
