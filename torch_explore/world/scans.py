@@ -138,7 +138,8 @@ def fused_centred_scans(
         logodds, occupied, trials, maps, poses, sensor, resolution, origin: as for
             :func:`centred_scans` (``logodds`` updated in place).
         observable: `Bo x H x W` bool cells that count (coverage, marks), mask
-            ``observable_index[i]`` (`n` int64; default ``trials``) for scan ``i``; None: none.
+            ``observable_index[i]`` (`n` int64; default ``trials``) for scan ``i``; None: no
+            cell counts, none is flagged.
         known: cells with ``|log-odds| >= known`` are out of the unknown band.
         marks: ``(flags, rows)``: `F x H x W` bool contiguous flags and `n x q` int64 rows of
             them (the rows of different scans distinct); each observable cell scan ``i``
