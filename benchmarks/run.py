@@ -81,7 +81,7 @@ def update(names: list[str]) -> None:
             last = at
     machine_at = next(i for i, line in enumerate(lines) if line.startswith("**Machine:**"))
     lines.insert(machine_at + 1, "")
-    lines.insert(machine_at + 2, f"**Re-measured:** the rows of {', '.join(names)} "
+    lines.insert(machine_at + 2, f"{REMEASURED}{', '.join(names)} "
                  f"(`benchmarks/run.py --only`), on {machine()}")  # fmt: skip
     lines = newest_remeasured(lines)
     notes = HERE / "NOTES.md"

@@ -63,6 +63,20 @@ def test_true_scans_with_windows_inside_the_map(dtype):
     torch.testing.assert_close(drop, expected.double(), rtol=tol, atol=tol)
 
 
+def test_marks_without_observable_cells_are_refused():
+    """Marks flag observable cells: without the masks the call says so and writes nothing."""
+    s = te.RangeSensor()
+    worlds = torch.zeros(1, 30, 30, dtype=torch.bool)
+    lo = torch.zeros(1, 30, 30)
+    flags = torch.zeros(1, 30, 30, dtype=torch.bool)
+    poses = te.cell_to_world(torch.tensor([[15, 15]]), 0.05, (0.0, 0.0), torch.float32)
+    one = torch.zeros(1, dtype=torch.long)
+    with pytest.raises(te.InvalidValueError, match="observable"):
+        observe_true_scans(lo, worlds, one, one, poses, s, 0.05, (0.0, 0.0),
+                           marks=(flags, one.view(1, 1)))  # fmt: skip
+    assert not lo.any() and not flags.any()
+
+
 def test_scanner_small_and_large_batches_agree():
     from torch_explore.sensing.scanner import SCAN_CASTER_POSES
     from torch_explore.simulation.state import TrialState

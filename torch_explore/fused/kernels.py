@@ -637,16 +637,17 @@ def true_scans(*args):
     """Cell-centred scans of true maps integrated into beliefs in place (the values of
     ``observe_true_scans``; the belief update bit for bit).
 
-    Along each beam of the pose's stencil trie the cells up to and including the first
-    occupied one of ``occupied[maps[i]]`` are observed (free before it, occupied there), each
-    once per scan; belief ``lo[trials[i]]`` gets the log-odds increment, clamped, in its own
-    dtype (``hit``, ``miss`` and the clamps are given in it). ``drop[i]``: the entropy drop
-    (cell entropies in float64 when ``float64_entropy``, else of the dtype's values, summed in
-    float64); ``gained[i]``: cells of ``observable[observable_index[i]]`` that left the
-    unknown band ``|l| < known`` (no ``observable`` masks, `0 x H x W`: 0). With ``flag_rows``
-    (`n x q` int64 rows of the `F x H x W` bool ``flags``), each observable cell a scan
-    observes is flagged in the scan's rows, ``flag_new[i]`` counting those it newly flags (the
-    rows of different scans differ: the parallel variant writes them at once).
+    Along each beam of the pose's stencil (its cells in beam order, ``StencilTries``) the
+    cells up to and including the first occupied one of ``occupied[maps[i]]`` are observed
+    (free before it, occupied there), each once per scan; belief ``lo[trials[i]]`` gets the
+    log-odds increment, clamped, in its own dtype (``hit``, ``miss`` and the clamps are given
+    in it). ``drop[i]``: the entropy drop (the entropies of the dtype's values evaluated in
+    float64, summed in float64); ``gained[i]``: cells of ``observable[observable_index[i]]``
+    that left the unknown band ``|l| < known`` (no ``observable`` masks, `0 x H x W`: 0).
+    With ``flag_rows`` (`n x q` int64 rows of the `F x H x W` bool ``flags``), each observable
+    cell a scan observes is flagged in the scan's rows, ``flag_new[i]`` counting those it
+    newly flags (the rows of different scans differ: the parallel variant writes them at
+    once).
     """
     for i in range(args[2].shape[0]):
         _true_scans_item(i, *args)

@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import torch
 
+from torch_explore.exceptions import InvalidValueError
 from torch_explore.sensing.model import RangeSensor
 from torch_explore.simulation.termination import KNOWN_LOGODDS
 from torch_explore.world.grid import binary_entropy
@@ -90,7 +91,12 @@ def observe_true_scans(
     On CPU, with ``observable``, the fused kernel integrates the scans
     (:func:`~torch_explore.world.scans.fused_centred_scans`): the beliefs, counts and flags
     bit for bit; the drops with float64 cell entropies, equal to rounding.
+
+    Raises:
+        InvalidValueError: ``marks`` without ``observable``.
     """
+    if marks is not None and observable is None:
+        raise InvalidValueError("marks flag observable cells: pass observable with them")
     if observable is not None:
         out = fused_centred_scans(logodds, occupied, trials, maps, poses, sensor, resolution,
                                   origin, observable, observable_index, KNOWN_LOGODDS,
