@@ -331,13 +331,19 @@ def test_kernel_alone_on_numpy():
     lo = np.zeros((1, 10, 10))
     tr = te.sensing.stencil_tries(sensor, RES, torch.float64, (0.0,))
     out = np.empty((1, 2))
-    cells = np.array([[[5, 5], [0, 0]]], dtype=np.int64)
-    ran, _ = fused.launch("stencil_mi", (lo, np.zeros(1, dtype=np.int64), cells,
-                                np.zeros((1, 2), dtype=np.int32), *tr.mi_arrays, True,
-                                *fused.sensor_constants(sensor, torch.float64), out))  # fmt: skip
-    assert ran
-    grid = te.OccupancyGrid(torch.zeros(10, 10, dtype=torch.float64), RES)
     p = te.cell_to_world(torch.tensor([[5, 5], [0, 0]]), RES, (0.0, 0.0), torch.float64)
+    args = (lo, np.zeros(1, dtype=np.int64), p.unsqueeze(0).numpy(),
+            fused.kernel_geometry(RES, (0.0, 0.0)), np.zeros((1, 2), dtype=np.int32),
+            *tr.mi_arrays, True, *fused.sensor_constants(sensor, torch.float64), out)  # fmt: skip
+    assert fused.launch("stencil_mi", args) == (True, True)
+    # a pose off its cell's centre: refused, nothing written
+    off = p.unsqueeze(0).numpy().copy()
+    off[0, 1, 0] += 0.2 * RES
+    out_off = np.full((1, 2), -1.0)
+    args_off = (*args[:2], off, *args[3:-1], out_off)
+    assert fused.launch("stencil_mi", args_off) == (True, False)
+    assert (out_off == -1.0).all()
+    grid = te.OccupancyGrid(torch.zeros(10, 10, dtype=torch.float64), RES)
     with fused.use_fused(False):
         eager = te.predict_information(grid, p, sensor)
     np.testing.assert_allclose(out[0], eager.numpy(), rtol=1e-12)
@@ -529,6 +535,41 @@ def test_action_space_matches_eager_exactly(radius, robot_radius, shift, origin,
         assert torch.equal(getattr(got, name), getattr(eager, name))
         assert getattr(got, name).is_contiguous()
     assert int(got.mask.sum()) > 0 and not bool(got.mask.all())
+
+
+@pytest.mark.parametrize("dtype", [torch.float32, torch.float64])
+@pytest.mark.parametrize("threshold", [0.5, 0.3, 0.9, 1.0])
+def test_action_space_free_test_at_the_sigmoid_boundary(threshold, dtype):
+    """The kernel's free test (a log-odds below the sigmoid test's boundary in the dtype)
+    decides the cells the eager ``sigmoid(l) < threshold`` decides, at the boundary too:
+    beliefs within a few ulps of logit(threshold) (where sigmoid saturates for 1), of
+    -1.8e-7 and of 0, on both sides."""
+    g = torch.Generator().manual_seed(int(threshold * 100))
+    saturates = 36.7368005696771 if dtype == torch.float64 else 16.635532  # sigmoid rounds to 1
+    x = torch.tensor(math.log(threshold / (1 - threshold)) if threshold < 1 else saturates,
+                     dtype=dtype)  # fmt: skip
+    ints = torch.int32 if dtype == torch.float32 else torch.int64
+    steps = torch.arange(-40, 41).to(ints)  # a few ulps either way (of positive values)
+    near = [(c.abs().reshape(1).view(ints) + steps).view(dtype) * c.sign()
+            for c in (x, torch.tensor(-1.8e-7, dtype=dtype)) if c != 0]  # fmt: skip
+    tiny = torch.arange(0, 41).to(ints).view(dtype)  # 0 and the smallest subnormals
+    pool = torch.cat([*near, tiny, -tiny, torch.tensor([-3.3e-16], dtype=dtype)])
+    lo = pool[torch.randint(pool.numel(), (4, 30, 30), generator=g)]
+    lo[:, ::5, ::5] = -2.0  # some cells free under any threshold
+    grid = te.OccupancyGrid(lo, RES)
+    robots = cell_poses(1, 4, 30, 30, 52)[0].to(dtype)
+    rc = te.world_to_cell(robots, RES, (0.0, 0.0))
+    lo[torch.arange(4), rc[:, 0], rc[:, 1]] = -2.0
+    kw = dict(radius=0.5, free_threshold=threshold)
+    with fused.use_fused(False):
+        eager = te.action_space(grid, robots, te.RangeSensor(), **kw)
+    got = te.action_space(grid, robots, te.RangeSensor(), **kw)
+    for name in ("mask", "cells", "positions"):
+        assert torch.equal(getattr(got, name), getattr(eager, name))
+    free = torch.sigmoid(lo) < threshold
+    assert bool(free.any()) and not bool(free.all())
+    if threshold == 0.5:  # the boundary is not 0: the test sees beliefs between them
+        assert not torch.equal(free, lo < 0)
 
 
 @pytest.mark.parametrize("dtype", [torch.float32, torch.float64])
@@ -732,7 +773,8 @@ def test_parallel_variants_equal_the_serial_kernels_bit_for_bit(monkeypatch):
 
     calls = []
     for name in ("stencil_mi", "general_mi", "gp_predict", "true_scans", "ray_march",
-                 "svr_dual", "line_of_sight", "sample_nearest", "sobol_random_bits"):  # fmt: skip
+                 "svr_dual", "centred_action_space", "sample_nearest",
+                 "sobol_random_bits"):  # fmt: skip
         real = getattr(kernels, name + "_parallel")
         monkeypatch.setattr(kernels, name + "_parallel",
                             lambda *a, _r=real, _n=name: calls.append(_n) or _r(*a))  # fmt: skip
@@ -774,9 +816,9 @@ def test_parallel_variants_equal_the_serial_kernels_bit_for_bit(monkeypatch):
             )
     finally:
         torch.set_num_threads(before)
-    assert sorted(set(calls)) == ["general_mi", "gp_predict", "line_of_sight", "ray_march",
-                                  "sample_nearest", "sobol_random_bits", "stencil_mi",
-                                  "svr_dual", "true_scans"]  # fmt: skip
+    assert sorted(set(calls)) == ["centred_action_space", "general_mi", "gp_predict",
+                                  "ray_march", "sample_nearest", "sobol_random_bits",
+                                  "stencil_mi", "svr_dual", "true_scans"]  # fmt: skip
     for one, two in zip(out[1], out[2], strict=True):
         assert torch.equal(one, two)
 

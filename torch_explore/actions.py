@@ -37,7 +37,7 @@ from torch_explore._checks import (
 )
 from torch_explore._geometry import all_last, cells_and_centred
 from torch_explore.exceptions import InvalidDtypeError, InvalidValueError
-from torch_explore.fused import array, launch, runs_fused
+from torch_explore.fused import array, kernel_geometry, launch, runs_fused
 from torch_explore.information import MODELS, predict_information_unchecked
 from torch_explore.sensing.bounds import check_poses_in_map
 from torch_explore.sensing.model import RangeSensor
@@ -284,8 +284,15 @@ def action_space_unchecked(
     # no cell farther than the grid's size from the robot lies in the grid: the candidate box
     # is clipped to it, so a large radius on a small grid costs the grid, not the radius
     m = min(math.ceil(reach / res) + 1, max(h, w))
-    rc, centred = cells_and_centred(rob, res, origin)  # Bf x 2
     check_action_space_size(m, bf, radius, res)
+    if clear is None:  # robots at their cells' centres: the whole space in one kernel
+        space = _fused_centred_space(lo, rob, res, origin, m, reach, free_threshold)
+        if space is not None:
+            return ActionSpace(
+                positions=space[0].reshape(*batch, -1, 2), cells=space[1].reshape(*batch, -1, 2),
+                mask=space[2].reshape(*batch, -1), robot=robot, radius=radius,
+            )  # fmt: skip
+    rc, centred = cells_and_centred(rob, res, origin)  # Bf x 2
     if centred:
         # one stencil for every robot (segments from a centre to the centres), read in a
         # (2m + 1)^2 window of the belief around each robot, which holds every cell it names
@@ -382,6 +389,76 @@ def action_space_unchecked(
         robot=robot,
         radius=radius,
     )
+
+
+def _fused_centred_space(
+    lo: torch.Tensor,
+    rob: torch.Tensor,
+    res: float,
+    origin: tuple[float, float],
+    m: int,
+    reach: float,
+    free_threshold: float,
+) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor] | None:
+    """The cell-centred action space (`Bf x A` positions, cells and mask) in one kernel, the
+    values of the eager path bit for bit; None where it cannot run (no fused path, a stencil
+    too large to cache, a robot off its cell's centre, no exact free boundary)."""
+    off_cpu = _sight_offsets(m, reach / res)
+    if off_cpu.shape[0] * 2 * (2 * m + 2) > SIGHT_STENCIL_ELEMENTS or not runs_fused(lo, rob):
+        return None
+    below = _free_below(free_threshold, lo.dtype)
+    if below is None or rob.dtype != lo.dtype:
+        return None
+    st = _sight_stencil(m, reach / res, lo.device)
+    bf, a0 = lo.shape[0], st.offsets.shape[0]
+    rc = torch.empty(bf, 2, dtype=torch.int64)
+    mask = torch.empty(bf, a0, dtype=torch.bool)
+    cells = torch.empty(bf, a0, 2, dtype=torch.int64)
+    positions = torch.empty(bf, a0, 2, dtype=lo.dtype)
+    geo = kernel_geometry(float(res), (float(origin[0]), float(origin[1])))
+    args = (array(lo), array(rob), geo, array(st.offsets), array(st.path), array(st.on_seg),
+            m, below, reach + 1e-9 * res, rc.numpy(), mask.numpy(), cells.numpy(),
+            positions.numpy())  # fmt: skip
+    ran, most = launch("centred_action_space", args, batch=bf)
+    if not ran or most < 0:
+        return None
+    return (positions[:, :most].contiguous(), cells[:, :most].contiguous(),
+            mask[:, :most].contiguous())  # fmt: skip
+
+
+@functools.lru_cache(maxsize=16)
+def _free_below(threshold: float, dtype: torch.dtype) -> float | None:
+    """The smallest value ``t`` of ``dtype`` with ``torch.sigmoid(t) >= threshold``, so that a
+    belief is free (``torch.sigmoid(x) < threshold``) exactly where ``x < t``: found by
+    bisection over the dtype's ordered bit patterns and checked on torch's vectorised and
+    scalar sigmoid at ``t`` and the value just below it. None where they disagree (the caller
+    then tests with ``torch.sigmoid``)."""
+    if dtype not in (torch.float32, torch.float64):
+        return None
+    np_float, np_int = (np.float32, np.int32) if dtype == torch.float32 else (np.float64, np.int64)
+    sign = np_int(np.iinfo(np_int).min)
+
+    def value(key: int) -> np.floating:  # the float of an ordered key (monotone)
+        bits = np_int(key) if key >= 0 else np_int(-key) | sign
+        return np.array(bits, dtype=np_int).view(np_float)[()]
+
+    def freed(key: int, lanes: int) -> bool:
+        x = torch.full((lanes,), float(value(key)), dtype=dtype)
+        return bool((torch.sigmoid(x) < threshold).all())
+
+    def key_of(x: float) -> int:
+        bits = int(np.array(x, dtype=np_float).view(np_int))
+        return bits if bits >= 0 else -(bits & int(np.iinfo(np_int).max))
+
+    lo, hi = key_of(-1e4), key_of(1e4)  # freed(lo), not freed(hi)
+    if not (freed(lo, 64) and not freed(hi, 64)):
+        return None
+    while hi - lo > 1:
+        mid = (lo + hi) // 2
+        lo, hi = (mid, hi) if freed(mid, 64) else (lo, mid)
+    if not (freed(lo, 1) and not freed(hi, 1)):
+        return None
+    return float(value(hi))
 
 
 def clearance_mask(logodds: torch.Tensor, resolution: float, robot_radius: float) -> torch.Tensor:
@@ -592,6 +669,23 @@ def _sobol_points(n: int, seeds: Sequence[int], dtype: torch.dtype) -> torch.Ten
     return points.to(dtype)
 
 
+def _fused_polar(
+    n: int, seeds: Sequence[int], dtype: torch.dtype, radius: float
+) -> tuple[torch.Tensor, torch.Tensor] | None:
+    """`len(seeds) x n` ``r = radius sqrt(u)`` and ``theta = 2 pi v`` of the scrambled Sobol
+    points (:func:`_sobol_points`) in one kernel, the same values; None where it cannot run."""
+    single = torch.get_default_dtype() == torch.float32
+    if not (single or torch.get_default_dtype() == torch.float64):
+        return None
+    if dtype not in (torch.float32, torch.float64) or not _kernel_draws_like_torch():
+        return None
+    b = len(seeds)
+    r, theta = torch.empty(b, n, dtype=dtype), torch.empty(b, n, dtype=dtype)
+    args = (np.array(seeds, dtype=np.int64), array(_sobol_tables(n)[0]), single, float(radius),
+            r.numpy(), theta.numpy())  # fmt: skip
+    return (r, theta) if launch("sobol_polar", args, batch=b)[0] else None
+
+
 @functools.cache
 def _kernel_draws_like_torch() -> bool:
     """Whether the fused kernel's MT19937 draws the bits torch's CPU generator draws (checked
@@ -654,15 +748,19 @@ def sample_actions(space: ActionSpace, n: int, seed: int | Sequence[int]) -> Act
     dim = space.positions.shape[-1]  # 2, or 3 over headings
     pos = space.positions.reshape(bf, a, dim)
     mask = space.mask.reshape(bf, a)
-    counts = mask.sum(dim=1)
     if dim == 3:
         d2 = _pose_distances(space, n, seeds, pos)
     else:
-        u = _sobol_points(n, seeds, dtype).to(pos.device)  # Bf x n x 2
-        r = space.radius * u[..., 0].sqrt()
-        theta = 2.0 * math.pi * u[..., 1]
+        fused = a > 0 and runs_fused(pos)
+        polar = _fused_polar(n, seeds, dtype, space.radius) if fused else None
+        if polar is None:
+            u = _sobol_points(n, seeds, dtype).to(pos.device)  # Bf x n x 2
+            r = space.radius * u[..., 0].sqrt()
+            theta = 2.0 * math.pi * u[..., 1]
+        else:  # the same values in one kernel
+            r, theta = polar
         robot = space.robot.reshape(bf, 2).to(dtype)
-        if a and runs_fused(pos):  # the snapping below in one pass (the same choices)
+        if fused:  # the snapping below in one pass (the same choices)
             cos_t, sin_t = theta.cos(), theta.sin()
             index = torch.empty(bf, n, dtype=torch.long)
             sample_mask = torch.empty(bf, n, dtype=torch.bool)
@@ -683,6 +781,7 @@ def sample_actions(space: ActionSpace, n: int, seed: int | Sequence[int]) -> Act
         dx = (robot[:, :1] + r * theta.cos()).unsqueeze(2) - pos[..., 0].unsqueeze(1)
         dy = (robot[:, 1:] + r * theta.sin()).unsqueeze(2) - pos[..., 1].unsqueeze(1)
         d2 = dx.mul_(dx).add_(dy.mul_(dy))  # Bf x n x A
+    counts = mask.sum(dim=1)
     inf = torch.tensor(math.inf, dtype=dtype, device=pos.device)
     k = min(n, a)
     exhausted = counts <= n

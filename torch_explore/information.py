@@ -53,7 +53,7 @@ from torch_explore._caching import tensor_cache
 from torch_explore._checks import check_batch_shape, check_poses
 from torch_explore._geometry import floor_coordinates, is_centred
 from torch_explore.exceptions import InvalidDtypeError, InvalidValueError
-from torch_explore.fused import array, launch, runs_fused, sensor_constants
+from torch_explore.fused import array, kernel_geometry, launch, runs_fused, sensor_constants
 from torch_explore.sensing.bounds import check_coordinates_in_map, check_poses_in_map
 from torch_explore.sensing.casting import cast_rays_unchecked, ranges_from_blocked
 from torch_explore.sensing.model import RangeSensor, by_heading, turned
@@ -355,10 +355,10 @@ def _crops(
 def _fused_information(
     logodds: torch.Tensor,
     rows: torch.Tensor | None,
-    cells: torch.Tensor,
-    heading: torch.Tensor | None,
+    poses: torch.Tensor,
     sensor: RangeSensor,
     resolution: float,
+    origin: tuple[float, float],
     model: str,
 ) -> torch.Tensor | None:
     """Predicted MI of cell-centred poses by the fused kernel (the eager path's values to
@@ -368,38 +368,38 @@ def _fused_information(
         logodds: `B x H x W` beliefs (CPU, float32 or float64).
         rows: `Bf` int64: the belief row of each batch row of poses (None: row ``b`` of
             ``logodds`` for batch row ``b``).
-        cells: `Bf x n x 2` int64 ``(column, row)`` of the poses' cells, inside the map.
-        heading: `Bf x n` headings (radians) or None (all 0).
+        poses: `Bf x n x 2|3` poses inside the map, in ``logodds``' dtype (heading 0 for
+            positions).
         sensor: the sensor.
         resolution: the cell size in metres.
+        origin: the grid's origin.
         model: ``"deterministic"`` or ``"expected"``.
 
     Returns:
         `Bf x n` MI in bits, in ``logodds``' dtype; None where the kernel cannot run (warned
-        once; the caller takes the eager path).
+        once) or a pose is off its cell's centre: the caller takes another path.
     """
-    bf, n = cells.shape[:2]
-    values, inv = heading_groups(heading)
+    bf, n = poses.shape[:2]
+    values, inv = heading_groups(poses[..., 2] if poses.shape[-1] == 3 else None)
     if inv is None:
         which = np.zeros((bf, n), dtype=np.int32)
     else:
         which = inv.reshape(bf, n).to(torch.int32).numpy()
     tr = stencil_tries(sensor, float(resolution), logodds.dtype, values)
-    out = np.empty((bf, n), dtype=np.float64)
+    out = torch.empty(bf, n, dtype=logodds.dtype)
     args = (
         array(logodds.detach()),
         np.arange(bf, dtype=np.int64) if rows is None else array(rows),
-        array(cells),
+        array(poses.detach()),
+        kernel_geometry(float(resolution), (float(origin[0]), float(origin[1]))),
         which,
         *tr.mi_arrays,
         model == "deterministic",
         *sensor_constants(sensor, logodds.dtype),
-        out,
+        out.numpy(),
     )
-    if not launch("stencil_mi", args, batch=bf)[0]:
-        return None
-    result = torch.from_numpy(out)
-    return result if logodds.dtype == torch.float64 else result.to(logodds.dtype)
+    ran, centred = launch("stencil_mi", args, batch=bf)
+    return out if ran and centred else None
 
 
 def _fused_general_information(
@@ -509,6 +509,11 @@ def predict_information_unchecked(
     if n == 0 or bf == 0:
         return grid.logodds.new_zeros((*batch, n))
     lo = grid.logodds.reshape(-1, h, w)
+    fused = runs_fused(lo)
+    if fused:  # cell-centred poses (the kernel checks that they are)
+        mi = _fused_information(lo, rows, poses.reshape(bf, n, -1), sensor, res, origin, model)
+        if mi is not None:
+            return mi.reshape(*batch, n)
     p = poses[..., :2].reshape(bf, n, 2)
     g, low = floor_coordinates(p, res, origin) if coords is None else coords
     centred = is_centred(g, low)
@@ -520,12 +525,7 @@ def predict_information_unchecked(
             )
         heading = poses[..., 2]
     cells = low.to(torch.int64).view(bf, n, 2)  # column, row
-    if centred and runs_fused(lo):
-        hd = None if heading is None else heading.reshape(bf, n)
-        mi = _fused_information(lo, rows, cells, hd, sensor, res, model)
-        if mi is not None:
-            return mi.reshape(*batch, n)
-    if not centred and runs_fused(lo):
+    if not centred and fused:
         mi = _fused_general_information(lo, rows, g.view(bf, n, 2), cells, sensor, res, model)
         if mi is not None:
             return mi.reshape(*batch, n)

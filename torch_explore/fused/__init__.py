@@ -64,6 +64,7 @@ __all__ = [
     "fused_enabled",
     "set_fused",
     "array",
+    "kernel_geometry",
     "launch",
     "runs_fused",
     "sensor_constants",
@@ -152,6 +153,16 @@ def runs_fused(*tensors: torch.Tensor) -> bool:
 def array(t: torch.Tensor) -> np.ndarray:
     """The NumPy view of a CPU tensor's memory (copied only when not contiguous)."""
     return (t if t.is_contiguous() else t.contiguous()).numpy()
+
+
+@functools.lru_cache(maxsize=64)
+def kernel_geometry(resolution: float, origin: tuple[float, float]) -> np.ndarray:
+    """A grid's geometry as the kernels take it: float64 ``[origin x, origin y, 1 /
+    resolution, CENTRE_TOLERANCE, resolution]`` (cached per grid: never written)."""
+    from torch_explore._geometry import CENTRE_TOLERANCE
+
+    res = float(resolution)
+    return np.array([float(origin[0]), float(origin[1]), 1.0 / res, CENTRE_TOLERANCE, res])
 
 
 @functools.lru_cache(maxsize=64)

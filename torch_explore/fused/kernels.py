@@ -15,6 +15,7 @@ import math
 
 import numpy as np
 from numba import njit, prange
+from numba.core.extending import intrinsic
 
 __all__ = [
     "general_mi",
@@ -22,6 +23,8 @@ __all__ = [
     "gp_fit",
     "gp_predict",
     "gp_predict_parallel",
+    "centred_action_space",
+    "centred_action_space_parallel",
     "compact_actions",
     "line_of_sight",
     "line_of_sight_parallel",
@@ -31,6 +34,8 @@ __all__ = [
     "sample_nearest",
     "sample_nearest_parallel",
     "sobol_points",
+    "sobol_polar",
+    "sobol_polar_parallel",
     "sobol_random_bits",
     "sobol_random_bits_parallel",
     "stencil_mi",
@@ -130,16 +135,49 @@ def stencil_mi(*args):
     blocking cell stops its beams. Expected model: the beams walked as their trie, each
     beam's terms ``P_k dH_occ(k) + S_k dH_free(k)``, a shared prefix's once, weighted by its
     number of beams.
+
+    Arguments ``(lo, rows, poses, geo, which, *stencil, deterministic, hit, miss, lo_min,
+    lo_max, threshold, out)``: the poses `Bf x n x 2|3` in metres (their cells as
+    ``floor_coordinates`` rounds them in their dtype; ``geo`` as ``fused.kernel_geometry``),
+    ``out`` `Bf x n` (any float dtype: the float64 sums rounded to it). Returns False,
+    writing nothing, where a pose is not at its cell's centre.
     """
-    for b in range(args[2].shape[0]):
-        _stencil_mi_item(b, *args)
+    centred, cells = _centred_cells(args[2], args[3])
+    if not centred:
+        return False
+    for b in range(cells.shape[0]):
+        _stencil_mi_item(b, args[0], args[1], cells, *args[4:])
+    return True
 
 
 @njit(cache=True, parallel=True)
 def stencil_mi_parallel(*args):
     """``stencil_mi`` with its items in parallel (``prange``; large batches only)."""
-    for b in prange(args[2].shape[0]):
-        _stencil_mi_item(b, *args)
+    centred, cells = _centred_cells(args[2], args[3])
+    if not centred:
+        return False
+    for b in prange(cells.shape[0]):
+        _stencil_mi_item(b, args[0], args[1], cells, *args[4:])
+    return True
+
+
+@njit(cache=True)
+def _centred_cells(poses, geo):
+    """Whether every pose (`Bf x n x 2|3`, metres) lies within ``geo[3]`` cells of its cell's
+    centre on both axes (``_geometry.is_centred``; False for none), and the `Bf x n x 2`
+    int64 ``(column, row)`` of their cells (``floor_coordinates``' rounding in the dtype)."""
+    dt = poses.dtype.type
+    inv, ox, oy, half = dt(geo[2]), dt(geo[0]), dt(geo[1]), dt(0.5)
+    bf, n = poses.shape[0], poses.shape[1]
+    cells = np.empty((bf, n, 2), dtype=np.int64)
+    worst = 0.0
+    for b in range(bf):
+        for i in range(n):
+            gx, gy = (poses[b, i, 0] - ox) * inv, (poses[b, i, 1] - oy) * inv
+            fx, fy = np.floor(gx), np.floor(gy)
+            worst = max(worst, abs(gx - fx - half), abs(gy - fy - half))
+            cells[b, i, 0], cells[b, i, 1] = np.int64(fx), np.int64(fy)
+    return bf * n > 0 and worst <= geo[3], cells
 
 
 @njit(cache=True)
@@ -647,21 +685,29 @@ def true_scans(*args):
     With ``flag_rows`` (`n x q` int64 rows of the `F x H x W` bool ``flags``), each observable
     cell a scan observes is flagged in the scan's rows, ``flag_new[i]`` counting those it
     newly flags (the rows of different scans differ: the parallel variant writes them at
-    once).
+    once). The scans' cells are those of ``poses`` (`n x 2|3`, metres, as ``world_to_cell``
+    rounds them in their dtype; ``geo``: the origin, ``1 / resolution`` and the centre
+    tolerance). Returns False, writing nothing, where a pose is not at its cell's centre.
     """
+    if not _all_centred(args[4], args[5]):
+        return False
     for i in range(args[2].shape[0]):
         _true_scans_item(i, *args)
+    return True
 
 
 @njit(cache=True, parallel=True)
 def true_scans_parallel(*args):
     """``true_scans`` with its items in parallel (``prange``; large batches only)."""
+    if not _all_centred(args[4], args[5]):
+        return False
     for i in prange(args[2].shape[0]):
         _true_scans_item(i, *args)
+    return True
 
 
 @njit(cache=True)
-def _true_scans_item(i, lo, occupied, trials, maps, cells, which, cell_row, cell_col,
+def _true_scans_item(i, lo, occupied, trials, maps, poses, geo, which, cell_row, cell_col,
                      cell_start, word_cell, word_mask, word_reset, word_start, cell_pair,
                      extra_cell, extra_entry, extra_start, half, word_window, hit, miss,
                      lo_min, lo_max, observable, observable_index, known, flags, flag_rows,
@@ -676,7 +722,8 @@ def _true_scans_item(i, lo, occupied, trials, maps, cells, which, cell_row, cell
     keys = np.full((2, _SLOTS), np.nan)
     gains = np.zeros((2, _SLOTS))
     t, mp, g, ob = trials[i], maps[i], which[i], observable_index[i]
-    row, col = cells[i, 1], cells[i, 0]
+    gx, gy = _grid_xy(poses, i, geo)
+    row, col = np.int64(np.floor(gy)), np.int64(np.floor(gx))
     c0, c1 = cell_start[g], cell_start[g + 1]
     reached = np.empty(word_cell.shape[0], dtype=np.uint8)
     if occupied[mp, row, col]:
@@ -1090,6 +1137,47 @@ def sobol_points(shift, scramble, counts, first_single, out):
 
 
 @njit(cache=True)
+def sobol_polar(seeds, counts, first_single, radius, r, theta):
+    """``sample_actions``' Sobol points on the action disc, before their cosines and sines:
+    per seed the engine's random bits (``sobol_random_bits``) and points (``sobol_points``,
+    ``counts`` and ``first_single`` as there), then ``r = radius * sqrt(u)`` and ``theta =
+    2 pi * v``, each rounded in the dtype of ``r`` and ``theta`` (`B x n`) as the eager
+    products of a tensor and a Python float are."""
+    nbit = counts.shape[2]
+    nb = seeds.shape[0]
+    shift = np.empty((nb, 2, 1, nbit), dtype=np.float32)
+    scramble = np.empty((nb, 2, nbit, nbit), dtype=np.float32)
+    for b in range(nb):
+        _sobol_random_bits_item(b, seeds, shift, scramble)
+    _sobol_polar(shift, scramble, counts, first_single, radius, r, theta)
+
+
+@njit(cache=True, parallel=True)
+def sobol_polar_parallel(seeds, counts, first_single, radius, r, theta):
+    """``sobol_polar`` with the seeds' random bits drawn in parallel (``prange``)."""
+    nbit = counts.shape[2]
+    nb = seeds.shape[0]
+    shift = np.empty((nb, 2, 1, nbit), dtype=np.float32)
+    scramble = np.empty((nb, 2, nbit, nbit), dtype=np.float32)
+    for b in prange(nb):
+        _sobol_random_bits_item(b, seeds, shift, scramble)
+    _sobol_polar(shift, scramble, counts, first_single, radius, r, theta)
+
+
+@njit(cache=True)
+def _sobol_polar(shift, scramble, counts, first_single, radius, r, theta):
+    """The points of ``sobol_points`` in polar form (``sobol_polar``)."""
+    points = np.empty((r.shape[0], r.shape[1], 2), dtype=r.dtype)
+    sobol_points(shift, scramble, counts, first_single, points)
+    dt = r.dtype.type
+    rad, turn = dt(radius), dt(2.0 * math.pi)
+    for b in range(r.shape[0]):
+        for i in range(r.shape[1]):
+            r[b, i] = rad * np.sqrt(points[b, i, 0])
+            theta[b, i] = turn * points[b, i, 1]
+
+
+@njit(cache=True)
 def stencil_centres(rc, off, res, ox, oy, cells, centres):
     """The candidate cells ``rc[b] + off[a]`` (`Bf x A x 2` int64 ``(row, col)``) and their
     centres (`Bf x A x 2` ``(x, y)``, the caller's dtype) as ``cell_to_world`` computes them:
@@ -1129,6 +1217,97 @@ def compact_actions(ok, cells, rc, res, ox, oy, mask, out_cells, positions):
             positions[b, a, 0] = (np.float64(out_cells[b, a, 1]) + 0.5) * res + ox
             positions[b, a, 1] = (np.float64(out_cells[b, a, 0]) + 0.5) * res + oy
     return most
+
+
+@intrinsic
+def _fma(typingctx, a, b, c):
+    """``a * b + c`` rounded once (LLVM's ``fma``): the rounding of torch's vectorised
+    2-norm over a last dimension of 2, ``sqrt(fma(y, y, x * x))``."""
+    sig = a(a, b, c)
+
+    def codegen(context, builder, signature, args):
+        return builder.fma(*args)
+
+    return sig, codegen
+
+
+@njit(cache=True)
+def centred_action_space(*args):
+    """The action space of robots at their cells' centres (``actions.action_space_unchecked``
+    without a footprint, its sight stencil small enough to cache), in one pass per robot:
+    each candidate ``rc + off[a]`` within reach (its centre's distance from the robot, the
+    eager 2-norm's rounding in the dtype, at most ``bound``) whose cell and every cell its
+    segment enters (``path`` / ``on_seg``, window indices of the stencil) lie in the map and
+    are believed free (log-odds below ``free_below``, the eager sigmoid test's boundary in the
+    dtype), compacted as ``compact_actions`` does. Arguments ``(lo, robot, geo, off, path,
+    on_seg, m, free_below, bound, rc, mask, cells, positions)``: ``lo`` `B x H x W`,
+    ``robot`` `B x 2` (the dtype), ``geo`` the origin, ``1 / resolution``, the centre tolerance and
+    the resolution; writes ``rc`` (`B x 2`, the robots' cells), ``mask`` (`B x A`),
+    ``cells`` (`B x A x 2`) and ``positions`` (`B x A x 2`). Returns the largest number of
+    actions of an item, or -1 (nothing written but ``rc``) where a robot is not at its cell's
+    centre (the caller takes the general path)."""
+    if not _all_centred(args[1], args[2]):
+        return -1
+    most = 0
+    for b in range(args[0].shape[0]):
+        most = max(most, _centred_action_space_item(b, *args))
+    return most
+
+
+@njit(cache=True, parallel=True)
+def centred_action_space_parallel(*args):
+    """``centred_action_space`` with its items in parallel (``prange``; large batches only)."""
+    if not _all_centred(args[1], args[2]):
+        return -1
+    nb = args[0].shape[0]
+    counts = np.zeros(nb, dtype=np.int64)
+    for b in prange(nb):
+        counts[b] = _centred_action_space_item(b, *args)
+    return counts.max() if nb else 0
+
+
+@njit(cache=True, inline="always")
+def _free(lo, b, r, c, free_below):
+    """Cell ``(r, c)`` of map ``b`` lies in the map and is believed free."""
+    return 0 <= r < lo.shape[1] and 0 <= c < lo.shape[2] and lo[b, r, c] < free_below
+
+
+@njit(cache=True)
+def _centred_action_space_item(b, lo, robot, geo, off, path, on_seg, m, free_below, bound, rc,
+                               mask, cells, positions):  # fmt: skip
+    """One item (b) of ``centred_action_space``; returns its number of actions."""
+    dt = positions.dtype.type
+    gx, gy = _grid_xy(robot, b, geo)
+    row, col = np.int64(np.floor(gy)), np.int64(np.floor(gx))
+    rc[b, 0], rc[b, 1] = row, col
+    res, ox, oy = geo[4], geo[0], geo[1]
+    lim, below = dt(bound), lo.dtype.type(free_below)
+    ww = 2 * m + 1
+    n = 0
+    for a in range(off.shape[0]):
+        r, c = row + off[a, 0], col + off[a, 1]
+        dx = dt((np.float64(c) + 0.5) * res + ox) - robot[b, 0]
+        dy = dt((np.float64(r) + 0.5) * res + oy) - robot[b, 1]
+        if not np.sqrt(_fma(dy, dy, dx * dx)) <= lim or not _free(lo, b, r, c, below):
+            continue
+        clear = True
+        p = 0
+        while clear and p < path.shape[1]:
+            if on_seg[a, p]:
+                q = path[a, p]
+                clear = _free(lo, b, row + q // ww - m, col + q % ww - m, below)
+            p += 1
+        if clear:
+            cells[b, n, 0], cells[b, n, 1] = r, c
+            mask[b, n] = True
+            n += 1
+    for a in range(n, off.shape[0]):
+        cells[b, a, 0], cells[b, a, 1] = row, col
+        mask[b, a] = False
+    for a in range(off.shape[0]):
+        positions[b, a, 0] = (np.float64(cells[b, a, 1]) + 0.5) * res + ox
+        positions[b, a, 1] = (np.float64(cells[b, a, 0]) + 0.5) * res + oy
+    return n
 
 
 @njit(cache=True)

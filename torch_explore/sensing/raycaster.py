@@ -44,9 +44,9 @@ from torch_explore._checks import (
     check_positive,
     check_tensor,
 )
-from torch_explore._geometry import CENTRE_TOLERANCE, grid_coordinates
+from torch_explore._geometry import grid_coordinates
 from torch_explore.exceptions import ConfigurationError, InvalidShapeError
-from torch_explore.fused import array, launch, runs_fused
+from torch_explore.fused import array, kernel_geometry, launch, runs_fused
 from torch_explore.sensing.bounds import check_poses_in_map
 from torch_explore.sensing.model import RangeSensor, by_heading
 from torch_explore.sensing.traversal import centred_offset
@@ -293,7 +293,7 @@ class RayCaster:
         if runs_fused(poses, self._clearance):  # every beam marched in one compiled loop
             ranges = poses.new_empty(poses.shape[0], sensor.num_beams)
             layout = np.array([k, wp, cells, nt], dtype=np.int64)
-            geo = np.array([*self.origin, 1.0 / float(res), CENTRE_TOLERANCE])
+            geo = kernel_geometry(float(res), tuple(self.origin))
             args = (array(poses), array(maps), layout, geo, array(self._clearance),
                     array(beams.fused_f), array(beams.fused_i), array(beams.fused_need[0]),
                     array(beams.fused_need[1]), float(max_range), 2 * k + 1,

@@ -20,6 +20,7 @@ from torch_explore.simulation.termination import (
 )
 from torch_explore.world.grid import OccupancyGrid, binary_entropy, world_to_cell
 from torch_explore.world.maps import GridMap
+from torch_explore.world.scans import fused_centred_scans
 
 __all__ = [
     "TrialState",
@@ -179,21 +180,25 @@ class TrialState:
             return None if marks is None else torch.zeros(marks[1].shape, dtype=torch.int64)
         res, origin, sensor = self.resolution, self.origin, self.sensor
         flagged = None
-        if centred_offset(targets[:, :2], res, origin) is not None:  # only the scan's window
-            drop, gained, *flagged = observe_true_scans(
-                self.logodds, self.occ, ids, self.which[ids], targets, sensor, res, origin,
-                self.masks, self.mask_of[ids], marks=marks,
-            )  # fmt: skip
-            self.entropy[ids] -= drop
-            self.covered[ids] += gained
-            flagged = flagged[0] if flagged else None
+        which, mask_of = self.which[ids], self.mask_of[ids]
+        # the fused kernel first (None: it cannot run here, or a pose is off its centre)
+        out = fused_centred_scans(self.logodds, self.occ, ids, which, targets, sensor, res,
+                                  origin, self.masks, mask_of, KNOWN_LOGODDS, marks)  # fmt: skip
+        if out is None and centred_offset(targets[:, :2], res, origin) is not None:
+            out = observe_true_scans(self.logodds, self.occ, ids, which, targets, sensor, res,
+                                     origin, self.masks, mask_of, marks=marks)  # fmt: skip
+        if out is not None:  # only the scan's window was read and written
+            # index_add_ (distinct rows): the values of ``x[ids] += v``, in one operation
+            self.entropy.index_add_(0, ids, out[0].neg())
+            self.covered.index_add_(0, ids, out[1])
+            flagged = out[2] if marks is not None else None
         else:  # a continuous pose (a start given by the user): the whole-map update
             self._integrate_whole(ids, targets)
             if marks is not None:
                 flagged = self.mark_scans(ids, targets, marks)
         step = (targets[:, :2].double() - self.pose[ids, :2].double()).norm(dim=1)
-        self.path[ids] += step
-        self.pose[ids] = targets.to(self.pose.dtype)
+        self.path.index_add_(0, ids, step)
+        self.pose.index_copy_(0, ids, targets.to(self.pose.dtype))
         return flagged
 
     def mark_scans(

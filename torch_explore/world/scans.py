@@ -17,7 +17,7 @@ from dataclasses import dataclass
 import numpy as np
 import torch
 
-from torch_explore.fused import array, launch, runs_fused
+from torch_explore.fused import array, kernel_geometry, launch, runs_fused
 from torch_explore.sensing.model import RangeSensor
 from torch_explore.sensing.stencils import beam_windows, heading_groups, stencil_tries
 from torch_explore.world.grid import OccupancyGrid, world_to_cell
@@ -157,14 +157,12 @@ def fused_centred_scans(
     if flags is not None and not flags.is_contiguous():
         return None
     n = trials.numel()
-    _, h, w = logodds.shape
     heading = poses[:, 2] if poses.shape[-1] == 3 else None
     values, inv = heading_groups(heading)
     which = np.zeros(n, dtype=np.int64) if inv is None else inv.to(torch.int64).numpy()
     tr = stencil_tries(sensor, float(resolution), logodds.dtype, values)
-    cells = world_to_cell(poses[:, :2], resolution, origin).flip(-1)  # (column, row)
     np_dtype = np.float32 if logodds.dtype == torch.float32 else np.float64
-    trials = trials.to(torch.int64)
+    trials = _int64(trials)
     drop = np.zeros(n, dtype=np.float64)
     gained = np.zeros(n, dtype=np.int64)
     q = 0 if rows is None else rows.shape[1]
@@ -173,8 +171,9 @@ def fused_centred_scans(
         array(logodds),
         array(occupied),
         array(trials),
-        array(maps.to(torch.int64)),
-        array(cells.to(torch.int64)),
+        array(_int64(maps)),
+        array(poses),
+        kernel_geometry(float(resolution), (float(origin[0]), float(origin[1]))),
         which,
         *tr.beam_arrays,
         tr.word_window,
@@ -182,15 +181,25 @@ def fused_centred_scans(
         np_dtype(sensor.logodds_miss),
         np_dtype(sensor.logodds_min),
         np_dtype(sensor.logodds_max),
-        np.zeros((0, h, w), dtype=np.bool_) if observable is None else array(observable),
-        array(trials if observable_index is None else observable_index.to(torch.int64)),
+        _NO_MASKS if observable is None else array(observable),
+        array(trials if observable_index is None else _int64(observable_index)),
         float(known),
-        np.zeros((0, h, w), dtype=np.bool_) if flags is None else array(flags),
-        np.zeros((n, 0), dtype=np.int64) if rows is None else array(rows.to(torch.int64)),
+        _NO_MASKS if flags is None else array(flags),
+        np.zeros((n, 0), dtype=np.int64) if rows is None else array(_int64(rows)),
         drop,
         gained,
         new,
     )
-    if not launch("true_scans", args, batch=n)[0]:
+    ran, centred = launch("true_scans", args, batch=n)
+    if not (ran and centred):
         return None
     return torch.from_numpy(drop), torch.from_numpy(gained), torch.from_numpy(new)
+
+
+#: No masks (`0 x 1 x 1` bool; never written): nothing counts, nothing is flagged.
+_NO_MASKS = np.zeros((0, 1, 1), dtype=np.bool_)
+
+
+def _int64(t: torch.Tensor) -> torch.Tensor:
+    """``t`` as int64 (itself when it is)."""
+    return t if t.dtype == torch.int64 else t.to(torch.int64)
