@@ -838,3 +838,40 @@ def test_warm_up_runs_the_kernels_before_timed_steps_only_on_the_fused_path(monk
     assert calls == []
     warm_up(world, start, config)
     assert calls
+
+
+@pytest.mark.parametrize("dims", [2, 3])
+def test_history_kernels_equal_the_eager_history(dims, monkeypatch):
+    """``ActionHistory.previous`` and ``commit`` (begin, then update) on the fused path: the
+    same poses, lengths and capacity (grown at the eager rule) as the eager methods, over a
+    random run of pushes, backtracks, waits and restarts of 5 robots."""
+    from torch_explore.fused import kernels
+    from torch_explore.planning.history import ActionHistory
+
+    calls = []
+    for name in ("history_previous", "history_commit"):
+        real = getattr(kernels, name)
+        monkeypatch.setattr(kernels, name, lambda *a, _r=real, _n=name: calls.append(_n) or _r(*a))
+    g = torch.Generator().manual_seed(70 + dims)
+    hist = {True: ActionHistory(5, dims, capacity=2), False: ActionHistory(5, dims, capacity=2)}
+    for step in range(60):
+        rows = torch.randperm(5, generator=g)[: int(torch.randint(1, 6, (1,), generator=g))]
+        poses = torch.rand(rows.numel(), dims, generator=g)
+        targets = torch.rand(rows.numel(), dims, generator=g)
+        kind = torch.randint(3, (rows.numel(),), generator=g)  # 0 push, 1 back, 2 stay
+        out = {}
+        for on, h in hist.items():
+            with fused.use_fused(on):
+                if step % 17 == 16:
+                    h.clear(rows[:1])
+                prev, can = h.previous(rows, poses)
+                back = (kind == 1) & can
+                h.commit(rows, poses, targets, kind == 0, back)
+                out[on] = (prev, can)
+        assert torch.equal(out[True][1], out[False][1])
+        can = out[True][1]
+        assert torch.equal(out[True][0][can], out[False][0][can])
+        assert torch.equal(hist[True].length, hist[False].length)
+        assert torch.equal(hist[True].poses, hist[False].poses)
+    assert hist[True].poses.shape[1] > 2  # the slots grew
+    assert {"history_previous", "history_commit"} <= set(calls)

@@ -23,6 +23,8 @@ __all__ = [
     "gp_fit",
     "gp_predict",
     "gp_predict_parallel",
+    "history_commit",
+    "history_previous",
     "centred_action_space",
     "centred_action_space_parallel",
     "compact_actions",
@@ -1461,3 +1463,43 @@ def _solve(mat, rhs):
         for j in range(r + 1, n):
             acc -= mat[r, j] * rhs[j]
         rhs[r] = acc / mat[r, r]
+
+
+@njit(cache=True)
+def history_previous(poses, length, rows, out, can):
+    """``ActionHistory.previous``: the pose before the last of each history ``rows[k]``
+    (``out[k]``; the first slot where there is none) and whether it has one (``can[k]``)."""
+    for k in range(rows.shape[0]):
+        hl = length[rows[k]]
+        can[k] = hl >= 2
+        for d in range(poses.shape[2]):
+            out[k, d] = poses[rows[k], max(hl - 2, 0), d]
+
+
+@njit(cache=True)
+def history_commit(poses, length, rows, starts, targets, push, back):
+    """``ActionHistory.begin`` then ``update`` of ``rows`` (distinct): an empty history starts
+    at ``starts[k]``; where ``back[k]`` the last pose is forgotten, where ``push[k]``
+    ``targets[k]`` joins the history. Returns False, writing nothing, where a push finds the
+    slots full (the eager rule: some row pushes and the longest history, after backtracking,
+    fills the slots); the caller grows them and calls again."""
+    longest, pushes = 0, False
+    for k in range(rows.shape[0]):
+        hl = max(length[rows[k]], 1) - (1 if back[k] else 0)
+        longest = max(longest, hl)
+        pushes = pushes or push[k]
+    if pushes and longest + 1 > poses.shape[1]:
+        return False
+    for k in range(rows.shape[0]):
+        r = rows[k]
+        if length[r] == 0:
+            for d in range(poses.shape[2]):
+                poses[r, 0, d] = starts[k, d]
+            length[r] = 1
+        hl = length[r] - (1 if back[k] else 0)
+        if push[k]:
+            for d in range(poses.shape[2]):
+                poses[r, hl, d] = targets[k, d]
+            hl += 1
+        length[r] = hl
+    return True

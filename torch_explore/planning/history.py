@@ -13,6 +13,7 @@ import torch
 
 from torch_explore._checks import shape_str
 from torch_explore.exceptions import InvalidShapeError, InvalidValueError
+from torch_explore.fused import array, launch, runs_fused
 
 __all__ = ["ActionHistory"]
 
@@ -75,6 +76,13 @@ class ActionHistory:
         """Where backtracking leads: ``(poses, can)``, the `k x d` previous pose of each
         history and `k` bool, it has one (length >= 2). Where it has none the pose is
         meaningless (``like``, `k x d`, before the first allocation). Nothing is changed."""
+        if self.poses is not None and runs_fused(self.poses, like):  # the same, in one pass
+            out = torch.empty(rows.shape[0], self.dims, dtype=self.poses.dtype)
+            can = torch.empty(rows.shape[0], dtype=torch.bool)
+            args = (self.poses.numpy(), self.length.numpy(), array(rows), out.numpy(),
+                    can.numpy())  # fmt: skip
+            if launch("history_previous", args)[0]:
+                return out, can
         hl = self.length[rows]
         if self.poses is None:
             return like, hl >= 2
@@ -94,6 +102,30 @@ class ActionHistory:
             self.poses = torch.cat((self.poses, torch.zeros_like(self.poses)), dim=1)
         self.poses[rows[push], hl[push]] = targets[push].to(self.poses.dtype)
         self.length[rows] = torch.where(push, hl + 1, hl)
+
+    def commit(
+        self,
+        rows: torch.Tensor,
+        poses: torch.Tensor,
+        targets: torch.Tensor,
+        push: torch.Tensor,
+        back: torch.Tensor,
+    ) -> None:
+        """:meth:`begin` at ``poses`` then :meth:`update` (a decision's record), in one
+        kernel on CPU (the same histories)."""
+        self.allocate(poses.dtype, poses.device)
+        if runs_fused(self.poses, poses, targets):
+            while True:
+                args = (self.poses.numpy(), self.length.numpy(), array(rows), array(poses),
+                        array(targets), array(push), array(back))  # fmt: skip
+                ran, done = launch("history_commit", args)
+                if not ran:
+                    break
+                if done:
+                    return
+                self.poses = torch.cat((self.poses, torch.zeros_like(self.poses)), dim=1)
+        self.begin(rows, poses)
+        self.update(rows, targets, push, back)
 
     def state_dict(self) -> dict[str, torch.Tensor]:
         """``history`` `n x L x d` (L = 0 before the first allocation) and ``length`` `n`."""

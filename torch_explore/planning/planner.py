@@ -522,6 +522,5 @@ class Planner:
                             config.info_threshold, frontier)  # fmt: skip
         # --- commit: the decision count, a new exploration's start, the history's step
         self._steps[act] = steps
-        history.begin(act, p)
-        history.update(act, new, ok, back)
+        history.commit(act, p, new, ok, back)
         return decision
