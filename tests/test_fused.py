@@ -755,12 +755,21 @@ def test_svr_dual_matches_eager(seed):
 
 
 def _space_and_sample(grid, trials):
-    """An action space (line of sight) and a Sobol sample (random bits, snapping) of robots
-    at cell centres of ``grid``'s beliefs."""
+    """An action space (line of sight), a Sobol sample (polar points, snapping) of robots at
+    cell centres of ``grid``'s beliefs, and the samples' Sobol points (random bits)."""
     robots = cell_poses(1, len(trials), *grid.shape, 65)[0]
     space = te.action_space(grid, robots, te.RangeSensor())
-    smp = te.sample_actions(space, 10, [int(t) * 7 + 1 for t in trials])
-    return space.mask, space.positions, smp.index, smp.positions
+    from torch_explore.actions import _sobol_points
+
+    seeds = [int(t) * 7 + 1 for t in trials]
+    smp = te.sample_actions(space, 10, seeds)
+    return (
+        space.mask,
+        space.positions,
+        smp.index,
+        smp.positions,
+        _sobol_points(10, seeds, torch.float64),
+    )
 
 
 def test_parallel_variants_equal_the_serial_kernels_bit_for_bit(monkeypatch):
@@ -773,8 +782,7 @@ def test_parallel_variants_equal_the_serial_kernels_bit_for_bit(monkeypatch):
 
     calls = []
     for name in ("stencil_mi", "general_mi", "gp_predict", "true_scans", "ray_march",
-                 "svr_dual", "centred_action_space", "sample_nearest",
-                 "sobol_random_bits"):  # fmt: skip
+                 "svr_dual", "centred_action_space", "sample_nearest", "sobol_draw"):  # fmt: skip
         real = getattr(kernels, name + "_parallel")
         monkeypatch.setattr(kernels, name + "_parallel",
                             lambda *a, _r=real, _n=name: calls.append(_n) or _r(*a))  # fmt: skip
@@ -817,7 +825,7 @@ def test_parallel_variants_equal_the_serial_kernels_bit_for_bit(monkeypatch):
     finally:
         torch.set_num_threads(before)
     assert sorted(set(calls)) == ["centred_action_space", "general_mi", "gp_predict",
-                                  "ray_march", "sample_nearest", "sobol_random_bits",
+                                  "ray_march", "sample_nearest", "sobol_draw",
                                   "stencil_mi", "svr_dual", "true_scans"]  # fmt: skip
     for one, two in zip(out[1], out[2], strict=True):
         assert torch.equal(one, two)

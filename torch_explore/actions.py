@@ -630,27 +630,30 @@ def _sobol_points(n: int, seeds: Sequence[int], dtype: torch.dtype) -> torch.Ten
     seeds at once: each seed's random bits are drawn as the engine draws them (its shift, then
     its lower-triangular scrambling matrices, from a generator seeded with it), and the points
     (the shift XOR the scrambled direction numbers at the set bits of gray(i)) are one batched
-    product of bit counts, reduced mod 2 (on the fused path the bits come from the kernel's
-    MT19937, checked once against torch's generator). The engine scrambles all 30 direction
+    product of bit counts, reduced mod 2 (on the fused path one kernel draws the bits, by
+    its MT19937 checked once against torch's generator, and the points; where that check
+    fails, the points only). The engine scrambles all 30 direction
     numbers of each dimension (~40 us a seed); only the combinations the ``n`` points use are
     formed here.
     Constructing 64 engines took ~9 ms per decision step.
     """
     b, nbit = len(seeds), _SOBOL_BITS
-    shift_bits = torch.empty(b, 2, 1, nbit, dtype=torch.float32)  # (any default dtype)
-    ltm = torch.empty(b, 2, nbit, nbit, dtype=torch.float32)
-    drawn = False
-    if runs_fused(shift_bits) and _kernel_draws_like_torch():  # the same bits, ~4x faster
-        args = (np.array(seeds, dtype=np.int64), shift_bits.numpy(), ltm.numpy())
-        drawn = launch("sobol_random_bits", args, batch=b)[0]
-    if not drawn:
-        g = torch.Generator()
-        for i, s in enumerate(seeds):
-            g.manual_seed(int(s))
-            torch.randint(2, (2, 1, nbit), generator=g, out=shift_bits[i])
-            torch.randint(2, (2, nbit, nbit), generator=g, out=ltm[i])
     gray_bits, weights = _sobol_tables(n)  # 2 x n x J, J
     single = torch.get_default_dtype() == torch.float32
+    fused = runs_fused(gray_bits) and dtype in (torch.float32, torch.float64)
+    fused = fused and (single or torch.get_default_dtype() == torch.float64)
+    if fused and _kernel_draws_like_torch():  # the bits and the points in one kernel
+        points = torch.empty(b, n, 2, dtype=dtype)
+        args = (np.array(seeds, dtype=np.int64), array(gray_bits), single, points.numpy())
+        if launch("sobol_draw", args, batch=b)[0]:
+            return points
+    shift_bits = torch.empty(b, 2, 1, nbit, dtype=torch.float32)  # (any default dtype)
+    ltm = torch.empty(b, 2, nbit, nbit, dtype=torch.float32)
+    g = torch.Generator()
+    for i, s in enumerate(seeds):
+        g.manual_seed(int(s))
+        torch.randint(2, (2, 1, nbit), generator=g, out=shift_bits[i])
+        torch.randint(2, (2, nbit, nbit), generator=g, out=ltm[i])
     if (single or torch.get_default_dtype() == torch.float64) and runs_fused(shift_bits):
         points = torch.empty(b, n, 2, dtype=dtype)
         args = (array(shift_bits), array(ltm), array(gray_bits), single, points.numpy())
@@ -667,23 +670,6 @@ def _sobol_points(n: int, seeds: Sequence[int], dtype: torch.dtype) -> torch.Ten
     # the engine's first point (the shift) goes through the default dtype (float32)
     points[:, 0] = points[:, 0].to(torch.get_default_dtype()).double()
     return points.to(dtype)
-
-
-def _fused_polar(
-    n: int, seeds: Sequence[int], dtype: torch.dtype, radius: float
-) -> tuple[torch.Tensor, torch.Tensor] | None:
-    """`len(seeds) x n` ``r = radius sqrt(u)`` and ``theta = 2 pi v`` of the scrambled Sobol
-    points (:func:`_sobol_points`) in one kernel, the same values; None where it cannot run."""
-    single = torch.get_default_dtype() == torch.float32
-    if not (single or torch.get_default_dtype() == torch.float64):
-        return None
-    if dtype not in (torch.float32, torch.float64) or not _kernel_draws_like_torch():
-        return None
-    b = len(seeds)
-    r, theta = torch.empty(b, n, dtype=dtype), torch.empty(b, n, dtype=dtype)
-    args = (np.array(seeds, dtype=np.int64), array(_sobol_tables(n)[0]), single, float(radius),
-            r.numpy(), theta.numpy())  # fmt: skip
-    return (r, theta) if launch("sobol_polar", args, batch=b)[0] else None
 
 
 @functools.cache
@@ -751,16 +737,11 @@ def sample_actions(space: ActionSpace, n: int, seed: int | Sequence[int]) -> Act
     if dim == 3:
         d2 = _pose_distances(space, n, seeds, pos)
     else:
-        fused = a > 0 and runs_fused(pos)
-        polar = _fused_polar(n, seeds, dtype, space.radius) if fused else None
-        if polar is None:
-            u = _sobol_points(n, seeds, dtype).to(pos.device)  # Bf x n x 2
-            r = space.radius * u[..., 0].sqrt()
-            theta = 2.0 * math.pi * u[..., 1]
-        else:  # the same values in one kernel
-            r, theta = polar
+        u = _sobol_points(n, seeds, dtype).to(pos.device)  # Bf x n x 2
+        r = space.radius * u[..., 0].sqrt()
+        theta = 2.0 * math.pi * u[..., 1]
         robot = space.robot.reshape(bf, 2).to(dtype)
-        if fused:  # the snapping below in one pass (the same choices)
+        if a and runs_fused(pos):  # the snapping below in one pass (the same choices)
             cos_t, sin_t = theta.cos(), theta.sin()
             index = torch.empty(bf, n, dtype=torch.long)
             sample_mask = torch.empty(bf, n, dtype=torch.bool)

@@ -14,11 +14,14 @@ compute the same quantities in one compiled loop per call, reading the belief in
   (:class:`~torch_explore.models.GPSurrogate`'s default backend);
 * ``true_scans``: the simulation's cell-centred true scans integrated into the beliefs in
   place (the beliefs bit for bit; the entropy drops with float64 cell entropies);
-* ``line_of_sight``: the action space's visibility test (bit for bit);
-* ``stencil_centres`` / ``compact_actions``: the action space's candidate cells and centres,
-  and its compaction (bit for bit);
-* ``sobol_points`` / ``sample_nearest``: :func:`~torch_explore.sample_actions`' scrambled Sobol
-  points from the engine's random bits and their snapping to actions (bit for bit);
+* ``line_of_sight`` / ``stencil_centres`` / ``compact_actions``: the action space's
+  visibility test, candidate cells and centres, and compaction, for the spaces
+  ``centred_action_space`` does not take (footprints, robots off their cells' centres; bit
+  for bit);
+* ``sobol_draw`` / ``sample_nearest``: :func:`~torch_explore.sample_actions`' scrambled Sobol
+  points (the engine's random bits and points) and their snapping to actions (bit for bit);
+* ``centred_action_space``: the action space of cell-centred robots in one pass (bit for bit);
+* ``history_previous`` / ``history_commit``: the ActionHistory's look-up and record;
 * ``svr_dual``: the SVR's interior-point dual, item by item (to the method's tolerance; its
   prediction through ``gp_predict``'s posterior mean);
 * ``ray_march``: :class:`~torch_explore.RayCaster`'s jumps through its clearance tables, the

@@ -36,10 +36,9 @@ __all__ = [
     "sample_nearest",
     "sample_nearest_parallel",
     "sobol_points",
-    "sobol_polar",
-    "sobol_polar_parallel",
+    "sobol_draw",
+    "sobol_draw_parallel",
     "sobol_random_bits",
-    "sobol_random_bits_parallel",
     "stencil_mi",
     "stencil_mi_parallel",
     "svr_dual",
@@ -1047,13 +1046,6 @@ def sobol_random_bits(*args):
         _sobol_random_bits_item(b, *args)
 
 
-@njit(cache=True, parallel=True)
-def sobol_random_bits_parallel(*args):
-    """``sobol_random_bits`` with its items in parallel (``prange``; large batches only)."""
-    for b in prange(args[0].shape[0]):
-        _sobol_random_bits_item(b, *args)
-
-
 @njit(cache=True)
 def _sobol_random_bits_item(b, seeds, shift, scramble):
     """One item (b) of ``sobol_random_bits``."""
@@ -1139,44 +1131,29 @@ def sobol_points(shift, scramble, counts, first_single, out):
 
 
 @njit(cache=True)
-def sobol_polar(seeds, counts, first_single, radius, r, theta):
-    """``sample_actions``' Sobol points on the action disc, before their cosines and sines:
-    per seed the engine's random bits (``sobol_random_bits``) and points (``sobol_points``,
-    ``counts`` and ``first_single`` as there), then ``r = radius * sqrt(u)`` and ``theta =
-    2 pi * v``, each rounded in the dtype of ``r`` and ``theta`` (`B x n`) as the eager
-    products of a tensor and a Python float are."""
+def sobol_draw(seeds, counts, first_single, out):
+    """``SobolEngine(2, scramble=True, seed).draw(n)`` per seed (`B` int64) in one call: the
+    engine's random bits (``sobol_random_bits``), then its points (``sobol_points``, with
+    ``counts`` and ``first_single`` as there) into ``out`` (`B x n x 2`, the caller's dtype)."""
     nbit = counts.shape[2]
     nb = seeds.shape[0]
     shift = np.empty((nb, 2, 1, nbit), dtype=np.float32)
     scramble = np.empty((nb, 2, nbit, nbit), dtype=np.float32)
     for b in range(nb):
         _sobol_random_bits_item(b, seeds, shift, scramble)
-    _sobol_polar(shift, scramble, counts, first_single, radius, r, theta)
+    sobol_points(shift, scramble, counts, first_single, out)
 
 
 @njit(cache=True, parallel=True)
-def sobol_polar_parallel(seeds, counts, first_single, radius, r, theta):
-    """``sobol_polar`` with the seeds' random bits drawn in parallel (``prange``)."""
+def sobol_draw_parallel(seeds, counts, first_single, out):
+    """``sobol_draw`` with the seeds' random bits drawn in parallel (``prange``)."""
     nbit = counts.shape[2]
     nb = seeds.shape[0]
     shift = np.empty((nb, 2, 1, nbit), dtype=np.float32)
     scramble = np.empty((nb, 2, nbit, nbit), dtype=np.float32)
     for b in prange(nb):
         _sobol_random_bits_item(b, seeds, shift, scramble)
-    _sobol_polar(shift, scramble, counts, first_single, radius, r, theta)
-
-
-@njit(cache=True)
-def _sobol_polar(shift, scramble, counts, first_single, radius, r, theta):
-    """The points of ``sobol_points`` in polar form (``sobol_polar``)."""
-    points = np.empty((r.shape[0], r.shape[1], 2), dtype=r.dtype)
-    sobol_points(shift, scramble, counts, first_single, points)
-    dt = r.dtype.type
-    rad, turn = dt(radius), dt(2.0 * math.pi)
-    for b in range(r.shape[0]):
-        for i in range(r.shape[1]):
-            r[b, i] = rad * np.sqrt(points[b, i, 0])
-            theta[b, i] = turn * points[b, i, 1]
+    sobol_points(shift, scramble, counts, first_single, out)
 
 
 @njit(cache=True)
