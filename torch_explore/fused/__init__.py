@@ -148,9 +148,10 @@ def runs_fused(*tensors: torch.Tensor) -> bool:
     not requiring gradients."""
     if not _state["enabled"]:
         return False
-    if any(t.device.type != "cpu" or t.requires_grad for t in tensors):
-        return False
-    return _kernels() is not None
+    for t in tensors:
+        if not t.is_cpu or t.requires_grad:
+            return False
+    return (bool(_module) and not _failed) or _kernels() is not None
 
 
 def array(t: torch.Tensor) -> np.ndarray:
@@ -197,16 +198,17 @@ def launch(name: str, args: tuple, batch: int = 1) -> tuple[bool, object]:
         ``(True, the kernel's return value)``, or ``(False, None)`` where it cannot run (with
         the one warning; the caller takes the eager path).
     """
-    kernels = _kernels()
+    kernels = _module[0] if _module and not _failed else _kernels()
     if kernels is None:
         return False, None
-    threads = torch.get_num_threads()
     fn = getattr(kernels, name)
-    if batch >= PARALLEL_MIN_BATCH and threads > 1 and hasattr(kernels, name + "_parallel"):
-        import numba
+    if batch >= PARALLEL_MIN_BATCH:
+        threads = torch.get_num_threads()
+        if threads > 1 and hasattr(kernels, name + "_parallel"):
+            import numba
 
-        numba.set_num_threads(min(threads, numba.config.NUMBA_NUM_THREADS))
-        fn = getattr(kernels, name + "_parallel")
+            numba.set_num_threads(min(threads, numba.config.NUMBA_NUM_THREADS))
+            fn = getattr(kernels, name + "_parallel")
     try:
         result = fn(*args)
     except Exception as err:  # a Numba typing or lowering failure: eager from here on

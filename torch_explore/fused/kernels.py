@@ -21,6 +21,8 @@ __all__ = [
     "general_mi",
     "general_mi_parallel",
     "gp_fit",
+    "gp_fit_predict",
+    "gp_fit_predict_parallel",
     "gp_predict",
     "gp_predict_parallel",
     "history_commit",
@@ -563,6 +565,36 @@ def gp_predict_parallel(*args):
     """``gp_predict`` with its items in parallel (``prange``; large batches only)."""
     for b in prange(args[0].shape[0]):
         _gp_predict_item(b, *args)
+
+
+@njit(cache=True)
+def gp_fit_predict(x, y, m, xs, nu_code, lengthscale, outputscale, heading_lengthscale, noise,
+                   mean, chol, alpha, out):  # fmt: skip
+    """``gp_fit`` then ``gp_predict``'s posterior mean at ``xs`` (`B x q x F`) into ``out``
+    (`B x q`), in one call: the values of the two calls. Returns ``gp_fit``'s flag (nothing
+    predicted where it is False)."""
+    ok = gp_fit(x, y, m, nu_code, lengthscale, outputscale, heading_lengthscale, noise, mean,
+                chol, alpha)  # fmt: skip
+    var = np.empty((0, 0))
+    if ok:
+        for b in range(x.shape[0]):
+            _gp_predict_item(b, x, m, chol, alpha, xs, nu_code, lengthscale, outputscale,
+                             heading_lengthscale, mean, False, out, var)  # fmt: skip
+    return ok
+
+
+@njit(cache=True, parallel=True)
+def gp_fit_predict_parallel(x, y, m, xs, nu_code, lengthscale, outputscale,
+                            heading_lengthscale, noise, mean, chol, alpha, out):  # fmt: skip
+    """``gp_fit_predict`` with the predictions' items in parallel (``prange``)."""
+    ok = gp_fit(x, y, m, nu_code, lengthscale, outputscale, heading_lengthscale, noise, mean,
+                chol, alpha)  # fmt: skip
+    var = np.empty((0, 0))
+    if ok:
+        for b in prange(x.shape[0]):
+            _gp_predict_item(b, x, m, chol, alpha, xs, nu_code, lengthscale, outputscale,
+                             heading_lengthscale, mean, False, out, var)  # fmt: skip
+    return ok
 
 
 #: ``exp``'s range reduction: 1 / ln 2, ln 2 in two parts (the high part's trailing zeros make

@@ -100,7 +100,9 @@ class Surrogate(Protocol):
     Every surrogate of the library is built the same way from the trainer's hyperparameters
     (``from_hyperparameters(hp, **options)``), is fitted with ``fit(X, y, mask)`` and answers
     ``predict(Xs, variance=...)``; ``has_variance`` says whether it can give a variance (the
-    SVR cannot, and raises when asked for one).
+    SVR cannot, and raises when asked for one). A surrogate may also offer
+    ``fit_predict(X, y, mask, Xs, validate=...)``, the posterior mean at ``Xs`` after the fit
+    in one call (the GP's: one fused kernel on CPU), which the strategies then use.
     """
 
     has_variance: ClassVar[bool]

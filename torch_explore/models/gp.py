@@ -27,7 +27,7 @@ import numpy as np
 import torch
 
 from torch_explore.exceptions import InvalidValueError
-from torch_explore.fused import launch, runs_fused
+from torch_explore.fused import array, launch, runs_fused
 from torch_explore.models.base import (
     PRIOR_MEANS,
     MaternHyperparameters,
@@ -291,6 +291,45 @@ class GPSurrogate:
         alpha = torch.cholesky_solve(resid, L)  # *B x n x 1
         self._fitted = (X, m, L, alpha)
         return self
+
+    def fit_predict(
+        self,
+        X: torch.Tensor,
+        y: torch.Tensor,
+        mask: torch.Tensor | None,
+        Xs: torch.Tensor,
+        *,
+        validate: bool = True,
+    ) -> torch.Tensor:
+        """``fit(X, y, mask, validate=validate).predict(Xs, variance=False)[0]``: the posterior
+        mean (`*B x m`) at queries ``Xs`` after conditioning; the surrogate stays fitted. On
+        CPU, for float64 inputs, the fit and the mean run as one kernel call (the same values
+        as the two calls)."""
+        fused = self.backend == "cholesky" and runs_fused(X, y, Xs)
+        if not (fused and X.dtype == y.dtype == Xs.dtype == torch.float64):
+            return self.fit(X, y, mask, validate=validate).predict(Xs, variance=False)[0]
+        mask = check_training_data(X, y, mask, validate)
+        if validate:
+            check_queries((X,), Xs)
+        hp = self.hyperparameters
+        check_heading_inputs(X, hp.heading_lengthscale, "the GP")
+        batch, n, q = X.shape[:-2], X.shape[-2], Xs.shape[-2]
+        bf = math.prod(batch)
+        m = mask.to(X.dtype)
+        chol, alpha = torch.zeros(bf, n, n, dtype=X.dtype), torch.zeros(bf, n, dtype=X.dtype)
+        mean = torch.empty(bf, q, dtype=X.dtype)
+        args = (kernel_features(X, bf), array(y.detach().reshape(bf, n)),
+                array(m.reshape(bf, n)), kernel_features(Xs, bf), NU_VALUES.index(hp.nu),
+                float(hp.lengthscale), float(hp.outputscale),
+                float(hp.heading_lengthscale or 1.0), float(hp.noise), float(hp.mean),
+                chol.numpy(), alpha.numpy(), mean.numpy())  # fmt: skip
+        ran, ok = launch("gp_fit_predict", args, batch=bf)
+        if not ran:
+            return self.fit(X, y, mask, validate=False).predict(Xs, variance=False)[0]
+        if not ok:
+            raise InvalidValueError("kernel matrix is not positive definite even with jitter")
+        self._fitted = (X, m, chol.reshape(*batch, n, n), alpha.reshape(*batch, n, 1))
+        return mean.reshape(*batch, q)
 
     def _fit_gpytorch(self, X: torch.Tensor, y: torch.Tensor) -> None:
         batch = X.shape[:-2]

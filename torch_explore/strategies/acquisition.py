@@ -112,9 +112,13 @@ def regression_values(problem: DecisionProblem, surrogate: Surrogate) -> Strateg
         The action space's values, `B x A`.
     """
     sample, space, mi_s = problem.sample, problem.space, problem.sample_mi
-    X = sample.positions.double()
-    fitted = surrogate.fit(X, mi_s.double(), sample.mask, validate=False)  # data built here
-    pred, _ = fitted.predict(space.positions.double(), variance=False)
+    X, Xs = sample.positions.double(), space.positions.double()
+    fit_predict = getattr(surrogate, "fit_predict", None)  # the fit and the mean at once
+    if fit_predict is not None:
+        pred = fit_predict(X, mi_s.double(), sample.mask, Xs, validate=False)
+    else:
+        fitted = surrogate.fit(X, mi_s.double(), sample.mask, validate=False)  # data built here
+        pred, _ = fitted.predict(Xs, variance=False)
     pred = pred.to(mi_s.dtype)
     if pred.shape[-1]:  # a sampled action keeps its computed value
         keep = torch.where(sample.mask, mi_s, torch.gather(pred, 1, sample.index))
