@@ -7,6 +7,7 @@ each pose on its own, so its batched calls equal its per-item calls stacked, bit
 
 from __future__ import annotations
 
+import contextlib
 import math
 import subprocess
 import sys
@@ -380,6 +381,54 @@ def test_gp_matches_eager(nu, dims):
     # batched equals its items stacked, bit for bit
     one = GPSurrogate(hp).fit(X[1:2], y[1:2], mask[1:2]).predict(Xs[1:2])
     assert torch.equal(one[0], mean_f[1:2]) and torch.equal(one[1], var_f[1:2])
+
+
+@pytest.mark.parametrize("dims", [2, 3])
+@pytest.mark.parametrize("batch", [1, 3, fused.PARALLEL_MIN_BATCH + 1])
+def test_gp_fit_predict_equals_fit_then_predict(dims, batch):
+    """``fit_predict`` (one kernel call) gives ``fit(...).predict(...)``'s mean bit for bit,
+    with masks, poses and batches (the parallel variant included), leaves the surrogate
+    fitted as ``fit`` does, and takes the two calls for float32 inputs and on the eager
+    path; a matrix that is not positive definite raises as ``fit`` does."""
+    from torch_explore.models import GPSurrogate, MaternHyperparameters
+
+    g = torch.Generator().manual_seed(dims * 10 + batch)
+    hp = MaternHyperparameters(nu=1.5, lengthscale=0.3, outputscale=20.0, noise=0.05,
+                               heading_lengthscale=0.8 if dims == 3 else None)  # fmt: skip
+    X = torch.rand(batch, 10, dims, generator=g, dtype=torch.float64)
+    y = torch.rand(batch, 10, generator=g, dtype=torch.float64) * 40
+    mask = torch.rand(batch, 10, generator=g) > 0.2
+    Xs = torch.rand(batch, 123, dims, generator=g, dtype=torch.float64)
+    for threads in (1, 2):
+        with torch_threads(threads):
+            two = GPSurrogate(hp).fit(X, y, mask)
+            want_mean, want_var = two.predict(Xs)
+            one = GPSurrogate(hp)
+            assert torch.equal(one.fit_predict(X, y, mask, Xs), want_mean)
+            got_mean, got_var = one.predict(Xs)  # fitted as fit leaves it
+            assert torch.equal(got_mean, want_mean) and torch.equal(got_var, want_var)
+    low = GPSurrogate(hp).fit_predict(X.float(), y.float(), mask, Xs.float())
+    assert torch.equal(low, GPSurrogate(hp).fit(X.float(), y.float(), mask).predict(Xs.float())[0])
+    with fused.use_fused(False):
+        eager = GPSurrogate(hp).fit_predict(X, y, mask, Xs)
+    torch.testing.assert_close(eager, want_mean, rtol=1e-9, atol=1e-9)
+    Xn = X.clone()
+    Xn[0, 0, 0] = float("nan")  # a kernel matrix no jitter repairs
+    with pytest.raises(te.InvalidValueError, match="positive definite"):
+        GPSurrogate(hp).fit(Xn, y, torch.ones_like(mask), validate=False)
+    with pytest.raises(te.InvalidValueError, match="positive definite"):
+        GPSurrogate(hp).fit_predict(Xn, y, torch.ones_like(mask), Xs, validate=False)
+
+
+@contextlib.contextmanager
+def torch_threads(n: int):
+    """torch's intra-op threads set to ``n`` inside the block."""
+    before = torch.get_num_threads()
+    torch.set_num_threads(n)
+    try:
+        yield
+    finally:
+        torch.set_num_threads(before)
 
 
 def test_vectorisable_exp_within_one_ulp_of_libm():
