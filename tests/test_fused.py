@@ -336,14 +336,15 @@ def test_kernel_alone_on_numpy():
     args = (lo, np.zeros(1, dtype=np.int64), p.unsqueeze(0).numpy(),
             fused.kernel_geometry(RES, (0.0, 0.0)), np.zeros((1, 2), dtype=np.int32),
             *tr.mi_arrays, True, *fused.sensor_constants(sensor, torch.float64), out)  # fmt: skip
-    assert fused.launch("stencil_mi", args) == (True, True)
-    # a pose off its cell's centre: refused, nothing written
-    off = p.unsqueeze(0).numpy().copy()
-    off[0, 1, 0] += 0.2 * RES
-    out_off = np.full((1, 2), -1.0)
-    args_off = (*args[:2], off, *args[3:-1], out_off)
-    assert fused.launch("stencil_mi", args_off) == (True, False)
-    assert (out_off == -1.0).all()
+    assert fused.launch("stencil_mi", args) == (True, 1)
+    # a pose off its cell's centre (0), outside the map or not finite (-1): nothing written
+    for shift, status in ((0.2 * RES, 0), (10 * RES, -1), (-0.6 * RES, -1), (math.nan, -1)):
+        off = p.unsqueeze(0).numpy().copy()
+        off[0, 1, 0] += shift
+        out_off = np.full((1, 2), -1.0)
+        args_off = (*args[:2], off, *args[3:-1], out_off)
+        assert fused.launch("stencil_mi", args_off) == (True, status)
+        assert (out_off == -1.0).all()
     grid = te.OccupancyGrid(torch.zeros(10, 10, dtype=torch.float64), RES)
     with fused.use_fused(False):
         eager = te.predict_information(grid, p, sensor)

@@ -228,6 +228,15 @@ class TestBadInput:
             te.predict_information(grid, torch.tensor([[math.nan, 0.1]]), s)
         with pytest.raises(te.OutOfMapError):
             te.predict_information(grid, torch.tensor([[0.6, 0.1]]), s)
+        # at cell centres too (the fused kernel tests them first, then these checks raise)
+        with pytest.raises(te.OutOfMapError):
+            te.predict_information(grid, torch.tensor([[0.525, 0.125]]), s)
+        with pytest.raises(te.OutOfMapError):
+            te.predict_information(grid, torch.tensor([[0.125, -0.025]]), s)
+        with pytest.raises(te.InvalidValueError, match="finite"):
+            te.predict_information(grid, torch.tensor([[0.125, 0.125, math.nan]]), s)
+        with pytest.raises(te.InvalidValueError, match="finite"):
+            te.predict_information(grid, torch.tensor([[0.125, 0.125, math.inf]]), s)
         with pytest.raises(te.InvalidValueError, match="model must be one of"):
             te.predict_information(grid, torch.tensor([[0.1, 0.1]]), s, "magic")
         with pytest.raises(te.InvalidDtypeError):

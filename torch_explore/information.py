@@ -368,8 +368,7 @@ def _fused_information(
         logodds: `B x H x W` beliefs (CPU, float32 or float64).
         rows: `Bf` int64: the belief row of each batch row of poses (None: row ``b`` of
             ``logodds`` for batch row ``b``).
-        poses: `Bf x n x 2|3` poses inside the map, in ``logodds``' dtype (heading 0 for
-            positions).
+        poses: `Bf x n x 2|3` poses in ``logodds``' dtype (heading 0 for positions).
         sensor: the sensor.
         resolution: the cell size in metres.
         origin: the grid's origin.
@@ -377,20 +376,33 @@ def _fused_information(
 
     Returns:
         `Bf x n` MI in bits, in ``logodds``' dtype; None where the kernel cannot run (warned
-        once) or a pose is off its cell's centre: the caller takes another path.
+        once), a pose is off its cell's centre, or one lies outside the map or is not finite
+        (the kernel tests what :func:`~torch_explore.sensing.check_coordinates_in_map`
+        tests): the caller takes another path, or raises.
     """
     bf, n = poses.shape[:2]
-    values, inv = heading_groups(poses[..., 2] if poses.shape[-1] == 3 else None)
-    if inv is None:
-        which = np.zeros((bf, n), dtype=np.int32)
+    p = array(poses.detach())
+    values: tuple[float, ...] = (0.0,)
+    if p.shape[-1] == 3:  # the distinct headings, ascending, and each pose's among them
+        heading = p[..., 2].ravel()
+        if not np.isfinite(heading).all():
+            return None
+        if heading.size <= 4096:  # a set and a dict: ~10x faster than np.unique for a few
+            listed = heading.tolist()
+            values = tuple(sorted(set(listed)))
+            slot = {v: i for i, v in enumerate(values)}
+            which = np.array([slot[v] for v in listed], dtype=np.int32).reshape(bf, n)
+        else:
+            distinct, inverse = np.unique(heading, return_inverse=True)
+            values, which = tuple(distinct.tolist()), inverse.reshape(bf, n).astype(np.int32)
     else:
-        which = inv.reshape(bf, n).to(torch.int32).numpy()
+        which = np.zeros((bf, n), dtype=np.int32)
     tr = stencil_tries(sensor, float(resolution), logodds.dtype, values)
     out = torch.empty(bf, n, dtype=logodds.dtype)
     args = (
         array(logodds.detach()),
         np.arange(bf, dtype=np.int64) if rows is None else array(rows),
-        array(poses.detach()),
+        p,
         kernel_geometry(float(resolution), (float(origin[0]), float(origin[1]))),
         which,
         *tr.mi_arrays,
@@ -398,8 +410,8 @@ def _fused_information(
         *sensor_constants(sensor, logodds.dtype),
         out.numpy(),
     )
-    ran, centred = launch("stencil_mi", args, batch=bf)
-    return out if ran and centred else None
+    ran, status = launch("stencil_mi", args, batch=bf)
+    return out if ran and status == 1 else None
 
 
 def _fused_general_information(
@@ -479,6 +491,13 @@ def predict_information(
     check_poses("poses", poses)
     check_batch_shape("poses", poses, grid.batch_shape, 2, "*B x N x 2 (or 3)")
     given, poses = poses, poses.to(grid.logodds.dtype)
+    h, w = grid.shape
+    lo, n = grid.logodds.reshape(-1, h, w), poses.shape[-2]
+    if n and lo.shape[0] and runs_fused(lo, poses):  # cell-centred, in the map: one kernel
+        mi = _fused_information(lo, None, poses.reshape(lo.shape[0], n, -1), sensor,
+                                grid.resolution, grid.origin, model)  # fmt: skip
+        if mi is not None:
+            return mi.reshape(*grid.batch_shape, n)
     coords = floor_coordinates(poses[..., :2], grid.resolution, grid.origin)
     check_coordinates_in_map("poses", given, coords[0], grid.shape, grid.resolution, grid.origin)
     return predict_information_unchecked(grid, poses, sensor, model, coords=coords)

@@ -142,45 +142,52 @@ def stencil_mi(*args):
     Arguments ``(lo, rows, poses, geo, which, *stencil, deterministic, hit, miss, lo_min,
     lo_max, threshold, out)``: the poses `Bf x n x 2|3` in metres (their cells as
     ``floor_coordinates`` rounds them in their dtype; ``geo`` as ``fused.kernel_geometry``),
-    ``out`` `Bf x n` (any float dtype: the float64 sums rounded to it). Returns False,
-    writing nothing, where a pose is not at its cell's centre.
+    ``out`` `Bf x n` (any float dtype: the float64 sums rounded to it). Returns 1; 0,
+    writing nothing, where a pose is not at its cell's centre; -1, writing nothing, where a
+    pose lies outside the map or is not finite (as ``bounds.check_coordinates_in_map``
+    tests them).
     """
-    centred, cells = _centred_cells(args[2], args[3])
-    if not centred:
-        return False
-    for b in range(cells.shape[0]):
-        _stencil_mi_item(b, args[0], args[1], cells, *args[4:])
-    return True
+    status, cells = _centred_cells(args[2], args[3], args[0].shape[1], args[0].shape[2])
+    if status == 1:
+        for b in range(cells.shape[0]):
+            _stencil_mi_item(b, args[0], args[1], cells, *args[4:])
+    return status
 
 
 @njit(cache=True, parallel=True)
 def stencil_mi_parallel(*args):
     """``stencil_mi`` with its items in parallel (``prange``; large batches only)."""
-    centred, cells = _centred_cells(args[2], args[3])
-    if not centred:
-        return False
-    for b in prange(cells.shape[0]):
-        _stencil_mi_item(b, args[0], args[1], cells, *args[4:])
-    return True
+    status, cells = _centred_cells(args[2], args[3], args[0].shape[1], args[0].shape[2])
+    if status == 1:
+        for b in prange(cells.shape[0]):
+            _stencil_mi_item(b, args[0], args[1], cells, *args[4:])
+    return status
 
 
 @njit(cache=True)
-def _centred_cells(poses, geo):
-    """Whether every pose (`Bf x n x 2|3`, metres) lies within ``geo[3]`` cells of its cell's
-    centre on both axes (``_geometry.is_centred``; False for none), and the `Bf x n x 2`
-    int64 ``(column, row)`` of their cells (``floor_coordinates``' rounding in the dtype)."""
+def _centred_cells(poses, geo, h, w):
+    """The `Bf x n x 2` int64 ``(column, row)`` cells of poses (`Bf x n x 2|3`, metres;
+    ``floor_coordinates``' rounding in the dtype) and a status: -1 where a pose's grid
+    coordinates lie outside the `h x w` map (NaN and inf included) or its heading is not
+    finite; else 1 where every pose lies within ``geo[3]`` cells of its cell's centre on both
+    axes (``_geometry.is_centred``), 0 where one does not or there are none."""
     dt = poses.dtype.type
     inv, ox, oy, half = dt(geo[2]), dt(geo[0]), dt(geo[1]), dt(0.5)
+    fw, fh = dt(w), dt(h)
     bf, n = poses.shape[0], poses.shape[1]
     cells = np.empty((bf, n, 2), dtype=np.int64)
     worst = 0.0
     for b in range(bf):
         for i in range(n):
             gx, gy = (poses[b, i, 0] - ox) * inv, (poses[b, i, 1] - oy) * inv
+            if not (gx >= 0 and gx < fw and gy >= 0 and gy < fh):
+                return -1, cells
+            if poses.shape[2] == 3 and not np.isfinite(poses[b, i, 2]):
+                return -1, cells
             fx, fy = np.floor(gx), np.floor(gy)
             worst = max(worst, abs(gx - fx - half), abs(gy - fy - half))
             cells[b, i, 0], cells[b, i, 1] = np.int64(fx), np.int64(fy)
-    return bf * n > 0 and worst <= geo[3], cells
+    return (1 if bf * n > 0 and worst <= geo[3] else 0), cells
 
 
 @njit(cache=True)
