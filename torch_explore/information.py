@@ -385,16 +385,12 @@ def _fused_information(
     values: tuple[float, ...] = (0.0,)
     if p.shape[-1] == 3:  # the distinct headings, ascending, and each pose's among them
         heading = p[..., 2].ravel()
-        if not np.isfinite(heading).all():
+        # a set (~10x faster than np.unique for a few poses), each pose's by searchsorted
+        values = tuple(sorted(set(heading.tolist())))
+        if not all(map(math.isfinite, values)):
             return None
-        if heading.size <= 4096:  # a set and a dict: ~10x faster than np.unique for a few
-            listed = heading.tolist()
-            values = tuple(sorted(set(listed)))
-            slot = {v: i for i, v in enumerate(values)}
-            which = np.array([slot[v] for v in listed], dtype=np.int32).reshape(bf, n)
-        else:
-            distinct, inverse = np.unique(heading, return_inverse=True)
-            values, which = tuple(distinct.tolist()), inverse.reshape(bf, n).astype(np.int32)
+        at = np.searchsorted(np.array(values, dtype=heading.dtype), heading)
+        which = at.astype(np.int32).reshape(bf, n)
     else:
         which = np.zeros((bf, n), dtype=np.int32)
     tr = stencil_tries(sensor, float(resolution), logodds.dtype, values)
