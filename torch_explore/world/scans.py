@@ -149,7 +149,7 @@ def fused_centred_scans(
         ``(drop, gained, new)``: `n` float64 entropy drops in bits (cell entropies in float64,
         summed in the kernel's order), `n` int64 observable cells that left the unknown band,
         `n x q` int64 cells newly flagged in each row; or None where the fused path cannot run
-        (nothing written).
+        or a pose is off its cell's centre (nothing written: the caller takes another path).
     """
     flags, rows = (None, None) if marks is None else marks
     if not (runs_fused(logodds, occupied) and logodds.is_contiguous()):
