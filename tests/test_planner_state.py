@@ -131,3 +131,33 @@ def test_bad_robot_indices_are_clear_errors(call, err, match):
 def test_bad_seeds_are_clear_errors(seed):
     with pytest.raises(te.InvalidValueError, match="seed"):
         te.Planner(te.ExplorationConfig(strategy="da"), batch_shape=(2,), seed=seed)
+
+
+def test_a_history_is_checked_against_each_map_it_is_decided_on():
+    """decide checks each robot's history once per map (and after any change from outside
+    the planner), not at every decision: a map that no longer holds the history is refused,
+    whichever robots decide; a restored state is checked again."""
+    _, belief, poses = setting()
+    planner = te.Planner(te.ExplorationConfig(strategy="da"), batch_shape=(2,), seed=0)
+    for _ in range(3):
+        d = planner.decide(belief, poses)
+        poses = d.target
+    far = planner.history(0)[:, :2].max(dim=0).values  # the history's largest x, y
+    cols, rows = int(far[0] / belief.resolution), int(far[1] / belief.resolution)
+    # the history's farthest x cut off
+    small = te.OccupancyGrid(belief.logodds[:, : rows + 1, :cols], belief.resolution,
+                             belief.origin)  # fmt: skip
+    inside = poses.clone()
+    inside[:, 0] = inside[:, 0].clamp(max=(cols - 0.5) * belief.resolution)
+    inside[:, 1] = inside[:, 1].clamp(max=(rows + 0.5) * belief.resolution)
+    with pytest.raises(te.OutOfMapError, match="ActionHistory"):
+        planner.decide(small, inside)
+    one = te.OccupancyGrid(small.logodds[:1], small.resolution, small.origin)
+    with pytest.raises(te.OutOfMapError, match="ActionHistory"):  # robot 0 alone, too
+        planner.decide(one, inside[:1], robots=[0])
+    planner.decide(belief, poses)  # the first map still holds it
+    state = planner.state_dict()
+    state["history"][1, 0] = torch.tensor([1000.0, 1000.0])
+    planner.load_state_dict(state)
+    with pytest.raises(te.OutOfMapError, match="ActionHistory"):  # restored: checked again
+        planner.decide(belief, poses)

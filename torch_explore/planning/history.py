@@ -39,6 +39,8 @@ class ActionHistory:
         self.poses: torch.Tensor | None = None
         #: `n` int64 the length of each robot's history
         self.length = torch.zeros(self.robots, dtype=torch.long)
+        #: incremented by every method that changes a history (a reader's cache key)
+        self.version = 0
 
     def allocate(self, dtype: torch.dtype, device: torch.device | str | None = None) -> None:
         """Allocate the poses (a no-op once allocated). Call it outside
@@ -56,6 +58,7 @@ class ActionHistory:
     def clear(self, rows: torch.Tensor | slice) -> None:
         """Forget the histories of ``rows``."""
         self.length[rows] = 0
+        self.version += 1
 
     def start(self, rows: torch.Tensor, poses: torch.Tensor) -> None:
         """Start the histories of ``rows`` anew at `k x d` ``poses`` (cast to the history's
@@ -63,6 +66,7 @@ class ActionHistory:
         self.allocate(poses.dtype, poses.device)
         self.poses[rows, 0] = poses.to(self.poses.dtype)
         self.length[rows] = 1
+        self.version += 1
 
     def begin(self, rows: torch.Tensor, poses: torch.Tensor) -> None:
         """Start the empty histories among ``rows`` at their `k x d` ``poses`` (a robot's first
@@ -102,6 +106,7 @@ class ActionHistory:
             self.poses = torch.cat((self.poses, torch.zeros_like(self.poses)), dim=1)
         self.poses[rows[push], hl[push]] = targets[push].to(self.poses.dtype)
         self.length[rows] = torch.where(push, hl + 1, hl)
+        self.version += 1
 
     def commit(
         self,
@@ -122,6 +127,7 @@ class ActionHistory:
                 if not ran:
                     break
                 if done:
+                    self.version += 1
                     return
                 self.poses = torch.cat((self.poses, torch.zeros_like(self.poses)), dim=1)
         self.begin(rows, poses)
@@ -151,3 +157,4 @@ class ActionHistory:
         self.poses = hist.clone() if hist.shape[1] else None
         self.capacity = max(self.capacity, hist.shape[1])
         self.length = length.clone().long()
+        self.version += 1

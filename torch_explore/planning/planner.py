@@ -218,6 +218,9 @@ class Planner:
         #: the robots' :class:`~torch_explore.planning.ActionHistory` (rows: flattened robots)
         self.action_history = ActionHistory(n, self.config.pose_dims, history_capacity)
         self._steps = torch.zeros(n, dtype=torch.long)
+        #: ((map geometry, history version), robots whose histories were checked to lie in
+        #: that map): :meth:`decide` checks a history once per map and change from outside
+        self._fits: tuple = (None, set())
 
     @property
     def num_robots(self) -> int:
@@ -381,18 +384,27 @@ class Planner:
         check_batch_shape("pose", pose, batch, 1, "*B x 2 (or 3)")
         check_finite("pose", pose)
         check_poses_in_map("pose", pose, belief.shape, belief.resolution, belief.origin)
-        poses = self.action_history.poses
-        if poses is not None and poses.shape[1]:  # a restored history must fit this map
-            hl = self.action_history.length[idx]
-            used = torch.arange(poses.shape[1]).unsqueeze(0) < hl.unsqueeze(1)
+        history = self.action_history
+        geometry = (belief.shape, belief.resolution, tuple(belief.origin))
+        fits = self._fits[1] if self._fits[0] == (geometry, history.version) else set()
+        todo = [i for i in idx.tolist() if i not in fits]
+        if todo and history.poses is not None and history.poses.shape[1]:
+            # a restored history must fit this map (checked once per robot and map: the
+            # planner's own moves stay in it)
+            rows = torch.tensor(todo, dtype=torch.long)
+            hl = history.length[rows]
+            used = torch.arange(history.poses.shape[1]).unsqueeze(0) < hl.unsqueeze(1)
             check_poses_in_map("the ActionHistory (a restored state of another map?)",
-                               poses[idx][used][:, :2], belief.shape, belief.resolution,
+                               history.poses[rows][used][:, :2], belief.shape, belief.resolution,
                                belief.origin)  # fmt: skip
         h, w = belief.shape
         flat = OccupancyGrid.unchecked(belief.logodds.reshape(-1, h, w), belief.resolution,
                                      belief.origin)  # fmt: skip
         p = pose.reshape(-1, pose.shape[-1]).to(belief.logodds.dtype)
         d = self.decide_unchecked(flat, p, idx)
+        self._fits = ((geometry, history.version), fits | set(todo))
+        if batch == torch.Size((len(idx),)):  # already flat: the Decision as it is
+            return d
         return Decision(
             target=d.target.reshape(*batch, -1), value=d.value.reshape(batch),
             informative=d.informative.reshape(batch), backtracked=d.backtracked.reshape(batch),
