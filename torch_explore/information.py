@@ -525,13 +525,15 @@ def predict_information_unchecked(
         return grid.logodds.new_zeros((*batch, n))
     lo = grid.logodds.reshape(-1, h, w)
     fused = runs_fused(lo)
-    if fused:  # cell-centred poses (the kernel checks that they are)
+    centred = None if coords is None else is_centred(*coords)
+    if fused and centred is not False:  # cell-centred poses (the kernel tests that they are)
         mi = _fused_information(lo, rows, poses.reshape(bf, n, -1), sensor, res, origin, model)
         if mi is not None:
             return mi.reshape(*batch, n)
     p = poses[..., :2].reshape(bf, n, 2)
     g, low = floor_coordinates(p, res, origin) if coords is None else coords
-    centred = is_centred(g, low)
+    if centred is None:
+        centred = is_centred(g, low)
     heading = None
     if poses.shape[-1] == 3:
         if not centred:  # each heading's poses through the general path
