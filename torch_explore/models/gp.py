@@ -27,7 +27,7 @@ import numpy as np
 import torch
 
 from torch_explore.exceptions import InvalidValueError
-from torch_explore.fused import array, launch, runs_fused
+from torch_explore.fused import launch, runs_fused
 from torch_explore.models.base import (
     PRIOR_MEANS,
     MaternHyperparameters,
@@ -179,18 +179,26 @@ def robust_cholesky(K: torch.Tensor, scale: float) -> torch.Tensor:
 
 
 def _fused_fit(
-    X: torch.Tensor, y: torch.Tensor, m: torch.Tensor, hp: MaternHyperparameters
-) -> tuple[torch.Tensor, torch.Tensor] | None:
-    """``(L, alpha)`` of :meth:`GPSurrogate.fit` by the fused kernel (float64 inside, the
-    inputs' dtype out), or None where it cannot run."""
+    X: torch.Tensor,
+    y: torch.Tensor,
+    m: torch.Tensor,
+    hp: MaternHyperparameters,
+    Xs: torch.Tensor | None = None,
+) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor | None] | None:
+    """``(L, alpha, mean)`` of :meth:`GPSurrogate.fit` by the fused kernel (float64 inside,
+    the inputs' dtype out) and, with queries ``Xs``, the posterior mean there in the same call
+    (``gp_fit_predict``; None without them); None where the kernel cannot run."""
     batch, n = X.shape[:-2], X.shape[-2]
     bf = math.prod(batch)
     chol = np.zeros((bf, n, n))
     alpha = np.zeros((bf, n))
+    queries = () if Xs is None else (kernel_features(Xs, bf),)
+    mean = () if Xs is None else (np.empty((bf, Xs.shape[-2])),)
     args = (
         kernel_features(X, bf),
         y.detach().to(torch.float64).reshape(bf, n).contiguous().numpy(),
         m.to(torch.float64).reshape(bf, n).contiguous().numpy(),
+        *queries,
         NU_VALUES.index(hp.nu),
         float(hp.lengthscale),
         float(hp.outputscale),
@@ -199,14 +207,16 @@ def _fused_fit(
         float(hp.mean),
         chol,
         alpha,
+        *mean,
     )
-    ran, ok = launch("gp_fit", args)
+    ran, ok = launch("gp_fit" if Xs is None else "gp_fit_predict", args, batch=bf if mean else 1)
     if not ran:
         return None
     if not ok:
         raise InvalidValueError("kernel matrix is not positive definite even with jitter")
     L = torch.from_numpy(chol).to(X.dtype).reshape(*batch, n, n)
-    return L, torch.from_numpy(alpha).to(X.dtype).reshape(*batch, n, 1)
+    a = torch.from_numpy(alpha).to(X.dtype).reshape(*batch, n, 1)
+    return L, a, None if Xs is None else torch.from_numpy(mean[0]).reshape(*batch, -1)
 
 
 class GPSurrogate:
@@ -279,7 +289,7 @@ class GPSurrogate:
         if runs_fused(X, y):
             fitted = _fused_fit(X, y, m, hp)
             if fitted is not None:
-                self._fitted = (X, m, *fitted)
+                self._fitted = (X, m, *fitted[:2])
                 return self
         K = matern_kernel(X, X, hp.nu, hp.lengthscale, hp.outputscale, hp.heading_lengthscale)
         K = K * (m.unsqueeze(-1) * m.unsqueeze(-2))
@@ -313,23 +323,12 @@ class GPSurrogate:
             check_queries((X,), Xs)
         hp = self.hyperparameters
         check_heading_inputs(X, hp.heading_lengthscale, "the GP")
-        batch, n, q = X.shape[:-2], X.shape[-2], Xs.shape[-2]
-        bf = math.prod(batch)
         m = mask.to(X.dtype)
-        chol, alpha = torch.zeros(bf, n, n, dtype=X.dtype), torch.zeros(bf, n, dtype=X.dtype)
-        mean = torch.empty(bf, q, dtype=X.dtype)
-        args = (kernel_features(X, bf), array(y.detach().reshape(bf, n)),
-                array(m.reshape(bf, n)), kernel_features(Xs, bf), NU_VALUES.index(hp.nu),
-                float(hp.lengthscale), float(hp.outputscale),
-                float(hp.heading_lengthscale or 1.0), float(hp.noise), float(hp.mean),
-                chol.numpy(), alpha.numpy(), mean.numpy())  # fmt: skip
-        ran, ok = launch("gp_fit_predict", args, batch=bf)
-        if not ran:
+        fitted = _fused_fit(X, y, m, hp, Xs)
+        if fitted is None:
             return self.fit(X, y, mask, validate=False).predict(Xs, variance=False)[0]
-        if not ok:
-            raise InvalidValueError("kernel matrix is not positive definite even with jitter")
-        self._fitted = (X, m, chol.reshape(*batch, n, n), alpha.reshape(*batch, n, 1))
-        return mean.reshape(*batch, q)
+        self._fitted = (X, m, *fitted[:2])
+        return fitted[2]
 
     def _fit_gpytorch(self, X: torch.Tensor, y: torch.Tensor) -> None:
         batch = X.shape[:-2]
