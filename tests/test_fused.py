@@ -559,6 +559,95 @@ def test_true_scans_match_eager(dtype, headings, sensor):
     assert int((counts > 0).sum()) >= 6  # cells were flagged
 
 
+@pytest.mark.parametrize("dims", [2, 3])
+def test_trial_state_move_records_in_the_kernel_bit_for_bit(dims, monkeypatch):
+    """``TrialState.move`` with its records (entropy, coverage, path, pose) updated inside the
+    scan kernel: every record and belief equal to the torch bookkeeping after the same moves
+    (the kernel's step length is torch's 2-norm bit for bit), for trials moving in any order,
+    cell-centred and continuous targets mixed across calls."""
+    from torch_explore.simulation import state as state_module
+    from torch_explore.simulation.state import TrialState
+
+    worlds = [te.maze(seed=1), te.maze(seed=2), te.maze(seed=1)]
+    starts = torch.stack([w.random_free_position(seed=i) for i, w in enumerate(worlds)])
+    sensor = te.RangeSensor(num_beams=90, fov=math.pi) if dims == 3 else te.RangeSensor()
+    g = torch.Generator().manual_seed(5)
+    moves = []
+    for k in range(12):  # free cells of each world, as cell centres (one call off-centre)
+        ids = torch.randperm(3, generator=g)[: 1 + k % 3]
+        t = torch.stack([worlds[i].random_free_position(seed=100 * k + i) for i in ids.tolist()])
+        if k == 7:
+            t = t + 0.011  # continuous targets: the whole-map update
+        if dims == 3:
+            t = torch.cat((t, torch.rand(len(ids), 1, generator=g) * 6 - 3), dim=1)
+        moves.append((ids, t.to(torch.float32)))
+    got = {}
+    for book in (True, False):
+        monkeypatch.setattr(state_module, "norm_rounding_matches", lambda b=book: b)
+        st = TrialState(worlds, starts, sensor, 0.9, dims=dims)
+        for ids, t in moves:
+            st.move(ids, t)
+        got[book] = (st.logodds, st.entropy, st.covered, st.path, st.pose)
+    for a, b in zip(got[True], got[False], strict=True):
+        assert torch.equal(a, b)
+    assert float(got[True][3].min()) > 0.0  # every trial moved
+
+
+def test_scan_records_step_length_is_torchs_norm():
+    """The scan kernel's records at float64 poses on a grid with an odd origin (where the
+    step's 2-norm with and without an fma differ in about one step in ten): the path grows
+    by torch's norm of each step bit for bit, the entropy falls by the drop, the coverage
+    grows by the gained cells and the poses are written."""
+    from torch_explore.world.scans import fused_centred_scans
+
+    if not fused.norm_rounding_matches():
+        pytest.skip("this torch's 2-norm does not round with an fma")
+    h, w, res, origin = 40, 44, 0.0517, (-3.217, 1.093)
+    g = torch.Generator().manual_seed(9)
+    occ = torch.rand(1, h, w, generator=g) < 0.1
+    n = 300
+    lo = torch.zeros(n, h, w, dtype=torch.float64)
+    cells = torch.stack((torch.randint(0, h, (n,), generator=g),
+                         torch.randint(0, w, (n,), generator=g)), dim=1)  # fmt: skip
+    poses = te.cell_to_world(cells, res, origin, torch.float64)
+    start = torch.rand(n, 2, generator=g, dtype=torch.float64) * 2
+    entropy = torch.rand(n, generator=g, dtype=torch.float64) * 1e3
+    records = (entropy.clone(), torch.arange(n), torch.ones(n, dtype=torch.float64),
+               start.clone())  # fmt: skip
+    trials, maps = torch.arange(n), torch.zeros(n, dtype=torch.long)
+    obs = torch.ones(1, h, w, dtype=torch.bool)
+    out = fused_centred_scans(lo, occ, trials, maps, poses, te.RangeSensor(), res, origin, obs,
+                              maps, 0.5, None, records)  # fmt: skip
+    drop, gained, _ = out
+    step = torch.linalg.vector_norm(poses - start, dim=1)
+    plain = (poses - start).pow(2).sum(dim=1).sqrt()
+    assert int((step != plain).sum()) > 10  # the roundings differ on these steps
+    assert torch.equal(records[2], 1.0 + step)
+    assert torch.equal(records[0], entropy - drop) and float(drop.min()) > 0
+    assert torch.equal(records[1], torch.arange(n) + gained)
+    assert torch.equal(records[3], poses)
+
+
+def test_norm_rounding_probe_matches_the_kernels():
+    """``norm_rounding_matches`` holds here (x86-64 torch, whose 2-norm over a last dimension
+    of 2 is ``sqrt(fma(y, y, x * x))``), and then ``pair_norms`` is torch's norm on fresh
+    random pairs of both dtypes, one row and many; plain ``sqrt(x * x + y * y)`` is not."""
+    if not fused.norm_rounding_matches():
+        pytest.skip("this torch's 2-norm does not round with an fma: the kernels that need it "
+                    "take the eager path")  # fmt: skip
+    from torch_explore.fused import kernels
+
+    g = torch.Generator().manual_seed(77)
+    for dtype in (torch.float32, torch.float64):
+        xy = ((torch.rand(20000, 2, generator=g, dtype=torch.float64) - 0.5) * 1e3).to(dtype)
+        ours = np.empty(20000, dtype=xy.numpy().dtype)
+        kernels.pair_norms(xy.numpy(), ours)
+        assert np.array_equal(ours, torch.linalg.vector_norm(xy, dim=1).numpy())
+        assert np.array_equal(ours[:1], torch.linalg.vector_norm(xy[:1], dim=1).numpy())
+        plain = np.sqrt(xy[:, 0].numpy() ** 2 + xy[:, 1].numpy() ** 2)
+        assert not np.array_equal(ours, plain)  # the test can tell the two roundings apart
+
+
 @pytest.mark.parametrize("dtype", [torch.float32, torch.float64])
 @pytest.mark.parametrize(
     ("radius", "robot_radius", "shift", "origin"),

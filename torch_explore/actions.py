@@ -37,7 +37,7 @@ from torch_explore._checks import (
 )
 from torch_explore._geometry import all_last, cells_and_centred
 from torch_explore.exceptions import InvalidDtypeError, InvalidValueError
-from torch_explore.fused import array, kernel_geometry, launch, runs_fused
+from torch_explore.fused import array, kernel_geometry, launch, norm_rounding_matches, runs_fused
 from torch_explore.information import MODELS, predict_information_unchecked
 from torch_explore.sensing.bounds import check_poses_in_map
 from torch_explore.sensing.model import RangeSensor
@@ -405,6 +405,8 @@ def _fused_centred_space(
     too large to cache, a robot off its cell's centre, no exact free boundary)."""
     off_cpu = _sight_offsets(m, reach / res)
     if off_cpu.shape[0] * 2 * (2 * m + 2) > SIGHT_STENCIL_ELEMENTS or not runs_fused(lo, rob):
+        return None
+    if not norm_rounding_matches():  # the reach test reproduces torch's norm
         return None
     below = _free_below(free_threshold, lo.dtype)
     if below is None or rob.dtype != lo.dtype:

@@ -69,6 +69,7 @@ __all__ = [
     "array",
     "kernel_geometry",
     "launch",
+    "norm_rounding_matches",
     "runs_fused",
     "sensor_constants",
     "use_fused",
@@ -179,6 +180,26 @@ def sensor_constants(sensor, dtype: torch.dtype) -> tuple[float, float, float, f
         thr = float(np.float32(thr))
     return (sensor.logodds_hit, sensor.logodds_miss, sensor.logodds_min, sensor.logodds_max,
             thr)  # fmt: skip
+
+
+@functools.lru_cache(maxsize=1)
+def norm_rounding_matches() -> bool:
+    """Whether torch's CPU 2-norm over a last dimension of 2 rounds as the kernels do,
+    ``sqrt(fma(y, y, x * x))`` in the dtype (torch 2.13's vectorised norm on x86-64 with FMA):
+    checked once per process on 4096 seeded pairs of each dtype, one at a time and batched
+    (about one in ten rounds differently without the fma). Kernels that reproduce a norm of
+    the eager path (the action space's reach, a step's length) run only where it holds."""
+    g = torch.Generator().manual_seed(0)
+    for dtype in (torch.float32, torch.float64):
+        xy = (torch.rand(4096, 2, generator=g, dtype=torch.float64) * 20 - 10).to(dtype)
+        ours = np.empty(4096, dtype=xy.numpy().dtype)
+        if not launch("pair_norms", (xy.numpy(), ours))[0]:
+            return False
+        theirs = torch.linalg.vector_norm(xy, dim=1).numpy()
+        single = [float(torch.linalg.vector_norm(xy[i : i + 1], dim=1)) for i in range(64)]
+        if not (np.array_equal(ours, theirs) and np.array_equal(ours[:64], single)):
+            return False
+    return True
 
 
 #: Batches (trials) from which a kernel with a parallel variant runs it, when torch has more

@@ -32,6 +32,7 @@ __all__ = [
     "compact_actions",
     "line_of_sight",
     "line_of_sight_parallel",
+    "pair_norms",
     "stencil_centres",
     "ray_march",
     "ray_march_parallel",
@@ -727,7 +728,11 @@ def true_scans(*args):
     newly flags (the rows of different scans differ: the parallel variant writes them at
     once). The scans' cells are those of ``poses`` (`n x 2|3`, metres, as ``world_to_cell``
     rounds them in their dtype; ``geo``: the origin, ``1 / resolution`` and the centre
-    tolerance). Returns False, writing nothing, where a pose is not at its cell's centre.
+    tolerance). With a ``path`` (`B` float64; empty: none), trial ``trials[i]``'s bookkeeping
+    follows its scan: ``entropy`` (`B` float64) less the drop, ``covered`` (`B` int64) plus
+    the cells gained, ``path`` plus the step from ``pose_state`` (`B x D`) to the pose (its
+    2-norm rounded as torch's), and the pose written into ``pose_state`` (the trials distinct).
+    Returns False, writing nothing, where a pose is not at its cell's centre.
     """
     if not _all_centred(args[4], args[5]):
         return False
@@ -751,7 +756,7 @@ def _true_scans_item(i, lo, occupied, trials, maps, poses, geo, which, cell_row,
                      cell_start, word_cell, word_mask, word_reset, word_start, cell_pair,
                      extra_cell, extra_entry, extra_start, half, word_window, hit, miss,
                      lo_min, lo_max, observable, observable_index, known, flags, flag_rows,
-                     drop, gained, flag_new):  # fmt: skip
+                     drop, gained, flag_new, pose_state, path, entropy, covered):  # fmt: skip
     """One item (i) of ``true_scans``: the pose's own cell (occupied, it ends every beam),
     then the beams' cells reached in the true map (``_beams_reached`` on the scan's window
     of it; past the map a cell is not observed and does not block), observed in beam order.
@@ -812,6 +817,24 @@ def _true_scans_item(i, lo, occupied, trials, maps, poses, geo, which, cell_row,
                     flag_new[i, q] += 1
     drop[i] = total
     gained[i] = count
+    if path.shape[0] > 0:  # the trial's bookkeeping (TrialState.move's values bit for bit)
+        entropy[t] = entropy[t] - total
+        covered[t] += count
+        dx = np.float64(poses[i, 0]) - np.float64(pose_state[t, 0])
+        dy = np.float64(poses[i, 1]) - np.float64(pose_state[t, 1])
+        path[t] += np.sqrt(_fma(dy, dy, dx * dx))  # torch's 2-norm of the step
+        for k in range(pose_state.shape[1]):
+            pose_state[t, k] = poses[i, k]
+
+
+@njit(cache=True)
+def pair_norms(xy, out):
+    """``out[i] = sqrt(fma(y, y, x * x))`` of `n x 2` ``xy`` in its dtype: the rounding the
+    kernels give torch's 2-norm over a last dimension of 2 (``torch_explore.fused`` checks
+    once per process that torch rounds so, see ``norm_rounding_matches``)."""
+    for i in range(xy.shape[0]):
+        x, y = xy[i, 0], xy[i, 1]
+        out[i] = np.sqrt(_fma(y, y, x * x))
 
 
 @njit(cache=True)

@@ -8,6 +8,7 @@ from collections.abc import Sequence
 import numpy as np
 import torch
 
+from torch_explore.fused import norm_rounding_matches
 from torch_explore.sensing.model import RangeSensor
 from torch_explore.sensing.scanner import MapScanner
 from torch_explore.sensing.traversal import centred_offset
@@ -181,9 +182,16 @@ class TrialState:
         res, origin, sensor = self.resolution, self.origin, self.sensor
         flagged = None
         which, mask_of = self.which[ids], self.mask_of[ids]
-        # the fused kernel first (None: it cannot run here, or a pose is off its centre)
+        # the fused kernel first, the records updated in it too (None: it cannot run here,
+        # or a pose is off its centre)
+        records = None
+        if targets.shape[-1] == self.pose.shape[-1] and norm_rounding_matches():
+            records = (self.entropy, self.covered, self.path, self.pose)
         out = fused_centred_scans(self.logodds, self.occ, ids, which, targets, sensor, res,
-                                  origin, self.masks, mask_of, KNOWN_LOGODDS, marks)  # fmt: skip
+                                  origin, self.masks, mask_of, KNOWN_LOGODDS, marks,
+                                  records)  # fmt: skip
+        if out is not None and records is not None:
+            return out[2] if marks is not None else None
         if out is None and centred_offset(targets[:, :2], res, origin) is not None:
             out = observe_true_scans(self.logodds, self.occ, ids, which, targets, sensor, res,
                                      origin, self.masks, mask_of, marks=marks)  # fmt: skip
@@ -196,7 +204,8 @@ class TrialState:
             self._integrate_whole(ids, targets)
             if marks is not None:
                 flagged = self.mark_scans(ids, targets, marks)
-        step = (targets[:, :2].double() - self.pose[ids, :2].double()).norm(dim=1)
+        step = torch.linalg.vector_norm(targets[:, :2].double() - self.pose[ids, :2].double(),
+                                        dim=1)  # fmt: skip
         self.path.index_add_(0, ids, step)
         self.pose.index_copy_(0, ids, targets.to(self.pose.dtype))
         return flagged

@@ -12,6 +12,7 @@ both this operation. On CPU, :func:`fused_centred_scans` integrates them in one 
 
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass
 
 import numpy as np
@@ -130,6 +131,7 @@ def fused_centred_scans(
     observable_index: torch.Tensor | None = None,
     known: float = 0.0,
     marks: tuple[torch.Tensor, torch.Tensor] | None = None,
+    records: tuple[torch.Tensor, torch.Tensor, torch.Tensor, torch.Tensor] | None = None,
 ) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor] | None:
     """:func:`centred_scans` integrated into ``logodds`` in place by the fused kernel
     (``fused.kernels.true_scans``): the beliefs bit for bit as ``centred_scans(...).write``.
@@ -156,12 +158,18 @@ def fused_centred_scans(
         return None
     if flags is not None and not flags.is_contiguous():
         return None
+    if records is None:
+        book = _NO_RECORDS
+    else:
+        entropy, covered, path, pose = records
+        for r in records:
+            if not (r.is_cpu and r.is_contiguous()):
+                return None
+        book = (pose.numpy(), path.numpy(), entropy.numpy(), covered.numpy())
     n = trials.numel()
     heading = poses[:, 2] if poses.shape[-1] == 3 else None
     values, inv = heading_groups(heading)
     which = np.zeros(n, dtype=np.int64) if inv is None else inv.to(torch.int64).numpy()
-    tr = stencil_tries(sensor, float(resolution), logodds.dtype, values)
-    np_dtype = np.float32 if logodds.dtype == torch.float32 else np.float64
     trials = _int64(trials)
     drop = np.zeros(n, dtype=np.float64)
     gained = np.zeros(n, dtype=np.int64)
@@ -175,12 +183,7 @@ def fused_centred_scans(
         array(poses),
         kernel_geometry(float(resolution), (float(origin[0]), float(origin[1]))),
         which,
-        *tr.beam_arrays,
-        tr.word_window,
-        np_dtype(sensor.logodds_hit),
-        np_dtype(sensor.logodds_miss),
-        np_dtype(sensor.logodds_min),
-        np_dtype(sensor.logodds_max),
+        *_scan_constants(sensor, float(resolution), logodds.dtype, values),
         _NO_MASKS if observable is None else array(observable),
         array(trials if observable_index is None else _int64(observable_index)),
         float(known),
@@ -189,6 +192,7 @@ def fused_centred_scans(
         drop,
         gained,
         new,
+        *book,
     )
     ran, centred = launch("true_scans", args, batch=n)
     if not (ran and centred):
@@ -198,6 +202,22 @@ def fused_centred_scans(
 
 #: No masks (`0 x 1 x 1` bool; never written): nothing counts, nothing is flagged.
 _NO_MASKS = np.zeros((0, 1, 1), dtype=np.bool_)
+#: No per-trial records for the kernel to update (empty pose, path, entropy, covered).
+_NO_RECORDS = (np.zeros((0, 2), dtype=np.float32), np.zeros(0), np.zeros(0),
+               np.zeros(0, dtype=np.int64))  # fmt: skip
+
+
+@functools.lru_cache(maxsize=32)
+def _scan_constants(
+    sensor: RangeSensor, resolution: float, dtype: torch.dtype, headings: tuple[float, ...]
+) -> tuple:
+    """The ``true_scans`` kernel's arguments fixed by the sensor, resolution, belief dtype and
+    headings: the stencil tries' beam arrays and word window, then the log-odds hit, miss
+    and clamps in the beliefs' dtype (cached: never written)."""
+    tr = stencil_tries(sensor, resolution, dtype, headings)
+    np_dtype = np.float32 if dtype == torch.float32 else np.float64
+    inc = (sensor.logodds_hit, sensor.logodds_miss, sensor.logodds_min, sensor.logodds_max)
+    return (*tr.beam_arrays, tr.word_window, *(np_dtype(v) for v in inc))
 
 
 def _int64(t: torch.Tensor) -> torch.Tensor:
