@@ -421,6 +421,62 @@ def test_gp_fit_predict_equals_fit_then_predict(dims, batch):
         GPSurrogate(hp).fit_predict(Xn, y, torch.ones_like(mask), Xs, validate=False)
 
 
+@pytest.mark.parametrize("dtype", [torch.float32, torch.float64])
+@pytest.mark.parametrize("batch", [1, 3, fused.PARALLEL_MIN_BATCH + 1])
+def test_gp_space_values_equal_the_regression_values(dtype, batch):
+    """``GPSurrogate.fit_predict_values`` (one kernel: fit, mean, the samples' own MI, the
+    padding) gives ``regression_values``' values from ``fit_predict`` bit for bit: masked
+    samples, samples sharing an action (the last one written wins, as ``scatter`` writes),
+    padded action slots, both dtypes, batches (the parallel variant included); the eager
+    path and a matrix that is not positive definite as before."""
+    from torch_explore.actions import ActionSample, ActionSpace
+    from torch_explore.models import GPSurrogate, MaternHyperparameters
+    from torch_explore.strategies.acquisition import regression_values
+    from torch_explore.strategies.base import DecisionProblem
+
+    g = torch.Generator().manual_seed(batch * 7 + (dtype == torch.float32))
+    hp = MaternHyperparameters(nu=2.5, lengthscale=0.25, outputscale=30.0, noise=0.1)
+    a, n = 57, 10
+    cells = torch.randint(0, 40, (batch, a, 2), generator=g)
+    space = ActionSpace(positions=te.cell_to_world(cells, 0.05, (0.3, -1.1), dtype),
+                        cells=cells, mask=torch.rand(batch, a, generator=g) > 0.1,
+                        robot=torch.zeros(batch, 2, dtype=dtype), radius=1.0)  # fmt: skip
+    index = torch.randint(0, a, (batch, n), generator=g)
+    index[:, 3] = index[:, 1]  # two samples on one action (one masked below, in some rows)
+    mask = torch.rand(batch, n, generator=g) > 0.25
+    sample = ActionSample(positions=torch.gather(space.positions, 1,
+                                                 index.unsqueeze(-1).expand(-1, -1, 2)),
+                          mask=mask, index=index,
+                          exhausted=torch.zeros(batch, dtype=torch.bool))  # fmt: skip
+    mi = (torch.rand(batch, n, generator=g, dtype=torch.float64) * 40).to(dtype)
+    grid = te.OccupancyGrid.unknown((40, 40), 0.05, dtype=dtype)
+    problem = DecisionProblem(grid, space.robot, space, sample, mi, te.RangeSensor(),
+                              "deterministic", hp, 0.1, (0,) * batch, 0.0)  # fmt: skip
+
+    class TwoCalls(GPSurrogate):  # the path through fit_predict
+        fit_predict_values = None
+
+    for threads in (1, 2):
+        with torch_threads(threads):
+            got = regression_values(problem, GPSurrogate(hp))
+            want = regression_values(problem, TwoCalls(hp))
+            assert torch.equal(got.values, want.values) and got.values.dtype == dtype
+            assert torch.equal(got.positions, want.positions)
+    assert bool(torch.isinf(got.values).any()) and bool((got.values > 0).any())
+    with fused.use_fused(False):
+        assert (
+            GPSurrogate(hp).fit_predict_values(
+                sample.positions, mi, mask, index, space.positions, space.mask
+            )
+            is None
+        )
+    bad = sample.positions.clone()
+    bad[0, 0, 0] = float("nan")
+    with pytest.raises(te.InvalidValueError, match="positive definite"):
+        GPSurrogate(hp).fit_predict_values(bad, mi, torch.ones_like(mask), index,
+                                           space.positions, space.mask)  # fmt: skip
+
+
 @contextlib.contextmanager
 def torch_threads(n: int):
     """torch's intra-op threads set to ``n`` inside the block."""
@@ -921,7 +977,8 @@ def test_parallel_variants_equal_the_serial_kernels_bit_for_bit(monkeypatch):
 
     calls = []
     for name in ("stencil_mi", "general_mi", "gp_predict", "true_scans", "ray_march",
-                 "svr_dual", "centred_action_space", "sample_nearest", "sobol_draw"):  # fmt: skip
+                 "svr_dual", "centred_action_space", "sample_nearest", "sobol_draw",
+                 "gp_space_values"):  # fmt: skip
         real = getattr(kernels, name + "_parallel")
         monkeypatch.setattr(kernels, name + "_parallel",
                             lambda *a, _r=real, _n=name: calls.append(_n) or _r(*a))  # fmt: skip
@@ -935,6 +992,8 @@ def test_parallel_variants_equal_the_serial_kernels_bit_for_bit(monkeypatch):
     g = torch.Generator().manual_seed(63)
     X, y = torch.rand(b, 10, 2, generator=g, dtype=torch.float64), torch.rand(b, 10, generator=g)
     Xs = torch.rand(b, 50, 2, generator=g, dtype=torch.float64)
+    at, picked = torch.randint(0, 50, (b, 10), generator=g), torch.rand(b, 10, generator=g) > 0.2
+    valid = torch.rand(b, 50, generator=g) > 0.1
     occ = torch.rand(1, 26, 30, generator=g) < 0.2
     obs = torch.ones(1, 26, 30, dtype=torch.bool)
     caster = te.RayCaster(occ, SENSORS["360"], RES)
@@ -955,6 +1014,7 @@ def test_parallel_variants_equal_the_serial_kernels_bit_for_bit(monkeypatch):
                 te.predict_information(grid, centred, SENSORS["90"], "expected"),
                 te.predict_information(grid, anywhere, SENSORS["360"]),
                 GPSurrogate(hp).fit(X, y.double()).predict(Xs)[0],
+                GPSurrogate(hp).fit_predict_values(X, y, picked, at, Xs, valid),
                 beliefs,
                 *scans,
                 caster.cast(anywhere),
@@ -964,7 +1024,7 @@ def test_parallel_variants_equal_the_serial_kernels_bit_for_bit(monkeypatch):
     finally:
         torch.set_num_threads(before)
     assert sorted(set(calls)) == ["centred_action_space", "general_mi", "gp_predict",
-                                  "ray_march", "sample_nearest", "sobol_draw",
+                                  "gp_space_values", "ray_march", "sample_nearest", "sobol_draw",
                                   "stencil_mi", "svr_dual", "true_scans"]  # fmt: skip
     for one, two in zip(out[1], out[2], strict=True):
         assert torch.equal(one, two)

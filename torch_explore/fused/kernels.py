@@ -25,6 +25,8 @@ __all__ = [
     "gp_fit_predict_parallel",
     "gp_predict",
     "gp_predict_parallel",
+    "gp_space_values",
+    "gp_space_values_parallel",
     "history_commit",
     "history_previous",
     "centred_action_space",
@@ -503,39 +505,113 @@ def gp_fit(x, y, m, nu_code, lengthscale, outputscale, heading_lengthscale, nois
     samples ``x`` (`B x n x F` features), MI ``y`` and mask ``m`` (1.0 / 0.0), as
     ``GPSurrogate.fit`` computes them (jitter from ``1e-6 outputscale`` up, tenfold, where the
     factorisation fails). Returns False where even ``outputscale`` of jitter does not help."""
-    bf, n = x.shape[0], x.shape[1]
-    ok = np.ones(bf, dtype=np.uint8)
-    for b in range(bf):
-        kmat = np.empty((n, n))
+    ok = True
+    for b in range(x.shape[0]):
+        ok &= _gp_fit_item(b, x, y, m, nu_code, lengthscale, outputscale, heading_lengthscale,
+                           noise, mean, chol, alpha)  # fmt: skip
+    return ok
+
+
+@njit(cache=True)
+def _gp_fit_item(b, x, y, m, nu_code, lengthscale, outputscale, heading_lengthscale, noise,
+                 mean, chol, alpha):  # fmt: skip
+    """One item (b) of ``gp_fit``; False where its factorisation fails."""
+    n = x.shape[1]
+    kmat = np.empty((n, n))
+    for i in range(n):
+        for j in range(n):
+            k = _kernel(x[b, i], x[b, j], nu_code, lengthscale, outputscale,
+                        heading_lengthscale) * m[b, i] * m[b, j]  # fmt: skip
+            if i == j:  # observed samples: + noise; masked ones: an identity row
+                k += noise * m[b, i] + (1.0 - m[b, i])
+            kmat[i, j] = k
+    jitter = 1e-6 * outputscale
+    while not _cholesky(kmat, chol[b]):
+        if jitter > outputscale:
+            return False
         for i in range(n):
-            for j in range(n):
-                k = _kernel(x[b, i], x[b, j], nu_code, lengthscale, outputscale,
-                            heading_lengthscale) * m[b, i] * m[b, j]  # fmt: skip
-                if i == j:  # observed samples: + noise; masked ones: an identity row
-                    k += noise * m[b, i] + (1.0 - m[b, i])
-                kmat[i, j] = k
-        jitter = 1e-6 * outputscale
-        while not _cholesky(kmat, chol[b]):
-            if jitter > outputscale:
-                ok[b] = 0
-                break
-            for i in range(n):
-                kmat[i, i] += jitter
-            jitter *= 10.0
-        if ok[b] == 0:
-            continue
-        # alpha = K^-1 (y - mean) m by two triangular solves
-        for i in range(n):
-            s = (y[b, i] - mean) * m[b, i]
-            for j in range(i):
-                s -= chol[b, i, j] * alpha[b, j]
-            alpha[b, i] = s / chol[b, i, i]
-        for i in range(n - 1, -1, -1):
-            s = alpha[b, i]
-            for j in range(i + 1, n):
-                s -= chol[b, j, i] * alpha[b, j]
-            alpha[b, i] = s / chol[b, i, i]
+            kmat[i, i] += jitter
+        jitter *= 10.0
+    # alpha = K^-1 (y - mean) m by two triangular solves
+    for i in range(n):
+        s = (y[b, i] - mean) * m[b, i]
+        for j in range(i):
+            s -= chol[b, i, j] * alpha[b, j]
+        alpha[b, i] = s / chol[b, i, i]
+    for i in range(n - 1, -1, -1):
+        s = alpha[b, i]
+        for j in range(i + 1, n):
+            s -= chol[b, j, i] * alpha[b, j]
+        alpha[b, i] = s / chol[b, i, i]
+    return True
+
+
+@njit(cache=True)
+def gp_space_values(*args):
+    """The GP strategy's values over action spaces in one call (``regression_values``' with
+    ``GPSurrogate``, bit for bit): the fit to samples ``x`` (`B x n x 2` positions, any float
+    dtype), MI ``y`` (`B x n`, the output's dtype) and mask ``m`` (`B x n` bool) in float64,
+    the posterior mean at the actions ``xs`` (`B x A x 2`) rounded to ``out``'s dtype, each
+    sampled action ``index[b, i]`` (`B x n` int64) then given the sample's MI where it is
+    not masked (in sample order, as ``scatter`` writes), and -inf where ``space_mask``
+    (`B x A` bool) is False. Arguments ``(x, y, m, index, xs, space_mask, nu_code,
+    lengthscale, outputscale, heading_lengthscale, noise, mean, out)``. Returns False where a
+    factorisation fails even with jitter (``out`` then partly written)."""
+    ok = True
+    work = _gp_space_work(args[0], args[4])
+    for b in range(args[0].shape[0]):
+        ok &= _gp_space_item(b, *work, *args)
+    return ok
+
+
+@njit(cache=True, parallel=True)
+def gp_space_values_parallel(*args):
+    """``gp_space_values`` with its items in parallel (``prange``; large batches only)."""
+    work = _gp_space_work(args[0], args[4])
+    bf = args[0].shape[0]
+    ok = np.zeros(bf, dtype=np.uint8)
+    for b in prange(bf):
+        ok[b] = _gp_space_item(b, *work, *args)
     return ok.all()
+
+
+@njit(cache=True)
+def _gp_space_work(x, xs):
+    """``gp_space_values``' float64 workspaces: features, mask, MI, factor, weights, mean."""
+    bf, n, na = x.shape[0], x.shape[1], xs.shape[1]
+    return (np.empty((bf, n, 2)), np.empty((bf, n)), np.empty((bf, n)), np.zeros((bf, n, n)),
+            np.zeros((bf, n)), np.empty((bf, na, 2)), np.empty((bf, na)))  # fmt: skip
+
+
+@njit(cache=True)
+def _gp_space_item(b, xf, mf, yf, chol, alpha, xsf, pred, x, y, m, index, xs, space_mask,
+                   nu_code, lengthscale, outputscale, heading_lengthscale, noise, mean,
+                   out):  # fmt: skip
+    """One item (b) of ``gp_space_values``."""
+    n, na = x.shape[1], xs.shape[1]
+    for i in range(n):
+        xf[b, i, 0], xf[b, i, 1] = np.float64(x[b, i, 0]), np.float64(x[b, i, 1])
+        mf[b, i] = 1.0 if m[b, i] else 0.0
+        yf[b, i] = np.float64(y[b, i])
+    for a in range(na):
+        xsf[b, a, 0], xsf[b, a, 1] = np.float64(xs[b, a, 0]), np.float64(xs[b, a, 1])
+    if not _gp_fit_item(b, xf, yf, mf, nu_code, lengthscale, outputscale,
+                        heading_lengthscale, noise, mean, chol, alpha):  # fmt: skip
+        return False
+    _gp_predict_item(b, xf, mf, chol, alpha, xsf, nu_code, lengthscale, outputscale,
+                     heading_lengthscale, mean, False, pred, np.empty((0, 0)))  # fmt: skip
+    for a in range(na):
+        out[b, a] = pred[b, a]
+    if na > 0:
+        keep = np.empty(n, dtype=out.dtype)  # gathered before any is written
+        for i in range(n):
+            keep[i] = y[b, i] if m[b, i] else out[b, index[b, i]]
+        for i in range(n):
+            out[b, index[b, i]] = keep[i]
+    for a in range(na):
+        if not space_mask[b, a]:
+            out[b, a] = -np.inf
+    return True
 
 
 @njit(cache=True)

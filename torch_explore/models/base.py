@@ -102,7 +102,10 @@ class Surrogate(Protocol):
     ``predict(Xs, variance=...)``; ``has_variance`` says whether it can give a variance (the
     SVR cannot, and raises when asked for one). A surrogate may also offer
     ``fit_predict(X, y, mask, Xs, validate=...)``, the posterior mean at ``Xs`` after the fit
-    in one call (the GP's: one fused kernel on CPU), which the strategies then use.
+    in one call (the GP's: one fused kernel on CPU), which the strategies then use, and
+    ``fit_predict_values(X, y, mask, index, Xs, space_mask)``, the posterior-mean strategies'
+    whole values over the action space in one call, or None where it cannot run
+    (:meth:`GPSurrogate.fit_predict_values <torch_explore.models.GPSurrogate.fit_predict_values>`).
     """
 
     has_variance: ClassVar[bool]

@@ -27,7 +27,7 @@ import numpy as np
 import torch
 
 from torch_explore.exceptions import InvalidValueError
-from torch_explore.fused import launch, runs_fused
+from torch_explore.fused import array, launch, runs_fused
 from torch_explore.models.base import (
     PRIOR_MEANS,
     MaternHyperparameters,
@@ -329,6 +329,42 @@ class GPSurrogate:
             return self.fit(X, y, mask, validate=False).predict(Xs, variance=False)[0]
         self._fitted = (X, m, *fitted[:2])
         return fitted[2]
+
+    def fit_predict_values(
+        self,
+        X: torch.Tensor,
+        y: torch.Tensor,
+        mask: torch.Tensor,
+        index: torch.Tensor,
+        Xs: torch.Tensor,
+        space_mask: torch.Tensor,
+    ) -> torch.Tensor | None:
+        """The values over an action space that ``regression_values`` makes of this GP, in one
+        fused call, or None where it cannot run here (the caller computes them from
+        :meth:`fit_predict`): the posterior mean at `B x A x 2` positions ``Xs`` after the fit
+        to `B x n x 2` positions ``X``, `B x n` MI ``y`` and mask ``mask`` (in float64),
+        rounded to ``y``'s dtype; each sample's action ``index`` (`B x n` int64 into ``A``)
+        then valued by its MI where it is not masked, and -inf where ``space_mask`` (`B x A`
+        bool) is False. One-shot: the surrogate is not left fitted. Inputs are not checked.
+
+        Raises:
+            InvalidValueError: the kernel matrix is not positive definite even with jitter.
+        """
+        if not (self.backend == "cholesky" and X.shape[-1] == 2 == Xs.shape[-1] and X.ndim == 3
+                and runs_fused(X, y, Xs)):  # fmt: skip
+            return None
+        hp = self.hyperparameters
+        out = torch.empty(Xs.shape[:2], dtype=y.dtype)
+        args = (array(X.detach()), array(y.detach()), array(mask), array(index),
+                array(Xs.detach()), array(space_mask), NU_VALUES.index(hp.nu),
+                float(hp.lengthscale), float(hp.outputscale), float(hp.heading_lengthscale or 1.0),
+                float(hp.noise), float(hp.mean), out.numpy())  # fmt: skip
+        ran, ok = launch("gp_space_values", args, batch=X.shape[0])
+        if not ran:
+            return None
+        if not ok:
+            raise InvalidValueError("kernel matrix is not positive definite even with jitter")
+        return out
 
     def _fit_gpytorch(self, X: torch.Tensor, y: torch.Tensor) -> None:
         batch = X.shape[:-2]

@@ -112,6 +112,12 @@ def regression_values(problem: DecisionProblem, surrogate: Surrogate) -> Strateg
         The action space's values, `B x A`.
     """
     sample, space, mi_s = problem.sample, problem.space, problem.sample_mi
+    at_once = getattr(surrogate, "fit_predict_values", None)  # the values in one call
+    if at_once is not None and mi_s.ndim == 2:
+        values = at_once(sample.positions, mi_s, sample.mask, sample.index, space.positions,
+                         space.mask)  # fmt: skip
+        if values is not None:
+            return StrategyValues(values, space.positions)
     X, Xs = sample.positions.double(), space.positions.double()
     fit_predict = getattr(surrogate, "fit_predict", None)  # the fit and the mean at once
     if fit_predict is not None:
