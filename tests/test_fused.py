@@ -477,6 +477,36 @@ def test_gp_space_values_equal_the_regression_values(dtype, batch):
                                            space.positions, space.mask)  # fmt: skip
 
 
+@pytest.mark.parametrize("dtype", [torch.float32, torch.float64])
+def test_choice_kernel_equals_torchs_choice(dtype):
+    """The planner's choice by ``choose_best``: ``torch.max``'s value and first index (ties,
+    rows of -inf), the candidate's position, ``best > threshold`` as torch compares with a
+    Python number (in the values' dtype: a value of exactly 0.1 in float32 does not exceed
+    0.1), waypoints outside the space; a NaN hands the choice back to torch."""
+    from torch_explore.planning.planner import _fused_choice
+
+    g = torch.Generator().manual_seed(3)
+    b, c = 40, 17
+    v = (torch.rand(b, c, generator=g, dtype=torch.float64) * 4).round().to(dtype)  # ties
+    v[0] = -math.inf
+    v[1, 5] = torch.tensor(0.1, dtype=dtype)  # at the threshold in the values' dtype
+    v[1, v[1] > 0.1] = 0.0
+    positions = torch.rand(b, c, 3, generator=g, dtype=dtype)
+    index = torch.randint(0, c, (b, c), generator=g)
+    index[torch.rand(b, c, generator=g) < 0.3] = -1  # waypoints
+    for idx in (None, index):
+        best, target, ok, frontier = _fused_choice(v, positions, idx, 0.1)
+        want, j = v.max(dim=-1)
+        assert torch.equal(best, want)
+        assert torch.equal(target, positions[torch.arange(b), j])
+        assert torch.equal(ok, want > 0.1) and not bool(ok[0]) and not bool(ok[1])
+        far = ok & (index[torch.arange(b), j] < 0) if idx is not None else torch.zeros_like(ok)
+        assert torch.equal(frontier, far)
+    assert bool(ok.any()) and bool(frontier.any()) and bool((ok & ~frontier).any())
+    v[7, 3] = math.nan
+    assert _fused_choice(v, positions, None, 0.1) is None
+
+
 @contextlib.contextmanager
 def torch_threads(n: int):
     """torch's intra-op threads set to ``n`` inside the block."""

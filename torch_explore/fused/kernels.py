@@ -31,6 +31,7 @@ __all__ = [
     "history_previous",
     "centred_action_space",
     "centred_action_space_parallel",
+    "choose_best",
     "compact_actions",
     "line_of_sight",
     "line_of_sight_parallel",
@@ -1578,6 +1579,37 @@ def _solve(mat, rhs):
         for j in range(r + 1, n):
             acc -= mat[r, j] * rhs[j]
         rhs[r] = acc / mat[r, r]
+
+
+@njit(cache=True)
+def choose_best(v, positions, index, threshold, best, at, target, ok, frontier):
+    """The planner's choice among candidates (``Planner.decide``'s values bit for bit): per
+    row of values ``v`` (`B x C`, C > 0) the maximum into ``best`` and its first index into
+    ``at`` (as ``torch.max`` over the last dimension), the candidate's position
+    (``positions`` `B x C x d`) into ``target``, ``ok`` where the best exceeds ``threshold``
+    (given in ``v``'s dtype, as torch compares a tensor with a Python number), and
+    ``frontier`` where it is ok and its ``index`` (`B x C` int64; `0 x 0`: none) is
+    negative (a waypoint outside the action space). Returns False, writing nothing, where a
+    value is NaN (torch's maximum would be NaN: the caller takes torch's path)."""
+    bf, c = v.shape
+    for b in range(bf):
+        for a in range(c):
+            if np.isnan(v[b, a]):
+                return False
+    for b in range(bf):
+        k = 0
+        m = v[b, 0]
+        for a in range(1, c):
+            if v[b, a] > m:
+                m = v[b, a]
+                k = a
+        best[b] = m
+        at[b] = k
+        for e in range(positions.shape[2]):
+            target[b, e] = positions[b, k, e]
+        ok[b] = m > threshold
+        frontier[b] = ok[b] and index.shape[0] > 0 and index[b, k] < 0
+    return True
 
 
 @njit(cache=True)

@@ -44,6 +44,7 @@ import time
 from collections.abc import Sequence
 from dataclasses import dataclass
 
+import numpy as np
 import torch
 
 from torch_explore._checks import check_batch_shape, check_finite, check_poses, shape_str
@@ -55,6 +56,7 @@ from torch_explore.actions import (
     with_headings,
 )
 from torch_explore.exceptions import InvalidDtypeError, InvalidShapeError, InvalidValueError
+from torch_explore.fused import array, launch, runs_fused
 from torch_explore.information import predict_information_unchecked
 from torch_explore.planning.config import FREE_THRESHOLD, ExplorationConfig, step_seed
 from torch_explore.planning.history import ActionHistory
@@ -482,20 +484,26 @@ class Planner:
                                   tuple(seeds), config.robot_radius)  # fmt: skip
         values = self.strategy(problem)
         v, positions = values.values, values.positions
-        if v.shape[-1] == 0:
-            best = torch.full(v.shape[:-1], -math.inf, dtype=v.dtype, device=v.device)
-            target = positions.new_zeros((*v.shape[:-1], positions.shape[-1]))
+        chosen = None
+        if v.shape[-1] and values.informative is None:  # the choice in one kernel on CPU
+            chosen = _fused_choice(v, positions, values.index, config.info_threshold)
+        if chosen is not None:
+            best, target, ok, frontier = chosen
         else:
-            best, j = v.max(dim=-1)
-            at = j.view(-1, 1, 1).expand(-1, 1, positions.shape[-1])
-            target = torch.gather(positions, 1, at).squeeze(1)
+            if v.shape[-1] == 0:
+                best = torch.full(v.shape[:-1], -math.inf, dtype=v.dtype, device=v.device)
+                target = positions.new_zeros((*v.shape[:-1], positions.shape[-1]))
+            else:
+                best, j = v.max(dim=-1)
+                at = j.view(-1, 1, 1).expand(-1, 1, positions.shape[-1])
+                target = torch.gather(positions, 1, at).squeeze(1)
+            ok = best > config.info_threshold if values.informative is None else values.informative
+            if values.index is not None and v.shape[-1]:  # a waypoint outside the action space
+                frontier = ok & (torch.gather(values.index, 1, j.view(-1, 1)).squeeze(1) < 0)
+            else:
+                frontier = torch.zeros_like(ok)
         if target.shape[-1] < p.shape[-1]:  # a waypoint (x, y): keep the heading
             target = torch.cat((target, p[:, 2:].to(target.dtype)), dim=1)
-        ok = best > config.info_threshold if values.informative is None else values.informative
-        if values.index is not None and v.shape[-1]:  # a waypoint outside the action space
-            frontier = ok & (torch.gather(values.index, 1, j.view(-1, 1)).squeeze(1) < 0)
-        else:
-            frontier = torch.zeros_like(ok)
         if self._fallback is not None and bool((~ok).any()):  # drive to the best frontier
             idx = torch.nonzero(~ok).squeeze(1)
             sub = DecisionProblem(
@@ -536,3 +544,28 @@ class Planner:
         self._steps[act] = steps
         history.commit(act, p, new, ok, back)
         return decision
+
+
+def _fused_choice(
+    v: torch.Tensor, positions: torch.Tensor, index: torch.Tensor | None, threshold: float
+) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor, torch.Tensor] | None:
+    """``(best, target, ok, frontier)`` of `B x C` values (C > 0) at `B x C x d` positions by
+    the fused kernel (``choose_best``: the torch choice's values bit for bit), or None where
+    it cannot run or a value is NaN."""
+    if not (v.ndim == 2 and v.dtype in (torch.float32, torch.float64) and runs_fused(v, positions)):
+        return None
+    bf = v.shape[0]
+    best = torch.empty(bf, dtype=v.dtype)
+    target = torch.empty(bf, positions.shape[-1], dtype=positions.dtype)
+    ok = torch.empty(bf, dtype=torch.bool)
+    frontier = torch.empty(bf, dtype=torch.bool)
+    thr = np.float32(threshold) if v.dtype == torch.float32 else np.float64(threshold)
+    args = (array(v), array(positions), _NO_INDEX if index is None else array(index), thr,
+            best.numpy(), np.empty(bf, dtype=np.int64), target.numpy(), ok.numpy(),
+            frontier.numpy())  # fmt: skip
+    ran, done = launch("choose_best", args)
+    return (best, target, ok, frontier) if ran and done else None
+
+
+#: No candidate index (`0 x 0` int64): the candidates are the action space itself.
+_NO_INDEX = np.zeros((0, 0), dtype=np.int64)
