@@ -979,6 +979,69 @@ def test_svr_dual_matches_eager(seed):
     assert not bool(beta[~mask].any())
 
 
+@pytest.mark.parametrize("dtype", [torch.float32, torch.float64])
+@pytest.mark.parametrize("model", ["deterministic", "expected"])
+@pytest.mark.parametrize("batch", [1, 3, fused.PARALLEL_MIN_BATCH + 1])
+def test_space_sample_mi_equals_the_three_calls(dtype, model, batch, monkeypatch):
+    """``sampled_space_information`` (the space, its sample and their MI in one kernel call):
+    the action space, the sample and the masked MI of ``action_space_unchecked``,
+    ``sample_actions`` and ``predict_information_unchecked`` bit for bit, serial and parallel;
+    robots off their centres, spaces with fewer actions than samples and a batch without any
+    action take the calls themselves; the eager path equals it to rounding."""
+    from torch_explore import actions
+    from torch_explore.actions import (
+        action_space_unchecked,
+        sample_actions,
+        sampled_space_information,
+    )
+    from torch_explore.planning.config import FREE_THRESHOLD
+
+    calls = []
+    real = actions.launch
+    monkeypatch.setattr(
+        actions, "launch", lambda name, *a, **k: calls.append(name) or real(name, *a, **k)
+    )
+    h, w = 30, 34
+    lo = belief(batch, h, w, 70 + batch, dtype)
+    robots = cell_poses(1, batch + 2, h, w, 71)[0, 2:].to(dtype)  # (not on the border)
+    sensor = te.RangeSensor()
+    seeds = [3 * i + 5 for i in range(batch)]
+    cases = {"centred": (lo, robots), "enclosed": (torch.full_like(lo, 5.0), robots),
+             "off-centre": (lo, robots + 0.01)}  # fmt: skip
+    for name, (beliefs, rob) in cases.items():
+        grid = te.OccupancyGrid(beliefs, RES)
+        for threads in (1, 2):
+            with torch_threads(threads):
+                calls.clear()
+                space, sample, mi = sampled_space_information(
+                    grid, rob, sensor, 0.5, FREE_THRESHOLD, 10, seeds, model
+                )
+                if name == "centred":  # one call did it all
+                    assert calls[-2:] == ["sobol_draw", "space_sample_mi"]
+                    assert not {"centred_action_space", "stencil_mi"} & set(calls)
+                want_space = action_space_unchecked(grid, rob, sensor, 0.5, FREE_THRESHOLD)
+                want_sample = sample_actions(want_space, 10, seeds)
+                want_mi = predict_information_unchecked(grid, want_sample.positions, sensor, model)
+                want_mi = torch.where(want_sample.mask, want_mi, torch.zeros_like(want_mi))
+            for a, b in ((space.positions, want_space.positions), (space.cells, want_space.cells),
+                         (space.mask, want_space.mask), (sample.index, want_sample.index),
+                         (sample.positions, want_sample.positions), (mi, want_mi),
+                         (sample.mask, want_sample.mask),
+                         (sample.exhausted, want_sample.exhausted)):  # fmt: skip
+                assert torch.equal(a, b), name
+            assert space.robot is rob and space.radius == 0.5
+        if name == "centred":
+            assert bool(sample.mask.any()) and float(mi.max()) > 0
+            with fused.use_fused(False):
+                eager = sampled_space_information(grid, rob, sensor, 0.5, FREE_THRESHOLD, 10,
+                                                  seeds, model)  # fmt: skip
+            assert torch.equal(eager[0].positions, space.positions)
+            assert torch.equal(eager[1].positions, sample.positions)
+            torch.testing.assert_close(eager[2], mi, rtol=1e-5, atol=1e-5)
+        if name == "enclosed":
+            assert space.mask.shape[-1] == 0 and not bool(sample.mask.any())
+
+
 def _space_and_sample(grid, trials):
     """An action space (line of sight), a Sobol sample (polar points, snapping) of robots at
     cell centres of ``grid``'s beliefs, and the samples' Sobol points (random bits)."""
@@ -1065,8 +1128,8 @@ def test_warm_up_runs_the_kernels_before_timed_steps_only_on_the_fused_path(monk
     from torch_explore.simulation import warm_up
 
     calls = []
-    real = kernels.stencil_mi
-    monkeypatch.setattr(kernels, "stencil_mi", lambda *a: calls.append(1) or real(*a))
+    real = kernels.space_sample_mi  # the decision's space, sample and MI
+    monkeypatch.setattr(kernels, "space_sample_mi", lambda *a: calls.append(1) or real(*a))
     world = te.maze(seed=0)
     start = world.random_free_position(seed=0)
     config = te.ExplorationConfig(strategy="gp", samples=10)

@@ -38,7 +38,11 @@ from torch_explore._checks import (
 from torch_explore._geometry import all_last, cells_and_centred
 from torch_explore.exceptions import InvalidDtypeError, InvalidValueError
 from torch_explore.fused import array, kernel_geometry, launch, norm_rounding_matches, runs_fused
-from torch_explore.information import MODELS, predict_information_unchecked
+from torch_explore.information import (
+    MODELS,
+    predict_information_unchecked,
+    stencil_mi_constants,
+)
 from torch_explore.sensing.bounds import check_poses_in_map
 from torch_explore.sensing.model import RangeSensor
 from torch_explore.sensing.traversal import traverse_grid, traverse_segments
@@ -58,6 +62,7 @@ __all__ = [
     "dense_information",
     "heading_values",
     "sample_actions",
+    "sampled_space_information",
     "with_headings",
 ]
 
@@ -403,6 +408,26 @@ def _fused_centred_space(
     """The cell-centred action space (`Bf x A` positions, cells and mask) in one kernel, the
     values of the eager path bit for bit; None where it cannot run (no fused path, a stencil
     too large to cache, a robot off its cell's centre, no exact free boundary)."""
+    call = _centred_space_call(lo, rob, res, origin, m, reach, free_threshold)
+    if call is None:
+        return None
+    ran, most = launch("centred_action_space", call[0], batch=lo.shape[0])
+    if not ran or most < 0:
+        return None
+    return _compacted(call[1], most)
+
+
+def _centred_space_call(
+    lo: torch.Tensor,
+    rob: torch.Tensor,
+    res: float,
+    origin: tuple[float, float],
+    m: int,
+    reach: float,
+    free_threshold: float,
+) -> tuple[tuple, tuple[torch.Tensor, torch.Tensor, torch.Tensor]] | None:
+    """The ``centred_action_space`` kernel's arguments and its `Bf x A0` outputs (positions,
+    cells, mask; compacted into their first slots), or None where it cannot run."""
     off_cpu = _sight_offsets(m, reach / res)
     if off_cpu.shape[0] * 2 * (2 * m + 2) > SIGHT_STENCIL_ELEMENTS or not runs_fused(lo, rob):
         return None
@@ -421,11 +446,90 @@ def _fused_centred_space(
     args = (array(lo), array(rob), geo, array(st.offsets), array(st.path), array(st.on_seg),
             m, below, reach + 1e-9 * res, rc.numpy(), mask.numpy(), cells.numpy(),
             positions.numpy())  # fmt: skip
-    ran, most = launch("centred_action_space", args, batch=bf)
-    if not ran or most < 0:
-        return None
+    return args, (positions, cells, mask)
+
+
+def _compacted(
+    space: tuple[torch.Tensor, torch.Tensor, torch.Tensor], most: int
+) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
+    """The kernel's positions, cells and mask cut to the ``most`` slots an item fills."""
+    positions, cells, mask = space
     return (positions[:, :most].contiguous(), cells[:, :most].contiguous(),
             mask[:, :most].contiguous())  # fmt: skip
+
+
+def sampled_space_information(
+    grid: OccupancyGrid,
+    robot: torch.Tensor,
+    sensor: RangeSensor,
+    radius: float,
+    free_threshold: float,
+    samples: int,
+    seeds: Sequence[int],
+    model: str,
+) -> tuple[ActionSpace, ActionSample, torch.Tensor]:
+    """A decision's first half: the action space (no footprint), its Sobol sample and the
+    samples' MI, 0 where a sample is masked; the values of
+    ``space = action_space_unchecked(grid, robot, sensor, radius, free_threshold)``,
+    ``sample = sample_actions(space, samples, seeds)`` and
+    ``predict_information_unchecked(grid, sample.positions, sensor, model)``, bit for bit.
+    On CPU, for cell-centred robots, the three run as one kernel call (``space_sample_mi``)
+    after the Sobol points; elsewhere, or where the kernel stops at a stage, those calls.
+
+    Args:
+        grid: flattened beliefs `n x H x W`.
+        robot: `n x 2` positions in the beliefs' dtype.
+        sensor, radius, free_threshold: as for :func:`action_space`.
+        samples: the samples per robot (>= 1); seeds: one per robot (unchecked).
+        model: the beam model of the MI.
+    """
+    res, origin = grid.resolution, grid.origin
+    lo = grid.logodds
+    bf, h, w = lo.shape
+    reach = min(radius, sensor.max_range)
+    m = min(math.ceil(reach / res) + 1, max(h, w))
+    call = None
+    if bf and lo.dtype in (torch.float32, torch.float64):
+        check_action_space_size(m, bf, radius, res)
+        call = _centred_space_call(lo, robot, res, origin, m, reach, free_threshold)
+    if call is not None:
+        dtype, n = lo.dtype, samples
+        u = _sobol_points(n, seeds, dtype)
+        r = radius * u[..., 0].sqrt()
+        theta = 2.0 * math.pi * u[..., 1]
+        index = torch.empty(bf, n, dtype=torch.long)
+        sample_mask = torch.empty(bf, n, dtype=torch.bool)
+        exhausted = torch.empty(bf, dtype=torch.bool)
+        positions = torch.empty(bf, n, 2, dtype=dtype)
+        mi = torch.empty(bf, n, dtype=dtype)
+        sample = (array(r), array(theta.cos()), array(theta.sin()), index.numpy(),
+                  sample_mask.numpy(), exhausted.numpy(), positions.numpy())  # fmt: skip
+        constants = stencil_mi_constants(sensor, float(res), dtype, (0.0,), model)
+        mi_args = (np.arange(bf, dtype=np.int64), np.zeros((bf, n), dtype=np.int32),
+                   *constants, mi.numpy())  # fmt: skip
+        ran, got = launch("space_sample_mi", (call[0], sample, mi_args), batch=bf)
+        if ran and got[0] >= 0:
+            pos, cells, mask = _compacted(call[1], got[0])
+            space = ActionSpace(positions=pos, cells=cells, mask=mask, robot=robot, radius=radius)
+            if got[1] == 0:
+                sample_set = sample_actions(space, samples, seeds)
+            else:
+                sample_set = ActionSample(index=index, positions=positions, mask=sample_mask,
+                                          exhausted=exhausted)  # fmt: skip
+            if got[1] == 2:
+                return space, sample_set, mi
+            return space, sample_set, _masked_information(grid, sample_set, sensor, model)
+    space = action_space_unchecked(grid, robot, sensor, radius, free_threshold)
+    sample_set = sample_actions(space, samples, seeds)
+    return space, sample_set, _masked_information(grid, sample_set, sensor, model)
+
+
+def _masked_information(
+    grid: OccupancyGrid, sample: ActionSample, sensor: RangeSensor, model: str
+) -> torch.Tensor:
+    """The samples' MI, 0 where a sample is masked."""
+    mi = predict_information_unchecked(grid, sample.positions, sensor, model)
+    return torch.where(sample.mask, mi, torch.zeros_like(mi))
 
 
 @functools.lru_cache(maxsize=16)

@@ -42,6 +42,7 @@ relative) and the path for CUDA tensors and gradients.
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass
 from typing import Literal
@@ -393,7 +394,6 @@ def _fused_information(
         which = at.astype(np.int32).reshape(bf, n)
     else:
         which = np.zeros((bf, n), dtype=np.int32)
-    tr = stencil_tries(sensor, float(resolution), logodds.dtype, values)
     out = torch.empty(bf, n, dtype=logodds.dtype)
     args = (
         array(logodds.detach()),
@@ -401,13 +401,26 @@ def _fused_information(
         p,
         kernel_geometry(float(resolution), (float(origin[0]), float(origin[1]))),
         which,
-        *tr.mi_arrays,
-        model == "deterministic",
-        *sensor_constants(sensor, logodds.dtype),
+        *stencil_mi_constants(sensor, float(resolution), logodds.dtype, values, model),
         out.numpy(),
     )
     ran, status = launch("stencil_mi", args, batch=bf)
     return out if ran and status == 1 else None
+
+
+@functools.lru_cache(maxsize=32)
+def stencil_mi_constants(
+    sensor: RangeSensor,
+    resolution: float,
+    dtype: torch.dtype,
+    headings: tuple[float, ...],
+    model: str,
+) -> tuple:
+    """The ``stencil_mi`` kernel's arguments fixed by the sensor, resolution, belief dtype,
+    headings (ascending) and beam model: the stencil tries' arrays, the model flag and the
+    sensor's constants (cached: never written), between ``which`` and ``out``."""
+    tr = stencil_tries(sensor, resolution, dtype, headings)
+    return (*tr.mi_arrays, model == "deterministic", *sensor_constants(sensor, dtype))
 
 
 def _fused_general_information(

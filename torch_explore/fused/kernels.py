@@ -43,6 +43,8 @@ __all__ = [
     "sample_nearest_parallel",
     "sobol_points",
     "sobol_draw",
+    "space_sample_mi",
+    "space_sample_mi_parallel",
     "sobol_draw_parallel",
     "sobol_random_bits",
     "stencil_mi",
@@ -1579,6 +1581,63 @@ def _solve(mat, rhs):
         for j in range(r + 1, n):
             acc -= mat[r, j] * rhs[j]
         rhs[r] = acc / mat[r, r]
+
+
+@njit(cache=True)
+def space_sample_mi(space, sample, mi):
+    """A decision's first half in one call: ``centred_action_space(*space)``, then
+    ``sample_nearest`` of the Sobol points onto that space (its first ``most`` slots, as the
+    compacted space holds them) and ``stencil_mi`` of the samples with ``mi``'s arguments,
+    the MI of a masked sample set to 0 (the planner's). ``sample``: ``(r, cos_t, sin_t,
+    index, sample_mask, exhausted, positions)``; ``mi``: ``(rows, which, *constants, out)``.
+    Returns ``(most, stage)``: ``most`` as ``centred_action_space`` returns it (-1: robots
+    off their centres, nothing else written), ``stage`` 2 with everything written, 1 with
+    the space and the sample only (the samples' cells not all in the map), 0 with the space
+    only (no action anywhere: ``sample_actions``' eager path takes it)."""
+    most = centred_action_space(*space)
+    if most <= 0:
+        return most, 0
+    r, cos_t, sin_t, index, sample_mask, exhausted, positions = sample
+    lo, robot, geo, mask, pos = space[0], space[1], space[2], space[10], space[12]
+    for b in range(r.shape[0]):
+        _sample_nearest_item(b, r, cos_t, sin_t, robot, pos[:, :most], mask[:, :most], index,
+                             sample_mask, exhausted, positions)  # fmt: skip
+    status, cells = _centred_cells(positions, geo, lo.shape[1], lo.shape[2])
+    if status != 1:
+        return most, 1
+    for b in range(cells.shape[0]):
+        _stencil_mi_item(b, lo, mi[0], cells, *mi[1:])
+    _zero_masked(mi[-1], sample_mask)
+    return most, 2
+
+
+@njit(cache=True, parallel=True)
+def space_sample_mi_parallel(space, sample, mi):
+    """``space_sample_mi`` with each stage's items in parallel (``prange``; large batches)."""
+    most = centred_action_space_parallel(*space)
+    if most <= 0:
+        return most, 0
+    r, cos_t, sin_t, index, sample_mask, exhausted, positions = sample
+    lo, robot, geo, mask, pos = space[0], space[1], space[2], space[10], space[12]
+    for b in prange(r.shape[0]):
+        _sample_nearest_item(b, r, cos_t, sin_t, robot, pos[:, :most], mask[:, :most], index,
+                             sample_mask, exhausted, positions)  # fmt: skip
+    status, cells = _centred_cells(positions, geo, lo.shape[1], lo.shape[2])
+    if status != 1:
+        return most, 1
+    for b in prange(cells.shape[0]):
+        _stencil_mi_item(b, lo, mi[0], cells, *mi[1:])
+    _zero_masked(mi[-1], sample_mask)
+    return most, 2
+
+
+@njit(cache=True)
+def _zero_masked(out, mask):
+    """``out[b, i] = 0`` where ``mask[b, i]`` is False (``torch.where(mask, out, 0)``)."""
+    for b in range(out.shape[0]):
+        for i in range(out.shape[1]):
+            if not mask[b, i]:
+                out[b, i] = 0.0
 
 
 @njit(cache=True)

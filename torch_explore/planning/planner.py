@@ -53,6 +53,7 @@ from torch_explore.actions import (
     ActionSpace,
     action_space_unchecked,
     sample_actions,
+    sampled_space_information,
     with_headings,
 )
 from torch_explore.exceptions import InvalidDtypeError, InvalidShapeError, InvalidValueError
@@ -465,17 +466,24 @@ class Planner:
         # --- MI of the Sobol samples (Algorithm 2)
         t0 = time.perf_counter()
         base = g if known is None else known
-        space = action_space_unchecked(base, p[:, :2], sensor, config.action_radius,
-                                       FREE_THRESHOLD, config.robot_radius)  # fmt: skip
-        if headings > 1:  # each cell with each heading (rotating in place included)
-            space = with_headings(space, headings, p, base)
-        if blocked is not None:
-            space = space.without_cells(blocked)
         seeds = [step_seed(self.seeds[i], s) for i, s in zip(act.tolist(), steps.tolist(),
                                                              strict=True)]  # fmt: skip
-        sample = sample_actions(space, config.samples, seeds)
-        mi_s = predict_information_unchecked(g, sample.positions, sensor, config.model)
-        mi_s = torch.where(sample.mask, mi_s, torch.zeros_like(mi_s))
+        if headings == 1 and blocked is None and known is None and config.robot_radius == 0:
+            # the space, its sample and their MI in one call where it can (the same values)
+            space, sample, mi_s = sampled_space_information(
+                g, p, sensor, config.action_radius, FREE_THRESHOLD, config.samples, seeds,
+                config.model,
+            )  # fmt: skip
+        else:
+            space = action_space_unchecked(base, p[:, :2], sensor, config.action_radius,
+                                           FREE_THRESHOLD, config.robot_radius)  # fmt: skip
+            if headings > 1:  # each cell with each heading (rotating in place included)
+                space = with_headings(space, headings, p, base)
+            if blocked is not None:
+                space = space.without_cells(blocked)
+            sample = sample_actions(space, config.samples, seeds)
+            mi_s = predict_information_unchecked(g, sample.positions, sensor, config.model)
+            mi_s = torch.where(sample.mask, mi_s, torch.zeros_like(mi_s))
         t_mi = time.perf_counter() - t0
         # --- the strategy and the choice
         t0 = time.perf_counter()
