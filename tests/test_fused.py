@@ -987,7 +987,8 @@ def test_space_sample_mi_equals_the_three_calls(dtype, model, batch, monkeypatch
     the action space, the sample and the masked MI of ``action_space_unchecked``,
     ``sample_actions`` and ``predict_information_unchecked`` bit for bit, serial and parallel;
     robots off their centres, spaces with fewer actions than samples and a batch without any
-    action take the calls themselves; the eager path equals it to rounding."""
+    action take the calls themselves; a team's (the space on its own beliefs, its blocked
+    cells masked, the MI on another belief) too; the eager path equals it to rounding."""
     from torch_explore import actions
     from torch_explore.actions import (
         action_space_unchecked,
@@ -1006,20 +1007,31 @@ def test_space_sample_mi_equals_the_three_calls(dtype, model, batch, monkeypatch
     robots = cell_poses(1, batch + 2, h, w, 71)[0, 2:].to(dtype)  # (not on the border)
     sensor = te.RangeSensor()
     seeds = [3 * i + 5 for i in range(batch)]
-    cases = {"centred": (lo, robots), "enclosed": (torch.full_like(lo, 5.0), robots),
-             "off-centre": (lo, robots + 0.01)}  # fmt: skip
-    for name, (beliefs, rob) in cases.items():
+    g = torch.Generator().manual_seed(batch)
+    blocked = torch.rand(batch, h, w, generator=g) < 0.2  # a team's cells and targets
+    known = belief(batch, h, w, 90 + batch, dtype)  # the space's beliefs (a team's own)
+    first = action_space_unchecked(te.OccupancyGrid(known, RES), robots, sensor, 0.5,
+                                   FREE_THRESHOLD).cells[:, 0]  # fmt: skip
+    blocked[torch.arange(batch), first[:, 0], first[:, 1]] = True  # one action each, at least
+    cases = {"centred": (lo, robots, None, None), "off-centre": (lo, robots + 0.01, None, None),
+             "enclosed": (torch.full_like(lo, 5.0), robots, None, None),
+             "a team's": (lo, robots, known, blocked)}  # fmt: skip
+    for name, (beliefs, rob, own, cut) in cases.items():
         grid = te.OccupancyGrid(beliefs, RES)
+        base = grid if own is None else te.OccupancyGrid(own, RES)
         for threads in (1, 2):
             with torch_threads(threads):
                 calls.clear()
                 space, sample, mi = sampled_space_information(
-                    grid, rob, sensor, 0.5, FREE_THRESHOLD, 10, seeds, model
-                )
-                if name == "centred":  # one call did it all
+                    grid, rob, sensor, 0.5, FREE_THRESHOLD, 10, seeds, model,
+                    None if own is None else base, cut,
+                )  # fmt: skip
+                if name in ("centred", "a team's"):  # one call did it all
                     assert calls[-2:] == ["sobol_draw", "space_sample_mi"]
                     assert not {"centred_action_space", "stencil_mi"} & set(calls)
-                want_space = action_space_unchecked(grid, rob, sensor, 0.5, FREE_THRESHOLD)
+                want_space = action_space_unchecked(base, rob, sensor, 0.5, FREE_THRESHOLD)
+                if cut is not None:
+                    want_space = want_space.without_cells(cut)
                 want_sample = sample_actions(want_space, 10, seeds)
                 want_mi = predict_information_unchecked(grid, want_sample.positions, sensor, model)
                 want_mi = torch.where(want_sample.mask, want_mi, torch.zeros_like(want_mi))
@@ -1030,6 +1042,9 @@ def test_space_sample_mi_equals_the_three_calls(dtype, model, batch, monkeypatch
                          (sample.exhausted, want_sample.exhausted)):  # fmt: skip
                 assert torch.equal(a, b), name
             assert space.robot is rob and space.radius == 0.5
+        if cut is not None:  # some actions were blocked, others sampled
+            free = action_space_unchecked(base, rob, sensor, 0.5, FREE_THRESHOLD).mask
+            assert bool((free & ~space.mask).any()) and bool(sample.mask.any())
         if name == "centred":
             assert bool(sample.mask.any()) and float(mi.max()) > 0
             with fused.use_fused(False):

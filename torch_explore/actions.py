@@ -467,29 +467,36 @@ def sampled_space_information(
     samples: int,
     seeds: Sequence[int],
     model: str,
+    known: OccupancyGrid | None = None,
+    blocked: torch.Tensor | None = None,
 ) -> tuple[ActionSpace, ActionSample, torch.Tensor]:
     """A decision's first half: the action space (no footprint), its Sobol sample and the
     samples' MI, 0 where a sample is masked; the values of
-    ``space = action_space_unchecked(grid, robot, sensor, radius, free_threshold)``,
-    ``sample = sample_actions(space, samples, seeds)`` and
-    ``predict_information_unchecked(grid, sample.positions, sensor, model)``, bit for bit.
-    On CPU, for cell-centred robots, the three run as one kernel call (``space_sample_mi``)
-    after the Sobol points; elsewhere, or where the kernel stops at a stage, those calls.
+    ``space = action_space_unchecked(known or grid, robot, sensor, radius, free_threshold)``
+    (``.without_cells(blocked)`` with ``blocked``), ``sample = sample_actions(space, samples,
+    seeds)`` and ``predict_information_unchecked(grid, sample.positions, sensor, model)``, bit
+    for bit. On CPU, for cell-centred robots, the three run as one kernel call
+    (``space_sample_mi``) after the Sobol points; elsewhere, or where the kernel stops at a
+    stage, those calls.
 
     Args:
-        grid: flattened beliefs `n x H x W`.
+        grid: flattened beliefs `n x H x W` (the MI's).
         robot: `n x 2` positions in the beliefs' dtype.
         sensor, radius, free_threshold: as for :func:`action_space`.
         samples: the samples per robot (>= 1); seeds: one per robot (unchecked).
         model: the beam model of the MI.
+        known: the beliefs the space is built on, when not ``grid`` (same shape and dtype).
+        blocked: `n x H x W` bool cells no action may lie in, or None.
     """
+    base = grid if known is None else known
     res, origin = grid.resolution, grid.origin
-    lo = grid.logodds
+    lo = base.logodds
     bf, h, w = lo.shape
     reach = min(radius, sensor.max_range)
     m = min(math.ceil(reach / res) + 1, max(h, w))
     call = None
-    if bf and lo.dtype in (torch.float32, torch.float64):
+    fits = lo.dtype in (torch.float32, torch.float64) and grid.logodds.dtype == lo.dtype
+    if bf and fits and (blocked is None or runs_fused(blocked)):
         check_action_space_size(m, bf, radius, res)
         call = _centred_space_call(lo, robot, res, origin, m, reach, free_threshold)
     if call is not None:
@@ -505,23 +512,32 @@ def sampled_space_information(
         sample = (array(r), array(theta.cos()), array(theta.sin()), index.numpy(),
                   sample_mask.numpy(), exhausted.numpy(), positions.numpy())  # fmt: skip
         constants = stencil_mi_constants(sensor, float(res), dtype, (0.0,), model)
-        mi_args = (np.arange(bf, dtype=np.int64), np.zeros((bf, n), dtype=np.int32),
-                   *constants, mi.numpy())  # fmt: skip
-        ran, got = launch("space_sample_mi", (call[0], sample, mi_args), batch=bf)
+        mi_args = (array(grid.logodds), np.arange(bf, dtype=np.int64),
+                   np.zeros((bf, n), dtype=np.int32), *constants, mi.numpy())  # fmt: skip
+        cut = _NO_CELLS if blocked is None else array(blocked)
+        ran, got = launch("space_sample_mi", (call[0], cut, sample, mi_args), batch=bf)
         if ran and got[0] >= 0:
             pos, cells, mask = _compacted(call[1], got[0])
             space = ActionSpace(positions=pos, cells=cells, mask=mask, robot=robot, radius=radius)
             if got[1] == 0:
+                if blocked is not None:
+                    space = space.without_cells(blocked)
                 sample_set = sample_actions(space, samples, seeds)
-            else:
+            else:  # (the kernel masked the blocked actions)
                 sample_set = ActionSample(index=index, positions=positions, mask=sample_mask,
                                           exhausted=exhausted)  # fmt: skip
             if got[1] == 2:
                 return space, sample_set, mi
             return space, sample_set, _masked_information(grid, sample_set, sensor, model)
-    space = action_space_unchecked(grid, robot, sensor, radius, free_threshold)
+    space = action_space_unchecked(base, robot, sensor, radius, free_threshold)
+    if blocked is not None:
+        space = space.without_cells(blocked)
     sample_set = sample_actions(space, samples, seeds)
     return space, sample_set, _masked_information(grid, sample_set, sensor, model)
+
+
+#: No blocked cells (`0 x 1 x 1` bool) for ``space_sample_mi``.
+_NO_CELLS = np.zeros((0, 1, 1), dtype=np.bool_)
 
 
 def _masked_information(

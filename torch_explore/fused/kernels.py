@@ -1584,51 +1584,66 @@ def _solve(mat, rhs):
 
 
 @njit(cache=True)
-def space_sample_mi(space, sample, mi):
-    """A decision's first half in one call: ``centred_action_space(*space)``, then
-    ``sample_nearest`` of the Sobol points onto that space (its first ``most`` slots, as the
-    compacted space holds them) and ``stencil_mi`` of the samples with ``mi``'s arguments,
-    the MI of a masked sample set to 0 (the planner's). ``sample``: ``(r, cos_t, sin_t,
-    index, sample_mask, exhausted, positions)``; ``mi``: ``(rows, which, *constants, out)``.
-    Returns ``(most, stage)``: ``most`` as ``centred_action_space`` returns it (-1: robots
-    off their centres, nothing else written), ``stage`` 2 with everything written, 1 with
-    the space and the sample only (the samples' cells not all in the map), 0 with the space
-    only (no action anywhere: ``sample_actions``' eager path takes it)."""
+def space_sample_mi(space, blocked, sample, mi):
+    """A decision's first half in one call: ``centred_action_space(*space)``, its actions in
+    ``blocked`` cells masked (`B x H x W` bool, ``ActionSpace.without_cells``; `0 x 1 x 1`:
+    none), then ``sample_nearest`` of the Sobol points onto that space (its first ``most``
+    slots, as the compacted space holds them) and ``stencil_mi`` of the samples with
+    ``mi``'s arguments, the MI of a masked sample set to 0 (the planner's). ``sample``:
+    ``(r, cos_t, sin_t, index, sample_mask, exhausted, positions)``; ``mi``: ``(beliefs,
+    rows, which, *constants, out)`` (the beliefs the MI is computed on, the space's or
+    another of their shape). Returns ``(most, stage)``: ``most`` as ``centred_action_space``
+    returns it (-1: robots off their centres, nothing else written), ``stage`` 2 with
+    everything written, 1 with the space and the sample only (the samples' cells not all in
+    the map), 0 with the space only (no action anywhere: ``sample_actions``' eager path)."""
     most = centred_action_space(*space)
     if most <= 0:
         return most, 0
     r, cos_t, sin_t, index, sample_mask, exhausted, positions = sample
-    lo, robot, geo, mask, pos = space[0], space[1], space[2], space[10], space[12]
+    robot, geo, mask, cells, pos = space[1], space[2], space[10], space[11], space[12]
     for b in range(r.shape[0]):
+        _mask_blocked(b, blocked, cells, mask, most)
         _sample_nearest_item(b, r, cos_t, sin_t, robot, pos[:, :most], mask[:, :most], index,
                              sample_mask, exhausted, positions)  # fmt: skip
-    status, cells = _centred_cells(positions, geo, lo.shape[1], lo.shape[2])
+    lo = mi[0]
+    status, at = _centred_cells(positions, geo, lo.shape[1], lo.shape[2])
     if status != 1:
         return most, 1
-    for b in range(cells.shape[0]):
-        _stencil_mi_item(b, lo, mi[0], cells, *mi[1:])
+    for b in range(at.shape[0]):
+        _stencil_mi_item(b, lo, mi[1], at, *mi[2:])
     _zero_masked(mi[-1], sample_mask)
     return most, 2
 
 
 @njit(cache=True, parallel=True)
-def space_sample_mi_parallel(space, sample, mi):
+def space_sample_mi_parallel(space, blocked, sample, mi):
     """``space_sample_mi`` with each stage's items in parallel (``prange``; large batches)."""
     most = centred_action_space_parallel(*space)
     if most <= 0:
         return most, 0
     r, cos_t, sin_t, index, sample_mask, exhausted, positions = sample
-    lo, robot, geo, mask, pos = space[0], space[1], space[2], space[10], space[12]
+    robot, geo, mask, cells, pos = space[1], space[2], space[10], space[11], space[12]
     for b in prange(r.shape[0]):
+        _mask_blocked(b, blocked, cells, mask, most)
         _sample_nearest_item(b, r, cos_t, sin_t, robot, pos[:, :most], mask[:, :most], index,
                              sample_mask, exhausted, positions)  # fmt: skip
-    status, cells = _centred_cells(positions, geo, lo.shape[1], lo.shape[2])
+    lo = mi[0]
+    status, at = _centred_cells(positions, geo, lo.shape[1], lo.shape[2])
     if status != 1:
         return most, 1
-    for b in prange(cells.shape[0]):
-        _stencil_mi_item(b, lo, mi[0], cells, *mi[1:])
+    for b in prange(at.shape[0]):
+        _stencil_mi_item(b, lo, mi[1], at, *mi[2:])
     _zero_masked(mi[-1], sample_mask)
     return most, 2
+
+
+@njit(cache=True, inline="always")
+def _mask_blocked(b, blocked, cells, mask, most):
+    """Item ``b``'s actions (the first ``most`` slots) in ``blocked[b]`` cells masked."""
+    if blocked.shape[0] > 0:
+        for a in range(most):
+            if mask[b, a] and blocked[b, cells[b, a, 0], cells[b, a, 1]]:
+                mask[b, a] = False
 
 
 @njit(cache=True)

@@ -468,11 +468,11 @@ class Planner:
         base = g if known is None else known
         seeds = [step_seed(self.seeds[i], s) for i, s in zip(act.tolist(), steps.tolist(),
                                                              strict=True)]  # fmt: skip
-        if headings == 1 and blocked is None and known is None and config.robot_radius == 0:
+        if headings == 1 and config.robot_radius == 0:
             # the space, its sample and their MI in one call where it can (the same values)
             space, sample, mi_s = sampled_space_information(
                 g, p, sensor, config.action_radius, FREE_THRESHOLD, config.samples, seeds,
-                config.model,
+                config.model, known, blocked,
             )  # fmt: skip
         else:
             space = action_space_unchecked(base, p[:, :2], sensor, config.action_radius,
