@@ -507,6 +507,38 @@ def test_choice_kernel_equals_torchs_choice(dtype):
     assert _fused_choice(v, positions, None, 0.1) is None
 
 
+@pytest.mark.parametrize("dtype", [torch.float32, torch.float64])
+def test_cells_blocked_kernel_equals_torch(dtype):
+    """The planner's test of a target's or backtracking pose's cell against a team's blocked
+    cells (``cells_blocked``): ``world_to_cell``'s cells, off-map poses not blocked, poses on
+    cell boundaries and with headings, equal to the torch test; a NaN pose hands it back."""
+    from torch_explore.planning.planner import _in_blocked
+
+    g = torch.Generator().manual_seed(11)
+    n, h, w, res, origin = 300, 23, 31, 0.05, (-0.4, 0.7)
+    grid = te.OccupancyGrid(torch.zeros(n, h, w, dtype=dtype), res, origin)
+    blocked = torch.rand(n, h, w, generator=g) < 0.5
+    xy = torch.rand(n, 3, generator=g, dtype=torch.float64) * 2 - 0.5
+    xy[:, :2] = xy[:, :2] * torch.tensor([w * res, h * res], dtype=torch.float64) + torch.tensor(
+        origin, dtype=torch.float64
+    )
+    xy[:40, :2] = torch.round((xy[:40, :2] - torch.tensor(origin, dtype=torch.float64)) / res) * res
+    xy[:40, :2] += torch.tensor(origin, dtype=torch.float64)  # on cell boundaries
+    xy = xy.to(dtype)
+    got = _in_blocked(blocked, xy, grid)
+    with fused.use_fused(False):
+        want = _in_blocked(blocked, xy, grid)
+    assert torch.equal(got, want) and bool(want.any()) and bool((~want).any())
+    rc = te.world_to_cell(xy[:, :2], res, origin)
+    off = (rc[:, 0] < 0) | (rc[:, 0] >= h) | (rc[:, 1] < 0) | (rc[:, 1] >= w)
+    assert bool(off.any()) and not bool(got[off].any())
+    bad = xy.clone()
+    bad[5, 0] = math.nan
+    with fused.use_fused(False):
+        want = _in_blocked(blocked, bad, grid)
+    assert torch.equal(_in_blocked(blocked, bad, grid), want)
+
+
 @contextlib.contextmanager
 def torch_threads(n: int):
     """torch's intra-op threads set to ``n`` inside the block."""

@@ -11,9 +11,15 @@ compute the same quantities in one compiled loop per call, reading the belief in
 * ``general_mi``: the same at poses anywhere in their cells, each beam traversed exactly in
   the kernel (the eager traversal's crossings, in the poses' dtype, merged in its order);
 * ``gp_fit`` / ``gp_predict``: the Matérn GP's Cholesky fit and posterior mean / variance
-  (:class:`~torch_explore.models.GPSurrogate`'s default backend);
+  (:class:`~torch_explore.models.GPSurrogate`'s default backend); ``gp_fit_predict`` both in
+  one call, and ``gp_space_values`` the GP strategy's whole values over an action space
+  (``GPSurrogate.fit_predict_values``; bit for bit);
 * ``true_scans``: the simulation's cell-centred true scans integrated into the beliefs in
-  place (the beliefs bit for bit; the entropy drops with float64 cell entropies);
+  place (the beliefs bit for bit; the entropy drops with float64 cell entropies), and the
+  trials' entropy, coverage, path and pose updated with them (``TrialState.move``);
+* ``space_sample_mi``: a decision's action space, its Sobol sample and the samples' MI in one
+  call (``actions.sampled_space_information``; bit for bit); ``choose_best``: the planner's
+  choice among the candidates (bit for bit);
 * ``line_of_sight`` / ``stencil_centres`` / ``compact_actions``: the action space's
   visibility test, candidate cells and centres, and compaction, for the spaces
   ``centred_action_space`` does not take (footprints, robots off their cells' centres; bit

@@ -31,6 +31,7 @@ __all__ = [
     "history_previous",
     "centred_action_space",
     "centred_action_space_parallel",
+    "cells_blocked",
     "choose_best",
     "compact_actions",
     "line_of_sight",
@@ -1653,6 +1654,23 @@ def _zero_masked(out, mask):
         for i in range(out.shape[1]):
             if not mask[b, i]:
                 out[b, i] = 0.0
+
+
+@njit(cache=True)
+def cells_blocked(blocked, xy, geo, out):
+    """``out[i]``: the cell of pose ``xy[i]`` (`n x 2|3`, ``world_to_cell``'s rounding in its
+    dtype) lies in the map and is set in ``blocked[i]`` (`n x H x W` bool). Returns False,
+    writing nothing, where a pose is not finite."""
+    h, w = blocked.shape[1], blocked.shape[2]
+    for i in range(xy.shape[0]):
+        gx, gy = _grid_xy(xy, i, geo)
+        if not (np.isfinite(gx) and np.isfinite(gy)):
+            return False
+    for i in range(xy.shape[0]):
+        gx, gy = _grid_xy(xy, i, geo)
+        r, c = np.floor(gy), np.floor(gx)
+        out[i] = 0 <= r < h and 0 <= c < w and blocked[i, np.int64(r), np.int64(c)]
+    return True
 
 
 @njit(cache=True)

@@ -57,7 +57,7 @@ from torch_explore.actions import (
     with_headings,
 )
 from torch_explore.exceptions import InvalidDtypeError, InvalidShapeError, InvalidValueError
-from torch_explore.fused import array, launch, runs_fused
+from torch_explore.fused import array, kernel_geometry, launch, runs_fused
 from torch_explore.information import predict_information_unchecked
 from torch_explore.planning.config import FREE_THRESHOLD, ExplorationConfig, step_seed
 from torch_explore.planning.history import ActionHistory
@@ -143,6 +143,12 @@ class Decision:
 def _in_blocked(blocked: torch.Tensor, xy: torch.Tensor, g: OccupancyGrid) -> torch.Tensor:
     """`n` bool: the cell of each of the `n x 2|3` poses is blocked (`n x H x W`); a pose off
     the grid is not."""
+    if runs_fused(blocked, xy) and xy.dtype in (torch.float32, torch.float64):  # one pass
+        out = torch.empty(xy.shape[0], dtype=torch.bool)
+        geo = kernel_geometry(float(g.resolution), (float(g.origin[0]), float(g.origin[1])))
+        ran, done = launch("cells_blocked", (array(blocked), array(xy), geo, out.numpy()))
+        if ran and done:
+            return out
     h, w = blocked.shape[-2:]
     rc = world_to_cell(xy[:, :2], g.resolution, g.origin)
     inside = (rc[:, 0] >= 0) & (rc[:, 0] < h) & (rc[:, 1] >= 0) & (rc[:, 1] < w)

@@ -252,6 +252,8 @@ class TeamPlanner:
         w = belief.shape[1]
         flat = poses.reshape(-1, poses.shape[-1])
         check_poses_in_map("poses", flat, belief.shape, belief.resolution, belief.origin)
+        if k == 1:  # no two robots to share a cell
+            return
         rc = world_to_cell(flat[:, :2], belief.resolution, belief.origin).reshape(-1, k, 2)
         code = rc[..., 0] * w + rc[..., 1]
         same = code.unsqueeze(-1) == code.unsqueeze(-2)
@@ -307,8 +309,9 @@ class TeamPlanner:
         trials = rows if trials is None else trials
         if self.team.coordination == "frontier-assign":
             return self._assign(g, p, start)
-        cells = world_to_cell(p[..., :2], g.resolution, g.origin)  # n x k x 2
-        taken = torch.zeros(n, h, w, dtype=torch.bool)  # the targets of the robots so far
+        if k > 1:  # the robots' cells, and the targets of the robots so far
+            cells = world_to_cell(p[..., :2], g.resolution, g.origin)  # n x k x 2
+            taken = torch.zeros(n, h, w, dtype=torch.bool)
         cond = g
         decisions, targets = [], []
         for j in range(k):
