@@ -711,6 +711,52 @@ def test_trial_state_move_records_in_the_kernel_bit_for_bit(dims, monkeypatch):
     assert float(got[True][3].min()) > 0.0  # every trial moved
 
 
+def test_bound_scans_equal_the_call_and_rebind_on_new_tensors():
+    """``FusedScans`` (the scan kernel bound to a state's persistent tensors) gives
+    ``fused_centred_scans``' beliefs and counts bit for bit; it binds only the very tensors
+    it was made with, and ``TrialState`` rebinds when its observable masks are replaced (a
+    restart in a new free component), its moves still equal to a fresh state's."""
+    from torch_explore.simulation.state import TrialState
+    from torch_explore.world.scans import FusedScans, fused_centred_scans
+
+    g = torch.Generator().manual_seed(4)
+    h, w = 30, 34
+    occ = torch.rand(2, h, w, generator=g) < 0.15
+    obs = torch.rand(2, h, w, generator=g) < 0.8
+    trials, maps = torch.tensor([3, 0, 1]), torch.tensor([1, 0, 1])
+    poses = cell_poses(1, 3, h, w, 5)[0].float()
+    a, b = belief(4, h, w, 6, torch.float32), belief(4, h, w, 6, torch.float32)
+    sensor = te.RangeSensor()
+    bound = FusedScans(a, occ, sensor, RES, (0.0, 0.0), obs, 0.4)
+    got = bound(trials, maps, poses, maps)
+    want = fused_centred_scans(b, occ, trials, maps, poses, sensor, RES, (0.0, 0.0), obs, maps,
+                               0.4)  # fmt: skip
+    assert torch.equal(a, b) and all(torch.equal(x, y) for x, y in zip(got, want, strict=True))
+    assert bound.binds(a, occ, obs, None) and not bound.binds(b, occ, obs, None)
+    assert not bound.binds(a, occ, obs.clone(), None)
+
+    occupied = torch.zeros(40, 40, dtype=torch.bool)
+    occupied[:, 20] = True  # two free components: a restart across the wall adds a mask
+    occupied[[0, -1], :] = True
+    occupied[:, [0, -1]] = True
+    world = te.GridMap(occupied, RES)
+    left, right = te.cell_to_world(torch.tensor([[10, 10], [10, 30]]), RES)
+    state = TrialState([world], left.view(1, 2), sensor, 0.9)
+    fresh = TrialState([world], right.view(1, 2), sensor, 0.9)
+    state.move(torch.tensor([0]), te.cell_to_world(torch.tensor([[12, 9]]), RES))
+    masks, bound = state.masks, state._scans
+    state.restart(torch.tensor([0]), right.view(1, 2))
+    assert state.masks is not masks  # the new component's mask joined: new tensor
+    for cell in ([10, 32], [14, 33], [20, 25]):
+        t = te.cell_to_world(torch.tensor([cell]), RES)
+        state.move(torch.tensor([0]), t)
+        fresh.move(torch.tensor([0]), t)
+    assert state._scans is not bound
+    for name in ("logodds", "entropy", "covered", "path", "pose"):
+        assert torch.equal(getattr(state, name), getattr(fresh, name)), name
+    assert float(state.coverage()[0]) > 0
+
+
 def test_scan_records_step_length_is_torchs_norm():
     """The scan kernel's records at float64 poses on a grid with an odd origin (where the
     step's 2-norm with and without an fma differ in about one step in ten): the path grows

@@ -436,17 +436,24 @@ def _centred_space_call(
     below = _free_below(free_threshold, lo.dtype)
     if below is None or rob.dtype != lo.dtype:
         return None
-    st = _sight_stencil(m, reach / res, lo.device)
-    bf, a0 = lo.shape[0], st.offsets.shape[0]
-    rc = torch.empty(bf, 2, dtype=torch.int64)
+    sight = _sight_arrays(m, reach / res)
+    bf, a0 = lo.shape[0], sight[0].shape[0]
     mask = torch.empty(bf, a0, dtype=torch.bool)
     cells = torch.empty(bf, a0, 2, dtype=torch.int64)
     positions = torch.empty(bf, a0, 2, dtype=lo.dtype)
     geo = kernel_geometry(float(res), (float(origin[0]), float(origin[1])))
-    args = (array(lo), array(rob), geo, array(st.offsets), array(st.path), array(st.on_seg),
-            m, below, reach + 1e-9 * res, rc.numpy(), mask.numpy(), cells.numpy(),
+    args = (array(lo), array(rob), geo, *sight, m, below, reach + 1e-9 * res,
+            np.empty((bf, 2), dtype=np.int64), mask.numpy(), cells.numpy(),
             positions.numpy())  # fmt: skip
     return args, (positions, cells, mask)
+
+
+@functools.lru_cache(maxsize=16)
+def _sight_arrays(m: int, reach_cells: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The CPU sight stencil's offsets, paths and on-segment flags as the kernels read them
+    (views of the cached stencil's memory; never written)."""
+    st = _sight_stencil(m, reach_cells, torch.device("cpu"))
+    return array(st.offsets), array(st.path), array(st.on_seg)
 
 
 def _compacted(

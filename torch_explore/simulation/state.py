@@ -21,7 +21,7 @@ from torch_explore.simulation.termination import (
 )
 from torch_explore.world.grid import OccupancyGrid, binary_entropy, world_to_cell
 from torch_explore.world.maps import GridMap
-from torch_explore.world.scans import fused_centred_scans
+from torch_explore.world.scans import FusedScans
 
 __all__ = [
     "TrialState",
@@ -81,6 +81,7 @@ class TrialState:
         self._labels: dict[int, np.ndarray] = {}  # free components of each distinct world
         self._mask_slot: dict[tuple[int, int], int] = {}  # (world, component) -> mask row
         self._mask_stats: list[tuple[float, int]] = []  # (entropy threshold, cells) per mask
+        self._scans: FusedScans | None = None  # MapUpdate's kernel bound to this state
         self.restart(torch.arange(b), starts)
 
     def _mask(self, trial: int, start: torch.Tensor) -> int:
@@ -187,9 +188,11 @@ class TrialState:
         records = None
         if targets.shape[-1] == self.pose.shape[-1] and norm_rounding_matches():
             records = (self.entropy, self.covered, self.path, self.pose)
-        out = fused_centred_scans(self.logodds, self.occ, ids, which, targets, sensor, res,
-                                  origin, self.masks, mask_of, KNOWN_LOGODDS, marks,
-                                  records)  # fmt: skip
+        scans = self._scans
+        if scans is None or not scans.binds(self.logodds, self.occ, self.masks, records):
+            scans = self._scans = FusedScans(self.logodds, self.occ, sensor, res, origin,
+                                             self.masks, KNOWN_LOGODDS, records)  # fmt: skip
+        out = scans(ids, which, targets, mask_of, marks)
         if out is not None and records is not None:
             return out[2] if marks is not None else None
         if out is None and centred_offset(targets[:, :2], res, origin) is not None:

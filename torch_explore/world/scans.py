@@ -24,7 +24,7 @@ from torch_explore.sensing.stencils import beam_windows, heading_groups, stencil
 from torch_explore.world.grid import OccupancyGrid, world_to_cell
 from torch_explore.world.windows import CellWindows, cell_windows
 
-__all__ = ["ScanWindows", "centred_scans", "fused_centred_scans"]
+__all__ = ["FusedScans", "ScanWindows", "centred_scans", "fused_centred_scans"]
 
 
 @dataclass(frozen=True, eq=False)
@@ -153,55 +153,117 @@ def fused_centred_scans(
         `n x q` int64 cells newly flagged in each row; or None where the fused path cannot run
         or a pose is off its cell's centre (nothing written: the caller takes another path).
     """
-    flags, rows = (None, None) if marks is None else marks
-    if not (runs_fused(logodds, occupied) and logodds.is_contiguous()):
-        return None
-    if flags is not None and not flags.is_contiguous():
-        return None
-    if records is None:
+    scans = FusedScans(logodds, occupied, sensor, resolution, origin, observable, known, records)
+    return scans(trials, maps, poses, observable_index, marks)
+
+
+class FusedScans:
+    """:func:`fused_centred_scans` bound to its persistent arguments: the beliefs, true maps,
+    observable masks and per-trial records (their memory read once, here), so that a call
+    passes only what changes between scans (the rows, maps, poses and marks): what a
+    simulation's MapUpdate does at every step (:class:`~torch_explore.simulation.TrialState`).
+
+    Args:
+        logodds, occupied, sensor, resolution, origin, observable, known, records: as for
+            :func:`fused_centred_scans` (the tensors kept, and updated in place by calls).
+    """
+
+    def __init__(
+        self,
+        logodds: torch.Tensor,
+        occupied: torch.Tensor,
+        sensor: RangeSensor,
+        resolution: float,
+        origin: tuple[float, float],
+        observable: torch.Tensor | None = None,
+        known: float = 0.0,
+        records: tuple[torch.Tensor, torch.Tensor, torch.Tensor, torch.Tensor] | None = None,
+    ) -> None:
+        self.sources = (logodds, occupied, observable, records)
+        self.sensor, self.resolution, self.dtype = sensor, float(resolution), logodds.dtype
+        written = (logodds, *(() if records is None else records))
+        #: whether the kernel can run on these tensors (CPU, those it writes contiguous, the
+        #: fused path on)
+        self.runs = runs_fused(occupied, *written) and all(t.is_contiguous() for t in written)
+        if not self.runs:
+            return
         book = _NO_RECORDS
-    else:
-        entropy, covered, path, pose = records
-        for r in records:
-            if not (r.is_cpu and r.is_contiguous()):
-                return None
-        book = (pose.numpy(), path.numpy(), entropy.numpy(), covered.numpy())
-    n = trials.numel()
-    heading = poses[:, 2] if poses.shape[-1] == 3 else None
-    values, inv = heading_groups(heading)
-    which = np.zeros(n, dtype=np.int64) if inv is None else inv.to(torch.int64).numpy()
-    trials = _int64(trials)
-    drop = np.zeros(n, dtype=np.float64)
-    gained = np.zeros(n, dtype=np.int64)
-    q = 0 if rows is None else rows.shape[1]
-    new = np.zeros((n, q), dtype=np.int64)
-    args = (
-        array(logodds),
-        array(occupied),
-        array(trials),
-        array(_int64(maps)),
-        array(poses),
-        kernel_geometry(float(resolution), (float(origin[0]), float(origin[1]))),
-        which,
-        *_scan_constants(sensor, float(resolution), logodds.dtype, values),
-        _NO_MASKS if observable is None else array(observable),
-        array(trials if observable_index is None else _int64(observable_index)),
-        float(known),
-        _NO_MASKS if flags is None else array(flags),
-        np.zeros((n, 0), dtype=np.int64) if rows is None else array(_int64(rows)),
-        drop,
-        gained,
-        new,
-        *book,
-    )
-    ran, centred = launch("true_scans", args, batch=n)
-    if not (ran and centred):
-        return None
-    return torch.from_numpy(drop), torch.from_numpy(gained), torch.from_numpy(new)
+        if records is not None:
+            entropy, covered, path, pose = records
+            book = (pose.numpy(), path.numpy(), entropy.numpy(), covered.numpy())
+        self._head = (array(logodds), array(occupied))
+        self._geo = kernel_geometry(float(resolution), (float(origin[0]), float(origin[1])))
+        self._observable = _NO_MASKS if observable is None else array(observable)
+        self._known = float(known)
+        self._book = book
+
+    def binds(
+        self,
+        logodds: torch.Tensor,
+        occupied: torch.Tensor,
+        observable: torch.Tensor | None,
+        records: tuple[torch.Tensor, ...] | None,
+    ) -> bool:
+        """Whether this call is bound to exactly these tensors (the same objects)."""
+        lo, occ, obs, rec = self.sources
+        if not (lo is logodds and occ is occupied and obs is observable):
+            return False
+        if rec is None or records is None:
+            return rec is records
+        return all(a is b for a, b in zip(rec, records, strict=True))
+
+    def __call__(
+        self,
+        trials: torch.Tensor,
+        maps: torch.Tensor,
+        poses: torch.Tensor,
+        observable_index: torch.Tensor | None = None,
+        marks: tuple[torch.Tensor, torch.Tensor] | None = None,
+    ) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor] | None:
+        """The scans of rows ``trials`` in maps ``maps`` at ``poses`` (as for
+        :func:`fused_centred_scans`, whose values they are), or None where the kernel cannot
+        run or a pose is off its cell's centre (nothing written)."""
+        if not self.runs:
+            return None
+        flags, rows = (None, None) if marks is None else marks
+        if flags is not None and not (flags.is_contiguous() and runs_fused(flags)):
+            return None
+        n = trials.numel()
+        heading = poses[:, 2] if poses.shape[-1] == 3 else None
+        values, inv = heading_groups(heading)
+        which = np.zeros(n, dtype=np.int64) if inv is None else inv.to(torch.int64).numpy()
+        trials = array(_int64(trials))
+        drop = np.zeros(n, dtype=np.float64)
+        gained = np.zeros(n, dtype=np.int64)
+        new = np.zeros((n, 0 if rows is None else rows.shape[1]), dtype=np.int64)
+        args = (
+            *self._head,
+            trials,
+            array(_int64(maps)),
+            array(poses),
+            self._geo,
+            which,
+            *_scan_constants(self.sensor, self.resolution, self.dtype, values),
+            self._observable,
+            trials if observable_index is None else array(_int64(observable_index)),
+            self._known,
+            _NO_MASKS if flags is None else array(flags),
+            _NO_ROWS if rows is None else array(_int64(rows)),
+            drop,
+            gained,
+            new,
+            *self._book,
+        )
+        ran, centred = launch("true_scans", args, batch=n)
+        if not (ran and centred):
+            return None
+        return torch.from_numpy(drop), torch.from_numpy(gained), torch.from_numpy(new)
 
 
 #: No masks (`0 x 1 x 1` bool; never written): nothing counts, nothing is flagged.
 _NO_MASKS = np.zeros((0, 1, 1), dtype=np.bool_)
+#: No marks' rows (`0 x 0` int64).
+_NO_ROWS = np.zeros((0, 0), dtype=np.int64)
 #: No per-trial records for the kernel to update (empty pose, path, entropy, covered).
 _NO_RECORDS = (np.zeros((0, 2), dtype=np.float32), np.zeros(0), np.zeros(0),
                np.zeros(0, dtype=np.int64))  # fmt: skip
