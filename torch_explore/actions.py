@@ -290,9 +290,13 @@ def action_space_unchecked(
     # is clipped to it, so a large radius on a small grid costs the grid, not the radius
     m = min(math.ceil(reach / res) + 1, max(h, w))
     check_action_space_size(m, bf, radius, res)
-    if clear is None:  # robots at their cells' centres: the whole space in one kernel
-        space = _fused_centred_space(lo, rob, res, origin, m, reach, free_threshold)
-        if space is not None:
+    # robots at their cells' centres: the whole space in one kernel (the same values)
+    call = None if clear is not None else _centred_space_call(lo, rob, res, origin, m, reach,
+                                                              free_threshold)  # fmt: skip
+    if call is not None:
+        ran, most = launch("centred_action_space", call[0], batch=bf)
+        if ran and most >= 0:
+            space = _compacted(call[1], most)
             return ActionSpace(
                 positions=space[0].reshape(*batch, -1, 2), cells=space[1].reshape(*batch, -1, 2),
                 mask=space[2].reshape(*batch, -1), robot=robot, radius=radius,
@@ -396,27 +400,6 @@ def action_space_unchecked(
     )
 
 
-def _fused_centred_space(
-    lo: torch.Tensor,
-    rob: torch.Tensor,
-    res: float,
-    origin: tuple[float, float],
-    m: int,
-    reach: float,
-    free_threshold: float,
-) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor] | None:
-    """The cell-centred action space (`Bf x A` positions, cells and mask) in one kernel, the
-    values of the eager path bit for bit; None where it cannot run (no fused path, a stencil
-    too large to cache, a robot off its cell's centre, no exact free boundary)."""
-    call = _centred_space_call(lo, rob, res, origin, m, reach, free_threshold)
-    if call is None:
-        return None
-    ran, most = launch("centred_action_space", call[0], batch=lo.shape[0])
-    if not ran or most < 0:
-        return None
-    return _compacted(call[1], most)
-
-
 def _centred_space_call(
     lo: torch.Tensor,
     rob: torch.Tensor,
@@ -427,7 +410,10 @@ def _centred_space_call(
     free_threshold: float,
 ) -> tuple[tuple, tuple[torch.Tensor, torch.Tensor, torch.Tensor]] | None:
     """The ``centred_action_space`` kernel's arguments and its `Bf x A0` outputs (positions,
-    cells, mask; compacted into their first slots), or None where it cannot run."""
+    cells, mask; compacted into their first slots: the cell-centred action space, the values of
+    the eager path bit for bit), or None where it cannot run (no fused path, a stencil too
+    large to cache, no exact free boundary, torch's norm not rounded as the kernel's); the
+    kernel itself returns -1 where a robot is off its cell's centre."""
     off_cpu = _sight_offsets(m, reach / res)
     if off_cpu.shape[0] * 2 * (2 * m + 2) > SIGHT_STENCIL_ELEMENTS or not runs_fused(lo, rob):
         return None
