@@ -489,7 +489,7 @@ def sampled_space_information(
     m = min(math.ceil(reach / res) + 1, max(h, w))
     call = None
     fits = lo.dtype in (torch.float32, torch.float64) and grid.logodds.dtype == lo.dtype
-    if bf and fits and (blocked is None or runs_fused(blocked)):
+    if bf and fits and (blocked is None or (blocked.dtype == torch.bool and runs_fused(blocked))):
         check_action_space_size(m, bf, radius, res)
         call = _centred_space_call(lo, robot, res, origin, m, reach, free_threshold)
     if call is not None:

@@ -350,8 +350,11 @@ class GPSurrogate:
         Raises:
             InvalidValueError: the kernel matrix is not positive definite even with jitter.
         """
+        floats = (torch.float32, torch.float64)
         if not (self.backend == "cholesky" and X.shape[-1] == 2 == Xs.shape[-1] and X.ndim == 3
-                and runs_fused(X, y, Xs)):  # fmt: skip
+                and X.dtype in floats and Xs.dtype in floats and y.dtype in floats
+                and mask.dtype == torch.bool and index.dtype == torch.int64
+                and runs_fused(X, y, Xs, mask, index)):  # fmt: skip
             return None
         hp = self.hyperparameters
         out = torch.empty(Xs.shape[:2], dtype=y.dtype)

@@ -143,7 +143,8 @@ class Decision:
 def _in_blocked(blocked: torch.Tensor, xy: torch.Tensor, g: OccupancyGrid) -> torch.Tensor:
     """`n` bool: the cell of each of the `n x 2|3` poses is blocked (`n x H x W`); a pose off
     the grid is not."""
-    if runs_fused(blocked, xy) and xy.dtype in (torch.float32, torch.float64):  # one pass
+    fits = blocked.dtype == torch.bool and xy.dtype in (torch.float32, torch.float64)
+    if fits and runs_fused(blocked, xy):  # one pass
         out = torch.empty(xy.shape[0], dtype=torch.bool)
         geo = kernel_geometry(float(g.resolution), (float(g.origin[0]), float(g.origin[1])))
         ran, done = launch("cells_blocked", (array(blocked), array(xy), geo, out.numpy()))
@@ -566,7 +567,11 @@ def _fused_choice(
     """``(best, target, ok, frontier)`` of `B x C` values (C > 0) at `B x C x d` positions by
     the fused kernel (``choose_best``: the torch choice's values bit for bit), or None where
     it cannot run or a value is NaN."""
-    if not (v.ndim == 2 and v.dtype in (torch.float32, torch.float64) and runs_fused(v, positions)):
+    floats = (torch.float32, torch.float64)
+    if not (v.ndim == 2 and v.dtype in floats and positions.dtype in floats
+            and runs_fused(v, positions)):  # fmt: skip
+        return None
+    if index is not None and not (index.dtype == torch.int64 and runs_fused(index)):
         return None
     bf = v.shape[0]
     best = torch.empty(bf, dtype=v.dtype)
