@@ -1600,19 +1600,14 @@ def space_sample_mi(space, blocked, sample, mi):
     most = centred_action_space(*space)
     if most <= 0:
         return most, 0
-    r, cos_t, sin_t, index, sample_mask, exhausted, positions = sample
-    robot, geo, mask, cells, pos = space[1], space[2], space[10], space[11], space[12]
-    for b in range(r.shape[0]):
-        _mask_blocked(b, blocked, cells, mask, most)
-        _sample_nearest_item(b, r, cos_t, sin_t, robot, pos[:, :most], mask[:, :most], index,
-                             sample_mask, exhausted, positions)  # fmt: skip
-    lo = mi[0]
-    status, at = _centred_cells(positions, geo, lo.shape[1], lo.shape[2])
+    for b in range(sample[0].shape[0]):
+        _snap_item(b, space, blocked, sample, most)
+    status, at = _centred_cells(sample[6], space[2], mi[0].shape[1], mi[0].shape[2])
     if status != 1:
         return most, 1
     for b in range(at.shape[0]):
-        _stencil_mi_item(b, lo, mi[1], at, *mi[2:])
-    _zero_masked(mi[-1], sample_mask)
+        _stencil_mi_item(b, mi[0], mi[1], at, *mi[2:])
+    _zero_masked(mi[-1], sample[4])
     return most, 2
 
 
@@ -1622,20 +1617,26 @@ def space_sample_mi_parallel(space, blocked, sample, mi):
     most = centred_action_space_parallel(*space)
     if most <= 0:
         return most, 0
-    r, cos_t, sin_t, index, sample_mask, exhausted, positions = sample
-    robot, geo, mask, cells, pos = space[1], space[2], space[10], space[11], space[12]
-    for b in prange(r.shape[0]):
-        _mask_blocked(b, blocked, cells, mask, most)
-        _sample_nearest_item(b, r, cos_t, sin_t, robot, pos[:, :most], mask[:, :most], index,
-                             sample_mask, exhausted, positions)  # fmt: skip
-    lo = mi[0]
-    status, at = _centred_cells(positions, geo, lo.shape[1], lo.shape[2])
+    for b in prange(sample[0].shape[0]):
+        _snap_item(b, space, blocked, sample, most)
+    status, at = _centred_cells(sample[6], space[2], mi[0].shape[1], mi[0].shape[2])
     if status != 1:
         return most, 1
     for b in prange(at.shape[0]):
-        _stencil_mi_item(b, lo, mi[1], at, *mi[2:])
-    _zero_masked(mi[-1], sample_mask)
+        _stencil_mi_item(b, mi[0], mi[1], at, *mi[2:])
+    _zero_masked(mi[-1], sample[4])
     return most, 2
+
+
+@njit(cache=True)
+def _snap_item(b, space, blocked, sample, most):
+    """Item ``b`` of ``space_sample_mi``'s second stage: its actions in blocked cells masked,
+    then its Sobol points snapped to the first ``most`` slots of its space."""
+    robot, mask, cells, pos = space[1], space[10], space[11], space[12]
+    r, cos_t, sin_t, index, sample_mask, exhausted, positions = sample
+    _mask_blocked(b, blocked, cells, mask, most)
+    _sample_nearest_item(b, r, cos_t, sin_t, robot, pos[:, :most], mask[:, :most], index,
+                         sample_mask, exhausted, positions)  # fmt: skip
 
 
 @njit(cache=True, inline="always")
