@@ -936,6 +936,38 @@ def test_sobol_points_equal_the_engine_bit_for_bit(default):
         torch.set_default_dtype(before)
 
 
+@pytest.mark.parametrize("default", [torch.float32, torch.float64])
+def test_sobol_polar_map_equals_the_torch_expressions(default):
+    """The points' polar map drawn in planes by one kernel (``theta`` formed in it, the square
+    root and cosines by torch on the planes): ``radius * u[..., 0].sqrt()`` and the cosine and
+    sine of ``2 pi * u[..., 1]`` on ``_sobol_points``, bit for bit, serial and parallel
+    (64 seeds on two threads), at both default dtypes; the eager path too."""
+    from torch_explore.actions import _sobol_points, _sobol_polar
+
+    rng = np.random.default_rng(11)
+    before, threads = torch.get_default_dtype(), torch.get_num_threads()
+    torch.set_default_dtype(default)
+    try:
+        for b, nthreads in ((1, 1), (5, 1), (64, 2)):
+            torch.set_num_threads(nthreads)
+            seeds = [int(v) for v in rng.integers(0, 2**63 - 1, b)]
+            for n in (1, 10, 20):
+                for dtype in (torch.float32, torch.float64):
+                    for radius in (0.5, 1 / 3, 0.7123456789):
+                        u = _sobol_points(n, seeds, dtype)
+                        theta = 2.0 * math.pi * u[..., 1]
+                        want = (radius * u[..., 0].sqrt(), theta.cos(), theta.sin())
+                        got = _sobol_polar(n, seeds, dtype, radius)
+                        with fused.use_fused(False):
+                            eager = _sobol_polar(n, seeds, dtype, radius)
+                        for g, e, w in zip(got, eager, want, strict=True):
+                            assert g.dtype == dtype and g.shape == (b, n) and g.is_contiguous()
+                            assert torch.equal(g, w) and torch.equal(e, w)
+    finally:
+        torch.set_default_dtype(before)
+        torch.set_num_threads(threads)
+
+
 def test_kernel_random_bits_are_torch_generators(monkeypatch):
     """The kernel's MT19937 draws torch's CPU generator's bits for random seeds in [0, 2^63)
     (the engine's shift, then its scrambling matrices); where the once-per-process check

@@ -494,15 +494,13 @@ def sampled_space_information(
         call = _centred_space_call(lo, robot, res, origin, m, reach, free_threshold)
     if call is not None:
         dtype, n = lo.dtype, samples
-        u = _sobol_points(n, seeds, dtype)
-        r = radius * u[..., 0].sqrt()
-        theta = 2.0 * math.pi * u[..., 1]
+        r, cos_t, sin_t = _sobol_polar(n, seeds, dtype, radius)
         index = torch.empty(bf, n, dtype=torch.long)
         sample_mask = torch.empty(bf, n, dtype=torch.bool)
         exhausted = torch.empty(bf, dtype=torch.bool)
         positions = torch.empty(bf, n, 2, dtype=dtype)
         mi = torch.empty(bf, n, dtype=dtype)
-        sample = (array(r), array(theta.cos()), array(theta.sin()), index.numpy(),
+        sample = (array(r), array(cos_t), array(sin_t), index.numpy(),
                   sample_mask.numpy(), exhausted.numpy(), positions.numpy())  # fmt: skip
         constants = stencil_mi_constants(sensor, float(res), dtype, (0.0,), model)
         mi_args = (array(grid.logodds), np.arange(bf, dtype=np.int64),
@@ -755,9 +753,7 @@ def _sobol_points(n: int, seeds: Sequence[int], dtype: torch.dtype) -> torch.Ten
     b, nbit = len(seeds), _SOBOL_BITS
     gray_bits, weights = _sobol_tables(n)  # 2 x n x J, J
     single = torch.get_default_dtype() == torch.float32
-    fused = runs_fused(gray_bits) and dtype in (torch.float32, torch.float64)
-    fused = fused and (single or torch.get_default_dtype() == torch.float64)
-    if fused and _kernel_draws_like_torch():  # the bits and the points in one kernel
+    if _fused_draws(gray_bits, dtype):  # the bits and the points in one kernel
         points = torch.empty(b, n, 2, dtype=dtype)
         args = (np.array(seeds, dtype=np.int64), array(gray_bits), single, points.numpy())
         if launch("sobol_draw", args, batch=b)[0]:
@@ -785,6 +781,39 @@ def _sobol_points(n: int, seeds: Sequence[int], dtype: torch.dtype) -> torch.Ten
     # the engine's first point (the shift) goes through the default dtype (float32)
     points[:, 0] = points[:, 0].to(torch.get_default_dtype()).double()
     return points.to(dtype)
+
+
+def _sobol_polar(
+    n: int, seeds: Sequence[int], dtype: torch.dtype, radius: float
+) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
+    """`len(seeds) x n` each (contiguous): the Sobol points of :func:`_sobol_points` mapped
+    onto the disc of ``radius`` as :func:`sample_actions` maps them, ``r = radius *
+    sqrt(u0)`` and the cosine and sine of ``theta = 2 pi u1``, the values of those torch
+    expressions on the points bit for bit. On the fused path one kernel draws the points in
+    planes with ``theta`` formed (the product torch forms); the square root and the cosines
+    stay torch's, on contiguous planes (the strided slices of the points cost ~30 us)."""
+    b = len(seeds)
+    gray_bits, _ = _sobol_tables(n)
+    if _fused_draws(gray_bits, dtype):
+        planes = torch.empty(2, b, n, dtype=dtype)
+        two_pi = np.float32(2.0 * math.pi) if dtype == torch.float32 else 2.0 * math.pi
+        single = torch.get_default_dtype() == torch.float32
+        args = (np.array(seeds, dtype=np.int64), array(gray_bits), single, two_pi,
+                planes.numpy())  # fmt: skip
+        if launch("sobol_polar", args, batch=b)[0]:
+            theta = planes[1]
+            return planes[0].sqrt().mul_(radius), theta.cos(), theta.sin()
+    u = _sobol_points(n, seeds, dtype)
+    theta = 2.0 * math.pi * u[..., 1]
+    return radius * u[..., 0].sqrt(), theta.cos(), theta.sin()
+
+
+def _fused_draws(gray_bits: torch.Tensor, dtype: torch.dtype) -> bool:
+    """Whether the Sobol points of ``dtype`` are drawn by one kernel (the engine's random bits
+    by its MT19937, then the points from ``gray_bits``, :func:`_sobol_tables`)."""
+    floats = (torch.float32, torch.float64)
+    return (dtype in floats and torch.get_default_dtype() in floats and runs_fused(gray_bits)
+            and _kernel_draws_like_torch())  # fmt: skip
 
 
 @functools.cache
@@ -852,12 +881,9 @@ def sample_actions(space: ActionSpace, n: int, seed: int | Sequence[int]) -> Act
     if dim == 3:
         d2 = _pose_distances(space, n, seeds, pos)
     else:
-        u = _sobol_points(n, seeds, dtype).to(pos.device)  # Bf x n x 2
-        r = space.radius * u[..., 0].sqrt()
-        theta = 2.0 * math.pi * u[..., 1]
         robot = space.robot.reshape(bf, 2).to(dtype)
         if a and runs_fused(pos):  # the snapping below in one pass (the same choices)
-            cos_t, sin_t = theta.cos(), theta.sin()
+            r, cos_t, sin_t = _sobol_polar(n, seeds, dtype, space.radius)
             index = torch.empty(bf, n, dtype=torch.long)
             sample_mask = torch.empty(bf, n, dtype=torch.bool)
             exhausted = torch.empty(bf, dtype=torch.bool)
@@ -872,6 +898,9 @@ def sample_actions(space: ActionSpace, n: int, seed: int | Sequence[int]) -> Act
                     mask=sample_mask.reshape(*batch, n),
                     exhausted=exhausted.reshape(batch),
                 )
+        u = _sobol_points(n, seeds, dtype).to(pos.device)  # Bf x n x 2
+        r = space.radius * u[..., 0].sqrt()
+        theta = 2.0 * math.pi * u[..., 1]
         # squared distances dx^2 + dy^2 (the values of ((t - p) ** 2).sum(-1), whose
         # reduction over a last dimension of 2 cost several times these elementwise ops)
         dx = (robot[:, :1] + r * theta.cos()).unsqueeze(2) - pos[..., 0].unsqueeze(1)

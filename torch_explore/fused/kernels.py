@@ -47,6 +47,8 @@ __all__ = [
     "space_sample_mi",
     "space_sample_mi_parallel",
     "sobol_draw_parallel",
+    "sobol_polar",
+    "sobol_polar_parallel",
     "sobol_random_bits",
     "stencil_mi",
     "stencil_mi_parallel",
@@ -1296,6 +1298,37 @@ def sobol_draw_parallel(seeds, counts, first_single, out):
     for b in prange(nb):
         _sobol_random_bits_item(b, seeds, shift, scramble)
     sobol_points(shift, scramble, counts, first_single, out)
+
+
+@njit(cache=True)
+def sobol_polar(seeds, counts, first_single, two_pi, out):
+    """``sobol_draw``'s points as ``sample_actions`` maps them onto a disc, in planes: into
+    ``out`` (`2 x B x n`, the caller's dtype) the radial coordinate ``u0`` and the angle
+    ``two_pi * u1`` (``two_pi`` a scalar of ``out``'s dtype: the product torch forms for
+    ``2 pi * u1``). The square root and the cosines stay torch's (its vectorised ones round
+    differently from libm's); contiguous planes spare them two strided slices."""
+    nb, n = seeds.shape[0], counts.shape[1]
+    points = np.empty((nb, n, 2), dtype=out.dtype)
+    sobol_draw(seeds, counts, first_single, points)
+    _polar_planes(points, two_pi, out)
+
+
+@njit(cache=True, parallel=True)
+def sobol_polar_parallel(seeds, counts, first_single, two_pi, out):
+    """``sobol_polar`` with the seeds' random bits drawn in parallel (``prange``)."""
+    nb, n = seeds.shape[0], counts.shape[1]
+    points = np.empty((nb, n, 2), dtype=out.dtype)
+    sobol_draw_parallel(seeds, counts, first_single, points)
+    _polar_planes(points, two_pi, out)
+
+
+@njit(cache=True)
+def _polar_planes(points, two_pi, out):
+    """``out[0] = points[..., 0]``, ``out[1] = two_pi * points[..., 1]`` (in their dtype)."""
+    for b in range(points.shape[0]):
+        for i in range(points.shape[1]):
+            out[0, b, i] = points[b, i, 0]
+            out[1, b, i] = two_pi * points[b, i, 1]
 
 
 @njit(cache=True)
