@@ -1137,7 +1137,7 @@ def test_space_sample_mi_equals_the_three_calls(dtype, model, batch, monkeypatch
                     None if own is None else base, cut,
                 )  # fmt: skip
                 if name in ("centred", "a team's"):  # one call did it all
-                    assert calls[-2:] == ["sobol_draw", "space_sample_mi"]
+                    assert calls[-2:] == ["sobol_polar", "space_sample_mi"]
                     assert not {"centred_action_space", "stencil_mi"} & set(calls)
                 want_space = action_space_unchecked(base, rob, sensor, 0.5, FREE_THRESHOLD)
                 if cut is not None:
@@ -1196,7 +1196,7 @@ def test_parallel_variants_equal_the_serial_kernels_bit_for_bit(monkeypatch):
     calls = []
     for name in ("stencil_mi", "general_mi", "gp_predict", "true_scans", "ray_march",
                  "svr_dual", "centred_action_space", "sample_nearest", "sobol_draw",
-                 "gp_space_values"):  # fmt: skip
+                 "sobol_polar", "gp_space_values"):  # fmt: skip
         real = getattr(kernels, name + "_parallel")
         monkeypatch.setattr(kernels, name + "_parallel",
                             lambda *a, _r=real, _n=name: calls.append(_n) or _r(*a))  # fmt: skip
@@ -1243,7 +1243,8 @@ def test_parallel_variants_equal_the_serial_kernels_bit_for_bit(monkeypatch):
         torch.set_num_threads(before)
     assert sorted(set(calls)) == ["centred_action_space", "general_mi", "gp_predict",
                                   "gp_space_values", "ray_march", "sample_nearest", "sobol_draw",
-                                  "stencil_mi", "svr_dual", "true_scans"]  # fmt: skip
+                                  "sobol_polar", "stencil_mi", "svr_dual",
+                                  "true_scans"]  # fmt: skip
     for one, two in zip(out[1], out[2], strict=True):
         assert torch.equal(one, two)
 

@@ -414,24 +414,45 @@ def _centred_space_call(
     the eager path bit for bit), or None where it cannot run (no fused path, a stencil too
     large to cache, no exact free boundary, torch's norm not rounded as the kernel's); the
     kernel itself returns -1 where a robot is off its cell's centre."""
-    off_cpu = _sight_offsets(m, reach / res)
-    if off_cpu.shape[0] * 2 * (2 * m + 2) > SIGHT_STENCIL_ELEMENTS or not runs_fused(lo, rob):
+    if not runs_fused(lo, rob) or rob.dtype != lo.dtype:
         return None
-    if not norm_rounding_matches():  # the reach test reproduces torch's norm
+    fixed = _centred_space_constants(m, float(reach), float(res),
+                                     (float(origin[0]), float(origin[1])),
+                                     float(free_threshold), lo.dtype)  # fmt: skip
+    if fixed is None:
         return None
-    below = _free_below(free_threshold, lo.dtype)
-    if below is None or rob.dtype != lo.dtype:
-        return None
-    sight = _sight_arrays(m, reach / res)
-    bf, a0 = lo.shape[0], sight[0].shape[0]
+    bf, a0 = lo.shape[0], fixed[1].shape[0]
     mask = torch.empty(bf, a0, dtype=torch.bool)
     cells = torch.empty(bf, a0, 2, dtype=torch.int64)
     positions = torch.empty(bf, a0, 2, dtype=lo.dtype)
-    geo = kernel_geometry(float(res), (float(origin[0]), float(origin[1])))
-    args = (array(lo), array(rob), geo, *sight, m, below, reach + 1e-9 * res,
-            np.empty((bf, 2), dtype=np.int64), mask.numpy(), cells.numpy(),
-            positions.numpy())  # fmt: skip
+    args = (array(lo), array(rob), *fixed, np.empty((bf, 2), dtype=np.int64), mask.numpy(),
+            cells.numpy(), positions.numpy())  # fmt: skip
     return args, (positions, cells, mask)
+
+
+@functools.lru_cache(maxsize=16)
+def _centred_space_constants(
+    m: int,
+    reach: float,
+    res: float,
+    origin: tuple[float, float],
+    free_threshold: float,
+    dtype: torch.dtype,
+) -> tuple | None:
+    """The ``centred_action_space`` kernel's arguments fixed by the stencil, the grid's
+    geometry, the free threshold and the beliefs' dtype, ``(geometry, offsets, paths,
+    on-segment flags, m, free boundary, reach)`` (cached: never written), or None where the
+    kernel cannot run: a stencil too large to cache, no exact free boundary in the dtype,
+    torch's norm not rounded as the kernel's."""
+    if _sight_offsets(m, reach / res).shape[0] * 2 * (2 * m + 2) > SIGHT_STENCIL_ELEMENTS:
+        return None
+    if not norm_rounding_matches():  # the reach test reproduces torch's norm
+        return None
+    below = _free_below(free_threshold, dtype)
+    if below is None:
+        return None
+    return (kernel_geometry(res, origin), *_sight_arrays(m, reach / res), m, below,
+            reach + 1e-9 * res)  # fmt: skip
 
 
 @functools.lru_cache(maxsize=16)

@@ -78,15 +78,15 @@ class DecisionProblem:
 
     def over_samples(self, values: torch.Tensor) -> StrategyValues:
         """``values`` (`B x n`) as the samples' values (-inf at masked samples)."""
-        neg = torch.tensor(-math.inf, dtype=values.dtype, device=values.device)
         return StrategyValues(
-            torch.where(self.sample.mask, values, neg), self.sample.positions, self.sample.index
-        )
+            torch.where(self.sample.mask, values, -math.inf), self.sample.positions,
+            self.sample.index,
+        )  # fmt: skip
 
     def over_space(self, values: torch.Tensor) -> StrategyValues:
         """``values`` (`B x A`) as the action space's values (-inf at padded slots)."""
-        neg = torch.tensor(-math.inf, dtype=values.dtype, device=values.device)
-        return StrategyValues(torch.where(self.space.mask, values, neg), self.space.positions)
+        return StrategyValues(torch.where(self.space.mask, values, -math.inf),
+                              self.space.positions)  # fmt: skip
 
 
 @dataclass(frozen=True, eq=False)

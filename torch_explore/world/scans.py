@@ -196,6 +196,8 @@ class FusedScans:
         self._observable = _NO_MASKS if observable is None else array(observable)
         self._known = float(known)
         self._book = book
+        #: the stencil's arrays for poses without headings (looked up once)
+        self._level = _scan_constants(sensor, self.resolution, self.dtype, (0.0,))
 
     def binds(
         self,
@@ -229,9 +231,11 @@ class FusedScans:
         if flags is not None and not (flags.is_contiguous() and runs_fused(flags)):
             return None
         n = trials.numel()
-        heading = poses[:, 2] if poses.shape[-1] == 3 else None
-        values, inv = heading_groups(heading)
-        which = np.zeros(n, dtype=np.int64) if inv is None else inv.to(torch.int64).numpy()
+        if poses.shape[-1] == 3:
+            values, inv = heading_groups(poses[:, 2])
+            which, constants = inv.to(torch.int64).numpy(), None
+        else:
+            which, constants = np.zeros(n, dtype=np.int64), self._level
         trials = array(_int64(trials))
         drop = np.zeros(n, dtype=np.float64)
         gained = np.zeros(n, dtype=np.int64)
@@ -243,7 +247,7 @@ class FusedScans:
             array(poses),
             self._geo,
             which,
-            *_scan_constants(self.sensor, self.resolution, self.dtype, values),
+            *(constants or _scan_constants(self.sensor, self.resolution, self.dtype, values)),
             self._observable,
             trials if observable_index is None else array(_int64(observable_index)),
             self._known,
