@@ -1301,3 +1301,56 @@ def test_history_kernels_equal_the_eager_history(dims, monkeypatch):
         assert torch.equal(hist[True].poses, hist[False].poses)
     assert hist[True].poses.shape[1] > 2  # the slots grew
     assert {"history_previous", "history_commit"} <= set(calls)
+
+
+@pytest.mark.parametrize("dims", [2, 3])
+def test_history_decide_is_previous_then_commit(dims, monkeypatch):
+    """``ActionHistory.decide`` (the planner's move and its record, one kernel on CPU) gives
+    the moves, backtracks and stuck flags of the composition it replaces (``previous``, the
+    choice between target, previous pose and staying, then ``commit``) and leaves the same
+    histories, fused and eager, over a random run of 5 robots with restarts, strategies that
+    do not backtrack, slots that grow, and targets of another dtype (the eager path)."""
+    from torch_explore.fused import kernels
+    from torch_explore.planning.history import ActionHistory
+
+    calls = []
+    real = kernels.history_decide
+    monkeypatch.setattr(kernels, "history_decide", lambda *a: calls.append(1) or real(*a))
+
+    def composed(h, rows, poses, targets, go, backtracks):  # the planner's code before
+        prev, has_prev = h.previous(rows, poses)
+        can_back = has_prev & backtracks
+        back, stuck = ~go & can_back, ~go & ~can_back
+        new = torch.where(go.unsqueeze(1), targets, torch.where(back.unsqueeze(1), prev, poses))
+        h.commit(rows, poses, new, go, back)
+        return new, back, stuck
+
+    g = torch.Generator().manual_seed(80 + dims)
+    hists = [ActionHistory(5, dims, capacity=2) for _ in range(3)]
+    seen = torch.zeros(2, dtype=torch.long)  # backtracks, stuck robots over the run
+    for step in range(80):
+        rows = torch.randperm(5, generator=g)[: int(torch.randint(1, 6, (1,), generator=g))]
+        poses = torch.rand(rows.numel(), dims, generator=g)
+        targets = torch.rand(rows.numel(), dims, generator=g)
+        if step % 11 == 10:
+            targets = targets.double()
+        go = torch.rand(rows.numel(), generator=g) < (0.7 if step < 40 else 0.3)
+        backtracks = step % 7 != 3
+        out = []
+        for i, h in enumerate(hists):
+            if step % 17 == 16:
+                h.clear(rows[:1])
+            with fused.use_fused(i != 1):
+                if i < 2:
+                    out.append(h.decide(rows, poses, targets, go, backtracks))
+                else:
+                    out.append(composed(h, rows, poses, targets, go, backtracks))
+        for got in out[:2]:
+            for a, b in zip(got, out[2], strict=True):
+                assert a.dtype == b.dtype and torch.equal(a, b)
+        for h in hists[:2]:
+            assert torch.equal(h.length, hists[2].length)
+            assert torch.equal(h.poses, hists[2].poses)
+        seen += torch.stack((out[2][1].sum(), out[2][2].sum()))
+    assert hists[0].poses.shape[1] > 2 and calls  # the slots grew; the kernel ran
+    assert bool((seen > 0).all())

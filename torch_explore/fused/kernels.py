@@ -28,6 +28,7 @@ __all__ = [
     "gp_space_values",
     "gp_space_values_parallel",
     "history_commit",
+    "history_decide",
     "history_previous",
     "centred_action_space",
     "centred_action_space_parallel",
@@ -1747,6 +1748,50 @@ def history_previous(poses, length, rows, out, can):
         can[k] = hl >= 2
         for d in range(poses.shape[2]):
             out[k, d] = poses[rows[k], max(hl - 2, 0), d]
+
+
+@njit(cache=True)
+def history_decide(poses, length, rows, starts, targets, go, backtracks, new, back, stuck):
+    """``ActionHistory.decide``: for ``rows`` (distinct) at ``starts``, the move to
+    ``targets[k]`` where ``go[k]``, else back to the pose before the last where the history
+    has one and ``backtracks`` (``back[k]``), else staying (``stuck[k]``), into ``new``; then
+    the record as ``history_commit`` makes it (each row's previous pose read before its
+    record). Returns False, writing nothing, where a push finds the slots full (the rule of
+    ``history_commit``); the caller grows them and calls again."""
+    longest, pushes = 0, False
+    for k in range(rows.shape[0]):
+        hl = length[rows[k]]
+        b = backtracks and not go[k] and hl >= 2
+        longest = max(longest, max(hl, 1) - (1 if b else 0))
+        pushes = pushes or go[k]
+    if pushes and longest + 1 > poses.shape[1]:
+        return False
+    for k in range(rows.shape[0]):
+        r = rows[k]
+        hl = length[r]
+        can = backtracks and hl >= 2
+        back[k] = can and not go[k]
+        stuck[k] = not (can or go[k])
+        prev = max(hl - 2, 0)
+        for d in range(poses.shape[2]):
+            if go[k]:
+                new[k, d] = targets[k, d]
+            elif back[k]:
+                new[k, d] = poses[r, prev, d]
+            else:
+                new[k, d] = starts[k, d]
+        if hl == 0:  # a new exploration: its history starts where it stands
+            for d in range(poses.shape[2]):
+                poses[r, 0, d] = starts[k, d]
+            hl = 1
+        if back[k]:
+            hl -= 1
+        if go[k]:
+            for d in range(poses.shape[2]):
+                poses[r, hl, d] = new[k, d]
+            hl += 1
+        length[r] = hl
+    return True
 
 
 @njit(cache=True)

@@ -133,6 +133,47 @@ class ActionHistory:
         self.begin(rows, poses)
         self.update(rows, targets, push, back)
 
+    def decide(
+        self,
+        rows: torch.Tensor,
+        poses: torch.Tensor,
+        targets: torch.Tensor,
+        go: torch.Tensor,
+        backtracks: bool = True,
+    ) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
+        """Algorithm 1's move of robots ``rows`` at `k x d` ``poses``, recorded: to their
+        `k x d` ``targets`` where ``go`` (`k` bool), else back to the previous pose where the
+        history has one (and ``backtracks``), else nowhere (the exploration is exhausted);
+        then :meth:`commit` of the move. On CPU one kernel does it all (the same values).
+
+        Returns:
+            ``(new, back, stuck)``: `k x d` where each robot goes, `k` bool it backtracks,
+            `k` bool it is stuck.
+        """
+        self.allocate(poses.dtype, poses.device)
+        same = poses.dtype == targets.dtype == self.poses.dtype
+        if same and go.dtype == torch.bool and runs_fused(self.poses, poses, targets, go):
+            k = rows.shape[0]
+            new = torch.empty(k, self.dims, dtype=poses.dtype)
+            back, stuck = torch.empty(k, dtype=torch.bool), torch.empty(k, dtype=torch.bool)
+            while True:
+                args = (self.poses.numpy(), self.length.numpy(), array(rows), array(poses),
+                        array(targets), array(go), bool(backtracks), new.numpy(),
+                        back.numpy(), stuck.numpy())  # fmt: skip
+                ran, done = launch("history_decide", args)
+                if not ran:
+                    break
+                if done:
+                    self.version += 1
+                    return new, back, stuck
+                self.poses = torch.cat((self.poses, torch.zeros_like(self.poses)), dim=1)
+        prev, has_prev = self.previous(rows, poses)
+        can_back = has_prev & backtracks
+        back, stuck = ~go & can_back, ~go & ~can_back
+        new = torch.where(go.unsqueeze(1), targets, torch.where(back.unsqueeze(1), prev, poses))
+        self.commit(rows, poses, new, go, back)
+        return new, back, stuck
+
     def state_dict(self) -> dict[str, torch.Tensor]:
         """``history`` `n x L x d` (L = 0 before the first allocation) and ``length`` `n`."""
         poses = self.poses if self.poses is not None else torch.zeros(self.robots, 0, self.dims)

@@ -538,17 +538,22 @@ class Planner:
         if self.exact:
             t_mi, t_strategy = t_mi + t_strategy, 0.0
         # --- backtracking on the history
+        if blocked is None:  # the move and its record in one pass
+            new, back, stuck = history.decide(act, p, target, ok, self._backtracks)
+            self._steps[act] = steps
+            return Decision(new, best, ok, back, stuck, space, sample, mi_s, values, t_mi,
+                            t_strategy, time.perf_counter() - t_start,
+                            config.info_threshold, frontier)  # fmt: skip
+        # a team's: a waypoint or a step back onto a teammate's cell: wait
         prev, has_prev = history.previous(act, p)  # a new exploration's history has no previous
         can_back = has_prev & self._backtracks
-        wait = torch.zeros_like(ok)
-        if blocked is not None:  # a waypoint or a step back onto a teammate's cell: wait
-            in_cell = _in_blocked(blocked, target, g)
-            frontier = frontier & ~in_cell
-            wait = ok & in_cell
-            ok = ok & ~in_cell
-            back_blocked = ~ok & ~wait & can_back & _in_blocked(blocked, prev, g)
-            wait = wait | back_blocked
-            can_back = can_back & ~back_blocked
+        in_cell = _in_blocked(blocked, target, g)
+        frontier = frontier & ~in_cell
+        wait = ok & in_cell
+        ok = ok & ~in_cell
+        back_blocked = ~ok & ~wait & can_back & _in_blocked(blocked, prev, g)
+        wait = wait | back_blocked
+        can_back = can_back & ~back_blocked
         back = ~ok & can_back & ~wait
         stuck = ~ok & ~can_back & ~wait
         new = torch.where(ok.unsqueeze(1), target, torch.where(back.unsqueeze(1), prev, p))
