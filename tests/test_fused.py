@@ -1354,3 +1354,52 @@ def test_history_decide_is_previous_then_commit(dims, monkeypatch):
         seen += torch.stack((out[2][1].sum(), out[2][2].sum()))
     assert hists[0].poses.shape[1] > 2 and calls  # the slots grew; the kernel ran
     assert bool((seen > 0).all())
+
+
+@pytest.mark.parametrize("moved,headings", [(False, None), (True, None), (True, 4)])
+def test_computed_mi_of_the_targets_equals_the_eager_look_up(moved, headings):
+    """The lockstep's computed MI at each informative target (a sample's MI where the target
+    is a sample, the MI computed where it is not, NaN where not informative): the kernel's
+    look-up gives the eager path's values, for targets among the samples (DA) and targets
+    moved to actions that are no sample (as a regression's best action), with headings too."""
+    import dataclasses
+
+    from torch_explore.simulation.lockstep import _computed_mi
+
+    b = 6
+    lo = belief(b, 40, 44, 90 + b).float()
+    g = torch.Generator().manual_seed(92)
+    lo[torch.rand(lo.shape, generator=g) < 0.7] = te.RangeSensor().logodds_miss * 2  # free
+    grid = te.OccupancyGrid(lo, RES)
+    robots = cell_poses(1, b, 40, 44, 91)[0].float()
+    if headings:
+        robots = torch.cat((robots, torch.zeros(b, 1)), dim=1)
+    config = te.ExplorationConfig(strategy="da", samples=10, headings=headings,
+                                  info_threshold=0.5)  # fmt: skip
+    dec = te.Planner(config, batch_shape=(b,), seed=1).decide(grid, robots)
+    if moved:  # every other informative row to an action of its space no sample took
+        target, count = dec.target.clone(), 0
+        for r in torch.nonzero(dec.informative)[::2, 0].tolist():
+            free = dec.space.mask[r].clone()
+            free[dec.sample.index[r]] = False
+            if bool(free.any()):
+                target[r] = dec.space.positions[r, int(torch.nonzero(free)[0])]
+                count += 1
+        dec = dataclasses.replace(dec, target=target)
+        assert count >= 2
+    hit = (dec.sample.positions == dec.target.unsqueeze(1)).all(-1).any(-1)
+    assert bool(dec.informative.sum() >= 3) and bool(hit.all()) == (not moved)
+    computed = []
+    for on in (True, False):
+        with fused.use_fused(on):
+            nan = torch.full((b,), math.nan, dtype=torch.float64)
+            computed.append(_computed_mi(grid, dec, config, nan))
+    got, want = computed
+    assert torch.equal(got.isnan(), want.isnan()) and torch.equal(got.isnan(), ~dec.informative)
+    looked_up = hit & dec.informative  # bit for bit; the others computed (each path's MI)
+    assert torch.equal(got[looked_up], want[looked_up])
+    assert torch.allclose(got[~got.isnan()], want[~want.isnan()], rtol=1e-5, atol=0)
+    idx = torch.nonzero(dec.informative & ~hit).squeeze(1)
+    mi = predict_information_unchecked(grid, dec.target[idx].unsqueeze(1), config.sensor,
+                                       config.model, rows=idx)  # fmt: skip
+    assert torch.equal(got[idx], mi.squeeze(1).double()) and (idx.numel() >= 2) == moved

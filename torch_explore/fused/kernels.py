@@ -43,6 +43,7 @@ __all__ = [
     "ray_march_parallel",
     "sample_nearest",
     "sample_nearest_parallel",
+    "sample_target_mi",
     "sobol_points",
     "sobol_draw",
     "space_sample_mi",
@@ -1748,6 +1749,36 @@ def history_previous(poses, length, rows, out, can):
         can[k] = hl >= 2
         for d in range(poses.shape[2]):
             out[k, d] = poses[rows[k], max(hl - 2, 0), d]
+
+
+@njit(cache=True)
+def sample_target_mi(positions, mask, target, go, sample_mi, computed, missed):
+    """The MI of each informative target among its decision's samples: for rows ``b`` with
+    ``go[b]``, the MI (``sample_mi`` `B x s`, as float64 into ``computed[b]``) of the first
+    unmasked sample whose coordinates (`B x s x d` ``positions``) all equal ``target[b]``;
+    ``missed[b]`` True where an informative target is no sample (``computed[b]`` left).
+    Returns how many are missed."""
+    count = 0
+    for b in range(positions.shape[0]):
+        missed[b] = False
+        if not go[b]:
+            continue
+        found = -1
+        for i in range(positions.shape[1]):
+            if mask[b, i]:
+                same = True
+                for d in range(positions.shape[2]):
+                    if positions[b, i, d] != target[b, d]:
+                        same = False
+                if same:
+                    found = i
+                    break
+        if found >= 0:
+            computed[b] = np.float64(sample_mi[b, found])
+        else:
+            missed[b] = True
+            count += 1
+    return count
 
 
 @njit(cache=True)
