@@ -26,8 +26,14 @@ compute the same quantities in one compiled loop per call, reading the belief in
   for bit);
 * ``sobol_draw`` / ``sample_nearest``: :func:`~torch_explore.sample_actions`' scrambled Sobol
   points (the engine's random bits and points) and their snapping to actions (bit for bit);
+  ``sobol_polar`` the points in planes with their angle formed, for the polar map whose
+  square root and cosines stay torch's (bit for bit);
 * ``centred_action_space``: the action space of cell-centred robots in one pass (bit for bit);
 * ``history_previous`` / ``history_commit``: the ActionHistory's look-up and record;
+  ``history_decide`` the planner's move (target, previous pose or staying) and its record in
+  one pass (``ActionHistory.decide``);
+* ``sample_target_mi``: the simulation's computed MI at targets that are samples of their
+  decision (looked up, bit for bit);
 * ``svr_dual``: the SVR's interior-point dual, item by item (to the method's tolerance; its
   prediction through ``gp_predict``'s posterior mean);
 * ``ray_march``: :class:`~torch_explore.RayCaster`'s jumps through its clearance tables, the
