@@ -176,6 +176,8 @@ class _Roster:
         self.on_finish = on_finish
         self.trial_of = list(range(b))  # the trial in each row of the state
         self.active = b
+        #: the rows' indices (the running ones are a prefix), on the beliefs' device
+        self.rows = torch.arange(b, device=state.logodds.device)
         self.records: list[list[StepRecord]] = [[] for _ in range(b)]
         self.termination = ["" for _ in range(b)]
         self.initial = state.entropy.double().clone()
@@ -305,8 +307,11 @@ def _step(
             computed = _computed_mi(g, dec, config, computed)
         # --- MapUpdate at the new pose
         t0 = time.perf_counter()
-        moving = torch.nonzero(~dec.exhausted).squeeze(1)
-        state.move(moving, dec.target[moving])
+        if bool(dec.exhausted.any()):
+            moving = torch.nonzero(~dec.exhausted).squeeze(1)
+            state.move(moving, dec.target[moving])
+        else:  # every row moves (the same rows and targets, without the gathers)
+            state.move(roster.rows[:active], dec.target)
         t_up = time.perf_counter() - t0
         rows = zip(
             act.tolist(), p.tolist(), dec.target.tolist(), dec.value.double().tolist(),
