@@ -509,10 +509,14 @@ def test_choice_kernel_equals_torchs_choice(dtype):
 
 @pytest.mark.parametrize("dtype", [torch.float32, torch.float64])
 def test_cells_blocked_kernel_equals_torch(dtype):
-    """The planner's test of a target's or backtracking pose's cell against a team's blocked
-    cells (``cells_blocked``): ``world_to_cell``'s cells, off-map poses not blocked, poses on
-    cell boundaries and with headings, equal to the torch test; a NaN pose hands it back."""
-    from torch_explore.planning.planner import _in_blocked
+    """The test of a target's or backtracking pose's cell against a team's blocked cells
+    (``world.cells_set``, the ``cells_blocked`` kernel): ``world_to_cell``'s cells, off-map
+    poses not blocked, poses on cell boundaries and with headings, equal to the torch test; a
+    NaN pose hands it back."""
+    from torch_explore.world import cells_set
+
+    def _in_blocked(blocked, xy, grid):
+        return cells_set(blocked, xy, grid.resolution, grid.origin)
 
     g = torch.Generator().manual_seed(11)
     n, h, w, res, origin = 300, 23, 31, 0.05, (-0.4, 0.7)
@@ -1303,38 +1307,54 @@ def test_history_kernels_equal_the_eager_history(dims, monkeypatch):
     assert {"history_previous", "history_commit"} <= set(calls)
 
 
-@pytest.mark.parametrize("dims", [2, 3])
-def test_history_decide_is_previous_then_commit(dims, monkeypatch):
+@pytest.mark.parametrize("dims,team", [(2, False), (3, False), (2, True), (3, True)])
+def test_history_decide_is_previous_then_commit(dims, team, monkeypatch):
     """``ActionHistory.decide`` (the planner's move and its record, one kernel on CPU) gives
     the moves, backtracks and stuck flags of the composition it replaces (``previous``, the
-    choice between target, previous pose and staying, then ``commit``) and leaves the same
+    choice between target, previous pose and staying, with a team's blocked cells the waits
+    for a target or previous pose in a teammate's cell, then ``commit``) and leaves the same
     histories, fused and eager, over a random run of 5 robots with restarts, strategies that
-    do not backtrack, slots that grow, and targets of another dtype (the eager path)."""
+    do not backtrack, slots that grow, targets of another dtype and NaN targets (the eager
+    path)."""
     from torch_explore.fused import kernels
     from torch_explore.planning.history import ActionHistory
+    from torch_explore.world import cells_set
 
     calls = []
     real = kernels.history_decide
     monkeypatch.setattr(kernels, "history_decide", lambda *a: calls.append(1) or real(*a))
+    grid = te.OccupancyGrid(torch.zeros(5, 20, 20), RES, (0.0, 0.0))
 
-    def composed(h, rows, poses, targets, go, backtracks):  # the planner's code before
+    def composed(h, rows, poses, targets, go, backtracks, blocked):  # the planner's code before
         prev, has_prev = h.previous(rows, poses)
         can_back = has_prev & backtracks
-        back, stuck = ~go & can_back, ~go & ~can_back
+        wait = torch.zeros_like(go)
+        if blocked is not None:
+            in_cell = cells_set(blocked, targets, RES)
+            wait = go & in_cell
+            go = go & ~in_cell
+            back_blocked = ~go & ~wait & can_back & cells_set(blocked, prev, RES)
+            wait = wait | back_blocked
+            can_back = can_back & ~back_blocked
+        back, stuck = ~go & can_back & ~wait, ~go & ~can_back & ~wait
         new = torch.where(go.unsqueeze(1), targets, torch.where(back.unsqueeze(1), prev, poses))
         h.commit(rows, poses, new, go, back)
-        return new, back, stuck
+        return new, go, back, stuck
 
-    g = torch.Generator().manual_seed(80 + dims)
+    g = torch.Generator().manual_seed(80 + dims + 10 * team)
     hists = [ActionHistory(5, dims, capacity=2) for _ in range(3)]
-    seen = torch.zeros(2, dtype=torch.long)  # backtracks, stuck robots over the run
+    seen = torch.zeros(3, dtype=torch.long)  # backtracks, stuck robots, waits over the run
     for step in range(80):
         rows = torch.randperm(5, generator=g)[: int(torch.randint(1, 6, (1,), generator=g))]
-        poses = torch.rand(rows.numel(), dims, generator=g)
-        targets = torch.rand(rows.numel(), dims, generator=g)
+        k = rows.numel()
+        poses = torch.rand(k, dims, generator=g)
+        targets = torch.rand(k, dims, generator=g) * 1.2 - 0.1  # some off the map
         if step % 11 == 10:
             targets = targets.double()
-        go = torch.rand(rows.numel(), generator=g) < (0.7 if step < 40 else 0.3)
+        if step % 13 == 12:
+            targets[0, 0] = math.nan
+        go = torch.rand(k, generator=g) < (0.7 if step < 40 else 0.3)
+        blocked = torch.rand(k, 20, 20, generator=g) < 0.3 if team else None
         backtracks = step % 7 != 3
         out = []
         for i, h in enumerate(hists):
@@ -1342,18 +1362,20 @@ def test_history_decide_is_previous_then_commit(dims, monkeypatch):
                 h.clear(rows[:1])
             with fused.use_fused(i != 1):
                 if i < 2:
-                    out.append(h.decide(rows, poses, targets, go, backtracks))
+                    out.append(h.decide(rows, poses, targets, go, backtracks, blocked, grid))
                 else:
-                    out.append(composed(h, rows, poses, targets, go, backtracks))
+                    out.append(composed(h, rows, poses, targets, go, backtracks, blocked))
         for got in out[:2]:
             for a, b in zip(got, out[2], strict=True):
-                assert a.dtype == b.dtype and torch.equal(a, b)
+                assert a.dtype == b.dtype
+                torch.testing.assert_close(a, b, rtol=0, atol=0, equal_nan=True)
         for h in hists[:2]:
             assert torch.equal(h.length, hists[2].length)
-            assert torch.equal(h.poses, hists[2].poses)
-        seen += torch.stack((out[2][1].sum(), out[2][2].sum()))
+            torch.testing.assert_close(h.poses, hists[2].poses, rtol=0, atol=0, equal_nan=True)
+        _, moved, back, stuck = out[2]
+        seen += torch.stack((back.sum(), stuck.sum(), (~(moved | back | stuck)).sum()))
     assert hists[0].poses.shape[1] > 2 and calls  # the slots grew; the kernel ran
-    assert bool((seen > 0).all())
+    assert bool((seen[:2] > 0).all()) and bool(seen[2] > 0) == team
 
 
 @pytest.mark.parametrize("moved,headings", [(False, None), (True, None), (True, 4)])

@@ -1782,30 +1782,54 @@ def sample_target_mi(positions, mask, target, go, sample_mi, computed, missed):
 
 
 @njit(cache=True)
-def history_decide(poses, length, rows, starts, targets, go, backtracks, new, back, stuck):
+def history_decide(poses, length, rows, starts, targets, go, backtracks, blocked, geo, new,
+                   moved, back, stuck):  # fmt: skip
     """``ActionHistory.decide``: for ``rows`` (distinct) at ``starts``, the move to
-    ``targets[k]`` where ``go[k]``, else back to the pose before the last where the history
-    has one and ``backtracks`` (``back[k]``), else staying (``stuck[k]``), into ``new``; then
-    the record as ``history_commit`` makes it (each row's previous pose read before its
-    record). Returns False, writing nothing, where a push finds the slots full (the rule of
-    ``history_commit``); the caller grows them and calls again."""
+    ``targets[k]`` where ``go[k]`` (``moved[k]``), else back to the pose before the last where
+    the history has one and ``backtracks`` (``back[k]``), else staying (``stuck[k]``), into
+    ``new``; with a team's ``blocked`` cells (`k x H x W` bool; `0 x 1 x 1`: none; ``geo`` as
+    ``fused.kernel_geometry``, ``world_to_cell``'s rounding) a target or a previous pose in a
+    blocked cell is not taken: the robot waits (none of the three). Then the record as
+    ``history_commit`` makes it (each row's previous pose read before its record). Returns 1;
+    0, writing nothing but the flags, where a push finds the slots full (the rule of
+    ``history_commit``; the caller grows them and calls again); -1 likewise where a target or
+    previous pose to test against the blocked cells is not finite (the caller's eager path)."""
+    team = blocked.shape[0] > 0
+    dt = poses.dtype.type
+    ox, oy, inv = dt(geo[0]), dt(geo[1]), dt(geo[2])
     longest, pushes = 0, False
-    for k in range(rows.shape[0]):
-        hl = length[rows[k]]
-        b = backtracks and not go[k] and hl >= 2
-        longest = max(longest, max(hl, 1) - (1 if b else 0))
-        pushes = pushes or go[k]
-    if pushes and longest + 1 > poses.shape[1]:
-        return False
     for k in range(rows.shape[0]):
         r = rows[k]
         hl = length[r]
         can = backtracks and hl >= 2
-        back[k] = can and not go[k]
-        stuck[k] = not (can or go[k])
+        g, wait = go[k], False
+        if team:
+            inside = _blocked_at(blocked, k, targets[k, 0], targets[k, 1], ox, oy, inv)
+            if inside < 0:
+                return -1
+            if g and inside == 1:
+                g, wait = False, True
+            if not g and not wait and can:
+                prev = hl - 2
+                inside = _blocked_at(blocked, k, poses[r, prev, 0], poses[r, prev, 1], ox, oy,
+                                     inv)  # fmt: skip
+                if inside < 0:
+                    return -1
+                if inside == 1:
+                    wait, can = True, False
+        moved[k] = g
+        back[k] = can and not g and not wait
+        stuck[k] = not (g or can or wait)
+        longest = max(longest, max(hl, 1) - (1 if back[k] else 0))
+        pushes = pushes or g
+    if pushes and longest + 1 > poses.shape[1]:
+        return 0
+    for k in range(rows.shape[0]):
+        r = rows[k]
+        hl = length[r]
         prev = max(hl - 2, 0)
         for d in range(poses.shape[2]):
-            if go[k]:
+            if moved[k]:
                 new[k, d] = targets[k, d]
             elif back[k]:
                 new[k, d] = poses[r, prev, d]
@@ -1817,12 +1841,26 @@ def history_decide(poses, length, rows, starts, targets, go, backtracks, new, ba
             hl = 1
         if back[k]:
             hl -= 1
-        if go[k]:
+        if moved[k]:
             for d in range(poses.shape[2]):
                 poses[r, hl, d] = new[k, d]
             hl += 1
         length[r] = hl
-    return True
+    return 1
+
+
+@njit(cache=True, inline="always")
+def _blocked_at(blocked, i, x, y, ox, oy, inv):
+    """1 where the point ``(x, y)`` (metres; grid coordinates as ``grid_coordinates`` rounds
+    them in its dtype, from ``ox, oy, inv`` in that dtype) lies in a cell set in
+    ``blocked[i]``, 0 where not (or off the map), -1 where it is not finite."""
+    gx, gy = (x - ox) * inv, (y - oy) * inv
+    if not (np.isfinite(gx) and np.isfinite(gy)):
+        return -1
+    r, c = np.floor(gy), np.floor(gx)
+    if 0 <= r < blocked.shape[1] and 0 <= c < blocked.shape[2]:
+        return 1 if blocked[i, np.int64(r), np.int64(c)] else 0
+    return 0
 
 
 @njit(cache=True)

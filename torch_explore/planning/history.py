@@ -9,13 +9,19 @@ robots' histories in one :class:`ActionHistory` each, so both backtrack alike.
 
 from __future__ import annotations
 
+import numpy as np
 import torch
 
 from torch_explore._checks import shape_str
 from torch_explore.exceptions import InvalidShapeError, InvalidValueError
-from torch_explore.fused import array, launch, runs_fused
+from torch_explore.fused import array, kernel_geometry, launch, runs_fused
+from torch_explore.world.grid import OccupancyGrid, cells_set
 
 __all__ = ["ActionHistory"]
+
+#: No blocked cells (`0 x 1 x 1` bool) and no grid geometry for ``history_decide``.
+_NO_CELLS = np.zeros((0, 1, 1), dtype=np.bool_)
+_NO_GEOMETRY = np.zeros(5)
 
 
 class ActionHistory:
@@ -140,39 +146,61 @@ class ActionHistory:
         targets: torch.Tensor,
         go: torch.Tensor,
         backtracks: bool = True,
-    ) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
+        blocked: torch.Tensor | None = None,
+        grid: OccupancyGrid | None = None,
+    ) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor, torch.Tensor]:
         """Algorithm 1's move of robots ``rows`` at `k x d` ``poses``, recorded: to their
         `k x d` ``targets`` where ``go`` (`k` bool), else back to the previous pose where the
         history has one (and ``backtracks``), else nowhere (the exploration is exhausted);
-        then :meth:`commit` of the move. On CPU one kernel does it all (the same values).
+        then :meth:`commit` of the move. With a team's ``blocked`` cells (`k x H x W` bool,
+        on ``grid``'s cells) a target or a previous pose in a blocked cell is not taken: the
+        robot waits where it is (it neither moves, backtracks nor is stuck; its history is
+        unchanged). On CPU one kernel does it all (the same values).
 
         Returns:
-            ``(new, back, stuck)``: `k x d` where each robot goes, `k` bool it backtracks,
-            `k` bool it is stuck.
+            ``(new, moved, back, stuck)``: `k x d` where each robot goes, and `k` bool each:
+            it moves to its target (``go`` less the blocked targets), it backtracks, it is
+            stuck.
         """
         self.allocate(poses.dtype, poses.device)
         same = poses.dtype == targets.dtype == self.poses.dtype
-        if same and go.dtype == torch.bool and runs_fused(self.poses, poses, targets, go):
+        team = blocked is not None and grid is not None
+        fits = go.dtype == torch.bool and (not team or blocked.dtype == torch.bool)
+        if same and fits and runs_fused(self.poses, poses, targets, go, *(blocked,) * team):
             k = rows.shape[0]
             new = torch.empty(k, self.dims, dtype=poses.dtype)
-            back, stuck = torch.empty(k, dtype=torch.bool), torch.empty(k, dtype=torch.bool)
+            moved, back, stuck = (torch.empty(k, dtype=torch.bool) for _ in range(3))
+            cut, geo = _NO_CELLS, _NO_GEOMETRY
+            if team:
+                cut = array(blocked)
+                geo = kernel_geometry(float(grid.resolution),
+                                      (float(grid.origin[0]), float(grid.origin[1])))  # fmt: skip
             while True:
                 args = (self.poses.numpy(), self.length.numpy(), array(rows), array(poses),
-                        array(targets), array(go), bool(backtracks), new.numpy(),
-                        back.numpy(), stuck.numpy())  # fmt: skip
-                ran, done = launch("history_decide", args)
-                if not ran:
+                        array(targets), array(go), bool(backtracks), cut, geo, new.numpy(),
+                        moved.numpy(), back.numpy(), stuck.numpy())  # fmt: skip
+                ran, status = launch("history_decide", args)
+                if not ran or status < 0:
                     break
-                if done:
+                if status == 1:
                     self.version += 1
-                    return new, back, stuck
+                    return new, moved, back, stuck
                 self.poses = torch.cat((self.poses, torch.zeros_like(self.poses)), dim=1)
         prev, has_prev = self.previous(rows, poses)
         can_back = has_prev & backtracks
-        back, stuck = ~go & can_back, ~go & ~can_back
+        wait = torch.zeros_like(go)
+        if team:  # a target or a step back onto a teammate's cell: wait
+            in_cell = cells_set(blocked, targets, grid.resolution, grid.origin)
+            wait = go & in_cell
+            go = go & ~in_cell
+            back_blocked = ~go & ~wait & can_back & cells_set(blocked, prev, grid.resolution,
+                                                               grid.origin)  # fmt: skip
+            wait = wait | back_blocked
+            can_back = can_back & ~back_blocked
+        back, stuck = ~go & can_back & ~wait, ~go & ~can_back & ~wait
         new = torch.where(go.unsqueeze(1), targets, torch.where(back.unsqueeze(1), prev, poses))
         self.commit(rows, poses, new, go, back)
-        return new, back, stuck
+        return new, go, back, stuck
 
     def state_dict(self) -> dict[str, torch.Tensor]:
         """``history`` `n x L x d` (L = 0 before the first allocation) and ``length`` `n`."""

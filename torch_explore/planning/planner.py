@@ -57,13 +57,13 @@ from torch_explore.actions import (
     with_headings,
 )
 from torch_explore.exceptions import InvalidDtypeError, InvalidShapeError, InvalidValueError
-from torch_explore.fused import array, kernel_geometry, launch, runs_fused
+from torch_explore.fused import array, launch, runs_fused
 from torch_explore.information import predict_information_unchecked
 from torch_explore.planning.config import FREE_THRESHOLD, ExplorationConfig, step_seed
 from torch_explore.planning.history import ActionHistory
 from torch_explore.sensing.bounds import check_poses_in_map
 from torch_explore.strategies import DecisionProblem, StrategyValues
-from torch_explore.world.grid import OccupancyGrid, world_to_cell
+from torch_explore.world.grid import OccupancyGrid
 
 __all__ = ["SEED_RANGE", "Decision", "Planner"]
 
@@ -138,23 +138,6 @@ class Decision:
         """`*B x A` bool, the ActionSet: actions whose value exceeds the threshold (sampled
         actions by their MI, predicted ones by their prediction)."""
         return self.action_values > self.info_threshold
-
-
-def _in_blocked(blocked: torch.Tensor, xy: torch.Tensor, g: OccupancyGrid) -> torch.Tensor:
-    """`n` bool: the cell of each of the `n x 2|3` poses is blocked (`n x H x W`); a pose off
-    the grid is not."""
-    fits = blocked.dtype == torch.bool and xy.dtype in (torch.float32, torch.float64)
-    if fits and runs_fused(blocked, xy):  # one pass
-        out = torch.empty(xy.shape[0], dtype=torch.bool)
-        geo = kernel_geometry(float(g.resolution), (float(g.origin[0]), float(g.origin[1])))
-        ran, done = launch("cells_blocked", (array(blocked), array(xy), geo, out.numpy()))
-        if ran and done:
-            return out
-    h, w = blocked.shape[-2:]
-    rc = world_to_cell(xy[:, :2], g.resolution, g.origin)
-    inside = (rc[:, 0] >= 0) & (rc[:, 0] < h) & (rc[:, 1] >= 0) & (rc[:, 1] < w)
-    rows, cols = rc[:, 0].clamp(0, h - 1), rc[:, 1].clamp(0, w - 1)
-    return inside & blocked[torch.arange(blocked.shape[0]), rows, cols]
 
 
 def _reshape_space(space: ActionSpace, batch: torch.Size) -> ActionSpace:
@@ -537,33 +520,16 @@ class Planner:
         t_strategy = time.perf_counter() - t0
         if self.exact:
             t_mi, t_strategy = t_mi + t_strategy, 0.0
-        # --- backtracking on the history
-        if blocked is None:  # the move and its record in one pass
-            new, back, stuck = history.decide(act, p, target, ok, self._backtracks)
-            self._steps[act] = steps
-            return Decision(new, best, ok, back, stuck, space, sample, mi_s, values, t_mi,
-                            t_strategy, time.perf_counter() - t_start,
-                            config.info_threshold, frontier)  # fmt: skip
-        # a team's: a waypoint or a step back onto a teammate's cell: wait
-        prev, has_prev = history.previous(act, p)  # a new exploration's history has no previous
-        can_back = has_prev & self._backtracks
-        in_cell = _in_blocked(blocked, target, g)
-        frontier = frontier & ~in_cell
-        wait = ok & in_cell
-        ok = ok & ~in_cell
-        back_blocked = ~ok & ~wait & can_back & _in_blocked(blocked, prev, g)
-        wait = wait | back_blocked
-        can_back = can_back & ~back_blocked
-        back = ~ok & can_back & ~wait
-        stuck = ~ok & ~can_back & ~wait
-        new = torch.where(ok.unsqueeze(1), target, torch.where(back.unsqueeze(1), prev, p))
-        decision = Decision(new, best, ok, back, stuck, space, sample, mi_s, values, t_mi,
-                            t_strategy, time.perf_counter() - t_start,
-                            config.info_threshold, frontier)  # fmt: skip
-        # --- commit: the decision count, a new exploration's start, the history's step
+        # --- backtracking on the history, the move and its record (a team's blocked cells:
+        # a target or a step back onto a teammate's cell is not taken, the robot waits)
+        new, moved, back, stuck = history.decide(act, p, target, ok, self._backtracks,
+                                                 blocked, g)  # fmt: skip
+        if blocked is not None:
+            frontier = frontier & moved  # (a frontier waypoint is a target: ok)
         self._steps[act] = steps
-        history.commit(act, p, new, ok, back)
-        return decision
+        return Decision(new, best, moved, back, stuck, space, sample, mi_s, values, t_mi,
+                        t_strategy, time.perf_counter() - t_start, config.info_threshold,
+                        frontier)  # fmt: skip
 
 
 def _fused_choice(

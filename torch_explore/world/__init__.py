@@ -1,7 +1,8 @@
 """The world: occupancy grids (beliefs) and ground-truth maps, their generators and loaders.
 
 * :mod:`~torch_explore.world.grid`: :class:`OccupancyGrid` (log-odds, entropy eq. 1,
-  MapUpdate, ``nav_msgs/OccupancyGrid`` conversion) and the world <-> cell transforms;
+  MapUpdate, ``nav_msgs/OccupancyGrid`` conversion), the world <-> cell transforms and the
+  test of points against per-robot cell masks (``cells_set``);
 * :mod:`~torch_explore.world.maps`: :class:`GridMap` ground truths, the paper's generated maps,
   the packaged floor plans, ROS map_server and image loaders;
 * :mod:`~torch_explore.world.windows`: the clamped window gather around cells that every
@@ -17,6 +18,7 @@ from torch_explore.world.grid import (
     RosOccupancyGrid,
     binary_entropy,
     cell_to_world,
+    cells_set,
     world_to_cell,
 )
 from torch_explore.world.maps import (
@@ -48,6 +50,7 @@ __all__ = [
     "binary_entropy",
     "cell_to_world",
     "cell_windows",
+    "cells_set",
     "centred_scans",
     "floor_plan",
     "load_image_map",

@@ -28,6 +28,7 @@ from torch_explore._checks import (
 )
 from torch_explore._geometry import floor_coordinates
 from torch_explore.exceptions import InvalidShapeError, InvalidValueError
+from torch_explore.fused import array, kernel_geometry, launch, runs_fused
 from torch_explore.sensing.bounds import check_poses_in_map
 from torch_explore.sensing.laserscan import check_ranges, prepare_ranges
 from torch_explore.sensing.model import RangeSensor, by_heading
@@ -45,6 +46,7 @@ __all__ = [
     "RosOccupancyGrid",
     "world_to_cell",
     "cell_to_world",
+    "cells_set",
     "binary_entropy",
     "CELL_FREE",
     "CELL_OCCUPIED",
@@ -81,6 +83,38 @@ def world_to_cell(
         `... x 2` int64 tensor of ``(row, col)``; not clipped to any map.
     """
     return floor_coordinates(points, resolution, origin)[1].flip(-1).to(torch.int64)
+
+
+def cells_set(
+    mask: torch.Tensor,
+    xy: torch.Tensor,
+    resolution: float,
+    origin: tuple[float, float] = (0.0, 0.0),
+) -> torch.Tensor:
+    """Whether each point's cell is set in its own row of a mask.
+
+    Args:
+        mask: `n x H x W` bool cells (a team's blocked cells, one row per robot).
+        xy: `n x 2` (or `n x 3` poses) points in metres, ``xy[i]`` tested against ``mask[i]``.
+        resolution: cell size in metres.
+        origin: world ``(x, y)`` of the outer corner of cell ``(0, 0)``.
+
+    Returns:
+        `n` bool: the point's cell (:func:`world_to_cell`) lies in the grid and is set; a
+        point off the grid's cells is not. On CPU one kernel (the same values).
+    """
+    fits = mask.dtype == torch.bool and xy.dtype in (torch.float32, torch.float64)
+    if fits and runs_fused(mask, xy):  # one pass
+        out = torch.empty(xy.shape[0], dtype=torch.bool)
+        geo = kernel_geometry(float(resolution), (float(origin[0]), float(origin[1])))
+        ran, done = launch("cells_blocked", (array(mask), array(xy), geo, out.numpy()))
+        if ran and done:
+            return out
+    h, w = mask.shape[-2:]
+    rc = world_to_cell(xy[:, :2], resolution, origin)
+    inside = (rc[:, 0] >= 0) & (rc[:, 0] < h) & (rc[:, 1] >= 0) & (rc[:, 1] < w)
+    rows, cols = rc[:, 0].clamp(0, h - 1), rc[:, 1].clamp(0, w - 1)
+    return inside & mask[torch.arange(mask.shape[0], device=mask.device), rows, cols]
 
 
 def cell_to_world(
