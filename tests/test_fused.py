@@ -1376,6 +1376,8 @@ def test_history_decide_is_previous_then_commit(dims, team, monkeypatch):
         seen += torch.stack((back.sum(), stuck.sum(), (~(moved | back | stuck)).sum()))
     assert hists[0].poses.shape[1] > 2 and calls  # the slots grew; the kernel ran
     assert bool((seen[:2] > 0).all()) and bool(seen[2] > 0) == team
+    with pytest.raises(te.InvalidValueError, match="grid"):
+        hists[0].decide(rows, poses, targets, go, True, torch.zeros(k, 20, 20, dtype=torch.bool))
 
 
 @pytest.mark.parametrize("moved,headings", [(False, None), (True, None), (True, 4)])

@@ -161,10 +161,15 @@ class ActionHistory:
             ``(new, moved, back, stuck)``: `k x d` where each robot goes, and `k` bool each:
             it moves to its target (``go`` less the blocked targets), it backtracks, it is
             stuck.
+
+        Raises:
+            InvalidValueError: ``blocked`` without its ``grid``.
         """
+        team = blocked is not None
+        if team and grid is None:
+            raise InvalidValueError("blocked cells need the grid they lie on (grid=None)")
         self.allocate(poses.dtype, poses.device)
         same = poses.dtype == targets.dtype == self.poses.dtype
-        team = blocked is not None and grid is not None
         fits = go.dtype == torch.bool and (not team or blocked.dtype == torch.bool)
         if same and fits and runs_fused(self.poses, poses, targets, go, *(blocked,) * team):
             k = rows.shape[0]

@@ -359,8 +359,8 @@ def _computed_mi(
     pos, mi = smp.positions, dec.sample_mi
     floats = (torch.float32, torch.float64)  # the look-up in one pass on CPU
     if (pos.dtype == new.dtype and pos.dtype in floats and mi.dtype in floats
-            and smp.mask.dtype == ok.dtype == torch.bool
-            and runs_fused(pos, new, mi, smp.mask, ok)):  # fmt: skip
+            and smp.mask.dtype == ok.dtype == torch.bool and computed.dtype == torch.float64
+            and runs_fused(pos, new, mi, smp.mask, ok, computed)):  # fmt: skip
         missed = torch.empty(ok.shape, dtype=torch.bool)
         args = (array(pos), array(smp.mask), array(new), array(ok), array(mi),
                 computed.numpy(), missed.numpy())  # fmt: skip
