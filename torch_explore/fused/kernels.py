@@ -1697,15 +1697,13 @@ def cells_blocked(blocked, xy, geo, out):
     """``out[i]``: the cell of pose ``xy[i]`` (`n x 2|3`, ``world_to_cell``'s rounding in its
     dtype) lies in the map and is set in ``blocked[i]`` (`n x H x W` bool). Returns False,
     writing nothing, where a pose is not finite."""
-    h, w = blocked.shape[1], blocked.shape[2]
+    dt = xy.dtype.type
+    ox, oy, inv = dt(geo[0]), dt(geo[1]), dt(geo[2])
     for i in range(xy.shape[0]):
-        gx, gy = _grid_xy(xy, i, geo)
-        if not (np.isfinite(gx) and np.isfinite(gy)):
+        if _blocked_at(blocked, i, xy[i, 0], xy[i, 1], ox, oy, inv) < 0:
             return False
     for i in range(xy.shape[0]):
-        gx, gy = _grid_xy(xy, i, geo)
-        r, c = np.floor(gy), np.floor(gx)
-        out[i] = 0 <= r < h and 0 <= c < w and blocked[i, np.int64(r), np.int64(c)]
+        out[i] = _blocked_at(blocked, i, xy[i, 0], xy[i, 1], ox, oy, inv) == 1
     return True
 
 
@@ -1770,6 +1768,7 @@ def sample_target_mi(positions, mask, target, go, sample_mi, computed, missed):
                 for d in range(positions.shape[2]):
                     if positions[b, i, d] != target[b, d]:
                         same = False
+                        break
                 if same:
                     found = i
                     break
@@ -1789,15 +1788,14 @@ def history_decide(poses, length, rows, starts, targets, go, backtracks, blocked
     the history has one and ``backtracks`` (``back[k]``), else staying (``stuck[k]``), into
     ``new``; with a team's ``blocked`` cells (`k x H x W` bool; `0 x 1 x 1`: none; ``geo`` as
     ``fused.kernel_geometry``, ``world_to_cell``'s rounding) a target or a previous pose in a
-    blocked cell is not taken: the robot waits (none of the three). Then the record as
-    ``history_commit`` makes it (each row's previous pose read before its record). Returns 1;
-    0, writing nothing but the flags, where a push finds the slots full (the rule of
-    ``history_commit``; the caller grows them and calls again); -1 likewise where a target or
-    previous pose to test against the blocked cells is not finite (the caller's eager path)."""
+    blocked cell is not taken: the robot waits (none of the three). Then ``history_commit``'s
+    record of the moves. Returns 1; 0, writing nothing but the outputs, where a push finds
+    the slots full (``history_commit``'s rule; the caller grows them and calls again); -1,
+    likewise, where a target or previous pose to test against the blocked cells is not
+    finite (the caller's eager path)."""
     team = blocked.shape[0] > 0
     dt = poses.dtype.type
     ox, oy, inv = dt(geo[0]), dt(geo[1]), dt(geo[2])
-    longest, pushes = 0, False
     for k in range(rows.shape[0]):
         r = rows[k]
         hl = length[r]
@@ -1820,14 +1818,9 @@ def history_decide(poses, length, rows, starts, targets, go, backtracks, blocked
         moved[k] = g
         back[k] = can and not g and not wait
         stuck[k] = not (g or can or wait)
-        longest = max(longest, max(hl, 1) - (1 if back[k] else 0))
-        pushes = pushes or g
-    if pushes and longest + 1 > poses.shape[1]:
-        return 0
-    for k in range(rows.shape[0]):
+    for k in range(rows.shape[0]):  # the moves, each previous pose read before any record
         r = rows[k]
-        hl = length[r]
-        prev = max(hl - 2, 0)
+        prev = max(length[r] - 2, 0)
         for d in range(poses.shape[2]):
             if moved[k]:
                 new[k, d] = targets[k, d]
@@ -1835,18 +1828,7 @@ def history_decide(poses, length, rows, starts, targets, go, backtracks, blocked
                 new[k, d] = poses[r, prev, d]
             else:
                 new[k, d] = starts[k, d]
-        if hl == 0:  # a new exploration: its history starts where it stands
-            for d in range(poses.shape[2]):
-                poses[r, 0, d] = starts[k, d]
-            hl = 1
-        if back[k]:
-            hl -= 1
-        if moved[k]:
-            for d in range(poses.shape[2]):
-                poses[r, hl, d] = new[k, d]
-            hl += 1
-        length[r] = hl
-    return 1
+    return 1 if history_commit(poses, length, rows, starts, new, moved, back) else 0
 
 
 @njit(cache=True, inline="always")
