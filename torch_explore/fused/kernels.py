@@ -1315,9 +1315,10 @@ def sobol_polar(seeds, counts, first_single, two_pi, out):
     _polar_planes(points, two_pi, out)
 
 
-@njit(cache=True, parallel=True)
+@njit(cache=True)
 def sobol_polar_parallel(seeds, counts, first_single, two_pi, out):
-    """``sobol_polar`` with the seeds' random bits drawn in parallel (``prange``)."""
+    """``sobol_polar`` with the seeds' random bits drawn in parallel (by
+    ``sobol_draw_parallel``'s ``prange``; no loop of its own to parallelise)."""
     nb, n = seeds.shape[0], counts.shape[1]
     points = np.empty((nb, n, 2), dtype=out.dtype)
     sobol_draw_parallel(seeds, counts, first_single, points)
