@@ -67,7 +67,7 @@ _MIX = np.uint64(0x9E3779B97F4A7C15)  # Fibonacci hashing of the value's bits
 _SHIFT = np.uint64(56)  # 64 - log2(_SLOTS)
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True)
 def _entropy(lo):
     """Bits of a Bernoulli cell at log-odds ``lo`` (``binary_entropy``'s formula)."""
     a = abs(lo)
@@ -77,13 +77,13 @@ def _entropy(lo):
     return (math.log1p(e) + a * (e / (1.0 + e))) / _LN2
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True)
 def _clamped(lo, inc, lo_min, lo_max):
     v = lo + inc
     return min(max(v, lo_min), lo_max)
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True)
 def _fill(x, deterministic, hit, miss, lo_min, lo_max, threshold, table, slot):
     """What the MI needs of a cell at log-odds ``x``, into ``table[slot]`` (3): deterministic,
     the gain if a beam reaches it, 1.0 if it blocks, and the gain if observed occupied;
@@ -101,7 +101,7 @@ def _fill(x, deterministic, hit, miss, lo_min, lo_max, threshold, table, slot):
         table[slot, 2] = h0 - _entropy(_clamped(x, hit, lo_min, lo_max))
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True)
 def _crop_box(cells, b, half):
     """``(c0, r0, wc, hc)``: the first column and row and the size of trial ``b``'s crop, its
     poses' cells (`B x n x 2` ``(column, row)``) and ``half`` cells around them."""
@@ -483,7 +483,7 @@ def _cell(lo, t, rr, cc, h, w, j, done, value, keys, table, deterministic, hit, 
                     lo_max, threshold)  # fmt: skip
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True)
 def _matern(d, nu_code):
     """The Matérn correlation of a scaled distance (``nu_code`` 0, 1, 2: nu = 1/2, 3/2, 5/2)."""
     if nu_code == 0:
@@ -697,7 +697,7 @@ _LN2_LO = 1.90821492927058770002e-10
 _ROUND = 6755399441055744.0
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True)
 def _exp_nonpositive(x):
     """``exp(x)`` for ``x <= 0`` within 1 ulp of libm's (equal in ~90 % of inputs, tested),
     without a call or a branch, so that loops over it vectorise (libm's scalar ``exp`` was
@@ -715,7 +715,7 @@ def _exp_nonpositive(x):
     return v if x >= -708.0 else (0.0 if x < -708.0 else x)  # (NaN stays NaN)
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True)
 def _matern_row(d, nu_code, out):
     """``out[a] = matern(d[a])`` (``_matern``'s expressions with ``_exp_nonpositive``), one
     loop per ``nu`` so that each vectorises."""
@@ -1485,7 +1485,7 @@ def svr_dual_parallel(*args):
         _svr_dual_item(b, *args)
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True)
 def _max_step(v, dv):
     """The largest step ``s`` with ``v + s dv >= 0`` (inf where no component decreases)."""
     best = np.inf
