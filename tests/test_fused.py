@@ -1197,14 +1197,6 @@ def test_parallel_variants_equal_the_serial_kernels_bit_for_bit(monkeypatch):
     from torch_explore.models.kernels import matern_kernel
     from torch_explore.simulation.scans import observe_true_scans
 
-    calls = []
-    for name in ("stencil_mi", "general_mi", "gp_predict", "true_scans", "ray_march",
-                 "svr_dual", "centred_action_space", "sample_nearest", "sobol_draw",
-                 "sobol_polar", "gp_space_values"):  # fmt: skip
-        real = getattr(kernels, name + "_parallel")
-        monkeypatch.setattr(kernels, name + "_parallel",
-                            lambda *a, _r=real, _n=name: calls.append(_n) or _r(*a))  # fmt: skip
-
     b = fused.PARALLEL_MIN_BATCH + 2
     lo = belief(b, 26, 30, 60)
     grid = te.OccupancyGrid(lo, RES)
@@ -1222,8 +1214,20 @@ def test_parallel_variants_equal_the_serial_kernels_bit_for_bit(monkeypatch):
     trials = torch.arange(b)
     out = {}
     before = torch.get_num_threads()
+    calls = []
+
+    def record():  # (after a first run: kernels that call a parallel variant are compiled)
+        for name in ("stencil_mi", "general_mi", "gp_predict", "true_scans", "ray_march",
+                     "svr_dual", "centred_action_space", "sample_nearest", "sobol_draw",
+                     "sobol_polar", "gp_space_values"):  # fmt: skip
+            real = getattr(kernels, name + "_parallel")
+            rec = lambda *a, _r=real, _n=name: calls.append(_n) or _r(*a)  # noqa: E731
+            monkeypatch.setattr(kernels, name + "_parallel", rec)
+
     try:
-        for threads in (1, 2):
+        for threads in (2, 1, 2):
+            if threads == 1:
+                record()
             torch.set_num_threads(threads)
             beliefs, flags = lo.clone(), torch.zeros(2 * b, 26, 30, dtype=torch.bool)
             zero = torch.zeros(b, dtype=torch.long)
