@@ -387,7 +387,9 @@ def _general_mi_item(b, lo, rows, coords, cells, dirs, res, tiny, max_range, num
     value = np.zeros((3, size))  # planes; past the map: all 0
     done = np.zeros(size, dtype=np.uint8)
     stamp = np.zeros(size, dtype=np.int32)
-    if size <= 4 * n * (2 * half + 1) ** 2:  # poses close together: the crop at once
+    new = np.empty(nr * 2 * num_k if deterministic else 0, dtype=np.int64)
+    filled = size <= 4 * n * (2 * half + 1) ** 2
+    if filled:  # poses close together: the crop at once
         _fill_crop(lo, t, c0, r0, wc, hc, value, keys, table, deterministic, hit, miss,
                    lo_min, lo_max, threshold)  # fmt: skip
         done[:] = 1
@@ -418,6 +420,7 @@ def _general_mi_item(b, lo, rows, coords, cells, dirs, res, tiny, max_range, num
                 continue
             stamp[base] = i + 1
         seen = False  # some beam has a range > 0: the own cell is observed free
+        count = 0  # deterministic: the cells reached, in the order first reached (``new``)
         for r in range(nr):
             dx, dy = dirs[r, 0], dirs[r, 1]
             sx = 1 if dx > 0 else (-1 if dx < 0 else 0)
@@ -426,8 +429,9 @@ def _general_mi_item(b, lo, rows, coords, cells, dirs, res, tiny, max_range, num
             first_y = one - fy if dy > 0 else (fy if dy < 0 else one)
             delta_x = res / max(abs(dx), tiny)
             delta_y = res / max(abs(dy), tiny)
+            row_step = sy * wc
             ix, iy = 0, 0
-            prev_r, prev_c = row0, col0
+            j = base
             survive = 1.0
             # the next crossing of each axis, as the eager traversal computes crossing k
             tx = first_x * delta_x
@@ -435,30 +439,30 @@ def _general_mi_item(b, lo, rows, coords, cells, dirs, res, tiny, max_range, num
             while ix < num_k or iy < num_k:
                 if iy >= num_k or (ix < num_k and tx <= ty):
                     tt = tx
+                    corner = iy < num_k and ty == tx
                     ix += 1
-                    rr = row0 + sy * (iy + (1 if iy < num_k and ty == tx else 0))
-                    cc = col0 + sx * ix
+                    j += sx
                     tx = (first_x + coords.dtype.type(ix)) * delta_x
+                    if corner:  # both crossings of a corner at once: the diagonal cell once
+                        iy += 1
+                        j += row_step
+                        ty = (first_y + coords.dtype.type(iy)) * delta_y
                 else:
                     tt = ty
                     iy += 1
-                    rr = row0 + sy * iy
-                    cc = col0 + sx * ix
+                    j += row_step
                     ty = (first_y + coords.dtype.type(iy)) * delta_y
                 if tt >= max_range:
                     seen = True  # nothing blocks within range
                     break
-                if rr == prev_r and cc == prev_c:
-                    continue  # both crossings of a corner: the diagonal cell once
-                prev_r, prev_c = rr, cc
-                j = base + (rr - row0) * wc + (cc - col0)
-                if done[j] == 0:  # (the test here: a call per entry costs 3x the walk)
-                    _cell(lo, t, rr, cc, h, w, j, done, value, keys, table, deterministic,
-                          hit, miss, lo_min, lo_max, threshold)  # fmt: skip
-                if deterministic:
-                    if stamp[j] != i + 1:
-                        stamp[j] = i + 1
-                        total += value[0, j]
+                if not filled and done[j] == 0:  # (the test here: a call costs 3x the walk)
+                    _cell(lo, t, row0 + sy * iy, col0 + sx * ix, h, w, j, done, value, keys,
+                          table, deterministic, hit, miss, lo_min, lo_max, threshold)  # fmt: skip
+                if deterministic:  # each cell once a pose, without a branch on it
+                    first = stamp[j] != i + 1
+                    stamp[j] = i + 1
+                    new[count] = j
+                    count += 1 if first else 0
                     if value[1, j] != 0.0:
                         seen = seen or tt > 0
                         break
@@ -467,6 +471,8 @@ def _general_mi_item(b, lo, rows, coords, cells, dirs, res, tiny, max_range, num
                     s = survive * (1.0 - o)
                     total += value[2, j] * o * survive + value[1, j] * s
                     survive = s
+        for k in range(count):  # the gains summed in the order first reached
+            total += value[0, new[k]]
         if deterministic and seen:
             total += value[0, base]
         out[b, i] = total
