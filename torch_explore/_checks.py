@@ -8,6 +8,7 @@ from __future__ import annotations
 import math
 from collections.abc import Sequence
 
+import numpy as np
 import torch
 
 from torch_explore.exceptions import (
@@ -15,11 +16,13 @@ from torch_explore.exceptions import (
     InvalidShapeError,
     InvalidValueError,
 )
+from torch_explore.fused import fused_enabled
 
 __all__ = [
     "shape_str",
     "check_tensor",
     "check_finite",
+    "cpu_values",
     "check_positive",
     "check_positive_int",
     "check_real",
@@ -78,8 +81,28 @@ def check_tensor(
     return value
 
 
+def cpu_values(value: torch.Tensor) -> np.ndarray | None:
+    """The NumPy view of ``value``'s memory where it is a float32 or float64 CPU tensor and the
+    fused path is switched on (:func:`torch_explore.fused.fused_enabled`), else None. For these
+    dtypes NumPy's elementwise arithmetic and comparisons give torch's results (each one
+    correctly rounded operation, the scalars rounded to the dtype first), in ~1 us an operation
+    on a few elements against ~3 us for torch's: the checks of one robot's pose at every public
+    call take this path, and defer to torch for anything they reject."""
+    if value.dtype not in (torch.float32, torch.float64) or value.device.type != "cpu":
+        return None
+    if not fused_enabled():  # the eager reference: torch only (the path CUDA tensors take)
+        return None
+    try:
+        return value.detach().numpy()
+    except (RuntimeError, TypeError):  # a tensor subclass without memory of its own
+        return None
+
+
 def check_finite(name: str, value: torch.Tensor) -> torch.Tensor:
     """Raise :class:`InvalidValueError` when ``value`` holds NaN or inf."""
+    a = cpu_values(value)
+    if a is not None and bool(np.isfinite(a).all()):
+        return value
     if value.is_floating_point() and not bool(torch.isfinite(value).all()):
         bad = "NaN" if bool(torch.isnan(value).any()) else "inf"
         raise InvalidValueError(f"{name} must be finite, got a tensor containing {bad}")

@@ -2,10 +2,12 @@
 
 from __future__ import annotations
 
+import numpy as np
 import torch
 
 from torch_explore._checks import (
     check_finite,
+    cpu_values,
 )
 from torch_explore._geometry import grid_coordinates
 from torch_explore.exceptions import OutOfMapError
@@ -33,6 +35,15 @@ def check_poses_in_map(
         origin: world ``(x, y)`` of the map's outer corner.
     """
     h, w = shape
+    a = cpu_values(poses)
+    if a is not None and a.ndim and a.shape[-1] >= 2:  # grid_coordinates' values, in NumPy
+        dt = a.dtype.type
+        inv = dt(1.0 / float(resolution))
+        with np.errstate(all="ignore"):  # (inf and huge positions: torch does not warn)
+            gx = (a[..., 0] - dt(float(origin[0]))) * inv
+            gy = (a[..., 1] - dt(float(origin[1]))) * inv
+        if bool(((gx >= 0) & (gx < w) & (gy >= 0) & (gy < h)).all()):
+            return
     gx, gy = grid_coordinates(poses, resolution, origin)
     inside = (gx >= 0) & (gx < w) & (gy >= 0) & (gy < h)
     x1, y1 = origin[0] + w * resolution, origin[1] + h * resolution
