@@ -108,15 +108,19 @@ def test_in_map_check_at_the_edges_of_random_maps(dtype, on):
                 assert (got is None) == inside_by_torch(p, shape, res, origin), (p, origin)
 
 
-def test_in_map_check_on_views_headings_and_gradients():
+@pytest.mark.parametrize("on", [True, False])
+def test_in_map_check_on_views_headings_and_gradients(on):
+    """Poses with headings, requiring gradients, strided, empty."""
     shape, res, origin = MAPS[0]
     base = torch.tensor([[1.0, 2.0, 0.3], [8.99, 0.01, -1.0], [9.0, 1.0, 0.0]],
                         dtype=torch.float64, requires_grad=True)  # fmt: skip
-    assert verdict(check_poses_in_map, "p", base[:2], shape, res, origin) is None
-    assert verdict(check_poses_in_map, "p", base, shape, res, origin)[0] is OutOfMapError
-    strided = torch.zeros(4, 6)[:, ::3] + 0.5  # non-contiguous columns
-    assert verdict(check_poses_in_map, "p", strided, shape, res, origin) is None
-    assert verdict(check_poses_in_map, "p", torch.zeros(0, 2), shape, res, origin) is None
+    strided = (torch.zeros(4, 6) + 0.5)[:, ::3]  # non-contiguous columns
+    with fused.use_fused(on):
+        assert verdict(check_poses_in_map, "p", base[:2], shape, res, origin) is None
+        assert verdict(check_poses_in_map, "p", base, shape, res, origin)[0] is OutOfMapError
+        assert not strided.is_contiguous() and (cpu_values(strided) is not None) == on
+        assert verdict(check_poses_in_map, "p", strided, shape, res, origin) is None
+        assert verdict(check_poses_in_map, "p", torch.zeros(0, 2), shape, res, origin) is None
 
 
 @pytest.mark.parametrize("on", [True, False])
