@@ -120,23 +120,26 @@ def _fill_crop(lo, t, c0, r0, wc, hc, value, keys, table, deterministic, hit, mi
                lo_max, threshold):  # fmt: skip
     """Every in-map cell of belief ``t``'s crop looked up into ``value`` (`3 x size` planes;
     the cells past the map keep their zeros: no gain, no probability, not blocking). A run of
-    equal log-odds (unknown space, a free corridor seen as often) copies the run's values."""
+    equal log-odds (unknown space, a free corridor seen as often) copies the run's values.
+    (The look-up written out: a helper taking arrays costs ~35 ns a call in a loop.)"""
     h, w = lo.shape[1], lo.shape[2]
     last = np.nan
     v0 = v1 = v2 = 0.0
     for y in range(max(0, -r0), min(hc, h - r0)):
         for x in range(max(0, -c0), min(wc, w - c0)):
-            j = y * wc + x
-            v = lo[t, r0 + y, c0 + x]
+            j = _ix(y * wc + x)
+            v = lo[_ix(t), _ix(r0 + y), _ix(c0 + x)]
             if v != last:
-                _lookup(v, value, j, keys, table, deterministic, hit, miss, lo_min, lo_max,
-                        threshold)  # fmt: skip
+                u = np.float64(v)
+                slot = _slot(u)
+                if keys[slot] != u:
+                    keys[slot] = u
+                    _fill(u, deterministic, hit, miss, lo_min, lo_max, threshold, table, slot)
+                v0, v1, v2 = table[slot, 0], table[slot, 1], table[slot, 2]
                 last = v
-                v0, v1, v2 = value[0, j], value[1, j], value[2, j]
-            else:
-                value[0, j] = v0
-                value[1, j] = v1
-                value[2, j] = v2
+            value[0, j] = v0
+            value[1, j] = v1
+            value[2, j] = v2
 
 
 @njit(cache=True)
@@ -288,13 +291,14 @@ def _beams_reached(e0, e1, x0, x1, word_mask, word_reset, entry_offset, pair, ex
     zero = np.uint64(0)
     going = zero
     for e in range(e0, e1):
-        going |= word_reset[e]
-        m = word_mask[e]
-        reached[e] = (m & going) != zero
-        stop = zero - np.uint64(blocks[base + entry_offset[e]])
+        u = _ix(e)
+        going |= word_reset[u]
+        m = word_mask[u]
+        reached[u] = (m & going) != zero
+        stop = zero - np.uint64(blocks[_ix(base + entry_offset[u])])
         going &= ~(m & stop)
     for x in range(x0, x1):
-        reached[pair[extra_cell[x], 0]] |= reached[extra_entry[x]]
+        reached[_ix(pair[_ix(extra_cell[_ix(x)]), 0])] |= reached[_ix(extra_entry[_ix(x)])]
 
 
 @njit(cache=True, inline="always")
@@ -309,31 +313,38 @@ def _walk_beams(base, c0, c1, e0, e1, x0, x1, offset, word_mask, word_reset, ent
     s0 = s1 = s2 = s3 = 0.0
     c = c0
     while c + 4 <= c1:
-        s0 += gain[base + offset[c]] * np.float64(reached[pair[c, 0]] | reached[pair[c, 1]])
-        s1 += gain[base + offset[c + 1]] * np.float64(reached[pair[c + 1, 0]]
-                                                      | reached[pair[c + 1, 1]])  # fmt: skip
-        s2 += gain[base + offset[c + 2]] * np.float64(reached[pair[c + 2, 0]]
-                                                      | reached[pair[c + 2, 1]])  # fmt: skip
-        s3 += gain[base + offset[c + 3]] * np.float64(reached[pair[c + 3, 0]]
-                                                      | reached[pair[c + 3, 1]])  # fmt: skip
+        s0 += _reached_gain(base, c, offset, pair, gain, reached)
+        s1 += _reached_gain(base, c + 1, offset, pair, gain, reached)
+        s2 += _reached_gain(base, c + 2, offset, pair, gain, reached)
+        s3 += _reached_gain(base, c + 3, offset, pair, gain, reached)
         c += 4
     while c < c1:
-        s0 += gain[base + offset[c]] * np.float64(reached[pair[c, 0]] | reached[pair[c, 1]])
+        s0 += _reached_gain(base, c, offset, pair, gain, reached)
         c += 1
     return (s0 + s1) + (s2 + s3)
 
 
 @njit(cache=True, inline="always")
+def _reached_gain(base, c, offset, pair, gain, reached):
+    """Cell ``c``'s gain times 1 where a beam reaches it (``_walk_beams``' term), else 0."""
+    u = _ix(c)
+    got = reached[_ix(pair[u, 0])] | reached[_ix(pair[u, 1])]
+    return gain[_ix(base + offset[u])] * np.float64(got)
+
+
+@njit(cache=True, inline="always")
 def _walk_expected(base, q0, q1, offset, parent, beams, value, survive):
-    """The expected model's information of one pose's beams (trie nodes ``q0:q1``)."""
+    """The expected model's information of one pose's beams (trie nodes ``q0:q1``; a beam's
+    first node's parent is the last survival slot, 1.0)."""
     total = 0.0
     for q in range(q0, q1):
-        j = base + offset[q]
+        u = _ix(q)
+        j = _ix(base + offset[u])
         o = value[0, j]
-        before = survive[parent[q]]
+        before = survive[_ix(parent[u])]
         s = before * (1.0 - o)
-        total += beams[q] * (value[2, j] * o * before + value[1, j] * s)
-        survive[q] = s
+        total += beams[u] * (value[2, j] * o * before + value[1, j] * s)
+        survive[u] = s
     return total
 
 
@@ -342,15 +353,29 @@ def _lookup(x, value, j, keys, table, deterministic, hit, miss, lo_min, lo_max, 
     """Cell values at log-odds ``x`` (any float dtype; computed in float64) into ``value[j]``:
     beliefs hold few distinct log-odds (unknown cells, free cells seen k times...), so a
     small table of the values met spares most cells their transcendental functions (the same
-    numbers either way)."""
+    numbers either way). For rarer calls; ``_fill_crop`` writes it out."""
     v = np.float64(x)
-    slot = np.int64((v.view(np.uint64) * _MIX) >> _SHIFT)
+    slot = _slot(v)
     if keys[slot] != v:
         keys[slot] = v
         _fill(v, deterministic, hit, miss, lo_min, lo_max, threshold, table, slot)
     value[0, j] = table[slot, 0]
     value[1, j] = table[slot, 1]
     value[2, j] = table[slot, 2]
+
+
+@njit(cache=True, inline="always")
+def _slot(v):
+    """The table slot of log-odds ``v`` (float64): Fibonacci hashing of its bits."""
+    return (v.view(np.uint64) * _MIX) >> _SHIFT
+
+
+@njit(cache=True, inline="always")
+def _ix(i):
+    """Index ``i`` as unsigned: Numba wraps a signed index past negative values on every
+    access (a shift, an and and an add), which more than doubles a walk's inner loop; the
+    indices given to it are never negative."""
+    return np.uint64(i)
 
 
 @njit(cache=True)
@@ -455,24 +480,25 @@ def _general_mi_item(b, lo, rows, coords, cells, dirs, res, tiny, max_range, num
                 if tt >= max_range:
                     seen = True  # nothing blocks within range
                     break
-                if not filled and done[j] == 0:  # (the test here: a call costs 3x the walk)
+                uj = _ix(j)  # (j is never negative: the crop holds every cell reached)
+                if not filled and done[uj] == 0:  # (the test here: a call costs 3x the walk)
                     _cell(lo, t, row0 + sy * iy, col0 + sx * ix, h, w, j, done, value, keys,
                           table, deterministic, hit, miss, lo_min, lo_max, threshold)  # fmt: skip
                 if deterministic:  # each cell once a pose, without a branch on it
-                    first = stamp[j] != i + 1
-                    stamp[j] = i + 1
-                    new[count] = j
+                    first = stamp[uj] != i + 1
+                    stamp[uj] = i + 1
+                    new[_ix(count)] = j
                     count += 1 if first else 0
-                    if value[1, j] != 0.0:
+                    if value[1, uj] != 0.0:
                         seen = seen or tt > 0
                         break
                 else:
-                    o = value[0, j]
+                    o = value[0, uj]
                     s = survive * (1.0 - o)
-                    total += value[2, j] * o * survive + value[1, j] * s
+                    total += value[2, uj] * o * survive + value[1, uj] * s
                     survive = s
         for k in range(count):  # the gains summed in the order first reached
-            total += value[0, new[k]]
+            total += value[0, _ix(new[k])]
         if deterministic and seen:
             total += value[0, base]
         out[b, i] = total
@@ -868,7 +894,8 @@ def _true_scans_item(i, lo, occupied, trials, maps, poses, geo, which, cell_row,
         blocks = np.zeros(ww * ww, dtype=np.uint8)  # the scan's window; past the map: 0
         for y in range(max(0, half - row), min(ww, h - row + half)):
             for x in range(max(0, half - col), min(ww, w - col + half)):
-                blocks[y * ww + x] = occupied[mp, row - half + y, col - half + x]
+                blocks[_ix(y * ww + x)] = occupied[_ix(mp), _ix(row - half + y),
+                                                   _ix(col - half + x)]  # fmt: skip
         _beams_reached(e0, e1, extra_start[g], extra_start[g + 1], word_mask, word_reset,
                        word_window, cell_pair, extra_cell, extra_entry, blocks, 0,
                        reached)  # fmt: skip
@@ -876,34 +903,37 @@ def _true_scans_item(i, lo, occupied, trials, maps, poses, geo, which, cell_row,
     count = 0
     counting = observable.shape[0] > 0
     nq = flag_rows.shape[1]
+    ut, ump, uob = _ix(t), _ix(mp), _ix(ob)  # (unsigned indices: see _ix)
     for c in range(c0 - 1, c1):  # the own cell first
         if c < c0:
             rr, cc = row, col
-        elif reached[cell_pair[c, 0]] | reached[cell_pair[c, 1]]:
-            rr, cc = row + cell_row[c], col + cell_col[c]
+        else:
+            uc = _ix(c)
+            if not (reached[_ix(cell_pair[uc, 0])] | reached[_ix(cell_pair[uc, 1])]):
+                continue
+            rr, cc = row + cell_row[uc], col + cell_col[uc]
             if not (0 <= rr < h and 0 <= cc < w):
                 continue
-        else:
-            continue
-        stops = occupied[mp, rr, cc]
-        old = lo[t, rr, cc]
+        ur, ucc = _ix(rr), _ix(cc)
+        stops = occupied[ump, ur, ucc]
+        old = lo[ut, ur, ucc]
         new = min(max(old + (hit if stops else miss), lo_min), lo_max)
-        lo[t, rr, cc] = new
+        lo[ut, ur, ucc] = new
         # the entropy drop depends on the old value and the code only: a small table of
         # those met spares most cells their transcendental functions
         v = np.float64(old)
         code = 1 if stops else 0
-        slot = np.int64((v.view(np.uint64) * _MIX) >> _SHIFT)
+        slot = _slot(v)
         if keys[code, slot] != v:
             keys[code, slot] = v
             gains[code, slot] = _entropy(v) - _entropy(np.float64(new))
         total += gains[code, slot]
-        if counting and observable[ob, rr, cc]:
+        if counting and observable[uob, ur, ucc]:
             count += (1 if abs(new) >= known else 0) - (1 if abs(old) >= known else 0)
             for q in range(nq):
-                f = flag_rows[i, q]
-                if not flags[f, rr, cc]:
-                    flags[f, rr, cc] = True
+                f = _ix(flag_rows[i, q])
+                if not flags[f, ur, ucc]:
+                    flags[f, ur, ucc] = True
                     flag_new[i, q] += 1
     drop[i] = total
     gained[i] = count
@@ -1432,7 +1462,7 @@ def centred_action_space_parallel(*args):
 @njit(cache=True, inline="always")
 def _free(lo, b, r, c, free_below):
     """Cell ``(r, c)`` of map ``b`` lies in the map and is believed free."""
-    return 0 <= r < lo.shape[1] and 0 <= c < lo.shape[2] and lo[b, r, c] < free_below
+    return 0 <= r < lo.shape[1] and 0 <= c < lo.shape[2] and lo[_ix(b), _ix(r), _ix(c)] < free_below
 
 
 @njit(cache=True)
@@ -1446,6 +1476,13 @@ def _centred_action_space_item(b, lo, robot, geo, off, path, on_seg, m, free_bel
     res, ox, oy = geo[4], geo[0], geo[1]
     lim, below = dt(bound), lo.dtype.type(free_below)
     ww = 2 * m + 1
+    # each window index's row and column offset (a division a path cell costs ~20 cycles)
+    win_r = np.empty(ww * ww, dtype=np.int64)
+    win_c = np.empty(ww * ww, dtype=np.int64)
+    for y in range(ww):
+        for x in range(ww):
+            win_r[y * ww + x] = y - m
+            win_c[y * ww + x] = x - m
     n = 0
     for a in range(off.shape[0]):
         r, c = row + off[a, 0], col + off[a, 1]
@@ -1457,8 +1494,8 @@ def _centred_action_space_item(b, lo, robot, geo, off, path, on_seg, m, free_bel
         p = 0
         while clear and p < path.shape[1]:
             if on_seg[a, p]:
-                q = path[a, p]
-                clear = _free(lo, b, row + q // ww - m, col + q % ww - m, below)
+                q = _ix(path[a, p])
+                clear = _free(lo, b, row + win_r[q], col + win_c[q], below)
             p += 1
         if clear:
             cells[b, n, 0], cells[b, n, 1] = r, c
