@@ -138,10 +138,13 @@ def test_mi_matches_eager_float32(model, headings):
 
 
 @pytest.mark.parametrize("model", ["deterministic", "expected"])
-def test_batched_equals_stacked_bit_for_bit(model):
+@pytest.mark.parametrize("sensor, headings", [("90", 3), ("360", 0)])
+def test_batched_equals_stacked_bit_for_bit(model, sensor, headings):
+    """Batched calls equal per-item calls and per-pose calls bit for bit (with one heading,
+    the deterministic walk takes the poses two at a time; one pose alone walks by itself)."""
     lo = belief(4, 26, 26, 3)
-    poses = cell_poses(4, 10, 26, 26, 4, headings=3)
-    sensor = SENSORS["90"]
+    poses = cell_poses(4, 10, 26, 26, 4, headings=headings)
+    sensor = SENSORS[sensor]
     grid = te.OccupancyGrid(lo, RES)
     batched = te.predict_information(grid, poses, sensor, model)
     singles = torch.stack(

@@ -246,7 +246,25 @@ def _stencil_mi_item(b, lo, rows, cells, which, node_row, node_col, node_parent,
     if dense:
         for j in range(blocks.shape[0]):
             blocks[j] = value[1, j] != 0.0
-    for i in range(n):
+    paired = deterministic and dense  # two poses of one heading walked at once
+    rb = np.zeros(word_cell.shape[0] if paired else 0, dtype=np.uint8)
+    i = 0
+    while paired and i + 1 < n:
+        g = which[b, i]
+        ba = (cells[b, i, 1] - r0) * wc + (cells[b, i, 0] - c0)
+        bb = (cells[b, i + 1, 1] - r0) * wc + (cells[b, i + 1, 0] - c0)
+        if which[b, i + 1] != g or value[1, ba] != 0.0 or value[1, bb] != 0.0:
+            break  # (the rest one by one)
+        ta, tb = _walk_beams_pair(ba, bb, start[g], start[g + 1], word_start[g],
+                                  word_start[g + 1], extra_start[g], extra_start[g + 1],
+                                  offset, word_mask, word_reset, entry_offset, cell_pair,
+                                  extra_cell, extra_entry, gain, blocks, reached,
+                                  rb)  # fmt: skip
+        out[b, i] = value[0, ba] + ta  # (the single walk's sum: the own cell's gain first)
+        out[b, i + 1] = value[0, bb] + tb
+        i += 2
+    rest = i
+    for i in range(rest, n):
         g = which[b, i]
         base = (cells[b, i, 1] - r0) * wc + (cells[b, i, 0] - c0)
         q0, q1 = start[g], start[g + 1]
@@ -322,6 +340,61 @@ def _walk_beams(base, c0, c1, e0, e1, x0, x1, offset, word_mask, word_reset, ent
         s0 += _reached_gain(base, c, offset, pair, gain, reached)
         c += 1
     return (s0 + s1) + (s2 + s3)
+
+
+@njit(cache=True, inline="always")
+def _walk_beams_pair(ba, bb, c0, c1, e0, e1, x0, x1, offset, word_mask, word_reset,
+                     entry_offset, pair, extra_cell, extra_entry, gain, blocks, ra,
+                     rb):  # fmt: skip
+    """``_walk_beams`` of two poses of one heading (crop offsets ``ba`` and ``bb``) in one
+    pass: each reads the stencil's entries and cells once for both (~20 % faster than two
+    walks), and each pose's sums are ``_walk_beams``' (the same terms in the same order)."""
+    zero = np.uint64(0)
+    ga = gb = zero
+    for e in range(e0, e1):
+        u = _ix(e)
+        reset, m, eo = word_reset[u], word_mask[u], entry_offset[u]
+        ga |= reset
+        gb |= reset
+        ra[u] = (m & ga) != zero
+        rb[u] = (m & gb) != zero
+        ga &= ~(m & (zero - np.uint64(blocks[_ix(ba + eo)])))
+        gb &= ~(m & (zero - np.uint64(blocks[_ix(bb + eo)])))
+    for x in range(x0, x1):
+        first, entry = _ix(pair[_ix(extra_cell[_ix(x)]), 0]), _ix(extra_entry[_ix(x)])
+        ra[first] |= ra[entry]
+        rb[first] |= rb[entry]
+    a0 = a1 = a2 = a3 = b0 = b1 = b2 = b3 = 0.0
+    c = c0
+    while c + 4 <= c1:
+        va, vb = _reached_gains(ba, bb, c, offset, pair, gain, ra, rb)
+        a0 += va
+        b0 += vb
+        va, vb = _reached_gains(ba, bb, c + 1, offset, pair, gain, ra, rb)
+        a1 += va
+        b1 += vb
+        va, vb = _reached_gains(ba, bb, c + 2, offset, pair, gain, ra, rb)
+        a2 += va
+        b2 += vb
+        va, vb = _reached_gains(ba, bb, c + 3, offset, pair, gain, ra, rb)
+        a3 += va
+        b3 += vb
+        c += 4
+    while c < c1:
+        va, vb = _reached_gains(ba, bb, c, offset, pair, gain, ra, rb)
+        a0 += va
+        b0 += vb
+        c += 1
+    return (a0 + a1) + (a2 + a3), (b0 + b1) + (b2 + b3)
+
+
+@njit(cache=True, inline="always")
+def _reached_gains(ba, bb, c, offset, pair, gain, ra, rb):
+    """``_reached_gain`` of cell ``c`` for two poses (``_walk_beams_pair``)."""
+    u = _ix(c)
+    p0, p1, of = _ix(pair[u, 0]), _ix(pair[u, 1]), offset[u]
+    return (gain[_ix(ba + of)] * np.float64(ra[p0] | ra[p1]),
+            gain[_ix(bb + of)] * np.float64(rb[p0] | rb[p1]))  # fmt: skip
 
 
 @njit(cache=True, inline="always")
@@ -1210,7 +1283,7 @@ def _mt_twist(mt):
         mt[k] = mt[k + _MT_M] ^ (y >> one) ^ (_MT_MATRIX_A if y & one else zero)
     for k in range(_MT_N - _MT_M, _MT_N - 1):
         y = (mt[k] & _MT_UPPER) | (mt[k + 1] & _MT_LOWER)
-        mt[k] = mt[k + _MT_M - _MT_N] ^ (y >> one) ^ (_MT_MATRIX_A if y & one else zero)
+        mt[k] = mt[_ix(k + _MT_M - _MT_N)] ^ (y >> one) ^ (_MT_MATRIX_A if y & one else zero)
     y = (mt[_MT_N - 1] & _MT_UPPER) | (mt[0] & _MT_LOWER)
     mt[_MT_N - 1] = mt[_MT_M - 1] ^ (y >> one) ^ (_MT_MATRIX_A if y & one else zero)
 
@@ -1238,24 +1311,24 @@ def _sobol_random_bits_item(b, seeds, shift, scramble):
         prev = mt[j - 1]
         mt[j] = (np.uint64(1812433253) * (prev ^ (prev >> np.uint64(30)))
                  + np.uint64(j)) & _U32  # fmt: skip
-    left = 0
     flat_shift = shift[b].reshape(nshift)
     flat_scr = scramble[b].reshape(nscr)
-    for k in range(nshift + nscr):
-        if left == 0:
-            _mt_twist(mt)
-            left = _MT_N
-        y = mt[_MT_N - left]
-        left -= 1
-        y ^= y >> np.uint64(11)
-        y ^= (y << np.uint64(7)) & np.uint64(0x9D2C5680)
-        y ^= (y << np.uint64(15)) & np.uint64(0xEFC60000)
-        y ^= y >> np.uint64(18)
-        bit = np.float32(y & np.uint64(1))
-        if k < nshift:
-            flat_shift[k] = bit
-        else:
-            flat_scr[k - nshift] = bit
+    bits = np.empty(nshift + nscr, dtype=np.float32)
+    k = 0
+    while k < bits.shape[0]:  # a state's outputs tempered at once (a loop that vectorises)
+        _mt_twist(mt)
+        m = min(_MT_N, bits.shape[0] - k)
+        out = bits[k : k + m]
+        for j in range(m):
+            y = mt[j]
+            y ^= y >> np.uint64(11)
+            y ^= (y << np.uint64(7)) & np.uint64(0x9D2C5680)
+            y ^= (y << np.uint64(15)) & np.uint64(0xEFC60000)
+            y ^= y >> np.uint64(18)
+            out[j] = np.float32(y & np.uint64(1))
+        k += m
+    flat_shift[:] = bits[:nshift]
+    flat_scr[:] = bits[nshift:]
 
 
 @njit(cache=True)
@@ -1304,7 +1377,7 @@ def sobol_points(shift, scramble, counts, first_single, out):
                     x ^= x >> 4
                     x ^= x >> 2
                     x ^= x >> 1
-                    bit = (x + (o >> p) + np.int64(shift[b, d, 0, nbit - 1 - p])) & 1
+                    bit = (x + (o >> p) + np.int64(shift[b, d, 0, _ix(nbit - 1 - p)])) & 1
                     if bit == 1:
                         val += weight[p]
                 if i == 0 and first_single:
