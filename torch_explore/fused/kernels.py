@@ -60,6 +60,12 @@ __all__ = [
     "true_scans_parallel",
 ]
 
+#: Inner loops index with ``_u(i)``, the index cast to unsigned: Numba wraps a signed index
+#: past negative values on every access (a shift, an and and an add), which more than
+#: doubled a walk's inner loop; the indices so given are never negative. (A cast, not an
+#: inlined helper: each inlined call is typed again at its call site, which costs compile
+#: time.)
+_u = np.uint64
 _LN2 = math.log(2.0)
 #: Slots of the per-call table of log-odds values met and their gains (a power of 2).
 _SLOTS = 256
@@ -127,8 +133,8 @@ def _fill_crop(lo, t, c0, r0, wc, hc, value, keys, table, deterministic, hit, mi
     v0 = v1 = v2 = 0.0
     for y in range(max(0, -r0), min(hc, h - r0)):
         for x in range(max(0, -c0), min(wc, w - c0)):
-            j = _ix(y * wc + x)
-            v = lo[_ix(t), _ix(r0 + y), _ix(c0 + x)]
+            j = _u(y * wc + x)
+            v = lo[_u(t), _u(r0 + y), _u(c0 + x)]
             if v != last:
                 u = np.float64(v)
                 slot = _slot(u)
@@ -309,14 +315,14 @@ def _beams_reached(e0, e1, x0, x1, word_mask, word_reset, entry_offset, pair, ex
     zero = np.uint64(0)
     going = zero
     for e in range(e0, e1):
-        u = _ix(e)
+        u = _u(e)
         going |= word_reset[u]
         m = word_mask[u]
         reached[u] = (m & going) != zero
-        stop = zero - np.uint64(blocks[_ix(base + entry_offset[u])])
+        stop = zero - np.uint64(blocks[_u(base + entry_offset[u])])
         going &= ~(m & stop)
     for x in range(x0, x1):
-        reached[_ix(pair[_ix(extra_cell[_ix(x)]), 0])] |= reached[_ix(extra_entry[_ix(x)])]
+        reached[_u(pair[_u(extra_cell[_u(x)]), 0])] |= reached[_u(extra_entry[_u(x)])]
 
 
 @njit(cache=True, inline="always")
@@ -331,10 +337,16 @@ def _walk_beams(base, c0, c1, e0, e1, x0, x1, offset, word_mask, word_reset, ent
     s0 = s1 = s2 = s3 = 0.0
     c = c0
     while c + 4 <= c1:
-        s0 += _reached_gain(base, c, offset, pair, gain, reached)
-        s1 += _reached_gain(base, c + 1, offset, pair, gain, reached)
-        s2 += _reached_gain(base, c + 2, offset, pair, gain, reached)
-        s3 += _reached_gain(base, c + 3, offset, pair, gain, reached)
+        for k in range(4):  # (LLVM unrolls it: one helper call site, the four sums apart)
+            v = _reached_gain(base, c + k, offset, pair, gain, reached)
+            if k == 0:
+                s0 += v
+            elif k == 1:
+                s1 += v
+            elif k == 2:
+                s2 += v
+            else:
+                s3 += v
         c += 4
     while c < c1:
         s0 += _reached_gain(base, c, offset, pair, gain, reached)
@@ -352,33 +364,35 @@ def _walk_beams_pair(ba, bb, c0, c1, e0, e1, x0, x1, offset, word_mask, word_res
     zero = np.uint64(0)
     ga = gb = zero
     for e in range(e0, e1):
-        u = _ix(e)
+        u = _u(e)
         reset, m, eo = word_reset[u], word_mask[u], entry_offset[u]
         ga |= reset
         gb |= reset
         ra[u] = (m & ga) != zero
         rb[u] = (m & gb) != zero
-        ga &= ~(m & (zero - np.uint64(blocks[_ix(ba + eo)])))
-        gb &= ~(m & (zero - np.uint64(blocks[_ix(bb + eo)])))
+        ga &= ~(m & (zero - np.uint64(blocks[_u(ba + eo)])))
+        gb &= ~(m & (zero - np.uint64(blocks[_u(bb + eo)])))
     for x in range(x0, x1):
-        first, entry = _ix(pair[_ix(extra_cell[_ix(x)]), 0]), _ix(extra_entry[_ix(x)])
+        first, entry = _u(pair[_u(extra_cell[_u(x)]), 0]), _u(extra_entry[_u(x)])
         ra[first] |= ra[entry]
         rb[first] |= rb[entry]
     a0 = a1 = a2 = a3 = b0 = b1 = b2 = b3 = 0.0
     c = c0
     while c + 4 <= c1:
-        va, vb = _reached_gains(ba, bb, c, offset, pair, gain, ra, rb)
-        a0 += va
-        b0 += vb
-        va, vb = _reached_gains(ba, bb, c + 1, offset, pair, gain, ra, rb)
-        a1 += va
-        b1 += vb
-        va, vb = _reached_gains(ba, bb, c + 2, offset, pair, gain, ra, rb)
-        a2 += va
-        b2 += vb
-        va, vb = _reached_gains(ba, bb, c + 3, offset, pair, gain, ra, rb)
-        a3 += va
-        b3 += vb
+        for k in range(4):  # as in _walk_beams
+            va, vb = _reached_gains(ba, bb, c + k, offset, pair, gain, ra, rb)
+            if k == 0:
+                a0 += va
+                b0 += vb
+            elif k == 1:
+                a1 += va
+                b1 += vb
+            elif k == 2:
+                a2 += va
+                b2 += vb
+            else:
+                a3 += va
+                b3 += vb
         c += 4
     while c < c1:
         va, vb = _reached_gains(ba, bb, c, offset, pair, gain, ra, rb)
@@ -391,18 +405,18 @@ def _walk_beams_pair(ba, bb, c0, c1, e0, e1, x0, x1, offset, word_mask, word_res
 @njit(cache=True, inline="always")
 def _reached_gains(ba, bb, c, offset, pair, gain, ra, rb):
     """``_reached_gain`` of cell ``c`` for two poses (``_walk_beams_pair``)."""
-    u = _ix(c)
-    p0, p1, of = _ix(pair[u, 0]), _ix(pair[u, 1]), offset[u]
-    return (gain[_ix(ba + of)] * np.float64(ra[p0] | ra[p1]),
-            gain[_ix(bb + of)] * np.float64(rb[p0] | rb[p1]))  # fmt: skip
+    u = _u(c)
+    p0, p1, of = _u(pair[u, 0]), _u(pair[u, 1]), offset[u]
+    return (gain[_u(ba + of)] * np.float64(ra[p0] | ra[p1]),
+            gain[_u(bb + of)] * np.float64(rb[p0] | rb[p1]))  # fmt: skip
 
 
 @njit(cache=True, inline="always")
 def _reached_gain(base, c, offset, pair, gain, reached):
     """Cell ``c``'s gain times 1 where a beam reaches it (``_walk_beams``' term), else 0."""
-    u = _ix(c)
-    got = reached[_ix(pair[u, 0])] | reached[_ix(pair[u, 1])]
-    return gain[_ix(base + offset[u])] * np.float64(got)
+    u = _u(c)
+    got = reached[_u(pair[u, 0])] | reached[_u(pair[u, 1])]
+    return gain[_u(base + offset[u])] * np.float64(got)
 
 
 @njit(cache=True, inline="always")
@@ -411,10 +425,10 @@ def _walk_expected(base, q0, q1, offset, parent, beams, value, survive):
     first node's parent is the last survival slot, 1.0)."""
     total = 0.0
     for q in range(q0, q1):
-        u = _ix(q)
-        j = _ix(base + offset[u])
+        u = _u(q)
+        j = _u(base + offset[u])
         o = value[0, j]
-        before = survive[_ix(parent[u])]
+        before = survive[_u(parent[u])]
         s = before * (1.0 - o)
         total += beams[u] * (value[2, j] * o * before + value[1, j] * s)
         survive[u] = s
@@ -441,14 +455,6 @@ def _lookup(x, value, j, keys, table, deterministic, hit, miss, lo_min, lo_max, 
 def _slot(v):
     """The table slot of log-odds ``v`` (float64): Fibonacci hashing of its bits."""
     return (v.view(np.uint64) * _MIX) >> _SHIFT
-
-
-@njit(cache=True, inline="always")
-def _ix(i):
-    """Index ``i`` as unsigned: Numba wraps a signed index past negative values on every
-    access (a shift, an and and an add), which more than doubles a walk's inner loop; the
-    indices given to it are never negative."""
-    return np.uint64(i)
 
 
 @njit(cache=True)
@@ -553,14 +559,14 @@ def _general_mi_item(b, lo, rows, coords, cells, dirs, res, tiny, max_range, num
                 if tt >= max_range:
                     seen = True  # nothing blocks within range
                     break
-                uj = _ix(j)  # (j is never negative: the crop holds every cell reached)
+                uj = _u(j)  # (j is never negative: the crop holds every cell reached)
                 if not filled and done[uj] == 0:  # (the test here: a call costs 3x the walk)
                     _cell(lo, t, row0 + sy * iy, col0 + sx * ix, h, w, j, done, value, keys,
                           table, deterministic, hit, miss, lo_min, lo_max, threshold)  # fmt: skip
                 if deterministic:  # each cell once a pose, without a branch on it
                     first = stamp[uj] != i + 1
                     stamp[uj] = i + 1
-                    new[_ix(count)] = j
+                    new[_u(count)] = j
                     count += 1 if first else 0
                     if value[1, uj] != 0.0:
                         seen = seen or tt > 0
@@ -571,7 +577,7 @@ def _general_mi_item(b, lo, rows, coords, cells, dirs, res, tiny, max_range, num
                     total += value[2, uj] * o * survive + value[1, uj] * s
                     survive = s
         for k in range(count):  # the gains summed in the order first reached
-            total += value[0, _ix(new[k])]
+            total += value[0, _u(new[k])]
         if deterministic and seen:
             total += value[0, base]
         out[b, i] = total
@@ -967,8 +973,8 @@ def _true_scans_item(i, lo, occupied, trials, maps, poses, geo, which, cell_row,
         blocks = np.zeros(ww * ww, dtype=np.uint8)  # the scan's window; past the map: 0
         for y in range(max(0, half - row), min(ww, h - row + half)):
             for x in range(max(0, half - col), min(ww, w - col + half)):
-                blocks[_ix(y * ww + x)] = occupied[_ix(mp), _ix(row - half + y),
-                                                   _ix(col - half + x)]  # fmt: skip
+                blocks[_u(y * ww + x)] = occupied[_u(mp), _u(row - half + y),
+                                                   _u(col - half + x)]  # fmt: skip
         _beams_reached(e0, e1, extra_start[g], extra_start[g + 1], word_mask, word_reset,
                        word_window, cell_pair, extra_cell, extra_entry, blocks, 0,
                        reached)  # fmt: skip
@@ -976,18 +982,18 @@ def _true_scans_item(i, lo, occupied, trials, maps, poses, geo, which, cell_row,
     count = 0
     counting = observable.shape[0] > 0
     nq = flag_rows.shape[1]
-    ut, ump, uob = _ix(t), _ix(mp), _ix(ob)  # (unsigned indices: see _ix)
+    ut, ump, uob = _u(t), _u(mp), _u(ob)  # (unsigned indices: see _u)
     for c in range(c0 - 1, c1):  # the own cell first
         if c < c0:
             rr, cc = row, col
         else:
-            uc = _ix(c)
-            if not (reached[_ix(cell_pair[uc, 0])] | reached[_ix(cell_pair[uc, 1])]):
+            uc = _u(c)
+            if not (reached[_u(cell_pair[uc, 0])] | reached[_u(cell_pair[uc, 1])]):
                 continue
             rr, cc = row + cell_row[uc], col + cell_col[uc]
             if not (0 <= rr < h and 0 <= cc < w):
                 continue
-        ur, ucc = _ix(rr), _ix(cc)
+        ur, ucc = _u(rr), _u(cc)
         stops = occupied[ump, ur, ucc]
         old = lo[ut, ur, ucc]
         new = min(max(old + (hit if stops else miss), lo_min), lo_max)
@@ -1004,7 +1010,7 @@ def _true_scans_item(i, lo, occupied, trials, maps, poses, geo, which, cell_row,
         if counting and observable[uob, ur, ucc]:
             count += (1 if abs(new) >= known else 0) - (1 if abs(old) >= known else 0)
             for q in range(nq):
-                f = _ix(flag_rows[i, q])
+                f = _u(flag_rows[i, q])
                 if not flags[f, ur, ucc]:
                     flags[f, ur, ucc] = True
                     flag_new[i, q] += 1
@@ -1283,7 +1289,7 @@ def _mt_twist(mt):
         mt[k] = mt[k + _MT_M] ^ (y >> one) ^ (_MT_MATRIX_A if y & one else zero)
     for k in range(_MT_N - _MT_M, _MT_N - 1):
         y = (mt[k] & _MT_UPPER) | (mt[k + 1] & _MT_LOWER)
-        mt[k] = mt[_ix(k + _MT_M - _MT_N)] ^ (y >> one) ^ (_MT_MATRIX_A if y & one else zero)
+        mt[k] = mt[_u(k + _MT_M - _MT_N)] ^ (y >> one) ^ (_MT_MATRIX_A if y & one else zero)
     y = (mt[_MT_N - 1] & _MT_UPPER) | (mt[0] & _MT_LOWER)
     mt[_MT_N - 1] = mt[_MT_M - 1] ^ (y >> one) ^ (_MT_MATRIX_A if y & one else zero)
 
@@ -1318,17 +1324,18 @@ def _sobol_random_bits_item(b, seeds, shift, scramble):
     while k < bits.shape[0]:  # a state's outputs tempered at once (a loop that vectorises)
         _mt_twist(mt)
         m = min(_MT_N, bits.shape[0] - k)
-        out = bits[k : k + m]
         for j in range(m):
             y = mt[j]
             y ^= y >> np.uint64(11)
             y ^= (y << np.uint64(7)) & np.uint64(0x9D2C5680)
             y ^= (y << np.uint64(15)) & np.uint64(0xEFC60000)
             y ^= y >> np.uint64(18)
-            out[j] = np.float32(y & np.uint64(1))
+            bits[_u(k + j)] = np.float32(y & np.uint64(1))
         k += m
-    flat_shift[:] = bits[:nshift]
-    flat_scr[:] = bits[nshift:]
+    for j in range(nshift):
+        flat_shift[j] = bits[j]
+    for j in range(nscr):
+        flat_scr[j] = bits[nshift + j]
 
 
 @njit(cache=True)
@@ -1377,7 +1384,7 @@ def sobol_points(shift, scramble, counts, first_single, out):
                     x ^= x >> 4
                     x ^= x >> 2
                     x ^= x >> 1
-                    bit = (x + (o >> p) + np.int64(shift[b, d, 0, _ix(nbit - 1 - p)])) & 1
+                    bit = (x + (o >> p) + np.int64(shift[b, d, 0, _u(nbit - 1 - p)])) & 1
                     if bit == 1:
                         val += weight[p]
                 if i == 0 and first_single:
@@ -1535,7 +1542,7 @@ def centred_action_space_parallel(*args):
 @njit(cache=True, inline="always")
 def _free(lo, b, r, c, free_below):
     """Cell ``(r, c)`` of map ``b`` lies in the map and is believed free."""
-    return 0 <= r < lo.shape[1] and 0 <= c < lo.shape[2] and lo[_ix(b), _ix(r), _ix(c)] < free_below
+    return 0 <= r < lo.shape[1] and 0 <= c < lo.shape[2] and lo[_u(b), _u(r), _u(c)] < free_below
 
 
 @njit(cache=True)
@@ -1567,7 +1574,7 @@ def _centred_action_space_item(b, lo, robot, geo, off, path, on_seg, m, free_bel
         p = 0
         while clear and p < path.shape[1]:
             if on_seg[a, p]:
-                q = _ix(path[a, p])
+                q = _u(path[a, p])
                 clear = _free(lo, b, row + win_r[q], col + win_c[q], below)
             p += 1
         if clear:
