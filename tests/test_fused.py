@@ -159,6 +159,31 @@ def test_batched_equals_stacked_bit_for_bit(model, sensor, headings):
     assert torch.equal(batched[0], one_by_one)
 
 
+def test_batch_shapes_layouts_and_dtypes_of_the_public_call():
+    """``predict_information`` on the fused path hands the kernel NumPy views of the beliefs
+    and poses as given: a `2 x 3` batch, poses as a strided view, in another dtype than the
+    beliefs or requiring gradients, each equal to the per-item calls and to the eager path."""
+    lo = belief(6, 22, 22, 21, dtype=torch.float32).view(2, 3, 22, 22)
+    xy = cell_poses(6, 5, 22, 22, 22).view(2, 3, 5, 2)
+    grid = te.OccupancyGrid(lo, RES)
+    sensor = SENSORS["360"]
+    strided = xy.transpose(0, 1).contiguous().transpose(0, 1)  # the same values, strided
+    assert not strided.is_contiguous()
+    ref = te.predict_information(grid, xy.float(), sensor)
+    assert ref.shape == (2, 3, 5)
+    for poses in (strided, xy, xy.float().requires_grad_()):  # float64, float32 with grad
+        got = te.predict_information(grid, poses, sensor)
+        assert got.dtype == torch.float32 and not got.requires_grad
+        assert torch.equal(got, ref)
+    singles = torch.stack([te.predict_information(te.OccupancyGrid(lo[i, j], RES),
+                                                  xy[i, j].float(), sensor)
+                           for i in range(2) for j in range(3)]).view(2, 3, 5)  # fmt: skip
+    assert torch.equal(ref, singles)
+    with fused.use_fused(False):
+        eager = te.predict_information(grid, xy.float(), sensor)
+    torch.testing.assert_close(ref, eager, rtol=1e-5, atol=1e-9)
+
+
 def test_rows_select_beliefs_without_copying():
     """``rows`` (the lockstep's live trials) gives the values of the selected beliefs."""
     lo = belief(5, 25, 25, 11)

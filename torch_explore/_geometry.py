@@ -63,7 +63,7 @@ def is_centred(g: torch.Tensor, low: torch.Tensor) -> bool:
     """Whether every point of grid coordinates ``g`` (`... x 2`, with ``low = floor(g)``, as
     :func:`floor_coordinates` returns them) lies within :data:`CENTRE_TOLERANCE` of its cell's
     centre on both axes (False for no points)."""
-    return g.numel() > 0 and float((g - low).sub_(0.5).abs_().amax()) <= CENTRE_TOLERANCE
+    return g.numel() > 0 and float((g - low).detach().sub_(0.5).abs_().amax()) <= CENTRE_TOLERANCE
 
 
 def all_last(x: torch.Tensor) -> torch.Tensor:

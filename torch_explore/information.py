@@ -366,23 +366,28 @@ def _fused_information(
     rounding: :mod:`torch_explore.fused`).
 
     Args:
-        logodds: `B x H x W` beliefs (CPU, float32 or float64).
-        rows: `Bf` int64: the belief row of each batch row of poses (None: row ``b`` of
-            ``logodds`` for batch row ``b``).
-        poses: `Bf x n x 2|3` poses in ``logodds``' dtype (heading 0 for positions).
+        logodds: `*B x H x W` beliefs (CPU, float32 or float64; ``runs_fused`` holds).
+        rows: `Bf` int64: the belief row (of ``logodds`` as `B x H x W`) of each batch row of
+            poses (None: the poses have the beliefs' batch shape).
+        poses: `*Bf x n x 2|3` poses in ``logodds``' dtype (heading 0 for positions).
         sensor: the sensor.
         resolution: the cell size in metres.
         origin: the grid's origin.
         model: ``"deterministic"`` or ``"expected"``.
 
     Returns:
-        `Bf x n` MI in bits, in ``logodds``' dtype; None where the kernel cannot run (warned
-        once), a pose is off its cell's centre, or one lies outside the map or is not finite
-        (the kernel tests what :func:`~torch_explore.sensing.check_coordinates_in_map`
-        tests): the caller takes another path, or raises.
+        `*Bf x n` MI in bits (the poses' batch shape), in ``logodds``' dtype; None where the
+        kernel cannot run (warned once), a pose is off its cell's centre, or one lies outside
+        the map or is not finite (the kernel tests what
+        :func:`~torch_explore.sensing.check_coordinates_in_map` tests): the caller takes
+        another path, or raises.
     """
-    bf, n = poses.shape[:2]
-    p = array(poses.detach())
+    h, w = logodds.shape[-2:]
+    n = poses.shape[-2]
+    lo = array(logodds).reshape(-1, h, w)  # (NumPy reshapes: a torch one costs ~3 us)
+    p = array(poses.detach() if poses.requires_grad else poses)
+    p = p.reshape(-1, n, p.shape[-1])
+    bf = p.shape[0]
     values: tuple[float, ...] = (0.0,)
     if p.shape[-1] == 3:  # the distinct headings, ascending, and each pose's among them
         heading = p[..., 2].ravel()
@@ -394,15 +399,15 @@ def _fused_information(
         which = at.astype(np.int32).reshape(bf, n)
     else:
         which = np.zeros((bf, n), dtype=np.int32)
-    out = torch.empty(bf, n, dtype=logodds.dtype)
+    out = torch.empty(poses.shape[:-1], dtype=logodds.dtype)
     args = (
-        array(logodds.detach()),
+        lo,
         np.arange(bf, dtype=np.int64) if rows is None else array(rows),
         p,
         kernel_geometry(float(resolution), (float(origin[0]), float(origin[1]))),
         which,
         *stencil_mi_constants(sensor, float(resolution), logodds.dtype, values, model),
-        out.numpy(),
+        out.numpy().reshape(bf, n),
     )
     ran, status = launch("stencil_mi", args, batch=bf)
     return out if ran and status == 1 else None
@@ -498,15 +503,17 @@ def predict_information(
     if model not in MODELS:
         raise InvalidValueError(f"model must be one of {', '.join(MODELS)}, got {model!r}")
     check_poses("poses", poses)
-    check_batch_shape("poses", poses, grid.batch_shape, 2, "*B x N x 2 (or 3)")
-    given, poses = poses, poses.to(grid.logodds.dtype)
-    h, w = grid.shape
-    lo, n = grid.logodds.reshape(-1, h, w), poses.shape[-2]
-    if n and lo.shape[0] and runs_fused(lo, poses):  # cell-centred, in the map: one kernel
-        mi = _fused_information(lo, None, poses.reshape(lo.shape[0], n, -1), sensor,
-                                grid.resolution, grid.origin, model)  # fmt: skip
+    full = grid.logodds
+    check_batch_shape("poses", poses, full.shape[:-2], 2, "*B x N x 2 (or 3)")
+    given = poses
+    if poses.dtype != full.dtype:
+        poses = poses.to(full.dtype)
+    n = poses.shape[-2]
+    if n and full.numel() and runs_fused(full, poses):  # cell-centred, in the map: one kernel
+        # (the beliefs and poses as they are: the kernel's views are reshaped in NumPy)
+        mi = _fused_information(full, None, poses, sensor, grid.resolution, grid.origin, model)
         if mi is not None:
-            return mi.reshape(*grid.batch_shape, n)
+            return mi
     coords = floor_coordinates(poses[..., :2], grid.resolution, grid.origin)
     check_coordinates_in_map("poses", given, coords[0], grid.shape, grid.resolution, grid.origin)
     return predict_information_unchecked(grid, poses, sensor, model, coords=coords)
@@ -540,7 +547,7 @@ def predict_information_unchecked(
     fused = runs_fused(lo)
     centred = None if coords is None else is_centred(*coords)
     if fused and centred is not False:  # cell-centred poses (the kernel tests that they are)
-        mi = _fused_information(lo, rows, poses.reshape(bf, n, -1), sensor, res, origin, model)
+        mi = _fused_information(lo, rows, poses, sensor, res, origin, model)
         if mi is not None:
             return mi.reshape(*batch, n)
     p = poses[..., :2].reshape(bf, n, 2)
