@@ -127,7 +127,8 @@ def _fill_crop(lo, t, c0, r0, wc, hc, value, keys, table, deterministic, hit, mi
     """Every in-map cell of belief ``t``'s crop looked up into ``value`` (`3 x size` planes;
     the cells past the map keep their zeros: no gain, no probability, not blocking). A run of
     equal log-odds (unknown space, a free corridor seen as often) copies the run's values.
-    (The look-up written out: a helper taking arrays costs ~35 ns a call in a loop.)"""
+    (The look-up written out: an inlined helper that takes arrays and calls a function
+    costs 40-70 ns a call in a loop, against ~5 ns written out.)"""
     h, w = lo.shape[1], lo.shape[2]
     last = np.nan
     v0 = v1 = v2 = 0.0
@@ -359,8 +360,8 @@ def _walk_beams_pair(ba, bb, c0, c1, e0, e1, x0, x1, offset, word_mask, word_res
                      entry_offset, pair, extra_cell, extra_entry, gain, blocks, ra,
                      rb):  # fmt: skip
     """``_walk_beams`` of two poses of one heading (crop offsets ``ba`` and ``bb``) in one
-    pass: each reads the stencil's entries and cells once for both (~20 % faster than two
-    walks), and each pose's sums are ``_walk_beams``' (the same terms in the same order)."""
+    pass: the stencil's entries and cells read once for both (~12 % faster than two
+    walks), each pose's sums ``_walk_beams``' (the same terms in the same order)."""
     zero = np.uint64(0)
     ga = gb = zero
     for e in range(e0, e1):
