@@ -395,11 +395,11 @@ def _fused_information(
         values = tuple(sorted(set(heading.tolist())))
         if not all(map(math.isfinite, values)):
             return None
-        at = np.searchsorted(np.array(values, dtype=heading.dtype), heading)
-        which = at.astype(np.int32).reshape(bf, n)
+        at = np.array(values, dtype=heading.dtype).searchsorted(heading)  # (the method:
+        which = at.astype(np.int32).reshape(bf, n)  # np.searchsorted dispatches, ~2 us)
     else:
         which = np.zeros((bf, n), dtype=np.int32)
-    out = torch.empty(poses.shape[:-1], dtype=logodds.dtype)
+    out = np.empty(poses.shape[:-1], dtype=lo.dtype)  # (torch.empty and .numpy(): 3 us more)
     args = (
         lo,
         np.arange(bf, dtype=np.int64) if rows is None else array(rows),
@@ -407,10 +407,10 @@ def _fused_information(
         kernel_geometry(float(resolution), (float(origin[0]), float(origin[1]))),
         which,
         *stencil_mi_constants(sensor, float(resolution), logodds.dtype, values, model),
-        out.numpy().reshape(bf, n),
+        out.reshape(bf, n),
     )
     ran, status = launch("stencil_mi", args, batch=bf)
-    return out if ran and status == 1 else None
+    return torch.from_numpy(out) if ran and status == 1 else None
 
 
 @functools.lru_cache(maxsize=32)
