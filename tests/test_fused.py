@@ -184,6 +184,45 @@ def test_batch_shapes_layouts_and_dtypes_of_the_public_call():
     torch.testing.assert_close(ref, eager, rtol=1e-5, atol=1e-9)
 
 
+@pytest.mark.parametrize("dtype", [torch.float32, torch.float64])
+@pytest.mark.parametrize("resolution, origin", [(RES, (0.0, 0.0)), (0.037, (-50.31, 33.7)),
+                                                (0.1, (1.3, -0.77))])  # fmt: skip
+def test_off_centre_positions_take_the_torch_coordinates(dtype, resolution, origin):
+    """Off-centre positions go from the centred kernel's test straight to the exact
+    traversal with grid coordinates computed in NumPy: the same values, bit for bit, as the
+    route through torch's :func:`floor_coordinates` (poses in another dtype, centred poses
+    mixed in, a `2 x 3` batch, selected belief rows)."""
+    from torch_explore._geometry import floor_coordinates
+
+    h, w = 24, 29
+    lo = belief(6, h, w, 31, dtype=dtype).view(2, 3, h, w)
+    g = torch.Generator().manual_seed(32)
+    size = torch.tensor([w * resolution, h * resolution], dtype=torch.float64)
+    unit = torch.rand(2, 3, 9, 2, generator=g, dtype=torch.float64)
+    poses = torch.tensor(origin, dtype=torch.float64) + unit * size * 0.999
+    cells = te.world_to_cell(poses[..., :3, :], resolution, origin)
+    poses[..., :3, :] = te.cell_to_world(cells, resolution, origin, torch.float64)  # centred
+    grid = te.OccupancyGrid(lo, resolution, origin)
+    sensor = SENSORS["sharp"]
+    for model in ("deterministic", "expected"):
+        for given in (poses, poses.to(dtype)):
+            got = te.predict_information(grid, given, sensor, model)
+            p = given.to(dtype)
+            ref = predict_information_unchecked(
+                grid, p, sensor, model, coords=floor_coordinates(p, resolution, origin)
+            )
+            assert got.dtype == dtype and got.shape == (2, 3, 9)
+            assert torch.equal(got, ref)
+        rows = torch.tensor([4, 0])
+        flat = te.OccupancyGrid(lo.view(6, h, w), resolution, origin)
+        p = poses[0].to(dtype)[:2]
+        got = predict_information_unchecked(flat, p, sensor, model, rows=rows)
+        ref = predict_information_unchecked(
+            flat, p, sensor, model, rows=rows, coords=floor_coordinates(p, resolution, origin)
+        )
+        assert torch.equal(got, ref)
+
+
 def test_rows_select_beliefs_without_copying():
     """``rows`` (the lockstep's live trials) gives the values of the selected beliefs."""
     lo = belief(5, 25, 25, 11)

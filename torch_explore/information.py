@@ -376,9 +376,13 @@ def _fused_information(
         model: ``"deterministic"`` or ``"expected"``.
 
     Returns:
-        `*Bf x n` MI in bits (the poses' batch shape), in ``logodds``' dtype; None where the
-        kernel cannot run (warned once), a pose is off its cell's centre, or one lies outside
-        the map or is not finite (the kernel tests what
+        `*Bf x n` MI in bits (the poses' batch shape), in ``logodds``' dtype. Positions `... x
+        2` of which one is off its cell's centre go to the exact traversal's kernel
+        (``general_mi``) with their grid coordinates computed here in NumPy, as
+        :func:`floor_coordinates` computes them (the torch path's coordinates, checks and
+        centring test cost ~0.15 ms for 20 poses). None where a kernel cannot run (warned
+        once), a pose `... x 3` is off its cell's centre, or a pose lies outside the map or
+        is not finite (the kernel tests what
         :func:`~torch_explore.sensing.check_coordinates_in_map` tests): the caller takes
         another path, or raises.
     """
@@ -409,8 +413,18 @@ def _fused_information(
         *stencil_mi_constants(sensor, float(resolution), logodds.dtype, values, model),
         out.reshape(bf, n),
     )
+    geo = args[3]
     ran, status = launch("stencil_mi", args, batch=bf)
-    return torch.from_numpy(out) if ran and status == 1 else None
+    if ran and status == 1:
+        return torch.from_numpy(out)
+    if not ran or status != 0 or p.shape[-1] != 2 or bf * n == 0:
+        return None
+    # off-centre positions, in the map and finite: the kernel's coordinates and cells
+    g = (p - np.array(geo[:2], dtype=p.dtype)) * p.dtype.type(geo[2])
+    cells = np.floor(g).astype(np.int64)
+    mi = _general_kernel(lo, args[1], g.astype(lo.dtype, copy=False), cells, sensor,
+                         resolution, model)  # fmt: skip
+    return None if mi is None else mi.view(poses.shape[:-1])
 
 
 @functools.lru_cache(maxsize=32)
@@ -441,15 +455,40 @@ def _fused_general_information(
     2` their grid coordinates (:func:`floor_coordinates`, in the poses' dtype), ``cells``
     their floors as int64 ``(column, row)``; heading 0 (other headings come here through
     :func:`by_heading`). None where the kernel cannot run."""
-    bf, n = cells.shape[:2]
-    dtype = logodds.dtype
-    np_dtype = np.float32 if dtype == torch.float32 else np.float64
-    out = np.empty((bf, n), dtype=np.float64)
-    args = (
+    bf = cells.shape[0]
+    return _general_kernel(
         array(logodds.detach()),
         np.arange(bf, dtype=np.int64) if rows is None else array(rows),
-        array(coords.detach().to(dtype)),
+        array(coords.detach().to(logodds.dtype)),
         array(cells),
+        sensor,
+        resolution,
+        model,
+    )
+
+
+def _general_kernel(
+    lo: np.ndarray,
+    rows: np.ndarray,
+    coords: np.ndarray,
+    cells: np.ndarray,
+    sensor: RangeSensor,
+    resolution: float,
+    model: str,
+) -> torch.Tensor | None:
+    """The ``general_mi`` kernel on NumPy arrays: beliefs ``lo`` `B x H x W`, ``rows``
+    `Bf` int64, ``coords`` `Bf x n x 2` grid coordinates in ``lo``'s dtype and ``cells``
+    their int64 floors. Returns `Bf x n` MI in ``lo``'s dtype, or None where the kernel
+    cannot run."""
+    bf, n = cells.shape[:2]
+    np_dtype = lo.dtype.type
+    dtype = torch.float32 if np_dtype == np.float32 else torch.float64
+    out = np.empty((bf, n), dtype=np.float64)
+    args = (
+        lo,
+        rows,
+        coords,
+        cells,
         array(sensor.beam_directions(dtype)),
         np_dtype(resolution),
         np_dtype(np.finfo(np_dtype).tiny),
