@@ -380,7 +380,7 @@ def _fused_information(
         2` of which one is off its cell's centre go to the exact traversal's kernel
         (``general_mi``) with their grid coordinates computed here in NumPy, as
         :func:`floor_coordinates` computes them (the torch path's coordinates, checks and
-        centring test cost ~0.15 ms for 20 poses). None where a kernel cannot run (warned
+        centring test cost ~0.12 ms for 20 poses). None where a kernel cannot run (warned
         once), a pose `... x 3` is off its cell's centre, or a pose lies outside the map or
         is not finite (the kernel tests what
         :func:`~torch_explore.sensing.check_coordinates_in_map` tests): the caller takes
