@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import numpy as np
 import torch
 
 __all__ = [
@@ -9,6 +10,7 @@ __all__ = [
     "all_last",
     "cells_and_centred",
     "floor_coordinates",
+    "floor_coordinates_numpy",
     "grid_coordinates",
     "is_centred",
 ]
@@ -39,6 +41,17 @@ def floor_coordinates(
     values of :func:`grid_coordinates`), and their floors (the cell's column and row)."""
     g = (points - points.new_tensor(origin)).mul_(1.0 / float(resolution))
     return g, torch.floor(g)
+
+
+def floor_coordinates_numpy(
+    points: np.ndarray, resolution: float, origin: tuple[float, float]
+) -> tuple[np.ndarray, np.ndarray]:
+    """:func:`floor_coordinates` of a NumPy array `... x 2`, bit for bit: the origin and ``1 /
+    resolution`` rounded to the points' dtype, one subtraction and one multiplication in it
+    (as torch computes them), and the floors as int64 ``(column, row)``."""
+    dt = points.dtype.type
+    g = (points - np.array(origin, dtype=points.dtype)) * dt(1.0 / float(resolution))
+    return g, np.floor(g).astype(np.int64)
 
 
 def cells_and_centred(

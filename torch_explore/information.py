@@ -52,7 +52,7 @@ import torch
 
 from torch_explore._caching import tensor_cache
 from torch_explore._checks import check_batch_shape, check_poses
-from torch_explore._geometry import floor_coordinates, is_centred
+from torch_explore._geometry import floor_coordinates, floor_coordinates_numpy, is_centred
 from torch_explore.exceptions import InvalidDtypeError, InvalidValueError
 from torch_explore.fused import array, kernel_geometry, launch, runs_fused, sensor_constants
 from torch_explore.sensing.bounds import check_coordinates_in_map, check_poses_in_map
@@ -404,24 +404,23 @@ def _fused_information(
     else:
         which = np.zeros((bf, n), dtype=np.int32)
     out = np.empty(poses.shape[:-1], dtype=lo.dtype)  # (torch.empty and .numpy(): 3 us more)
+    origin = (float(origin[0]), float(origin[1]))
     args = (
         lo,
         np.arange(bf, dtype=np.int64) if rows is None else array(rows),
         p,
-        kernel_geometry(float(resolution), (float(origin[0]), float(origin[1]))),
+        kernel_geometry(float(resolution), origin),
         which,
         *stencil_mi_constants(sensor, float(resolution), logodds.dtype, values, model),
         out.reshape(bf, n),
     )
-    geo = args[3]
     ran, status = launch("stencil_mi", args, batch=bf)
     if ran and status == 1:
         return torch.from_numpy(out)
     if not ran or status != 0 or p.shape[-1] != 2 or bf * n == 0:
         return None
-    # off-centre positions, in the map and finite: the kernel's coordinates and cells
-    g = (p - np.array(geo[:2], dtype=p.dtype)) * p.dtype.type(geo[2])
-    cells = np.floor(g).astype(np.int64)
+    # off-centre positions, in the map and finite: their coordinates in the poses' dtype
+    g, cells = floor_coordinates_numpy(p, resolution, origin)
     mi = _general_kernel(lo, args[1], g.astype(lo.dtype, copy=False), cells, sensor,
                          resolution, model)  # fmt: skip
     return None if mi is None else mi.view(poses.shape[:-1])
