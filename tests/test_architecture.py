@@ -212,3 +212,49 @@ def test_the_import_graph_has_no_cycle():
     for m in sorted(graph):
         if m not in state:
             visit(m)
+
+
+#: The seam of the fused path: the only modules that launch kernels or ask whether one runs.
+SEAM = "torch_explore.fused"
+SEAM_ONLY = {"launch", "runs_fused"}
+
+
+def test_only_the_seam_launches_kernels():
+    """No module outside ``torch_explore.fused`` imports the kernels, ``launch`` or
+    ``runs_fused``, nor reaches them as attributes; owners call the typed wrappers."""
+    bad = []
+    for module in MODULES:
+        if module == SEAM or module.startswith(SEAM + "."):
+            continue
+        for src, name, line in imports(module):
+            if src.startswith(SEAM + ".kernels") or (src.startswith(SEAM) and name in SEAM_ONLY):
+                bad.append(f"{module}:{line} imports {src}{'.' + name if name else ''}")
+        tree = ast.parse(MODULES[module].read_text())
+        for node in ast.walk(tree):
+            if (isinstance(node, ast.Attribute) and node.attr in SEAM_ONLY | {"kernels"}
+                    and isinstance(node.value, ast.Name) and node.value.id == "fused"):  # fmt: skip
+                bad.append(f"{module}:{node.lineno} reaches fused.{node.attr}")
+    assert not bad, "\n".join(bad)
+
+
+def test_the_kernels_import_nothing_of_the_package_but_themselves():
+    bad = [f"{m}:{line} imports {src}" for m in MODULES if m.startswith(SEAM + ".kernels")
+           for src, _, line in imports(m) if not src.startswith(SEAM + ".kernels")]  # fmt: skip
+    assert not bad, "\n".join(bad)
+
+
+def test_every_fused_operation_is_called_by_its_owner():
+    """Each declared operation's owner module imports its wrapper from the seam, and no
+    other module does (one caller per operation: the owner runs the eager reference where
+    the wrapper declines)."""
+    from torch_explore.fused import OPERATIONS
+
+    users: dict[str, set[str]] = {}
+    for module in MODULES:
+        if module.startswith(SEAM):
+            continue
+        for src, name, _ in imports(module):
+            if src.startswith(SEAM + ".") and name is not None:
+                users.setdefault(f"{src.rsplit('.', 1)[-1]}.{name}", set()).add(module)
+    for op in OPERATIONS.values():
+        assert users.get(op.name) == {op.owner}, (op.name, users.get(op.name), op.owner)

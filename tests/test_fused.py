@@ -27,6 +27,18 @@ pytestmark = pytest.mark.skipif(
     reason="the fused path is off (TORCH_EXPLORE_FUSED=0) or Numba cannot run here",
 )
 
+
+def covers(*operations: str):
+    """Mark a test as one that checks these fused operations (names in
+    ``fused.OPERATIONS``) against their eager references."""
+
+    def mark(fn):
+        fn.fused_operations = operations
+        return fn
+
+    return mark
+
+
 RES = 0.05
 SENSORS = {
     "360": te.RangeSensor(num_beams=120, max_range=0.7),
@@ -90,6 +102,7 @@ def both_paths(grid, poses, sensor, model):
     return got, eager
 
 
+@covers("mi.centred_information")
 @pytest.mark.parametrize("model", ["deterministic", "expected"])
 @pytest.mark.parametrize("sensor", sorted(SENSORS))
 @pytest.mark.parametrize("headings", [0, 1, 5])
@@ -103,6 +116,7 @@ def test_mi_matches_eager_float64(model, sensor, headings, seed):
     assert got.dtype == torch.float64
 
 
+@covers("mi.general_information")
 @pytest.mark.parametrize("model", ["deterministic", "expected"])
 @pytest.mark.parametrize("sensor", sorted(SENSORS))
 @pytest.mark.parametrize("headings", [0, 3])
@@ -119,6 +133,7 @@ def test_continuous_poses_match_eager(model, sensor, headings, dtype):
     torch.testing.assert_close(got, eager, rtol=1e-5, atol=tol)
 
 
+@covers("mi.centred_information")
 @pytest.mark.parametrize("model", ["deterministic", "expected"])
 @pytest.mark.parametrize("headings", [0, 4])
 def test_mi_matches_eager_float32(model, headings):
@@ -342,8 +357,8 @@ def test_switch_and_eager_fallback(monkeypatch):
         assert not fused.fused_enabled()
         eager = te.predict_information(grid, poses, SENSORS["360"])
     assert fused.fused_enabled()
-    monkeypatch.setattr(fused, "_module", [])
-    monkeypatch.setattr(fused, "_failed", [])
+    monkeypatch.setattr(fused.registry, "_module", [])
+    monkeypatch.setattr(fused.registry, "_failed", [])
     monkeypatch.setitem(sys.modules, "torch_explore.fused.kernels", None)  # import fails
     with pytest.warns(fused.FusedPathWarning, match="eager torch path") as record:
         first = te.predict_information(grid, poses, SENSORS["360"])
@@ -361,8 +376,8 @@ def test_a_kernel_failure_falls_back_once(monkeypatch):
         def stencil_mi(self, *args):
             raise TypingError("simulated")
 
-    monkeypatch.setattr(fused, "_module", [Broken()])
-    monkeypatch.setattr(fused, "_failed", [])
+    monkeypatch.setattr(fused.registry, "_module", [Broken()])
+    monkeypatch.setattr(fused.registry, "_failed", [])
     grid = te.OccupancyGrid(belief(1, 20, 20, 4)[0], RES)
     poses = cell_poses(1, 3, 20, 20, 5)[0]
     with fused.use_fused(False):
@@ -419,6 +434,7 @@ def test_kernel_alone_on_numpy():
     assert out[0, 1] < out[0, 0]  # the corner pose sees a quarter of the disk
 
 
+@covers("regression.gp_fit", "regression.posterior")
 @pytest.mark.parametrize("nu", [0.5, 1.5, 2.5])
 @pytest.mark.parametrize("dims", [2, 3])
 def test_gp_matches_eager(nu, dims):
@@ -451,6 +467,7 @@ def test_gp_matches_eager(nu, dims):
     assert torch.equal(one[0], mean_f[1:2]) and torch.equal(one[1], var_f[1:2])
 
 
+@covers("regression.gp_fit")
 @pytest.mark.parametrize("dims", [2, 3])
 @pytest.mark.parametrize("batch", [1, 3, fused.PARALLEL_MIN_BATCH + 1])
 def test_gp_fit_predict_equals_fit_then_predict(dims, batch):
@@ -488,6 +505,7 @@ def test_gp_fit_predict_equals_fit_then_predict(dims, batch):
         GPSurrogate(hp).fit_predict(Xn, y, torch.ones_like(mask), Xs, validate=False)
 
 
+@covers("decision.gp_space_values")
 @pytest.mark.parametrize("dtype", [torch.float32, torch.float64])
 @pytest.mark.parametrize("batch", [1, 3, fused.PARALLEL_MIN_BATCH + 1])
 def test_gp_space_values_equal_the_regression_values(dtype, batch):
@@ -544,13 +562,14 @@ def test_gp_space_values_equal_the_regression_values(dtype, batch):
                                            space.positions, space.mask)  # fmt: skip
 
 
+@covers("decision.choose_best")
 @pytest.mark.parametrize("dtype", [torch.float32, torch.float64])
 def test_choice_kernel_equals_torchs_choice(dtype):
     """The planner's choice by ``choose_best``: ``torch.max``'s value and first index (ties,
     rows of -inf), the candidate's position, ``best > threshold`` as torch compares with a
     Python number (in the values' dtype: a value of exactly 0.1 in float32 does not exceed
     0.1), waypoints outside the space; a NaN hands the choice back to torch."""
-    from torch_explore.planning.planner import _fused_choice
+    from torch_explore.fused.decision import choose_best
 
     g = torch.Generator().manual_seed(3)
     b, c = 40, 17
@@ -562,7 +581,7 @@ def test_choice_kernel_equals_torchs_choice(dtype):
     index = torch.randint(0, c, (b, c), generator=g)
     index[torch.rand(b, c, generator=g) < 0.3] = -1  # waypoints
     for idx in (None, index):
-        best, target, ok, frontier = _fused_choice(v, positions, idx, 0.1)
+        best, target, ok, frontier = choose_best(v, positions, idx, 0.1)
         want, j = v.max(dim=-1)
         assert torch.equal(best, want)
         assert torch.equal(target, positions[torch.arange(b), j])
@@ -571,9 +590,10 @@ def test_choice_kernel_equals_torchs_choice(dtype):
         assert torch.equal(frontier, far)
     assert bool(ok.any()) and bool(frontier.any()) and bool((ok & ~frontier).any())
     v[7, 3] = math.nan
-    assert _fused_choice(v, positions, None, 0.1) is None
+    assert choose_best(v, positions, None, 0.1) is None
 
 
+@covers("decision.cells_blocked")
 @pytest.mark.parametrize("dtype", [torch.float32, torch.float64])
 def test_cells_blocked_kernel_equals_torch(dtype):
     """The test of a target's or backtracking pose's cell against a team's blocked cells
@@ -627,7 +647,7 @@ def test_vectorisable_exp_within_one_ulp_of_libm():
     subnormals) and at -inf, NaN kept."""
     from numba import njit
 
-    from torch_explore.fused.kernels import _exp_nonpositive
+    from torch_explore.fused.kernels.regression import _exp_nonpositive
 
     @njit
     def run(x, out):
@@ -693,6 +713,7 @@ def test_gp_jitter_and_failure_like_eager():
             GPSurrogate(nan).fit(bad, y, validate=False)
 
 
+@covers("scans.TrueScans")
 @pytest.mark.parametrize("dtype", [torch.float64, torch.float32])
 @pytest.mark.parametrize("headings", [0, 3])
 @pytest.mark.parametrize("sensor", ["360", "90"])
@@ -883,6 +904,12 @@ def test_norm_rounding_probe_matches_the_kernels():
         assert not np.array_equal(ours, plain)  # the test can tell the two roundings apart
 
 
+@covers(
+    "actions.centred_action_space",
+    "actions.stencil_centres",
+    "actions.line_of_sight",
+    "actions.compact_actions",
+)
 @pytest.mark.parametrize("dtype", [torch.float32, torch.float64])
 @pytest.mark.parametrize(
     ("radius", "robot_radius", "shift", "origin"),
@@ -946,6 +973,7 @@ def test_action_space_free_test_at_the_sigmoid_boundary(threshold, dtype):
         assert not torch.equal(free, lo < 0)
 
 
+@covers("scans.ray_march")
 @pytest.mark.parametrize("dtype", [torch.float32, torch.float64])
 @pytest.mark.parametrize("seed", range(6))
 def test_ray_caster_equals_eager_bit_for_bit(seed, dtype):
@@ -984,6 +1012,7 @@ def test_ray_caster_equals_eager_bit_for_bit(seed, dtype):
     assert float(caster.cast(poses)[:, -1].abs().max()) == 0.0  # a pose inside an obstacle
 
 
+@covers("sampling.sobol_draw", "sampling.sobol_points")
 @pytest.mark.parametrize("default", [torch.float32, torch.float64])
 def test_sobol_points_equal_the_engine_bit_for_bit(default):
     """The fused Sobol points: SobolEngine(2, scramble=True, seed).draw(n) per seed, bit for
@@ -1007,6 +1036,7 @@ def test_sobol_points_equal_the_engine_bit_for_bit(default):
         torch.set_default_dtype(before)
 
 
+@covers("sampling.sobol_polar")
 @pytest.mark.parametrize("default", [torch.float32, torch.float64])
 def test_sobol_polar_map_equals_the_torch_expressions(default):
     """The points' polar map drawn in planes by one kernel (``theta`` formed in it, the square
@@ -1039,6 +1069,7 @@ def test_sobol_polar_map_equals_the_torch_expressions(default):
         torch.set_num_threads(threads)
 
 
+@covers("sampling.sobol_random_bits")
 def test_kernel_random_bits_are_torch_generators(monkeypatch):
     """The kernel's MT19937 draws torch's CPU generator's bits for random seeds in [0, 2^63)
     (the engine's shift, then its scrambling matrices); where the once-per-process check
@@ -1062,6 +1093,7 @@ def test_kernel_random_bits_are_torch_generators(monkeypatch):
     assert torch.equal(actions._sobol_points(10, seeds, torch.float64), fast)
 
 
+@covers("sampling.sample_nearest")
 @pytest.mark.parametrize("dtype", [torch.float32, torch.float64])
 def test_sample_actions_match_eager_bit_for_bit(dtype):
     """The fused snapping of Sobol points to actions makes the eager choices: the same
@@ -1097,6 +1129,7 @@ def test_sample_actions_match_eager_bit_for_bit(dtype):
     assert clashes > 0 and exhausted > 0
 
 
+@covers("regression.posterior")
 @pytest.mark.parametrize("dtype", [torch.float32, torch.float64])
 @pytest.mark.parametrize(("nu", "dims"), [(0.5, 2), (1.5, 3), (2.5, 2), (2.5, 3)])
 def test_weighted_kernel_sum_matches_eager(nu, dims, dtype):
@@ -1116,6 +1149,7 @@ def test_weighted_kernel_sum_matches_eager(nu, dims, dtype):
     torch.testing.assert_close(got, want, rtol=1e-5, atol=1e-5 * float(want.abs().max()))
 
 
+@covers("regression.svr_dual")
 @pytest.mark.parametrize("seed", range(4))
 def test_svr_dual_matches_eager(seed):
     """The fused SVR dual: the eager interior-point method item by item. One item: the same
@@ -1160,6 +1194,7 @@ def test_svr_dual_matches_eager(seed):
     assert not bool(beta[~mask].any())
 
 
+@covers("decision.space_sample_mi")
 @pytest.mark.parametrize("dtype", [torch.float32, torch.float64])
 @pytest.mark.parametrize("model", ["deterministic", "expected"])
 @pytest.mark.parametrize("batch", [1, 3, fused.PARALLEL_MIN_BATCH + 1])
@@ -1170,7 +1205,6 @@ def test_space_sample_mi_equals_the_three_calls(dtype, model, batch, monkeypatch
     robots off their centres, spaces with fewer actions than samples and a batch without any
     action take the calls themselves; a team's (the space on its own beliefs, its blocked
     cells masked, the MI on another belief) too; the eager path equals it to rounding."""
-    from torch_explore import actions
     from torch_explore.actions import (
         action_space_unchecked,
         sample_actions,
@@ -1179,10 +1213,11 @@ def test_space_sample_mi_equals_the_three_calls(dtype, model, batch, monkeypatch
     from torch_explore.planning.config import FREE_THRESHOLD
 
     calls = []
-    real = actions.launch
-    monkeypatch.setattr(
-        actions, "launch", lambda name, *a, **k: calls.append(name) or real(name, *a, **k)
-    )
+    real = fused.launch
+    for family in (fused.actions, fused.decision, fused.mi, fused.sampling):
+        monkeypatch.setattr(
+            family, "launch", lambda name, *a, **k: calls.append(name) or real(name, *a, **k)
+        )
     h, w = 30, 34
     lo = belief(batch, h, w, 70 + batch, dtype)
     robots = cell_poses(1, batch + 2, h, w, 71)[0, 2:].to(dtype)  # (not on the border)
@@ -1341,6 +1376,7 @@ def test_warm_up_runs_the_kernels_before_timed_steps_only_on_the_fused_path(monk
     assert calls
 
 
+@covers("decision.history_previous", "decision.history_commit")
 @pytest.mark.parametrize("dims", [2, 3])
 def test_history_kernels_equal_the_eager_history(dims, monkeypatch):
     """``ActionHistory.previous`` and ``commit`` (begin, then update) on the fused path: the
@@ -1378,6 +1414,7 @@ def test_history_kernels_equal_the_eager_history(dims, monkeypatch):
     assert {"history_previous", "history_commit"} <= set(calls)
 
 
+@covers("decision.history_decide")
 @pytest.mark.parametrize("dims,team", [(2, False), (3, False), (2, True), (3, True)])
 def test_history_decide_is_previous_then_commit(dims, team, monkeypatch):
     """``ActionHistory.decide`` (the planner's move and its record, one kernel on CPU) gives
@@ -1451,6 +1488,7 @@ def test_history_decide_is_previous_then_commit(dims, team, monkeypatch):
         hists[0].decide(rows, poses, targets, go, True, torch.zeros(k, 20, 20, dtype=torch.bool))
 
 
+@covers("decision.sample_target_mi")
 @pytest.mark.parametrize("moved,headings", [(False, None), (True, None), (True, 4)])
 def test_computed_mi_of_the_targets_equals_the_eager_look_up(moved, headings):
     """The lockstep's computed MI at each informative target (a sample's MI where the target
@@ -1498,3 +1536,30 @@ def test_computed_mi_of_the_targets_equals_the_eager_look_up(moved, headings):
     mi = predict_information_unchecked(grid, dec.target[idx].unsqueeze(1), config.sensor,
                                        config.model, rows=idx)  # fmt: skip
     assert torch.equal(got[idx], mi.squeeze(1).double()) and (idx.numel() >= 2) == moved
+
+
+def test_every_operation_is_declared_with_its_reference_and_tested():
+    """The registry is the seam: every kernel entry point belongs to a declared operation
+    (its ``_parallel`` twin with it; ``pair_norms`` is the launcher's probe of torch's norm),
+    every operation names an eager reference that exists and its owner module, and a test
+    here checks it against that reference."""
+    import importlib
+
+    from torch_explore.fused import kernels
+
+    declared = {k for op in fused.OPERATIONS.values() for k in op.kernels}
+    entries = {n for n in kernels.__all__ if not n.endswith("_parallel")}
+    assert entries - declared == {"pair_norms"}
+    assert declared <= entries
+    for name in kernels.__all__:
+        if name.endswith("_parallel"):
+            assert name.removesuffix("_parallel") in declared, name
+    tested = {op for fn in globals().values() for op in getattr(fn, "fused_operations", ())}
+    assert tested == set(fused.OPERATIONS), set(fused.OPERATIONS) ^ tested
+    for op in fused.OPERATIONS.values():
+        module, _, qualname = op.reference.partition(":")
+        target = importlib.import_module(module)
+        for part in qualname.split("."):
+            target = getattr(target, part)
+        assert callable(target), op.reference
+        assert importlib.import_module(op.owner)

@@ -37,7 +37,24 @@ from torch_explore._checks import (
 )
 from torch_explore._geometry import all_last, cells_and_centred
 from torch_explore.exceptions import InvalidDtypeError, InvalidValueError
-from torch_explore.fused import array, kernel_geometry, launch, norm_rounding_matches, runs_fused
+from torch_explore.fused import array, kernel_geometry, norm_rounding_matches
+from torch_explore.fused.actions import (
+    CentredSpaceCall,
+    centred_action_space,
+    centred_space_call,
+    compact_actions,
+    compacted,
+    line_of_sight,
+    stencil_centres,
+)
+from torch_explore.fused.decision import space_sample_mi
+from torch_explore.fused.sampling import (
+    sample_nearest,
+    sobol_draw,
+    sobol_points,
+    sobol_polar,
+    sobol_random_bits,
+)
 from torch_explore.information import (
     MODELS,
     predict_information_unchecked,
@@ -293,14 +310,12 @@ def action_space_unchecked(
     # robots at their cells' centres: the whole space in one kernel (the same values)
     call = None if clear is not None else _centred_space_call(lo, rob, res, origin, m, reach,
                                                               free_threshold)  # fmt: skip
-    if call is not None:
-        ran, most = launch("centred_action_space", call[0], batch=bf)
-        if ran and most >= 0:
-            space = _compacted(call[1], most)
-            return ActionSpace(
-                positions=space[0].reshape(*batch, -1, 2), cells=space[1].reshape(*batch, -1, 2),
-                mask=space[2].reshape(*batch, -1), robot=robot, radius=radius,
-            )  # fmt: skip
+    space = None if call is None else centred_action_space(call)
+    if space is not None:
+        return ActionSpace(
+            positions=space[0].reshape(*batch, -1, 2), cells=space[1].reshape(*batch, -1, 2),
+            mask=space[2].reshape(*batch, -1), robot=robot, radius=radius,
+        )  # fmt: skip
     rc, centred = cells_and_centred(rob, res, origin)  # Bf x 2
     if centred:
         # one stencil for every robot (segments from a centre to the centres), read in a
@@ -313,14 +328,12 @@ def action_space_unchecked(
         small = off_cpu.shape[0] * 2 * (2 * m + 2) <= SIGHT_STENCIL_ELEMENTS
         st = _sight_stencil(m, reach / res, device) if small else None  # cached when small
         off = st.offsets if small else off_cpu.to(device)
-        fused = small and runs_fused(free_w)
-        if fused:  # the cells and their centres in one pass (the same values)
-            cells = rc.new_empty(bf, off.shape[0], 2)
-            centres = rob.new_empty(bf, off.shape[0], 2, dtype=dtype)
-            args = (array(rc), array(off), float(res), float(origin[0]), float(origin[1]),
-                    cells.numpy(), centres.numpy())  # fmt: skip
-            fused = launch("stencil_centres", args)[0]
-        if not fused:
+        # the cells and their centres in one pass on CPU (the same values)
+        got = stencil_centres(rc, off, res, origin, dtype, free_w) if small else None
+        fused = got is not None
+        if fused:
+            cells, centres = got
+        else:
             cells = rc.unsqueeze(1) + off  # Bf x A0 x 2
             centres = cell_to_world(cells, res, origin, dtype)  # Bf x A0 x 2
         dist = (centres - rob.unsqueeze(1)).norm(dim=-1)
@@ -328,9 +341,7 @@ def action_space_unchecked(
         target = st.target if small else (off[:, 0] + m) * ww + (off[:, 1] + m)
         if fused:  # the same test, in one pass over the stencil
             ok = (dist <= reach + 1e-9 * res).contiguous()
-            args = (array(free_w.contiguous()), array(st.target), array(st.path),
-                    array(st.on_seg), array(ok))  # fmt: skip
-            fused = launch("line_of_sight", args, batch=bf)[0]
+            fused = line_of_sight(free_w, st.target, st.path, st.on_seg, ok)
         if not fused:
             ok = (dist <= reach + 1e-9 * res) & free_w[:, target]
             if small:
@@ -369,21 +380,17 @@ def action_space_unchecked(
         at = cells[..., 0].clamp(0, h - 1) * w + cells[..., 1].clamp(0, w - 1)
         ok = ok & torch.gather(clear.reshape(bf, -1), 1, at)
     # compact: valid actions first, in stencil (row-major offset) order
-    if runs_fused(ok, cells):
-        a0 = ok.shape[1]
-        mask, slots = ok.new_empty(bf, a0), cells.new_empty(bf, a0, 2)
-        positions = torch.empty(bf, a0, 2, dtype=dtype)
-        args = (array(ok), array(cells), array(rc), float(res), float(origin[0]),
-                float(origin[1]), mask.numpy(), slots.numpy(), positions.numpy())  # fmt: skip
-        ran, n_max = launch("compact_actions", args)
-        if ran:
-            return ActionSpace(
-                positions=positions[:, :n_max].contiguous().reshape(*batch, n_max, 2),
-                cells=slots[:, :n_max].contiguous().reshape(*batch, n_max, 2),
-                mask=mask[:, :n_max].contiguous().reshape(*batch, n_max),
-                robot=robot,
-                radius=radius,
-            )
+    compact = compact_actions(ok, cells, rc, res, origin, dtype)  # one pass on CPU
+    if compact is not None:
+        positions, slots, mask = compact
+        n_max = mask.shape[1]
+        return ActionSpace(
+            positions=positions.reshape(*batch, n_max, 2),
+            cells=slots.reshape(*batch, n_max, 2),
+            mask=mask.reshape(*batch, n_max),
+            robot=robot,
+            radius=radius,
+        )
     order = torch.argsort((~ok).to(torch.int8), dim=1, stable=True)
     n_max = int(ok.sum(dim=1).max()) if bf else 0
     order = order[:, :n_max]
@@ -408,26 +415,15 @@ def _centred_space_call(
     m: int,
     reach: float,
     free_threshold: float,
-) -> tuple[tuple, tuple[torch.Tensor, torch.Tensor, torch.Tensor]] | None:
-    """The ``centred_action_space`` kernel's arguments and its `Bf x A0` outputs (positions,
-    cells, mask; compacted into their first slots: the cell-centred action space, the values of
-    the eager path bit for bit), or None where it cannot run (no fused path, a stencil too
-    large to cache, no exact free boundary, torch's norm not rounded as the kernel's); the
-    kernel itself returns -1 where a robot is off its cell's centre."""
-    if not runs_fused(lo, rob) or rob.dtype != lo.dtype:
-        return None
-    fixed = _centred_space_constants(m, float(reach), float(res),
-                                     (float(origin[0]), float(origin[1])),
-                                     float(free_threshold), lo.dtype)  # fmt: skip
-    if fixed is None:
-        return None
-    bf, a0 = lo.shape[0], fixed[1].shape[0]
-    mask = torch.empty(bf, a0, dtype=torch.bool)
-    cells = torch.empty(bf, a0, 2, dtype=torch.int64)
-    positions = torch.empty(bf, a0, 2, dtype=lo.dtype)
-    args = (array(lo), array(rob), *fixed, np.empty((bf, 2), dtype=np.int64), mask.numpy(),
-            cells.numpy(), positions.numpy())  # fmt: skip
-    return args, (positions, cells, mask)
+) -> CentredSpaceCall | None:
+    """The ``centred_action_space`` kernel's call (:func:`~torch_explore.fused.actions.
+    centred_space_call`): the cell-centred action space, the values of the eager path bit for
+    bit, or None where it cannot run (no fused path, a stencil too large to cache, no exact
+    free boundary, torch's norm not rounded as the kernel's); the kernel itself declines
+    where a robot is off its cell's centre."""
+    geometry = (m, float(reach), float(res), (float(origin[0]), float(origin[1])),
+                float(free_threshold), lo.dtype)  # fmt: skip
+    return centred_space_call(lo, rob, lambda: _centred_space_constants(*geometry))
 
 
 @functools.lru_cache(maxsize=16)
@@ -461,15 +457,6 @@ def _sight_arrays(m: int, reach_cells: float) -> tuple[np.ndarray, np.ndarray, n
     (views of the cached stencil's memory; never written)."""
     st = _sight_stencil(m, reach_cells, torch.device("cpu"))
     return array(st.offsets), array(st.path), array(st.on_seg)
-
-
-def _compacted(
-    space: tuple[torch.Tensor, torch.Tensor, torch.Tensor], most: int
-) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
-    """The kernel's positions, cells and mask cut to the ``most`` slots an item fills."""
-    positions, cells, mask = space
-    return (positions[:, :most].contiguous(), cells[:, :most].contiguous(),
-            mask[:, :most].contiguous())  # fmt: skip
 
 
 def sampled_space_information(
@@ -510,7 +497,7 @@ def sampled_space_information(
     m = min(math.ceil(reach / res) + 1, max(h, w))
     call = None
     fits = lo.dtype in (torch.float32, torch.float64) and grid.logodds.dtype == lo.dtype
-    if bf and fits and (blocked is None or (blocked.dtype == torch.bool and runs_fused(blocked))):
+    if bf and fits and (blocked is None or blocked.dtype == torch.bool):
         check_action_space_size(m, bf, radius, res)
         call = _centred_space_call(lo, robot, res, origin, m, reach, free_threshold)
     if call is not None:
@@ -521,15 +508,12 @@ def sampled_space_information(
         exhausted = torch.empty(bf, dtype=torch.bool)
         positions = torch.empty(bf, n, 2, dtype=dtype)
         mi = torch.empty(bf, n, dtype=dtype)
-        sample = (array(r), array(cos_t), array(sin_t), index.numpy(),
-                  sample_mask.numpy(), exhausted.numpy(), positions.numpy())  # fmt: skip
         constants = stencil_mi_constants(sensor, float(res), dtype, (0.0,), model)
-        mi_args = (array(grid.logodds), np.arange(bf, dtype=np.int64),
-                   np.zeros((bf, n), dtype=np.int32), *constants, mi.numpy())  # fmt: skip
-        cut = _NO_CELLS if blocked is None else array(blocked)
-        ran, got = launch("space_sample_mi", (call[0], cut, sample, mi_args), batch=bf)
-        if ran and got[0] >= 0:
-            pos, cells, mask = _compacted(call[1], got[0])
+        which = np.zeros((bf, n), dtype=np.int32)  # heading 0
+        outputs = (r, cos_t, sin_t, index, sample_mask, exhausted, positions)
+        got = space_sample_mi(call[0], blocked, outputs, grid.logodds, which, constants, mi)
+        if got is not None and got[0] >= 0:
+            pos, cells, mask = compacted(call[1], got[0])
             space = ActionSpace(positions=pos, cells=cells, mask=mask, robot=robot, radius=radius)
             if got[1] == 0:
                 if blocked is not None:
@@ -546,10 +530,6 @@ def sampled_space_information(
         space = space.without_cells(blocked)
     sample_set = sample_actions(space, samples, seeds)
     return space, sample_set, _masked_information(grid, sample_set, sensor, model)
-
-
-#: No blocked cells (`0 x 1 x 1` bool) for ``space_sample_mi``.
-_NO_CELLS = np.zeros((0, 1, 1), dtype=np.bool_)
 
 
 def _masked_information(
@@ -774,11 +754,9 @@ def _sobol_points(n: int, seeds: Sequence[int], dtype: torch.dtype) -> torch.Ten
     b, nbit = len(seeds), _SOBOL_BITS
     gray_bits, weights = _sobol_tables(n)  # 2 x n x J, J
     single = torch.get_default_dtype() == torch.float32
-    if _fused_draws(gray_bits, dtype):  # the bits and the points in one kernel
-        points = torch.empty(b, n, 2, dtype=dtype)
-        args = (np.array(seeds, dtype=np.int64), array(gray_bits), single, points.numpy())
-        if launch("sobol_draw", args, batch=b)[0]:
-            return points
+    points = sobol_draw(seeds, gray_bits, single, dtype, _kernel_draws_like_torch)
+    if points is not None:  # the bits and the points in one kernel
+        return points
     shift_bits = torch.empty(b, 2, 1, nbit, dtype=torch.float32)  # (any default dtype)
     ltm = torch.empty(b, 2, nbit, nbit, dtype=torch.float32)
     g = torch.Generator()
@@ -786,10 +764,9 @@ def _sobol_points(n: int, seeds: Sequence[int], dtype: torch.dtype) -> torch.Ten
         g.manual_seed(int(s))
         torch.randint(2, (2, 1, nbit), generator=g, out=shift_bits[i])
         torch.randint(2, (2, nbit, nbit), generator=g, out=ltm[i])
-    if (single or torch.get_default_dtype() == torch.float64) and runs_fused(shift_bits):
-        points = torch.empty(b, n, 2, dtype=dtype)
-        args = (array(shift_bits), array(ltm), array(gray_bits), single, points.numpy())
-        if launch("sobol_points", args)[0]:  # the same bits at once
+    if single or torch.get_default_dtype() == torch.float64:  # the same bits at once
+        points = sobol_points(shift_bits, ltm, gray_bits, single, dtype)
+        if points is not None:
             return points
     ltm = ltm.tril_()
     ltm.diagonal(0, -2, -1).fill_(1)
@@ -813,28 +790,15 @@ def _sobol_polar(
     expressions on the points bit for bit. On the fused path one kernel draws the points in
     planes with ``theta`` formed (the product torch forms); the square root and the cosines
     stay torch's, on contiguous planes (the strided slices of the points cost ~30 us)."""
-    b = len(seeds)
     gray_bits, _ = _sobol_tables(n)
-    if _fused_draws(gray_bits, dtype):
-        planes = torch.empty(2, b, n, dtype=dtype)
-        two_pi = np.float32(2.0 * math.pi) if dtype == torch.float32 else 2.0 * math.pi
-        single = torch.get_default_dtype() == torch.float32
-        args = (np.array(seeds, dtype=np.int64), array(gray_bits), single, two_pi,
-                planes.numpy())  # fmt: skip
-        if launch("sobol_polar", args, batch=b)[0]:
-            theta = planes[1]
-            return planes[0].sqrt().mul_(radius), theta.cos(), theta.sin()
+    single = torch.get_default_dtype() == torch.float32
+    planes = sobol_polar(seeds, gray_bits, single, dtype, _kernel_draws_like_torch)
+    if planes is not None:
+        theta = planes[1]
+        return planes[0].sqrt().mul_(radius), theta.cos(), theta.sin()
     u = _sobol_points(n, seeds, dtype)
     theta = 2.0 * math.pi * u[..., 1]
     return radius * u[..., 0].sqrt(), theta.cos(), theta.sin()
-
-
-def _fused_draws(gray_bits: torch.Tensor, dtype: torch.dtype) -> bool:
-    """Whether the Sobol points of ``dtype`` are drawn by one kernel (the engine's random bits
-    by its MT19937, then the points from ``gray_bits``, :func:`_sobol_tables`)."""
-    floats = (torch.float32, torch.float64)
-    return (dtype in floats and torch.get_default_dtype() in floats and runs_fused(gray_bits)
-            and _kernel_draws_like_torch())  # fmt: skip
 
 
 @functools.cache
@@ -843,10 +807,10 @@ def _kernel_draws_like_torch() -> bool:
     once per process on a few seeds, low and above 2^32): where a torch release changed its
     generator, the Sobol samples keep torch's bits."""
     seeds = [0, 1, 123456789, 2**32 + 7, 2**62 + 3]
-    shift = np.empty((len(seeds), 2, 1, _SOBOL_BITS), dtype=np.float32)
-    ltm = np.empty((len(seeds), 2, _SOBOL_BITS, _SOBOL_BITS), dtype=np.float32)
-    if not launch("sobol_random_bits", (np.array(seeds, dtype=np.int64), shift, ltm))[0]:
+    bits = sobol_random_bits(seeds, _SOBOL_BITS)
+    if bits is None:
         return False
+    shift, ltm = bits
     g = torch.Generator()
     for i, s in enumerate(seeds):
         g.manual_seed(s)
@@ -903,22 +867,18 @@ def sample_actions(space: ActionSpace, n: int, seed: int | Sequence[int]) -> Act
         d2 = _pose_distances(space, n, seeds, pos)
     else:
         robot = space.robot.reshape(bf, 2).to(dtype)
-        if a and runs_fused(pos):  # the snapping below in one pass (the same choices)
-            r, cos_t, sin_t = _sobol_polar(n, seeds, dtype, space.radius)
-            index = torch.empty(bf, n, dtype=torch.long)
-            sample_mask = torch.empty(bf, n, dtype=torch.bool)
-            exhausted = torch.empty(bf, dtype=torch.bool)
-            positions = pos.new_empty(bf, n, 2)
-            args = (array(r), array(cos_t), array(sin_t), array(robot), array(pos),
-                    array(mask), index.numpy(), sample_mask.numpy(), exhausted.numpy(),
-                    positions.numpy())  # fmt: skip
-            if launch("sample_nearest", args, batch=bf)[0]:
-                return ActionSample(
-                    index=index.reshape(*batch, n),
-                    positions=positions.reshape(*batch, n, dim),
-                    mask=sample_mask.reshape(*batch, n),
-                    exhausted=exhausted.reshape(batch),
-                )
+        # the snapping below in one pass on CPU (the same choices)
+        got = None if not a else sample_nearest(
+            lambda: _sobol_polar(n, seeds, dtype, space.radius), robot, pos, mask
+        )  # fmt: skip
+        if got is not None:
+            index, positions, sample_mask, exhausted = got
+            return ActionSample(
+                index=index.reshape(*batch, n),
+                positions=positions.reshape(*batch, n, dim),
+                mask=sample_mask.reshape(*batch, n),
+                exhausted=exhausted.reshape(batch),
+            )
         u = _sobol_points(n, seeds, dtype).to(pos.device)  # Bf x n x 2
         r = space.radius * u[..., 0].sqrt()
         theta = 2.0 * math.pi * u[..., 1]

@@ -47,14 +47,14 @@ import math
 from dataclasses import dataclass
 from typing import Literal
 
-import numpy as np
 import torch
 
 from torch_explore._caching import tensor_cache
 from torch_explore._checks import check_batch_shape, check_poses
-from torch_explore._geometry import floor_coordinates, floor_coordinates_numpy, is_centred
+from torch_explore._geometry import floor_coordinates, is_centred
 from torch_explore.exceptions import InvalidDtypeError, InvalidValueError
-from torch_explore.fused import array, kernel_geometry, launch, runs_fused, sensor_constants
+from torch_explore.fused import sensor_constants
+from torch_explore.fused.mi import centred_information, general_information
 from torch_explore.sensing.bounds import check_coordinates_in_map, check_poses_in_map
 from torch_explore.sensing.casting import cast_rays_unchecked, ranges_from_blocked
 from torch_explore.sensing.model import RangeSensor, by_heading, turned
@@ -353,79 +353,6 @@ def _crops(
     return maps, start
 
 
-def _fused_information(
-    logodds: torch.Tensor,
-    rows: torch.Tensor | None,
-    poses: torch.Tensor,
-    sensor: RangeSensor,
-    resolution: float,
-    origin: tuple[float, float],
-    model: str,
-) -> torch.Tensor | None:
-    """Predicted MI of cell-centred poses by the fused kernel (the eager path's values to
-    rounding: :mod:`torch_explore.fused`).
-
-    Args:
-        logodds: `*B x H x W` beliefs (CPU, float32 or float64; ``runs_fused`` holds).
-        rows: `Bf` int64: the belief row (of ``logodds`` as `B x H x W`) of each batch row of
-            poses (None: the poses have the beliefs' batch shape).
-        poses: `*Bf x n x 2|3` poses in ``logodds``' dtype (heading 0 for positions).
-        sensor: the sensor.
-        resolution: the cell size in metres.
-        origin: the grid's origin.
-        model: ``"deterministic"`` or ``"expected"``.
-
-    Returns:
-        `*Bf x n` MI in bits (the poses' batch shape), in ``logodds``' dtype. Positions `... x
-        2` of which one is off its cell's centre go to the exact traversal's kernel
-        (``general_mi``) with their grid coordinates computed here in NumPy, as
-        :func:`floor_coordinates` computes them (the torch path's coordinates, checks and
-        centring test cost ~0.12 ms for 20 poses). None where a kernel cannot run (warned
-        once), a pose `... x 3` is off its cell's centre, or a pose lies outside the map or
-        is not finite (the kernel tests what
-        :func:`~torch_explore.sensing.check_coordinates_in_map` tests): the caller takes
-        another path, or raises.
-    """
-    h, w = logodds.shape[-2:]
-    n = poses.shape[-2]
-    lo = array(logodds).reshape(-1, h, w)  # (NumPy reshapes: a torch one costs ~3 us)
-    p = array(poses.detach() if poses.requires_grad else poses)
-    p = p.reshape(-1, n, p.shape[-1])
-    bf = p.shape[0]
-    values: tuple[float, ...] = (0.0,)
-    if p.shape[-1] == 3:  # the distinct headings, ascending, and each pose's among them
-        heading = p[..., 2].ravel()
-        # a set (~10x faster than np.unique for a few poses), each pose's by searchsorted
-        values = tuple(sorted(set(heading.tolist())))
-        if not all(map(math.isfinite, values)):
-            return None
-        at = np.array(values, dtype=heading.dtype).searchsorted(heading)  # (the method:
-        which = at.astype(np.int32).reshape(bf, n)  # np.searchsorted dispatches, ~2 us)
-    else:
-        which = np.zeros((bf, n), dtype=np.int32)
-    out = np.empty(poses.shape[:-1], dtype=lo.dtype)  # (torch.empty and .numpy(): 3 us more)
-    origin = (float(origin[0]), float(origin[1]))
-    args = (
-        lo,
-        np.arange(bf, dtype=np.int64) if rows is None else array(rows),
-        p,
-        kernel_geometry(float(resolution), origin),
-        which,
-        *stencil_mi_constants(sensor, float(resolution), logodds.dtype, values, model),
-        out.reshape(bf, n),
-    )
-    ran, status = launch("stencil_mi", args, batch=bf)
-    if ran and status == 1:
-        return torch.from_numpy(out)
-    if not ran or status != 0 or p.shape[-1] != 2 or bf * n == 0:
-        return None
-    # off-centre positions, in the map and finite: their coordinates in the poses' dtype
-    g, cells = floor_coordinates_numpy(p, resolution, origin)
-    mi = _general_kernel(lo, args[1], g.astype(lo.dtype, copy=False), cells, sensor,
-                         resolution, model)  # fmt: skip
-    return None if mi is None else mi.view(poses.shape[:-1])
-
-
 @functools.lru_cache(maxsize=32)
 def stencil_mi_constants(
     sensor: RangeSensor,
@@ -441,66 +368,12 @@ def stencil_mi_constants(
     return (*tr.mi_arrays, model == "deterministic", *sensor_constants(sensor, dtype))
 
 
-def _fused_general_information(
-    logodds: torch.Tensor,
-    rows: torch.Tensor | None,
-    coords: torch.Tensor,
-    cells: torch.Tensor,
-    sensor: RangeSensor,
-    resolution: float,
-    model: str,
-) -> torch.Tensor | None:
-    """Predicted MI of poses anywhere in their cells by the fused kernel: ``coords`` `Bf x n x
-    2` their grid coordinates (:func:`floor_coordinates`, in the poses' dtype), ``cells``
-    their floors as int64 ``(column, row)``; heading 0 (other headings come here through
-    :func:`by_heading`). None where the kernel cannot run."""
-    bf = cells.shape[0]
-    return _general_kernel(
-        array(logodds.detach()),
-        np.arange(bf, dtype=np.int64) if rows is None else array(rows),
-        array(coords.detach().to(logodds.dtype)),
-        array(cells),
-        sensor,
-        resolution,
-        model,
-    )
-
-
-def _general_kernel(
-    lo: np.ndarray,
-    rows: np.ndarray,
-    coords: np.ndarray,
-    cells: np.ndarray,
-    sensor: RangeSensor,
-    resolution: float,
-    model: str,
-) -> torch.Tensor | None:
-    """The ``general_mi`` kernel on NumPy arrays: beliefs ``lo`` `B x H x W`, ``rows``
-    `Bf` int64, ``coords`` `Bf x n x 2` grid coordinates in ``lo``'s dtype and ``cells``
-    their int64 floors. Returns `Bf x n` MI in ``lo``'s dtype, or None where the kernel
-    cannot run."""
-    bf, n = cells.shape[:2]
-    np_dtype = lo.dtype.type
-    dtype = torch.float32 if np_dtype == np.float32 else torch.float64
-    out = np.empty((bf, n), dtype=np.float64)
-    args = (
-        lo,
-        rows,
-        coords,
-        cells,
-        array(sensor.beam_directions(dtype)),
-        np_dtype(resolution),
-        np_dtype(np.finfo(np_dtype).tiny),
-        float(np_dtype(sensor.max_range)),  # compared in the poses' dtype, as eager does
-        sensor.max_crossings(resolution),
-        model == "deterministic",
-        *sensor_constants(sensor, dtype),
-        out,
-    )
-    if not launch("general_mi", args, batch=bf)[0]:
-        return None
-    result = torch.from_numpy(out)
-    return result if dtype == torch.float64 else result.to(dtype)
+def _constants(
+    sensor: RangeSensor, resolution: float, dtype: torch.dtype, model: str
+) -> functools.partial:
+    """:func:`stencil_mi_constants` of these arguments as a function of the headings (what
+    the fused wrapper asks for once it has found them)."""
+    return functools.partial(stencil_mi_constants, sensor, float(resolution), dtype, model=model)
 
 
 def predict_information(
@@ -547,9 +420,11 @@ def predict_information(
     if poses.dtype != full.dtype:
         poses = poses.to(full.dtype)
     n = poses.shape[-2]
-    if n and full.numel() and runs_fused(full, poses):  # cell-centred, in the map: one kernel
+    if n and full.numel():  # cell-centred, in the map: one kernel on CPU
         # (the beliefs and poses as they are: the kernel's views are reshaped in NumPy)
-        mi = _fused_information(full, None, poses, sensor, grid.resolution, grid.origin, model)
+        constants = _constants(sensor, grid.resolution, full.dtype, model)
+        mi = centred_information(full, None, poses, sensor, grid.resolution, grid.origin, model,
+                                 constants)  # fmt: skip
         if mi is not None:
             return mi
     coords = floor_coordinates(poses[..., :2], grid.resolution, grid.origin)
@@ -582,10 +457,10 @@ def predict_information_unchecked(
     if n == 0 or bf == 0:
         return grid.logodds.new_zeros((*batch, n))
     lo = grid.logodds.reshape(-1, h, w)
-    fused = runs_fused(lo)
     centred = None if coords is None else is_centred(*coords)
-    if fused and centred is not False:  # cell-centred poses (the kernel tests that they are)
-        mi = _fused_information(lo, rows, poses, sensor, res, origin, model)
+    if centred is not False:  # cell-centred poses (the kernel tests that they are)
+        mi = centred_information(lo, rows, poses, sensor, res, origin, model,
+                                 _constants(sensor, res, lo.dtype, model))  # fmt: skip
         if mi is not None:
             return mi.reshape(*batch, n)
     p = poses[..., :2].reshape(bf, n, 2)
@@ -600,8 +475,8 @@ def predict_information_unchecked(
             )
         heading = poses[..., 2]
     cells = low.to(torch.int64).view(bf, n, 2)  # column, row
-    if not centred and fused:
-        mi = _fused_general_information(lo, rows, g.view(bf, n, 2), cells, sensor, res, model)
+    if not centred:
+        mi = general_information(lo, rows, g.view(bf, n, 2), cells, sensor, res, model)
         if mi is not None:
             return mi.reshape(*batch, n)
     maps, start = _crops(lo, cells, k, sensor, model, seen_only=centred, select=rows)

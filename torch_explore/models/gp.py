@@ -19,15 +19,14 @@ sample at all the prediction is the prior.
 
 from __future__ import annotations
 
-import math
 from typing import ClassVar
 
 import gpytorch
-import numpy as np
 import torch
 
 from torch_explore.exceptions import InvalidValueError
-from torch_explore.fused import array, launch, runs_fused
+from torch_explore.fused.decision import gp_space_values
+from torch_explore.fused.regression import gp_fit
 from torch_explore.models.base import (
     PRIOR_MEANS,
     MaternHyperparameters,
@@ -40,7 +39,7 @@ from torch_explore.models.kernels import (
     NU_VALUES,
     fused_posterior,
     heading_features,
-    kernel_features,
+    kernel_inputs,
     matern_kernel,
 )
 
@@ -185,38 +184,22 @@ def _fused_fit(
     hp: MaternHyperparameters,
     Xs: torch.Tensor | None = None,
 ) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor | None] | None:
-    """``(L, alpha, mean)`` of :meth:`GPSurrogate.fit` by the fused kernel (float64 inside,
-    the inputs' dtype out) and, with queries ``Xs``, the posterior mean there in the same call
-    (``gp_fit_predict``; None without them); None where the kernel cannot run."""
+    """``(L, alpha, mean)`` of :meth:`GPSurrogate.fit` on the fused path (float64 inside, the
+    inputs' dtype out: :func:`torch_explore.fused.regression.gp_fit`) and, with queries
+    ``Xs``, the posterior mean there in the same call (None without them); None where the
+    kernel cannot run."""
     batch, n = X.shape[:-2], X.shape[-2]
-    bf = math.prod(batch)
-    chol = np.zeros((bf, n, n))
-    alpha = np.zeros((bf, n))
-    queries = () if Xs is None else (kernel_features(Xs, bf),)
-    mean = () if Xs is None else (np.empty((bf, Xs.shape[-2])),)
-    args = (
-        kernel_features(X, bf),
-        y.detach().to(torch.float64).reshape(bf, n).contiguous().numpy(),
-        m.to(torch.float64).reshape(bf, n).contiguous().numpy(),
-        *queries,
-        NU_VALUES.index(hp.nu),
-        float(hp.lengthscale),
-        float(hp.outputscale),
-        float(hp.heading_lengthscale or 1.0),
-        float(hp.noise),
-        float(hp.mean),
-        chol,
-        alpha,
-        *mean,
-    )
-    ran, ok = launch("gp_fit" if Xs is None else "gp_fit_predict", args, batch=bf if mean else 1)
-    if not ran:
+    fitted = gp_fit(kernel_inputs(X), y, m, NU_VALUES.index(hp.nu), hp.lengthscale,
+                    hp.outputscale, hp.heading_lengthscale or 1.0, hp.noise, hp.mean,
+                    None if Xs is None else kernel_inputs(Xs))  # fmt: skip
+    if fitted is None:
         return None
+    chol, alpha, mean, ok = fitted
     if not ok:
         raise InvalidValueError("kernel matrix is not positive definite even with jitter")
     L = torch.from_numpy(chol).to(X.dtype).reshape(*batch, n, n)
     a = torch.from_numpy(alpha).to(X.dtype).reshape(*batch, n, 1)
-    return L, a, None if Xs is None else torch.from_numpy(mean[0]).reshape(*batch, -1)
+    return L, a, None if mean is None else torch.from_numpy(mean).reshape(*batch, -1)
 
 
 class GPSurrogate:
@@ -286,11 +269,10 @@ class GPSurrogate:
         n = X.shape[-2]
         m = mask.to(X.dtype)
         check_heading_inputs(X, hp.heading_lengthscale, "the GP")
-        if runs_fused(X, y):
-            fitted = _fused_fit(X, y, m, hp)
-            if fitted is not None:
-                self._fitted = (X, m, *fitted[:2])
-                return self
+        fitted = _fused_fit(X, y, m, hp)
+        if fitted is not None:
+            self._fitted = (X, m, *fitted[:2])
+            return self
         K = matern_kernel(X, X, hp.nu, hp.lengthscale, hp.outputscale, hp.heading_lengthscale)
         K = K * (m.unsqueeze(-1) * m.unsqueeze(-2))
         eye = torch.eye(n, dtype=X.dtype, device=X.device)
@@ -315,8 +297,7 @@ class GPSurrogate:
         mean (`*B x m`) at queries ``Xs`` after conditioning; the surrogate stays fitted. On
         CPU, for float64 inputs, the fit and the mean run as one kernel call (the same values
         as the two calls)."""
-        fused = self.backend == "cholesky" and runs_fused(X, y, Xs)
-        if not (fused and X.dtype == y.dtype == Xs.dtype == torch.float64):
+        if not (self.backend == "cholesky" and X.dtype == y.dtype == Xs.dtype == torch.float64):
             return self.fit(X, y, mask, validate=validate).predict(Xs, variance=False)[0]
         mask = check_training_data(X, y, mask, validate)
         if validate:
@@ -350,21 +331,15 @@ class GPSurrogate:
         Raises:
             InvalidValueError: the kernel matrix is not positive definite even with jitter.
         """
-        floats = (torch.float32, torch.float64)
-        if not (self.backend == "cholesky" and X.shape[-1] == 2 == Xs.shape[-1] and X.ndim == 3
-                and X.dtype in floats and Xs.dtype in floats and y.dtype in floats
-                and mask.dtype == torch.bool and index.dtype == torch.int64
-                and runs_fused(X, y, Xs, mask, index)):  # fmt: skip
+        if self.backend != "cholesky":
             return None
         hp = self.hyperparameters
-        out = torch.empty(Xs.shape[:2], dtype=y.dtype)
-        args = (array(X.detach()), array(y.detach()), array(mask), array(index),
-                array(Xs.detach()), array(space_mask), NU_VALUES.index(hp.nu),
-                float(hp.lengthscale), float(hp.outputscale), float(hp.heading_lengthscale or 1.0),
-                float(hp.noise), float(hp.mean), out.numpy())  # fmt: skip
-        ran, ok = launch("gp_space_values", args, batch=X.shape[0])
-        if not ran:
+        got = gp_space_values(X, y, mask, index, Xs, space_mask, NU_VALUES.index(hp.nu),
+                              hp.lengthscale, hp.outputscale, hp.heading_lengthscale or 1.0,
+                              hp.noise, hp.mean)  # fmt: skip
+        if got is None:
             return None
+        out, ok = got
         if not ok:
             raise InvalidValueError("kernel matrix is not positive definite even with jitter")
         return out
@@ -418,12 +393,11 @@ class GPSurrogate:
                 post = self._model(Xs)
                 return post.mean, post.variance.clamp_min(0.0) if variance else None
         _, m, L, alpha = self._fitted
-        if runs_fused(Xs):
-            out = fused_posterior(X, alpha.squeeze(-1), Xs, hp.nu, hp.lengthscale,
-                                  hp.outputscale, hp.heading_lengthscale, hp.mean, m,
-                                  L if variance else None)  # fmt: skip
-            if out is not None:
-                return out
+        chol = L if variance else None
+        out = fused_posterior(X, alpha.squeeze(-1), Xs, hp.nu, hp.lengthscale, hp.outputscale,
+                              hp.heading_lengthscale, hp.mean, m, chol)  # fmt: skip
+        if out is not None:
+            return out
         Ks = matern_kernel(X, Xs, hp.nu, hp.lengthscale, hp.outputscale, hp.heading_lengthscale)
         Ks = Ks * m.unsqueeze(-1)
         mean = hp.mean + (Ks * alpha).sum(dim=-2)

@@ -4,16 +4,15 @@ from __future__ import annotations
 
 import math
 
-import numpy as np
 import torch
 
-from torch_explore.fused import launch, runs_fused
+from torch_explore.fused.regression import posterior
 
 __all__ = [
     "NU_VALUES",
     "fused_posterior",
     "heading_features",
-    "kernel_features",
+    "kernel_inputs",
     "matern_kernel",
     "sparse_kernel",
     "weighted_kernel_sum",
@@ -86,11 +85,10 @@ def heading_features(x: torch.Tensor) -> torch.Tensor:
     return torch.cat((x[..., :2], torch.cos(theta), torch.sin(theta)), dim=-1)
 
 
-def kernel_features(x: torch.Tensor, bf: int) -> np.ndarray:
-    """`Bf x n x F` float64 kernel features of `*B x n x D` inputs for the fused kernels:
-    ``(x, y)``, or :func:`heading_features` of poses."""
-    f = x if x.shape[-1] == 2 else heading_features(x)
-    return f.detach().to(torch.float64).reshape(bf, *f.shape[-2:]).contiguous().numpy()
+def kernel_inputs(x: torch.Tensor) -> torch.Tensor:
+    """The fused kernels' features of `*B x n x D` inputs: ``(x, y)`` positions as they are,
+    or :func:`heading_features` of poses."""
+    return x if x.shape[-1] == 2 else heading_features(x)
 
 
 def fused_posterior(
@@ -105,32 +103,18 @@ def fused_posterior(
     mask: torch.Tensor | None = None,
     chol: torch.Tensor | None = None,
 ) -> tuple[torch.Tensor, torch.Tensor | None] | None:
-    """``mean + sum_i k(x1_i, x2_j) m_i w_i`` (`*B x m`, ``x2``'s dtype) by the fused
-    ``gp_predict`` kernel, and with a Cholesky factor ``chol`` (`*B x n x n`) the latent
-    variance ``outputscale - |L^-1 k|^2`` (clamped at 0); None where the kernel cannot run.
+    """``mean + sum_i k(x1_i, x2_j) m_i w_i`` (`*B x m`, ``x2``'s dtype) on the fused path
+    (:func:`torch_explore.fused.regression.posterior`), and with a Cholesky factor ``chol``
+    (`*B x n x n`) the latent variance ``outputscale - |L^-1 k|^2`` (clamped at 0); None where
+    the kernel cannot run.
 
     Args:
         x1: `*B x n x D` inputs, ``weights`` `*B x n`, ``x2`` `*B x m x D` queries.
         mask: `*B x n` 1.0 / 0.0 (default all 1).
     """
-    batch, n, q = x1.shape[:-2], x1.shape[-2], x2.shape[-2]
-    bf = math.prod(batch)
-    variance = chol is not None
-    out = np.empty((bf, q))
-    var = np.empty((bf, q) if variance else (0, 0))
-
-    def f64(t: torch.Tensor, *shape: int) -> np.ndarray:
-        return t.detach().to(torch.float64).reshape(bf, *shape).contiguous().numpy()
-
-    args = (kernel_features(x1, bf), np.ones((bf, n)) if mask is None else f64(mask, n),
-            f64(chol, n, n) if variance else np.empty((bf, 1, 1)), f64(weights, n),
-            kernel_features(x2, bf), NU_VALUES.index(nu), float(lengthscale),
-            float(outputscale), float(heading_lengthscale or 1.0), float(mean), variance, out,
-            var)  # fmt: skip
-    if not launch("gp_predict", args, batch=bf)[0]:
-        return None
-    out_mean = torch.from_numpy(out).to(x2.dtype).reshape(*batch, q)
-    return out_mean, torch.from_numpy(var).to(x2.dtype).reshape(*batch, q) if variance else None
+    return posterior(kernel_inputs(x1), weights, kernel_inputs(x2), NU_VALUES.index(nu),
+                     lengthscale, outputscale, heading_lengthscale or 1.0, x2.dtype, mean, mask,
+                     chol)  # fmt: skip
 
 
 def weighted_kernel_sum(
@@ -150,7 +134,7 @@ def weighted_kernel_sum(
     weights[..., None]).sum(-2)``.
     """
     valid = nu in NU_VALUES and (x1.shape[-1] == 2 or heading_lengthscale is not None)
-    if valid and runs_fused(x1, weights, x2):
+    if valid:
         out = fused_posterior(x1, weights, x2, nu, lengthscale, outputscale, heading_lengthscale)
         if out is not None:
             return out[0]

@@ -30,7 +30,7 @@ import numpy as np
 import torch
 
 from torch_explore.exceptions import ConfigurationError, InvalidValueError
-from torch_explore.fused import array, launch, runs_fused
+from torch_explore.fused.regression import svr_dual
 from torch_explore.models.base import (
     MaternHyperparameters,
     check_heading_inputs,
@@ -78,12 +78,10 @@ def solve_svr_dual(
     if n == 0:
         return y.new_zeros((*batch, 0)), y.new_zeros(batch)
     md = m.to(torch.float64)
-    if runs_fused(Kd, yd):  # the same method, item by item, in one compiled loop
-        beta, bias = yd.new_empty(bf, n), yd.new_empty(bf)
-        args = (array(Kd), array(yd), array(md), float(C), float(epsilon), int(iterations),
-                float(tol), beta.numpy(), bias.numpy())  # fmt: skip
-        if launch("svr_dual", args, batch=bf)[0]:
-            return beta.reshape(*batch, n).to(out_dtype), bias.reshape(batch).to(out_dtype)
+    dual = svr_dual(Kd, yd, md, C, epsilon, iterations, tol)  # the same method, item by item
+    if dual is not None:
+        beta, bias = dual
+        return beta.reshape(*batch, n).to(out_dtype), bias.reshape(batch).to(out_dtype)
     # scale targets so the problem is O(1): beta and b scale with y
     scale = (yd.abs() * md).amax(dim=1).clamp_min(epsilon)  # Bf
     scale = torch.where(scale > 0, scale, torch.ones_like(scale))

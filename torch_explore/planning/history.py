@@ -9,19 +9,14 @@ robots' histories in one :class:`ActionHistory` each, so both backtrack alike.
 
 from __future__ import annotations
 
-import numpy as np
 import torch
 
 from torch_explore._checks import shape_str
 from torch_explore.exceptions import InvalidShapeError, InvalidValueError
-from torch_explore.fused import array, kernel_geometry, launch, runs_fused
+from torch_explore.fused.decision import history_commit, history_decide, history_previous
 from torch_explore.world.grid import OccupancyGrid, cells_set
 
 __all__ = ["ActionHistory"]
-
-#: No blocked cells (`0 x 1 x 1` bool) and no grid geometry for ``history_decide``.
-_NO_CELLS = np.zeros((0, 1, 1), dtype=np.bool_)
-_NO_GEOMETRY = np.zeros(5)
 
 
 class ActionHistory:
@@ -86,13 +81,9 @@ class ActionHistory:
         """Where backtracking leads: ``(poses, can)``, the `k x d` previous pose of each
         history and `k` bool, it has one (length >= 2). Where it has none the pose is
         meaningless (``like``, `k x d`, before the first allocation). Nothing is changed."""
-        if self.poses is not None and runs_fused(self.poses, like):  # the same, in one pass
-            out = torch.empty(rows.shape[0], self.dims, dtype=self.poses.dtype)
-            can = torch.empty(rows.shape[0], dtype=torch.bool)
-            args = (self.poses.numpy(), self.length.numpy(), array(rows), out.numpy(),
-                    can.numpy())  # fmt: skip
-            if launch("history_previous", args)[0]:
-                return out, can
+        got = history_previous(self.poses, self.length, rows, like)  # the same, in one pass
+        if got is not None:
+            return got
         hl = self.length[rows]
         if self.poses is None:
             return like, hl >= 2
@@ -125,17 +116,14 @@ class ActionHistory:
         """:meth:`begin` at ``poses`` then :meth:`update` (a decision's record), in one
         kernel on CPU (the same histories)."""
         self.allocate(poses.dtype, poses.device)
-        if runs_fused(self.poses, poses, targets):
-            while True:
-                args = (self.poses.numpy(), self.length.numpy(), array(rows), array(poses),
-                        array(targets), array(push), array(back))  # fmt: skip
-                ran, done = launch("history_commit", args)
-                if not ran:
-                    break
-                if done:
-                    self.version += 1
-                    return
-                self.poses = torch.cat((self.poses, torch.zeros_like(self.poses)), dim=1)
+        while True:
+            done = history_commit(self.poses, self.length, rows, poses, targets, push, back)
+            if done is None:
+                break
+            if done:
+                self.version += 1
+                return
+            self.poses = torch.cat((self.poses, torch.zeros_like(self.poses)), dim=1)
         self.begin(rows, poses)
         self.update(rows, targets, push, back)
 
@@ -169,28 +157,19 @@ class ActionHistory:
         if team and grid is None:
             raise InvalidValueError("blocked cells need the grid they lie on (grid=None)")
         self.allocate(poses.dtype, poses.device)
-        same = poses.dtype == targets.dtype == self.poses.dtype
-        fits = go.dtype == torch.bool and (not team or blocked.dtype == torch.bool)
-        if same and fits and runs_fused(self.poses, poses, targets, go, *(blocked,) * team):
-            k = rows.shape[0]
-            new = torch.empty(k, self.dims, dtype=poses.dtype)
-            moved, back, stuck = (torch.empty(k, dtype=torch.bool) for _ in range(3))
-            cut, geo = _NO_CELLS, _NO_GEOMETRY
-            if team:
-                cut = array(blocked)
-                geo = kernel_geometry(float(grid.resolution),
-                                      (float(grid.origin[0]), float(grid.origin[1])))  # fmt: skip
-            while True:
-                args = (self.poses.numpy(), self.length.numpy(), array(rows), array(poses),
-                        array(targets), array(go), bool(backtracks), cut, geo, new.numpy(),
-                        moved.numpy(), back.numpy(), stuck.numpy())  # fmt: skip
-                ran, status = launch("history_decide", args)
-                if not ran or status < 0:
-                    break
-                if status == 1:
-                    self.version += 1
-                    return new, moved, back, stuck
-                self.poses = torch.cat((self.poses, torch.zeros_like(self.poses)), dim=1)
+        k = rows.shape[0]
+        out = (torch.empty(k, self.dims, dtype=poses.dtype),
+               *(torch.empty(k, dtype=torch.bool) for _ in range(3)))  # fmt: skip
+        res, origin = (grid.resolution, grid.origin) if team else (1.0, (0.0, 0.0))
+        while True:
+            status = history_decide(self.poses, self.length, rows, poses, targets, go,
+                                    backtracks, blocked, res, origin, out)  # fmt: skip
+            if status is None or status < 0:
+                break
+            if status == 1:
+                self.version += 1
+                return out
+            self.poses = torch.cat((self.poses, torch.zeros_like(self.poses)), dim=1)
         prev, has_prev = self.previous(rows, poses)
         can_back = has_prev & backtracks
         wait = torch.zeros_like(go)

@@ -44,7 +44,6 @@ import time
 from collections.abc import Sequence
 from dataclasses import dataclass
 
-import numpy as np
 import torch
 
 from torch_explore._checks import check_batch_shape, check_finite, check_poses, shape_str
@@ -57,7 +56,7 @@ from torch_explore.actions import (
     with_headings,
 )
 from torch_explore.exceptions import InvalidDtypeError, InvalidShapeError, InvalidValueError
-from torch_explore.fused import array, launch, runs_fused
+from torch_explore.fused.decision import choose_best
 from torch_explore.information import predict_information_unchecked
 from torch_explore.planning.config import FREE_THRESHOLD, ExplorationConfig, step_seed
 from torch_explore.planning.history import ActionHistory
@@ -484,7 +483,7 @@ class Planner:
         v, positions = values.values, values.positions
         chosen = None
         if v.shape[-1] and values.informative is None:  # the choice in one kernel on CPU
-            chosen = _fused_choice(v, positions, values.index, config.info_threshold)
+            chosen = choose_best(v, positions, values.index, config.info_threshold)
         if chosen is not None:
             best, target, ok, frontier = chosen
         else:
@@ -530,32 +529,3 @@ class Planner:
         return Decision(new, best, moved, back, stuck, space, sample, mi_s, values, t_mi,
                         t_strategy, time.perf_counter() - t_start, config.info_threshold,
                         frontier)  # fmt: skip
-
-
-def _fused_choice(
-    v: torch.Tensor, positions: torch.Tensor, index: torch.Tensor | None, threshold: float
-) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor, torch.Tensor] | None:
-    """``(best, target, ok, frontier)`` of `B x C` values (C > 0) at `B x C x d` positions by
-    the fused kernel (``choose_best``: the torch choice's values bit for bit), or None where
-    it cannot run or a value is NaN."""
-    floats = (torch.float32, torch.float64)
-    if not (v.ndim == 2 and v.dtype in floats and positions.dtype in floats
-            and runs_fused(v, positions)):  # fmt: skip
-        return None
-    if index is not None and not (index.dtype == torch.int64 and runs_fused(index)):
-        return None
-    bf = v.shape[0]
-    best = torch.empty(bf, dtype=v.dtype)
-    target = torch.empty(bf, positions.shape[-1], dtype=positions.dtype)
-    ok = torch.empty(bf, dtype=torch.bool)
-    frontier = torch.empty(bf, dtype=torch.bool)
-    thr = np.float32(threshold) if v.dtype == torch.float32 else np.float64(threshold)
-    args = (array(v), array(positions), _NO_INDEX if index is None else array(index), thr,
-            best.numpy(), np.empty(bf, dtype=np.int64), target.numpy(), ok.numpy(),
-            frontier.numpy())  # fmt: skip
-    ran, done = launch("choose_best", args)
-    return (best, target, ok, frontier) if ran and done else None
-
-
-#: No candidate index (`0 x 0` int64): the candidates are the action space itself.
-_NO_INDEX = np.zeros((0, 0), dtype=np.int64)

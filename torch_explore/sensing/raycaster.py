@@ -33,7 +33,6 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-import numpy as np
 import torch
 
 from torch_explore._caching import tensor_cache
@@ -46,7 +45,7 @@ from torch_explore._checks import (
 )
 from torch_explore._geometry import grid_coordinates
 from torch_explore.exceptions import ConfigurationError, InvalidShapeError
-from torch_explore.fused import array, kernel_geometry, launch, runs_fused
+from torch_explore.fused.scans import ray_march
 from torch_explore.sensing.bounds import check_poses_in_map
 from torch_explore.sensing.model import RangeSensor, by_heading
 from torch_explore.sensing.traversal import centred_offset
@@ -290,16 +289,12 @@ class RayCaster:
         res, k, wp, cells = self.resolution, self._pad, self._width, self._cells
         max_range, nt = sensor.max_range, self._tables
         beams = _beam_constants(sensor, res, wp, nt, dtype, device, itype)
-        if runs_fused(poses, self._clearance):  # every beam marched in one compiled loop
-            ranges = poses.new_empty(poses.shape[0], sensor.num_beams)
-            layout = np.array([k, wp, cells, nt], dtype=np.int64)
-            geo = kernel_geometry(float(res), tuple(self.origin))
-            args = (array(poses), array(maps), layout, geo, array(self._clearance),
-                    array(beams.fused_f), array(beams.fused_i), array(beams.fused_need[0]),
-                    array(beams.fused_need[1]), float(max_range), 2 * k + 1,
-                    ranges.numpy())  # fmt: skip
-            if launch("ray_march", args, batch=poses.shape[0])[0]:
-                return ranges
+        ranges = ray_march(poses, maps, self._clearance, (k, wp, cells, nt), res, self.origin,
+                           (beams.fused_f, beams.fused_i, beams.fused_need[0],
+                            beams.fused_need[1]), max_range, 2 * k + 1,
+                           sensor.num_beams)  # fmt: skip
+        if ranges is not None:  # every beam marched in one compiled loop
+            return ranges
         gx, gy = grid_coordinates(poses, res, self.origin)  # P
         c0, r0 = torch.floor(gx), torch.floor(gy)
         if centred_offset(poses, res, self.origin) is not None:  # as every caster does

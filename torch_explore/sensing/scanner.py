@@ -12,7 +12,7 @@ from __future__ import annotations
 import torch
 
 from torch_explore.exceptions import ConfigurationError
-from torch_explore.fused import runs_fused
+from torch_explore.fused.scans import marches
 from torch_explore.sensing.casting import cast_rays_unchecked
 from torch_explore.sensing.model import RangeSensor, by_heading
 from torch_explore.sensing.raycaster import RayCaster
@@ -70,7 +70,7 @@ class MapScanner:
         caster = self._caster[0] if self._caster else None
         # once built, the fused caster beats cast_rays at any size (85 us against 0.9 ms for
         # one maze pose); the eager one only from SCAN_CASTER_POSES poses
-        small = poses.shape[0] < SCAN_CASTER_POSES and not runs_fused(poses)
+        small = poses.shape[0] < SCAN_CASTER_POSES and not marches(poses)
         if caster is None or small:
             one = self.occupied[maps]
 

@@ -47,14 +47,8 @@ import torch
 from torch_explore._checks import check_seed
 from torch_explore.actions import dense_information
 from torch_explore.exceptions import InvalidDtypeError, InvalidShapeError, InvalidValueError
-from torch_explore.fused import (
-    PARALLEL_MIN_BATCH,
-    array,
-    fused_available,
-    fused_enabled,
-    launch,
-    runs_fused,
-)
+from torch_explore.fused import PARALLEL_MIN_BATCH, fused_available, fused_enabled
+from torch_explore.fused.decision import sample_target_mi
 from torch_explore.information import predict_information_unchecked
 from torch_explore.planning.config import ExplorationConfig
 from torch_explore.planning.planner import Decision, Planner
@@ -357,21 +351,15 @@ def _computed_mi(
     target that is one of the step's samples has its MI already, the others are computed."""
     smp, new, ok = dec.sample, dec.target, dec.informative
     pos, mi = smp.positions, dec.sample_mi
-    floats = (torch.float32, torch.float64)  # the look-up in one pass on CPU
-    if (pos.dtype == new.dtype and pos.dtype in floats and mi.dtype in floats
-            and smp.mask.dtype == ok.dtype == torch.bool and computed.dtype == torch.float64
-            and runs_fused(pos, new, mi, smp.mask, ok, computed)):  # fmt: skip
-        missed = torch.empty(ok.shape, dtype=torch.bool)
-        args = (array(pos), array(smp.mask), array(new), array(ok), array(mi),
-                computed.numpy(), missed.numpy())  # fmt: skip
-        ran, count = launch("sample_target_mi", args)
-        if ran:
-            if count:
-                idx = torch.nonzero(missed).squeeze(1)
-                mi = predict_information_unchecked(g, new[idx].unsqueeze(1), config.sensor,
-                                                   config.model, rows=idx)  # fmt: skip
-                computed[idx] = mi.squeeze(1).double()
-            return computed
+    looked_up = sample_target_mi(pos, smp.mask, new, ok, mi, computed)  # one pass on CPU
+    if looked_up is not None:
+        count, missed = looked_up
+        if count:
+            idx = torch.nonzero(missed).squeeze(1)
+            mi = predict_information_unchecked(g, new[idx].unsqueeze(1), config.sensor,
+                                               config.model, rows=idx)  # fmt: skip
+            computed[idx] = mi.squeeze(1).double()
+        return computed
     hit = (smp.positions == new.unsqueeze(1)).all(dim=-1) & smp.mask  # n x s
     known = ok & hit.any(dim=1)
     if bool(known.any()):

@@ -28,7 +28,7 @@ from torch_explore._checks import (
 )
 from torch_explore._geometry import floor_coordinates
 from torch_explore.exceptions import InvalidShapeError, InvalidValueError
-from torch_explore.fused import array, kernel_geometry, launch, runs_fused
+from torch_explore.fused.decision import cells_blocked
 from torch_explore.sensing.bounds import check_poses_in_map
 from torch_explore.sensing.laserscan import check_ranges, prepare_ranges
 from torch_explore.sensing.model import RangeSensor, by_heading
@@ -103,13 +103,9 @@ def cells_set(
         `n` bool: the point's cell (:func:`world_to_cell`) lies in the grid and is set; a
         point off the grid's cells is not. On CPU one kernel (the same values).
     """
-    fits = mask.dtype == torch.bool and xy.dtype in (torch.float32, torch.float64)
-    if fits and runs_fused(mask, xy):  # one pass
-        out = torch.empty(xy.shape[0], dtype=torch.bool)
-        geo = kernel_geometry(float(resolution), (float(origin[0]), float(origin[1])))
-        ran, done = launch("cells_blocked", (array(mask), array(xy), geo, out.numpy()))
-        if ran and done:
-            return out
+    out = cells_blocked(mask, xy, resolution, origin)  # one pass on CPU
+    if out is not None:
+        return out
     h, w = mask.shape[-2:]
     rc = world_to_cell(xy[:, :2], resolution, origin)
     inside = (rc[:, 0] >= 0) & (rc[:, 0] < h) & (rc[:, 1] >= 0) & (rc[:, 1] < w)

@@ -18,13 +18,19 @@ from dataclasses import dataclass
 import numpy as np
 import torch
 
-from torch_explore.fused import array, kernel_geometry, launch, runs_fused
+from torch_explore.fused.scans import TrueScans
 from torch_explore.sensing.model import RangeSensor
 from torch_explore.sensing.stencils import beam_windows, heading_groups, stencil_tries
 from torch_explore.world.grid import OccupancyGrid, world_to_cell
 from torch_explore.world.windows import CellWindows, cell_windows
 
-__all__ = ["FusedScans", "ScanWindows", "centred_scans", "fused_centred_scans"]
+__all__ = [
+    "FusedScans",
+    "ScanWindows",
+    "centred_scans",
+    "fused_centred_scans",
+    "scan_constants",
+]
 
 
 @dataclass(frozen=True, eq=False)
@@ -157,11 +163,12 @@ def fused_centred_scans(
     return scans(trials, maps, poses, observable_index, marks)
 
 
-class FusedScans:
+class FusedScans(TrueScans):
     """:func:`fused_centred_scans` bound to its persistent arguments: the beliefs, true maps,
-    observable masks and per-trial records (their memory read once, here), so that a call
-    passes only what changes between scans (the rows, maps, poses and marks): what a
-    simulation's MapUpdate does at every step (:class:`~torch_explore.simulation.TrialState`).
+    observable masks and per-trial records (their memory read once), so that a call passes
+    only what changes between scans (the rows, maps, poses and marks): what a simulation's
+    MapUpdate does at every step (:class:`~torch_explore.simulation.TrialState`). The seam's
+    :class:`~torch_explore.fused.scans.TrueScans` with this sensor's stencil constants.
 
     Args:
         logodds, occupied, sensor, resolution, origin, observable, known, records: as for
@@ -179,102 +186,14 @@ class FusedScans:
         known: float = 0.0,
         records: tuple[torch.Tensor, torch.Tensor, torch.Tensor, torch.Tensor] | None = None,
     ) -> None:
-        self.sources = (logodds, occupied, observable, records)
         self.sensor, self.resolution, self.dtype = sensor, float(resolution), logodds.dtype
-        written = (logodds, *(() if records is None else records))
-        #: whether the kernel can run on these tensors (CPU, those it writes contiguous, the
-        #: fused path on)
-        self.runs = runs_fused(occupied, *written) and all(t.is_contiguous() for t in written)
-        if not self.runs:
-            return
-        book = _NO_RECORDS
-        if records is not None:
-            entropy, covered, path, pose = records
-            book = (pose.numpy(), path.numpy(), entropy.numpy(), covered.numpy())
-        self._head = (array(logodds), array(occupied))
-        self._geo = kernel_geometry(float(resolution), (float(origin[0]), float(origin[1])))
-        self._observable = _NO_MASKS if observable is None else array(observable)
-        self._known = float(known)
-        self._book = book
-        #: the stencil's arrays for poses without headings (looked up once)
-        self._level = _scan_constants(sensor, self.resolution, self.dtype, (0.0,))
-
-    def binds(
-        self,
-        logodds: torch.Tensor,
-        occupied: torch.Tensor,
-        observable: torch.Tensor | None,
-        records: tuple[torch.Tensor, ...] | None,
-    ) -> bool:
-        """Whether this call is bound to exactly these tensors (the same objects)."""
-        lo, occ, obs, rec = self.sources
-        if not (lo is logodds and occ is occupied and obs is observable):
-            return False
-        if rec is None or records is None:
-            return rec is records
-        return all(a is b for a, b in zip(rec, records, strict=True))
-
-    def __call__(
-        self,
-        trials: torch.Tensor,
-        maps: torch.Tensor,
-        poses: torch.Tensor,
-        observable_index: torch.Tensor | None = None,
-        marks: tuple[torch.Tensor, torch.Tensor] | None = None,
-    ) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor] | None:
-        """The scans of rows ``trials`` in maps ``maps`` at ``poses`` (as for
-        :func:`fused_centred_scans`, whose values they are), or None where the kernel cannot
-        run or a pose is off its cell's centre (nothing written)."""
-        if not self.runs:
-            return None
-        flags, rows = (None, None) if marks is None else marks
-        if flags is not None and not (flags.is_contiguous() and runs_fused(flags)):
-            return None
-        n = trials.numel()
-        if poses.shape[-1] == 3:
-            values, inv = heading_groups(poses[:, 2])
-            which, constants = inv.to(torch.int64).numpy(), None
-        else:
-            which, constants = np.zeros(n, dtype=np.int64), self._level
-        trials = array(_int64(trials))
-        drop = np.zeros(n, dtype=np.float64)
-        gained = np.zeros(n, dtype=np.int64)
-        new = np.zeros((n, 0 if rows is None else rows.shape[1]), dtype=np.int64)
-        args = (
-            *self._head,
-            trials,
-            array(_int64(maps)),
-            array(poses),
-            self._geo,
-            which,
-            *(constants or _scan_constants(self.sensor, self.resolution, self.dtype, values)),
-            self._observable,
-            trials if observable_index is None else array(_int64(observable_index)),
-            self._known,
-            _NO_MASKS if flags is None else array(flags),
-            _NO_ROWS if rows is None else array(_int64(rows)),
-            drop,
-            gained,
-            new,
-            *self._book,
-        )
-        ran, centred = launch("true_scans", args, batch=n)
-        if not (ran and centred):
-            return None
-        return torch.from_numpy(drop), torch.from_numpy(gained), torch.from_numpy(new)
-
-
-#: No masks (`0 x 1 x 1` bool; never written): nothing counts, nothing is flagged.
-_NO_MASKS = np.zeros((0, 1, 1), dtype=np.bool_)
-#: No marks' rows (`0 x 0` int64).
-_NO_ROWS = np.zeros((0, 0), dtype=np.int64)
-#: No per-trial records for the kernel to update (empty pose, path, entropy, covered).
-_NO_RECORDS = (np.zeros((0, 2), dtype=np.float32), np.zeros(0), np.zeros(0),
-               np.zeros(0, dtype=np.int64))  # fmt: skip
+        constants = functools.partial(scan_constants, sensor, self.resolution, logodds.dtype)
+        super().__init__(logodds, occupied, resolution, origin, observable, known, records,
+                         constants, heading_groups)  # fmt: skip
 
 
 @functools.lru_cache(maxsize=32)
-def _scan_constants(
+def scan_constants(
     sensor: RangeSensor, resolution: float, dtype: torch.dtype, headings: tuple[float, ...]
 ) -> tuple:
     """The ``true_scans`` kernel's arguments fixed by the sensor, resolution, belief dtype and
@@ -284,8 +203,3 @@ def _scan_constants(
     np_dtype = np.float32 if dtype == torch.float32 else np.float64
     inc = (sensor.logodds_hit, sensor.logodds_miss, sensor.logodds_min, sensor.logodds_max)
     return (*tr.beam_arrays, tr.word_window, *(np_dtype(v) for v in inc))
-
-
-def _int64(t: torch.Tensor) -> torch.Tensor:
-    """``t`` as int64 (itself when it is)."""
-    return t if t.dtype == torch.int64 else t.to(torch.int64)
