@@ -29,7 +29,7 @@ import torch
 torch.set_num_threads(1)
 import torch_explore as te
 from torch_explore import fused
-from torch_explore.information import _crops, _window_index, _expected_beams
+from torch_explore.decision.information import _crops, _window_index, _expected_beams
 from torch_explore.sensing import stencil
 mode = sys.argv[1]
 g = torch.Generator().manual_seed(0)

@@ -8,7 +8,7 @@ from conftest import random_map
 from reference import ref_mi_deterministic, ref_traverse
 
 import torch_explore as te
-from torch_explore.actions import _sobol_points
+from torch_explore.decision.sampling import _sobol_points
 
 SENSOR = te.RangeSensor()
 

@@ -12,14 +12,13 @@ PACKAGE = Path(__file__).resolve().parents[1] / "torch_explore"
 
 #: Each part of the package and the parts it may import (besides itself). The ground floor
 #: (exceptions and the private helper modules) is below everything. See docs/ARCHITECTURE.md.
-_CORE = {"floor", "sensing", "world", "information", "actions", "models"}
+_CORE = {"floor", "sensing", "world", "decision", "models"}
 LAYERS: dict[str, set[str]] = {
     "floor": set(),
     "sensing": {"floor"},
     "world": {"floor", "sensing"},
     "models": {"floor"},  # no map, no sensor, no trainer
-    "information": {"floor", "sensing", "world"},
-    "actions": {"floor", "sensing", "world", "information"},
+    "decision": {"floor", "sensing", "world"},  # the action space, sampling, MI, the oracle
     "strategies": _CORE,
     "planning": _CORE | {"strategies"},
     "simulation": _CORE | {"strategies", "planning"},
@@ -258,3 +257,21 @@ def test_every_fused_operation_is_called_by_its_owner():
                 users.setdefault(f"{src.rsplit('.', 1)[-1]}.{name}", set()).add(module)
     for op in OPERATIONS.values():
         assert users.get(op.name) == {op.owner}, (op.name, users.get(op.name), op.owner)
+
+
+def test_the_architecture_page_shows_the_registry():
+    """docs/ARCHITECTURE.md's table of the seam lists exactly the registered operations, with
+    their kernels, references, owners and agreement."""
+    import re
+
+    from torch_explore.fused import OPERATIONS
+
+    page = (PACKAGE.parent / "docs" / "ARCHITECTURE.md").read_text()
+    rows = re.findall(r"^\| `([a-z_]+\.[A-Za-z_]+)` \| (.+?) \| `(.+?)` \| `(.+?)` \| (.+?) \|$",
+                      page, re.M)  # fmt: skip
+    shown = {name: (tuple(re.findall(r"`(\w+)`", ks)), ref, owner, agree)
+             for name, ks, ref, owner, agree in rows}  # fmt: skip
+    want = {op.name: (op.kernels, op.reference, op.owner,
+                      "bit for bit" if op.exact else "to rounding")
+            for op in OPERATIONS.values()}  # fmt: skip
+    assert shown == want

@@ -100,7 +100,7 @@ def test_action_space_memory_follows_the_grid_and_a_budget():
 @pytest.mark.parametrize("centred", [True, False])
 def test_line_of_sight_in_chunks_equals_the_whole_stencil(monkeypatch, centred):
     """A large reach is traversed in chunks of candidates: the same action space, exactly."""
-    import torch_explore.actions as actions
+    import torch_explore.decision.space as actions
 
     g = torch.Generator().manual_seed(5)
     lo = torch.where(torch.rand(3, 60, 70, generator=g) < 0.15, 3.0, -1.0)

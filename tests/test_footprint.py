@@ -47,7 +47,7 @@ def clear_cells(lo, res, radius):
 def test_clearance_mask_equals_the_brute_force():
     g = torch.Generator().manual_seed(2)
     lo = torch.randn(1, 14, 17, generator=g, dtype=torch.float64) - 0.8
-    got = te.actions.clearance_mask(lo, 0.05, 0.12)[0].numpy()
+    got = te.decision.clearance_mask(lo, 0.05, 0.12)[0].numpy()
     assert (got == clear_cells(lo[0].numpy(), 0.05, 0.12)).all()
 
 

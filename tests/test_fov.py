@@ -203,7 +203,7 @@ def _heading_groups_reference(which: torch.Tensor, groups: int):
 
 @pytest.mark.parametrize("seed", range(4))
 def test_heading_groups_lay_poses_out_by_heading(seed):
-    from torch_explore.information import _by_heading_groups
+    from torch_explore.decision.information import _by_heading_groups
 
     g = torch.Generator().manual_seed(seed)
     bf, n, groups = 3, [1, 7, 40, 300][seed], [2, 3, 8, 8][seed]
@@ -254,7 +254,7 @@ def test_mi_of_uneven_heading_groups_equals_each_heading_alone(model):
 def test_one_trials_crop_slice_equals_the_gathered_crop(model, seen_only, where):
     """One trial's crop is a slice of its belief (edges repeated past the border), several
     trials' a clamped gather: the same maps and starts, bit for bit, with or without rows."""
-    from torch_explore.information import _crops
+    from torch_explore.decision.information import _crops
 
     h, w, k = 40, 36, 6
     sensor = te.RangeSensor()

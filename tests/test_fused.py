@@ -19,7 +19,7 @@ import torch
 
 import torch_explore as te
 from torch_explore import fused
-from torch_explore.information import predict_information_unchecked
+from torch_explore.decision.information import predict_information_unchecked
 from torch_explore.world.scans import centred_scans
 
 pytestmark = pytest.mark.skipif(
@@ -514,7 +514,7 @@ def test_gp_space_values_equal_the_regression_values(dtype, batch):
     samples, samples sharing an action (the last one written wins, as ``scatter`` writes),
     padded action slots, both dtypes, batches (the parallel variant included); the eager
     path and a matrix that is not positive definite as before."""
-    from torch_explore.actions import ActionSample, ActionSpace
+    from torch_explore.decision.space import ActionSample, ActionSpace
     from torch_explore.models import GPSurrogate, MaternHyperparameters
     from torch_explore.strategies.acquisition import regression_values
     from torch_explore.strategies.base import DecisionProblem
@@ -1018,7 +1018,7 @@ def test_sobol_points_equal_the_engine_bit_for_bit(default):
     """The fused Sobol points: SobolEngine(2, scramble=True, seed).draw(n) per seed, bit for
     bit (and the eager batched product's), at both default dtypes (the engine's first point
     goes through the default dtype)."""
-    from torch_explore.actions import _sobol_points
+    from torch_explore.decision.sampling import _sobol_points
 
     before = torch.get_default_dtype()
     torch.set_default_dtype(default)
@@ -1043,7 +1043,7 @@ def test_sobol_polar_map_equals_the_torch_expressions(default):
     root and cosines by torch on the planes): ``radius * u[..., 0].sqrt()`` and the cosine and
     sine of ``2 pi * u[..., 1]`` on ``_sobol_points``, bit for bit, serial and parallel
     (64 seeds on two threads), at both default dtypes; the eager path too."""
-    from torch_explore.actions import _sobol_points, _sobol_polar
+    from torch_explore.decision.sampling import _sobol_points, polar_sobol_points
 
     rng = np.random.default_rng(11)
     before, threads = torch.get_default_dtype(), torch.get_num_threads()
@@ -1058,9 +1058,9 @@ def test_sobol_polar_map_equals_the_torch_expressions(default):
                         u = _sobol_points(n, seeds, dtype)
                         theta = 2.0 * math.pi * u[..., 1]
                         want = (radius * u[..., 0].sqrt(), theta.cos(), theta.sin())
-                        got = _sobol_polar(n, seeds, dtype, radius)
+                        got = polar_sobol_points(n, seeds, dtype, radius)
                         with fused.use_fused(False):
-                            eager = _sobol_polar(n, seeds, dtype, radius)
+                            eager = polar_sobol_points(n, seeds, dtype, radius)
                         for g, e, w in zip(got, eager, want, strict=True):
                             assert g.dtype == dtype and g.shape == (b, n) and g.is_contiguous()
                             assert torch.equal(g, w) and torch.equal(e, w)
@@ -1074,7 +1074,7 @@ def test_kernel_random_bits_are_torch_generators(monkeypatch):
     """The kernel's MT19937 draws torch's CPU generator's bits for random seeds in [0, 2^63)
     (the engine's shift, then its scrambling matrices); where the once-per-process check
     says otherwise, the samples take torch's own draws (the same points)."""
-    from torch_explore import actions
+    from torch_explore.decision import sampling as actions
     from torch_explore.fused import kernels
 
     rng = np.random.default_rng(3)
@@ -1099,7 +1099,7 @@ def test_sample_actions_match_eager_bit_for_bit(dtype):
     """The fused snapping of Sobol points to actions makes the eager choices: the same
     samples, over small and large spaces, exhausted items and items whose points' nearest
     actions clash (the sequential greedy), on and off the cell centres."""
-    from torch_explore.actions import _sobol_points
+    from torch_explore.decision.sampling import _sobol_points
 
     world = te.maze(seed=1)
     g = torch.Generator().manual_seed(5)
@@ -1205,11 +1205,9 @@ def test_space_sample_mi_equals_the_three_calls(dtype, model, batch, monkeypatch
     robots off their centres, spaces with fewer actions than samples and a batch without any
     action take the calls themselves; a team's (the space on its own beliefs, its blocked
     cells masked, the MI on another belief) too; the eager path equals it to rounding."""
-    from torch_explore.actions import (
-        action_space_unchecked,
-        sample_actions,
-        sampled_space_information,
-    )
+    from torch_explore.decision.candidates import sampled_space_information
+    from torch_explore.decision.sampling import sample_actions
+    from torch_explore.decision.space import action_space_unchecked
     from torch_explore.planning.config import FREE_THRESHOLD
 
     calls = []
@@ -1278,7 +1276,7 @@ def _space_and_sample(grid, trials):
     cell centres of ``grid``'s beliefs, and the samples' Sobol points (random bits)."""
     robots = cell_poses(1, len(trials), *grid.shape, 65)[0]
     space = te.action_space(grid, robots, te.RangeSensor())
-    from torch_explore.actions import _sobol_points
+    from torch_explore.decision.sampling import _sobol_points
 
     seeds = [int(t) * 7 + 1 for t in trials]
     smp = te.sample_actions(space, 10, seeds)

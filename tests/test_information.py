@@ -169,7 +169,7 @@ class TestBatchingAndChunks:
         poses = torch.stack([random_poses(7, 20, 20, 0.05, 30 + i) for i in range(2)])
         grid = te.OccupancyGrid(lo, 0.05)
         full = te.predict_information(grid, poses, SENSOR, model)
-        monkeypatch.setattr("torch_explore.information.MI_CHUNK_ELEMENTS", 1)
+        monkeypatch.setattr("torch_explore.decision.information.MI_CHUNK_ELEMENTS", 1)
         torch.testing.assert_close(
             te.predict_information(grid, poses, SENSOR, model), full, rtol=1e-12, atol=1e-12
         )
@@ -200,7 +200,7 @@ class TestStencil:
         fast = te.predict_information(grid, poses, SENSOR, model)
         # force the general path: per-pose traversal at the exact centres
         exact = te.cell_to_world(te.world_to_cell(poses, res, (0, 0)), res, (0, 0), torch.float64)
-        monkeypatch.setattr("torch_explore.information.is_centred", lambda *a: False)
+        monkeypatch.setattr("torch_explore.decision.information.is_centred", lambda *a: False)
         slow = te.predict_information(grid, exact, SENSOR, model)
         torch.testing.assert_close(fast, slow, rtol=1e-12, atol=1e-12)
 

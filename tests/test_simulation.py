@@ -94,13 +94,9 @@ def test_scanner_small_and_large_batches_agree():
 
 
 def test_steps_run_in_inference_mode_but_leave_no_inference_tensors():
-    from torch_explore.actions import (
-        _centred_space_constants,
-        _sight_arrays,
-        _sight_stencil,
-        _sobol_tables,
-    )
-    from torch_explore.information import stencil_mi_constants
+    from torch_explore.decision.information import stencil_mi_constants
+    from torch_explore.decision.sampling import _sobol_tables
+    from torch_explore.decision.space import _centred_space_constants, _sight_arrays, _sight_stencil
     from torch_explore.planning.config import ExplorationConfig
     from torch_explore.sensing.stencils import stencil, stencil_tries
     from torch_explore.simulation.lockstep import run_trial

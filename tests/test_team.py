@@ -13,8 +13,8 @@ import torch
 from reference import ref_cast, ref_integrate
 
 import torch_explore as te
+from torch_explore.decision.information import integrate_predicted_scans
 from torch_explore.fused import use_fused
-from torch_explore.information import integrate_predicted_scans
 from torch_explore.simulation.teams import run_team_trial, run_team_trials
 
 

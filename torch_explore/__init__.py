@@ -16,13 +16,24 @@ Example:
     True
 """
 
-from torch_explore import experiments, models, planning, sensing, simulation, strategies, world
-from torch_explore.actions import (
+from torch_explore import (
+    decision,
+    experiments,
+    models,
+    planning,
+    sensing,
+    simulation,
+    strategies,
+    world,
+)
+from torch_explore.decision import (
+    MODELS,
     ActionSample,
     ActionSpace,
     action_space,
     dense_information,
     heading_values,
+    predict_information,
     sample_actions,
     with_headings,
 )
@@ -37,7 +48,6 @@ from torch_explore.exceptions import (
     OutOfMapError,
     TorchExploreError,
 )
-from torch_explore.information import MODELS, predict_information
 from torch_explore.models import (
     BKISurrogate,
     GPSurrogate,
@@ -118,6 +128,7 @@ __version__ = "0.1.0"
 __all__ = [
     "__version__",
     # the documented subpackages
+    "decision",
     "experiments",
     "models",
     "planning",
@@ -125,7 +136,7 @@ __all__ = [
     "simulation",
     "strategies",
     "world",
-    # actions
+    # the decision step's core (torch_explore.decision)
     "ActionSample",
     "ActionSpace",
     "action_space",

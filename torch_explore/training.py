@@ -35,7 +35,7 @@ from dataclasses import dataclass, field
 import gpytorch
 import torch
 
-from torch_explore.actions import action_space, dense_information, sample_actions
+from torch_explore.decision import action_space, dense_information, sample_actions
 from torch_explore.exceptions import FitConvergenceWarning, InvalidValueError
 from torch_explore.models.base import PRIOR_MEANS, MaternHyperparameters
 from torch_explore.models.bki import BKISurrogate

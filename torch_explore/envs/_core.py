@@ -18,7 +18,7 @@ import numpy as np
 import torch
 
 from torch_explore._checks import check_positive_int
-from torch_explore.actions import action_space_unchecked
+from torch_explore.decision import action_space_unchecked
 from torch_explore.exceptions import ConfigurationError, InvalidShapeError, InvalidValueError
 from torch_explore.planning.config import FREE_THRESHOLD, ExplorationConfig
 from torch_explore.planning.history import ActionHistory

@@ -34,7 +34,7 @@ from gymnasium import spaces
 from pettingzoo import ParallelEnv
 
 from torch_explore._checks import check_positive_int
-from torch_explore.actions import action_space_unchecked
+from torch_explore.decision import action_space_unchecked
 from torch_explore.envs._core import egocentric_crops, nearest_legal
 from torch_explore.envs.exploration import CROP_CELLS, REWARD_SCALE, action_space, resolve_world
 from torch_explore.exceptions import ConfigurationError, InvalidShapeError, InvalidValueError

@@ -262,7 +262,7 @@ def write_decision_figure(
     the decision's target against the best sample. ``world`` is the map (default: the
     built-in map ``map_name`` with generator seed 0).
     """
-    from torch_explore.actions import dense_information
+    from torch_explore.decision import dense_information
     from torch_explore.models import GPSurrogate
     from torch_explore.planning import ExplorationConfig, Planner
     from torch_explore.plotting import plot_decision, plt

@@ -1,9 +1,9 @@
 """Fused CPU kernels for the hot loops (Numba), with eager torch as the reference path.
 
-The eager implementations (:mod:`torch_explore.information`, ...) are tensor programs of a few
-hundred small operations per call; at the sizes of one decision step (10 candidates, 360 beams,
-~25 cells each) their cost is the operations' dispatch, not the arithmetic. The kernels here
-compute the same quantities in one compiled loop per call, reading the belief in place:
+The eager implementations (:mod:`torch_explore.decision.information`, ...) are tensor programs
+of a few hundred small operations per call; at the sizes of one decision step (10 candidates,
+360 beams, ~25 cells each) their cost is the operations' dispatch, not the arithmetic. The
+kernels here compute the same quantities in one compiled loop per call, reading the belief in place:
 
 * ``stencil_mi``: the predicted MI of cell-centred poses (both beam models, any field of view
   and headings), the action space's and the planner's candidates
@@ -18,7 +18,7 @@ compute the same quantities in one compiled loop per call, reading the belief in
   place (the beliefs bit for bit; the entropy drops with float64 cell entropies), and the
   trials' entropy, coverage, path and pose updated with them (``TrialState.move``);
 * ``space_sample_mi``: a decision's action space, its Sobol sample and the samples' MI in one
-  call (``actions.sampled_space_information``; bit for bit); ``choose_best``: the planner's
+  call (``decision.sampled_space_information``; bit for bit); ``choose_best``: the planner's
   choice among the candidates (bit for bit);
 * ``line_of_sight`` / ``stencil_centres`` / ``compact_actions``: the action space's
   visibility test, candidate cells and centres, and compaction, for the spaces

@@ -1,5 +1,5 @@
 """The fused action-space operations, typed wrappers of the ``actions`` kernels for
-:mod:`torch_explore.actions`: the cell-centred action space in one pass, and, for the spaces
+:mod:`torch_explore.decision.space`: the cell-centred action space in one pass, and, for the spaces
 it does not take, the stencil's candidate cells and centres, the line of sight and the
 compaction. Every one gives the eager path's values bit for bit."""
 
@@ -22,8 +22,8 @@ __all__ = [
     "stencil_centres",
 ]
 
-_REFERENCE = "torch_explore.actions:action_space_unchecked"
-_OWNER = "torch_explore.actions"
+_REFERENCE = "torch_explore.decision.space:action_space_unchecked"
+_OWNER = "torch_explore.decision.space"
 
 #: The ``centred_action_space`` kernel's arguments and its `Bf x A0` outputs (positions,
 #: cells, mask), which it compacts into their first slots.
@@ -36,7 +36,7 @@ def centred_space_call(
     """The ``centred_action_space`` call of `Bf x H x W` beliefs ``lo`` (footprint cells at
     +inf included) and `Bf x 2` robots ``rob``, or None where it cannot run: no fused path,
     robots of another dtype, or ``constants()`` None (the stencil, geometry, free boundary
-    and reach the owner fixes: ``actions.centred_space_constants``; asked for only when the
+    and reach the owner fixes: ``decision.space``'s constants; asked for only when the
     rest holds)."""
     if not runs_fused(lo, rob) or rob.dtype != lo.dtype:
         return None

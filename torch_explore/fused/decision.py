@@ -37,8 +37,8 @@ _NO_GEOMETRY = np.zeros(5)
 
 
 @fused_operation("space_sample_mi",
-                 reference="torch_explore.actions:sampled_space_information",
-                 owner="torch_explore.actions", exact=True)  # fmt: skip
+                 reference="torch_explore.decision.candidates:sampled_space_information",
+                 owner="torch_explore.decision.candidates", exact=True)  # fmt: skip
 def space_sample_mi(
     space_args: tuple,
     blocked: torch.Tensor | None,

@@ -1,5 +1,5 @@
 """The fused MI operations (Algorithm 2 and the expected beam model), typed wrappers of the
-``stencil_mi`` and ``general_mi`` kernels for :mod:`torch_explore.information`."""
+``stencil_mi`` and ``general_mi`` kernels for :mod:`torch_explore.decision.information`."""
 
 from __future__ import annotations
 
@@ -21,11 +21,11 @@ from torch_explore.fused.registry import (
 
 __all__ = ["centred_information", "general_information"]
 
-_REFERENCE = "torch_explore.information:predict_information_unchecked"
+_REFERENCE = "torch_explore.decision.information:predict_information_unchecked"
 
 
 @fused_operation("stencil_mi", "general_mi", reference=_REFERENCE,
-                 owner="torch_explore.information", exact=False)  # fmt: skip
+                 owner="torch_explore.decision.information", exact=False)  # fmt: skip
 def centred_information(
     logodds: torch.Tensor,
     rows: torch.Tensor | None,
@@ -97,7 +97,7 @@ def centred_information(
     return None if mi is None else mi.view(poses.shape[:-1])
 
 
-@fused_operation("general_mi", reference=_REFERENCE, owner="torch_explore.information",
+@fused_operation("general_mi", reference=_REFERENCE, owner="torch_explore.decision.information",
                  exact=False)  # fmt: skip
 def general_information(
     logodds: torch.Tensor,

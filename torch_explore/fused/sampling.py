@@ -1,5 +1,5 @@
 """The fused sampling operations, typed wrappers of the ``sampling`` kernels for
-:mod:`torch_explore.actions`: torch's scrambled Sobol engine (its MT19937 bits and the
+:mod:`torch_explore.decision.sampling`: torch's scrambled Sobol engine (its MT19937 bits and the
 points) and the samples snapped to the nearest actions, all bit for bit."""
 
 from __future__ import annotations
@@ -20,8 +20,8 @@ __all__ = [
     "sobol_random_bits",
 ]
 
-_REFERENCE = "torch_explore.actions:sample_actions"
-_OWNER = "torch_explore.actions"
+_REFERENCE = "torch_explore.decision.sampling:sample_actions"
+_OWNER = "torch_explore.decision.sampling"
 
 
 _FLOATS = (torch.float32, torch.float64)
@@ -48,7 +48,7 @@ def sobol_random_bits(seeds: Sequence[int], bits: int) -> tuple[np.ndarray, np.n
     return (shift, ltm) if ok else None
 
 
-@fused_operation("sobol_draw", reference="torch_explore.actions:sample_actions", owner=_OWNER,
+@fused_operation("sobol_draw", reference=_REFERENCE, owner=_OWNER,
                  exact=True)  # fmt: skip
 def sobol_draw(
     seeds: Sequence[int],

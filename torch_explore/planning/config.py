@@ -10,8 +10,8 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 
 from torch_explore._checks import check_positive_int, check_real
+from torch_explore.decision.information import MODELS
 from torch_explore.exceptions import ConfigurationError
-from torch_explore.information import MODELS
 from torch_explore.models.hyperparameters import Hyperparameters, default_hyperparameters
 from torch_explore.sensing.model import RangeSensor
 from torch_explore.strategies import Strategy, make_strategy

@@ -47,7 +47,7 @@ from dataclasses import dataclass
 import torch
 
 from torch_explore._checks import check_batch_shape, check_finite, check_poses, shape_str
-from torch_explore.actions import (
+from torch_explore.decision import (
     ActionSample,
     ActionSpace,
     action_space_unchecked,
@@ -55,9 +55,9 @@ from torch_explore.actions import (
     sampled_space_information,
     with_headings,
 )
+from torch_explore.decision.information import predict_information_unchecked
 from torch_explore.exceptions import InvalidDtypeError, InvalidShapeError, InvalidValueError
 from torch_explore.fused.decision import choose_best
-from torch_explore.information import predict_information_unchecked
 from torch_explore.planning.config import FREE_THRESHOLD, ExplorationConfig, step_seed
 from torch_explore.planning.history import ActionHistory
 from torch_explore.sensing.bounds import check_poses_in_map

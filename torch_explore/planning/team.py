@@ -12,7 +12,7 @@ Coordination (:data:`COORDINATIONS`):
   duplicated effort);
 * ``sequential``: the robots decide in turn, in index order (robot 0 first). Robot ``j``'s
   candidates are valued on the belief after Algorithm 2's *predicted* scans of robots
-  ``0 .. j-1`` at their chosen targets (:func:`~torch_explore.information.
+  ``0 .. j-1`` at their chosen targets (:func:`~torch_explore.decision.information.
   integrate_predicted_scans`), so its MI is conditional on its teammates' choices: greedy
   maximisation of the team's joint MI, which is submodular, so within ``1 - 1/e`` of the best
   joint choice. One conditioning round per robot, batched over trials;
@@ -52,13 +52,13 @@ from torch_explore._checks import (
     check_positive_int,
     check_real,
 )
+from torch_explore.decision.information import integrate_predicted_scans
 from torch_explore.exceptions import (
     ConfigurationError,
     InvalidDtypeError,
     InvalidShapeError,
     InvalidValueError,
 )
-from torch_explore.information import integrate_predicted_scans
 from torch_explore.planning.config import ExplorationConfig
 from torch_explore.planning.planner import Decision, Planner
 from torch_explore.sensing.bounds import check_poses_in_map

@@ -2,7 +2,7 @@
 
 Each iteration, for every trial still running (paper Section 3, Algorithm 1):
 
-1. ``C_action`` is built at the robot's pose (:func:`~torch_explore.actions.action_space`) and
+1. ``C_action`` is built at the robot's pose (:func:`~torch_explore.decision.action_space`) and
    ``samples`` Sobol actions are drawn; their MI is computed (Algorithm 2, the MI set).
 2. Every sample whose MI exceeds ``info_threshold`` joins the ActionSet. With ``gp`` / ``svr``
    the surrogate fitted to the samples predicts MI over the whole ``C_action`` and every action
@@ -45,11 +45,11 @@ from collections.abc import Callable, Iterable, Sequence
 import torch
 
 from torch_explore._checks import check_seed
-from torch_explore.actions import dense_information
+from torch_explore.decision import dense_information
+from torch_explore.decision.information import predict_information_unchecked
 from torch_explore.exceptions import InvalidDtypeError, InvalidShapeError, InvalidValueError
 from torch_explore.fused import PARALLEL_MIN_BATCH, fused_available, fused_enabled
 from torch_explore.fused.decision import sample_target_mi
-from torch_explore.information import predict_information_unchecked
 from torch_explore.planning.config import ExplorationConfig
 from torch_explore.planning.planner import Decision, Planner
 from torch_explore.simulation.records import StepRecord, TrialResult

@@ -20,9 +20,9 @@ from typing import ClassVar, Protocol, TypeVar, runtime_checkable
 
 import torch
 
-from torch_explore.actions import ActionSample, ActionSpace
+from torch_explore.decision import ActionSample, ActionSpace
+from torch_explore.decision.information import predict_information_unchecked
 from torch_explore.exceptions import ConfigurationError
-from torch_explore.information import predict_information_unchecked
 from torch_explore.models.hyperparameters import Hyperparameters
 from torch_explore.sensing.model import RangeSensor
 from torch_explore.world.grid import OccupancyGrid

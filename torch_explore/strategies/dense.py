@@ -5,7 +5,7 @@ from __future__ import annotations
 
 from typing import ClassVar
 
-from torch_explore.actions import dense_information
+from torch_explore.decision import dense_information
 from torch_explore.strategies.base import DecisionProblem, StrategyValues, register_strategy
 
 __all__ = ["DenseStrategy"]

@@ -96,7 +96,7 @@ def compact_actions(ok, cells, rc, res, ox, oy, mask, out_cells, positions):
 
 @njit(cache=True)
 def centred_action_space(*args):
-    """The action space of robots at their cells' centres (``actions.action_space_unchecked``
+    """The action space of robots at their cells' centres (``decision.action_space_unchecked``
     without a footprint, its sight stencil small enough to cache), in one pass per robot:
     each candidate ``rc + off[a]`` within reach (its centre's distance from the robot, the
     eager 2-norm's rounding in the dtype, at most ``bound``) whose cell and every cell its

@@ -289,7 +289,7 @@ def _walk_expected(base, q0, q1, offset, parent, beams, value, survive):
 
 @njit(cache=True)
 def general_mi(*args):
-    """MI of poses anywhere in their cells (see ``torch_explore.information``): every beam
+    """MI of poses anywhere in their cells (see ``torch_explore.decision.information``): every beam
     traversed exactly (Amanatides-Woo), its crossings computed in the poses' dtype with the
     eager traversal's expressions and merged in the same order (at an exact corner the beam
     enters the diagonal cell once), so each beam meets the same cells as the eager path."""

@@ -178,7 +178,7 @@ def sobol_points(shift, scramble, counts, first_single, out):
     the lower unitriangular scrambling matrix against the counts, plus the shift's bit; the
     coordinate is their sum over ``2^(-1-p)`` (exact in float64). The first point goes through
     float32 where ``first_single`` (as the engine's does at the default dtype). Into ``out``
-    (`B x n x 2`, the caller's dtype), the values of ``actions._sobol_points``.
+    (`B x n x 2`, the caller's dtype), the values of ``decision.sampling``'s Sobol points.
 
     The parities are bit masks: ``c_p = counts_p + shift + sum_{q<p} counts_q S_pq`` is odd
     where ``counts_p``, the shift's bit and the popcount of (the counts' odd bits AND row

@@ -82,6 +82,8 @@ __all__ = [
     "integrate_predicted_scans",
     "observation_gains",
     "predict_information",
+    "predict_information_unchecked",
+    "stencil_mi_constants",
 ]
 
 #: Most (trial, pose, beam, crossing) elements one chunk of :func:`predict_information` holds
