@@ -1,6 +1,7 @@
-"""Real robots' scans: REP 117 readings (+inf, -inf, NaN, below range_min, past range_max)
-integrated as documented, against a per-beam reference; clean scans give the same map as
-before; LaserScan's beams, sensor and pose match the scan's angles."""
+"""Real robots' scans: REP 117 and sensor_msgs/LaserScan readings (+inf, -inf, NaN, below
+range_min, at and past range_max, past the usable range) integrated as documented, against a
+per-beam reference; clean scans give the same map as before; LaserScan's beams, sensor and
+pose match the scan's angles."""
 
 from __future__ import annotations
 
@@ -32,19 +33,59 @@ def test_rep117_readings_equal_integrating_only_the_used_beams(setting):
     raw = ranges.clone()
     raw[3], raw[7], raw[11] = math.inf, -math.inf, math.nan
     raw[15] = 0.05  # below min_range: skipped
-    raw[19] = 5.0  # past max_range: no hit, free to max_range
+    raw[19] = 5.0  # past range_max (max_range here): discarded, as the message defines
+    raw[23] = sensor.max_range  # at range_max: no hit, free to max_range
     grid = te.OccupancyGrid.unknown((40, 50), res, origin, dtype=torch.float64)
     got = grid.integrate_scan(pose, raw, sensor).logodds
     # the reference: beam by beam, the skipped ones left out, the far ones at max_range
-    skipped = {j for j, v in enumerate(raw.tolist()) if math.isnan(v) or v < sensor.min_range}
-    assert {7, 11, 15} <= skipped
+    top = sensor.max_range
+    skipped = {j for j, v in enumerate(raw.tolist())
+               if math.isnan(v) or v < sensor.min_range or top < v < math.inf}  # fmt: skip
+    assert {7, 11, 15, 19} <= skipped and not {3, 23} & skipped
     clean = raw.clone()
-    clean[3] = clean[19] = sensor.max_range
+    clean[3] = sensor.max_range
     ref = ref_integrate(np.zeros((40, 50)), pose.tolist(), clean.tolist(), sensor, res, origin,
                         skipped)  # fmt: skip
     np.testing.assert_allclose(got.numpy(), ref, rtol=0, atol=1e-12)
     # the skipped beams observed nothing of their own: removing them changes nothing
     assert not torch.equal(got, grid.integrate_scan(pose, ranges, sensor).logodds)
+
+
+@pytest.mark.parametrize("usable", [0.45, 0.8])
+def test_the_usable_range_caps_clearing_and_hits(setting, usable):
+    """A scanner whose readings reach 3 m (``range_max``) with a usable range: the sensor's
+    ``max_range`` is the usable range and ``max_reading`` the scan's ``range_max``; returns
+    past the usable range clear free space to it and mark no hit, readings up to
+    ``range_max`` and ``+inf`` too, finite readings past ``range_max`` observe nothing; beam
+    by beam against the reference."""
+    _, _, pose, ranges, res, origin = setting
+    g = torch.Generator().manual_seed(4)
+    raw = (torch.rand(64, generator=g, dtype=torch.float64) * 3.4).clone()
+    raw[:8] = ranges[:8]
+    raw[8], raw[9], raw[10], raw[11] = math.inf, 3.0, 3.2, usable  # no return; range_max
+    scan = te.LaserScan(raw, 0.0, 2 * math.pi / 64, 0.12, 3.0)
+    sensor = scan.sensor(te.RangeSensor(), max_usable_range=usable)
+    assert sensor.max_range == min(usable, 3.0) and sensor.max_reading == 3.0
+    grid = te.OccupancyGrid.unknown((40, 50), res, origin, dtype=torch.float64)
+    got = grid.integrate_scan(pose, raw, sensor).logodds
+    values = raw.tolist()
+    skipped = {j for j, v in enumerate(values) if v < 0.12 or 3.0 < v < math.inf}
+    assert 10 in skipped and not {8, 9, 11} & skipped
+    clean = [min(v, usable) for v in values]
+    ref = ref_integrate(np.zeros((40, 50)), pose.tolist(), clean, sensor, res, origin, skipped)
+    np.testing.assert_allclose(got.numpy(), ref, rtol=0, atol=1e-12)
+    far = [j for j, v in enumerate(values) if j not in skipped and v >= usable]
+    assert len(far) > 5  # several returns past the usable range: free to it, no hit
+
+
+def test_a_usable_range_at_range_max_is_the_scan_sensor():
+    scan = te.LaserScan(torch.ones(10), -0.5, 0.1, 0.05, 4.0)
+    assert scan.sensor(max_usable_range=9.0) == scan.sensor() == scan.sensor(max_usable_range=4)
+    assert scan.sensor().max_reading is None
+    with pytest.raises(te.InvalidValueError, match="max_usable_range"):
+        scan.sensor(max_usable_range=0.01)
+    with pytest.raises(te.ConfigurationError, match="max_reading"):
+        te.RangeSensor(max_range=2.0, max_reading=1.0)
 
 
 def test_clean_scans_give_the_same_map_as_before(setting):

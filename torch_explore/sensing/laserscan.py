@@ -4,18 +4,24 @@ A scan as a robot publishes it gives its beams as ``angle_min`` and ``angle_incr
 (counted from the scan's first beam, counter-clockwise, relative to the sensor frame), with
 ``range_min`` / ``range_max`` and readings that, by REP 117, may be
 
-* ``+inf``: no return within range: the beam is free up to the sensor's range, with no hit;
+* ``+inf``: no return within range: the beam is free up to the usable range, with no hit;
 * ``-inf``: an object too close to measure, and ``NaN``: an invalid reading: the beam is
   skipped (it observes nothing);
-* below ``range_min``: skipped as well; at or past ``range_max``: no hit (free up to the
-  range).
+* below ``range_min`` or above ``range_max``: discarded, as the message defines ("values <
+  range_min or > range_max should be discarded"): the beam observes nothing;
+* equal to ``range_max`` (what many drivers report for no return): no hit, free up to the
+  usable range.
+
+The usable range (``max_usable_range``, gmapping's ``maxUrange``; default ``range_max``) caps
+what a scan clears and hits: a return past it clears free space to it and marks no hit. It is
+the library sensor's ``max_range``, and the scan's ``range_max`` its ``max_reading``.
 
 :class:`LaserScan` holds such a scan and builds the :class:`~torch_explore.RangeSensor` whose
-beams are the scan's (``num_beams``, field of view, ``max_range = range_max``,
-``min_range = range_min``, the inverse sensor model of a base sensor) and the pose to
-integrate it at (the robot's heading plus the scan's centre angle, :meth:`LaserScan.pose`).
-:meth:`~torch_explore.OccupancyGrid.integrate_scan` applies the REP 117 rules to the ranges of
-any sensor (:func:`prepare_ranges`).
+beams are the scan's (``num_beams``, field of view, ``max_range`` the usable range,
+``max_reading = range_max``, ``min_range = range_min``, the inverse sensor model of a base
+sensor) and the pose to integrate it at (the robot's heading plus the scan's centre angle,
+:meth:`LaserScan.pose`). :meth:`~torch_explore.OccupancyGrid.integrate_scan` applies these
+rules to the ranges of any sensor (:func:`prepare_ranges`).
 """
 
 from __future__ import annotations
@@ -46,12 +52,15 @@ def prepare_ranges(
         sensor: gives ``min_range`` and ``max_range``.
 
     Returns:
-        ``(ranges, valid)``: `... x R` ranges with every reading at or past ``max_range``
-        (``+inf`` among them) at ``max_range`` (no hit) and skipped beams at 0, and `... x R`
-        bool, the beam is used (NaN, ``-inf`` and readings below ``min_range`` are not); None
+        ``(ranges, valid)``: `... x R` ranges with every used reading past ``max_range`` (the
+        usable range; ``+inf`` among them) at ``max_range`` (no hit) and skipped beams at 0,
+        and `... x R` bool, the beam is used (NaN, ``-inf``, readings below ``min_range`` and
+        finite readings above ``sensor.max_reading``, default ``max_range``, are not); None
         when every beam is used and no reading moved (the ranges come back as given).
     """
     valid = ~torch.isnan(ranges) & (ranges >= sensor.min_range)  # -inf and NaN fail both
+    limit = sensor.max_range if sensor.max_reading is None else sensor.max_reading
+    valid &= (ranges <= limit) | (ranges == math.inf)  # past range_max: discarded
     far = ranges > sensor.max_range
     if bool(valid.all()) and not bool(far.any()):
         return ranges, None
@@ -82,8 +91,10 @@ class LaserScan:
             (NaN, +-inf allowed; see the module docstring).
         angle_min: the first beam's angle in radians, relative to the sensor's heading.
         angle_increment: radians between beams (negative for a clockwise scan).
-        range_min: readings below it are skipped, metres (>= 0).
-        range_max: readings at or past it observe no hit, metres (> ``range_min``).
+        range_min: readings below it are discarded, metres (>= 0).
+        range_max: finite readings above it are discarded; a reading equal to it (and
+            ``+inf``) observes no hit: free space out to the usable range, metres (>
+            ``range_min``).
 
     Raises:
         InvalidShapeError: ``ranges`` is not a 1-D tensor of at least one reading.
@@ -171,16 +182,34 @@ class LaserScan:
             return a0
         return a0 + (self.num_beams - 1) * inc / 2.0
 
-    def sensor(self, base: RangeSensor | None = None) -> RangeSensor:
+    def sensor(
+        self, base: RangeSensor | None = None, max_usable_range: float | None = None
+    ) -> RangeSensor:
         """The :class:`~torch_explore.RangeSensor` whose beams are this scan's, with the
         inverse sensor model (hit, miss, clamps, threshold) of ``base`` (default
-        :class:`RangeSensor`'s)."""
+        :class:`RangeSensor`'s).
+
+        Args:
+            base: the inverse sensor model's source.
+            max_usable_range: the usable range in metres (default ``range_max``): the
+                sensor's ``max_range``, what a scan clears and hits at most (the smaller of it
+                and ``range_max``); ``range_max`` becomes its ``max_reading``.
+
+        Raises:
+            InvalidValueError: ``max_usable_range`` is not a number above ``range_min``.
+        """
         base = RangeSensor() if base is None else base
         _, _, inc = self._counter_clockwise()
         fov = 2.0 * math.pi if self.full_circle else max(inc * self.num_beams, 1e-9)
+        usable = float(self.range_max)
+        if max_usable_range is not None:
+            check_real("max_usable_range", max_usable_range, minimum=self.range_min,
+                       open_minimum=True, unit="metres")  # fmt: skip
+            usable = min(usable, float(max_usable_range))
+        reading = None if usable == float(self.range_max) else float(self.range_max)
         return dataclasses.replace(base, num_beams=self.num_beams, fov=min(fov, 2.0 * math.pi),
-                                   max_range=float(self.range_max),
-                                   min_range=float(self.range_min))  # fmt: skip
+                                   max_range=usable, min_range=float(self.range_min),
+                                   max_reading=reading)  # fmt: skip
 
     def beam_ranges(self) -> torch.Tensor:
         """`R` the readings in the order of :meth:`sensor`'s beams (counter-clockwise)."""

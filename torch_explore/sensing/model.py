@@ -62,6 +62,13 @@ class RangeSensor:
         min_range: readings below it are skipped when a scan is integrated (REP 117's
             ``range_min``), metres in ``[0, max_range)``; default 0. Predictions and simulated
             scans are unaffected.
+        max_reading: the largest valid reading, metres (a scanner's ``range_max``, at least
+            ``max_range``; default None: ``max_range``). When a scan is integrated, finite
+            readings above it are discarded (the beam observes nothing), as
+            ``sensor_msgs/LaserScan`` defines; readings from ``max_range`` up to it (and
+            ``+inf``, REP 117's no return) clear free space out to ``max_range`` and mark no
+            hit, so ``max_range`` is the usable range (gmapping's ``maxUrange``) of a scanner
+            whose readings reach farther. Predictions and simulated scans are unaffected.
 
     Example:
         >>> sensor = RangeSensor(num_beams=360, max_range=1.0)
@@ -78,6 +85,7 @@ class RangeSensor:
     occupied_threshold: float = 0.5
     fov: float = 2.0 * math.pi
     min_range: float = 0.0
+    max_reading: float | None = None
 
     def __post_init__(self) -> None:
         check_positive_int("num_beams", self.num_beams, ConfigurationError)
@@ -109,6 +117,9 @@ class RangeSensor:
             raise ConfigurationError(
                 f"min_range must be below max_range = {self.max_range:g} m, got {self.min_range!r}"
             )
+        if self.max_reading is not None:
+            check_real("max_reading", self.max_reading, ConfigurationError, self.max_range,
+                       unit="metres")  # fmt: skip
         if not (isinstance(self.fov, int | float) and 0.0 < self.fov <= 2.0 * math.pi):
             raise ConfigurationError(f"fov must lie in (0, 2 pi] radians, got {self.fov!r}")
 

@@ -560,9 +560,11 @@ class OccupancyGrid:
                 ``(x, y, theta)``: the beams turn with the heading ``theta`` (radians).
             ranges: `*B x R` readings in metres (``R = sensor.num_beams``), beam ``j`` at its
                 angle from the heading (:meth:`RangeSensor.beam_angles`), with REP 117's
-                meanings: ``+inf`` and readings at or past ``max_range`` observe free cells
-                up to ``max_range`` and no hit; NaN, ``-inf`` and readings below
-                ``sensor.min_range`` are skipped (the beam observes nothing). A robot's
+                meanings: ``+inf`` and readings at or past ``max_range`` (up to
+                ``sensor.max_reading``) observe free cells up to ``max_range`` and no hit;
+                NaN, ``-inf``, readings below ``sensor.min_range`` and finite readings above
+                ``sensor.max_reading`` (default ``max_range``; ``sensor_msgs/LaserScan``'s
+                ``range_max``) are skipped (the beam observes nothing). A robot's
                 ``sensor_msgs/LaserScan`` maps onto a sensor and pose with
                 :class:`~torch_explore.LaserScan`.
             sensor: the :class:`RangeSensor` that took the scan.
