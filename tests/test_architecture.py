@@ -27,8 +27,9 @@ LAYERS: dict[str, set[str]] = {
     "plotting": _CORE | {"strategies", "planning", "simulation"},
     "experiments": _CORE | {"strategies", "planning", "simulation", "plotting"},
     "replay": _CORE | {"strategies", "planning", "plotting"},
+    "carmen": {"floor", "sensing", "replay"},  # CARMEN logs into the replay's scans
     "cli": _CORE
-    | {"strategies", "planning", "simulation", "training", "experiments", "replay"}
+    | {"strategies", "planning", "simulation", "training", "experiments", "replay", "carmen"}
     | {"plotting", "api"},
     "api": set(),  # torch_explore/__init__.py: the public API, may import every part
 }

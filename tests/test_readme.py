@@ -58,6 +58,9 @@ def scratch(tmp_path_factory) -> Path:
     for name in ("examples", "experiments", "torch_explore"):
         (d / name).symlink_to(ROOT / name)
     (d / ".venv").symlink_to(Path(sys.prefix))  # the environment running the tests
+    shared = ROOT.parent / "shared"  # what the README's ../shared names, beside the clone
+    if shared.exists() and not (d.parent / "shared").exists():
+        (d.parent / "shared").symlink_to(shared)
     return d
 
 

@@ -26,6 +26,7 @@ from torch_explore import (
     strategies,
     world,
 )
+from torch_explore.carmen import read_carmen
 from torch_explore.decision import (
     MODELS,
     ActionSample,
@@ -220,10 +221,11 @@ __all__ = [
     "default_hyperparameters",
     "load_hyperparameters",
     "save_hyperparameters",
-    # replaying recorded robots (the replay extra)
+    # replaying recorded robots (bags: the replay extra; CARMEN logs)
     "BagScan",
     "ReplayResult",
     "read_bag",
+    "read_carmen",
     "replay",
     "replay_bag",
     "write_bag",

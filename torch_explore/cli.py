@@ -450,6 +450,7 @@ def _is_team_config(path: str) -> bool:
 def _cmd_replay(args: argparse.Namespace) -> int:
     from tqdm import tqdm
 
+    from torch_explore.carmen import is_carmen_log, read_carmen
     from torch_explore.models.hyperparameters import load_hyperparameters
     from torch_explore.planning.config import ExplorationConfig
     from torch_explore.replay import read_bag, replay, write_replay
@@ -459,11 +460,15 @@ def _cmd_replay(args: argparse.Namespace) -> int:
                                hyperparameters=hp, info_threshold=args.info_threshold,
                                fallback=args.fallback, headings=args.headings)  # fmt: skip
     out = _out_folder(args.out, ("summary.json", "steps.csv", "map.yaml", "replay.png"))
-    scans = list(read_bag(args.bag, args.scan, args.pose, args.frame))
+    if is_carmen_log(args.bag):  # the laser's pose, or --pose odometry
+        scans = read_carmen(args.bag, pose="laser" if args.pose == "/odom" else args.pose)
+    else:
+        scans = list(read_bag(args.bag, args.scan, args.pose, args.frame))
     with tqdm(total=len(scans), desc=f"replay {Path(args.bag).name}", unit="scan",
               disable=args.quiet, file=sys.stderr) as bar:  # fmt: skip
         result = replay(scans, config, resolution=args.resolution, every=args.every,
-                        seed=args.seed, on_scan=lambda _: bar.update())  # fmt: skip
+                        seed=args.seed, on_scan=lambda _: bar.update(),
+                        max_usable_range=args.max_range)  # fmt: skip
         bar.total = bar.n
     write_replay(result, out)
     if not args.quiet:
@@ -573,13 +578,21 @@ def build_parser() -> argparse.ArgumentParser:
     )
     fit.add_argument("--quiet", action="store_true", help="no progress bar or summary")
     fit.set_defaults(func=_cmd_fit)
-    rep = sub.add_parser("replay", help="replay a ROS 1 / ROS 2 bag: the map and the "
-                         "Planner's decision at every scan (the replay extra)")  # fmt: skip
-    rep.add_argument("bag", help="a ROS 1 .bag file or a ROS 2 bag folder")
+    rep = sub.add_parser("replay", help="replay a ROS 1 / ROS 2 bag (the replay extra) or "
+                         "a CARMEN log: the map and the Planner's decision at every "
+                         "scan")  # fmt: skip
+    rep.add_argument("bag", help="a ROS 1 .bag file, a ROS 2 bag folder, or a CARMEN log "
+                                 "(plain or gzip-compressed text)")  # fmt: skip
     rep.add_argument("--scan", default="/scan", help="the LaserScan topic (default /scan)")
     rep.add_argument("--pose", default="/odom",
                      help="a pose topic (Odometry, PoseStamped, PoseWithCovarianceStamped) or "
-                          "'tf' (/tf and /tf_static); default /odom")  # fmt: skip
+                          "'tf' (/tf and /tf_static); default /odom. For a CARMEN log: "
+                          "'laser' (the default: its corrected pose in a corrected log) or "
+                          "'odometry'")  # fmt: skip
+    rep.add_argument("--max-range", type=float, default=None,
+                     help="the usable range in metres: returns past it clear free space to it "
+                          "and mark no hit (gmapping's maxUrange; default: the scans' "
+                          "range_max)")  # fmt: skip
     rep.add_argument("--frame", default="map", help="with --pose tf: the fixed frame")
     rep.add_argument("--resolution", type=float, default=0.05, help="cell size in metres")
     rep.add_argument("--every", type=int, default=1, help="decide at every N-th scan")

@@ -315,12 +315,15 @@ class ReplayResult:
         return int(self.stamps.numel())
 
 
-def _bounds(scans: Sequence[BagScan], resolution: float, margin: float):
-    """``(shape, origin)`` of a grid holding every pose and every reading it integrates."""
+def _bounds(scans: Sequence[BagScan], resolution: float, margin: float, usable: float):
+    """``(shape, origin)`` of a grid holding every pose and every finite reading it integrates
+    (those in ``[range_min, range_max]``, each reaching at most the ``usable`` range; the free
+    space of ``+inf`` readings is kept where it falls inside)."""
     xs, ys = [], []
     for s in scans:
-        finite = s.scan.ranges[s.scan.ranges.isfinite() & (s.scan.ranges >= s.scan.range_min)]
-        reach = min(float(finite.max()) if finite.numel() else 0.0, s.scan.range_max)
+        r = s.scan.ranges
+        used = r.isfinite() & (r >= s.scan.range_min) & (r <= s.scan.range_max)
+        reach = min(float(r[used].max()) if bool(used.any()) else 0.0, usable)
         xs += [s.pose[0] - reach, s.pose[0] + reach]
         ys += [s.pose[1] - reach, s.pose[1] + reach]
     x0, y0 = min(xs) - margin, min(ys) - margin
@@ -338,6 +341,7 @@ def replay(
     margin: float = 0.5,
     grid: OccupancyGrid | None = None,
     on_scan=None,
+    max_usable_range: float | None = None,
 ) -> ReplayResult:
     """Build the belief scan by scan and let the Planner decide at every ``every``-th scan.
 
@@ -358,6 +362,10 @@ def replay(
         grid: an unbatched initial belief `H x W` (default: unknown, sized as above);
             ``resolution`` and ``margin`` are then unused.
         on_scan: called with the scan's index after each scan (a progress bar's ``update``).
+        max_usable_range: the usable range in metres (default: the scans' ``range_max``): what
+            a scan clears and hits at most, and the Planner's sensor range
+            (:meth:`LaserScan.sensor`); returns past it clear free space to it and mark no
+            hit, as gmapping's ``maxUrange``.
 
     Returns:
         A :class:`ReplayResult`.
@@ -387,10 +395,10 @@ def replay(
                 f"scan {i} has (beams, angle_min, angle_increment, range_max) = {g}, the first "
                 f"{geometry}: one replay takes one scanner's scans"
             )
-    sensor = first.sensor(config.sensor)
+    sensor = first.sensor(config.sensor, max_usable_range)
     config = replace(config, sensor=sensor)
     if grid is None:
-        shape, origin = _bounds(posed, resolution, margin)
+        shape, origin = _bounds(posed, resolution, margin, sensor.max_range)
         belief = OccupancyGrid.unknown(shape, resolution, origin, dtype=torch.float32)
     elif not isinstance(grid, OccupancyGrid) or grid.logodds.ndim != 2:
         raise InvalidShapeError(
@@ -443,7 +451,8 @@ def replay_bag(
     fixed_frame: str = "map",
     **kwargs,
 ) -> ReplayResult:
-    """:func:`replay` of :func:`read_bag`'s scans (``kwargs`` go to :func:`replay`)."""
+    """:func:`replay` of :func:`read_bag`'s scans (``kwargs`` go to :func:`replay`; a CARMEN
+    log's scans: :func:`torch_explore.read_carmen`)."""
     return replay(list(read_bag(path, scan_topic, pose, fixed_frame)), **kwargs)
 
 
