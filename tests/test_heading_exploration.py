@@ -82,9 +82,10 @@ def test_planner_decides_poses_and_keeps_them_in_its_history():
 def test_regression_needs_a_heading_lengthscale():
     world = te.maze(seed=0)
     start = world.random_free_position(seed=2)
+    hp = te.default_hyperparameters()  # the 360-degree fit: positions only
+    assert hp.gp.heading_lengthscale is None
     with pytest.raises(te.ConfigurationError, match="heading_lengthscale"):
-        te.run_trial(world, start, config("gp"), seed=0)
-    hp = te.default_hyperparameters()
+        te.run_trial(world, start, config("gp", hyperparameters=hp), seed=0)
     hp = dataclasses.replace(hp, gp=dataclasses.replace(hp.gp, heading_lengthscale=1.0))
     for strategy in ("gp", "svr"):
         res = te.run_trial(world, start, config(strategy, hyperparameters=hp), seed=0)
@@ -95,6 +96,36 @@ def test_regression_needs_a_heading_lengthscale():
     for strategy in ("bki", "bki-ucb"):
         res = te.run_trial(world, start, config(strategy, hyperparameters=hp), seed=0)
         assert len(res.steps) == 25 and res.trajectory.shape[1] == 3
+
+
+@pytest.mark.parametrize("degrees", [90, 180, 240, 270])
+def test_the_default_runs_on_any_scanner(degrees):
+    """No fit of one's own: the GP and the SVR over poses take the packaged fit of the
+    sensor's field of view (its heading length scale), without a warning."""
+    import warnings
+
+    sensor = te.RangeSensor(num_beams=degrees, fov=math.radians(degrees))
+    world = te.maze(seed=0)
+    start = world.random_free_position(seed=2)
+    packaged = te.default_hyperparameters(sensor.fov)
+    assert packaged.gp.heading_lengthscale > 0
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        for strategy in ("gp", "svr"):
+            cfg = config(strategy, sensor=sensor, max_steps=6)
+            assert cfg.resolved_hyperparameters() is packaged
+            res = te.run_trial(world, start, cfg, seed=0)
+            assert len(res.steps) == 6 and res.final_entropy < res.initial_entropy
+
+
+def test_a_field_of_view_far_from_every_fit_warns():
+    from torch_explore.models.hyperparameters import DefaultHyperparametersWarning
+
+    with pytest.warns(DefaultHyperparametersWarning, match="135-degree field of view"):
+        hp = te.default_hyperparameters(math.radians(135))
+    assert hp is te.default_hyperparameters(math.pi)  # the nearest (a tie: the wider)
+    assert te.default_hyperparameters(math.radians(200)) is te.default_hyperparameters(math.pi)
+    assert te.default_hyperparameters(2 * math.pi) is te.default_hyperparameters()
 
 
 def test_frontier_waypoints_keep_the_heading():

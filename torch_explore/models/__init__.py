@@ -11,6 +11,8 @@ from torch_explore.models.gp import GPSurrogate, MaternExactGP
 from torch_explore.models.hyperparameters import (
     FILE_FORMAT,
     FILE_VERSION,
+    PACKAGED_FIELDS_OF_VIEW,
+    DefaultHyperparametersWarning,
     FitRecord,
     Hyperparameters,
     LegacyHyperparameterWarning,
@@ -25,6 +27,8 @@ from torch_explore.models.svr import SVRSurrogate, solve_svr_dual
 __all__ = [
     "FILE_FORMAT",
     "FILE_VERSION",
+    "PACKAGED_FIELDS_OF_VIEW",
+    "DefaultHyperparametersWarning",
     "FitRecord",
     "Hyperparameters",
     "LegacyHyperparameterWarning",

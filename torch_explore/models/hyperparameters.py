@@ -11,6 +11,7 @@ says so once per file.
 
 from __future__ import annotations
 
+import functools
 import json
 import math
 import warnings
@@ -25,6 +26,9 @@ from torch_explore.models.base import MaternHyperparameters, check_positive_sett
 __all__ = [
     "FILE_FORMAT",
     "FILE_VERSION",
+    "FOV_TOLERANCE_DEGREES",
+    "PACKAGED_FIELDS_OF_VIEW",
+    "DefaultHyperparametersWarning",
     "FitRecord",
     "Hyperparameters",
     "LegacyHyperparameterWarning",
@@ -211,8 +215,59 @@ def load_hyperparameters(path: str | Path) -> Hyperparameters:
         raise HyperparameterFileError(f"{p}: invalid bki hyperparameters: {err}") from None
 
 
-def default_hyperparameters() -> Hyperparameters:
-    """The hyperparameters shipped with the package (made by ``torch-explore fit``; the file
-    records the command)."""
-    with resources.as_file(resources.files("torch_explore") / "data" / "hyperparameters.json") as f:
+#: The packaged hyperparameter files by the field of view, in degrees, of the sensor they were
+#: fitted with (each by ``torch-explore fit`` on the trainer's maps, with the paper's 1 m range
+#: at 5 cm cells; the file records its command).
+PACKAGED_FIELDS_OF_VIEW = {
+    360: "hyperparameters.json",
+    270: "hyperparameters_fov270.json",
+    240: "hyperparameters_fov240.json",
+    180: "hyperparameters_fov180.json",
+    90: "hyperparameters_fov90.json",
+}
+#: A packaged fit farther than this from the sensor's field of view is used with a
+#: :class:`DefaultHyperparametersWarning`.
+FOV_TOLERANCE_DEGREES = 30.0
+
+
+class DefaultHyperparametersWarning(UserWarning):
+    """No packaged fit is close to the sensor's field of view: the nearest one is used (fit
+    your own with ``torch-explore fit --fov``)."""
+
+
+def default_hyperparameters(fov: float | None = None) -> Hyperparameters:
+    """The hyperparameters shipped with the package for a sensor's field of view.
+
+    Args:
+        fov: the field of view in radians (None: all around, 2 pi). The packaged fit of the
+            nearest field of view (:data:`PACKAGED_FIELDS_OF_VIEW`) is returned: 360 degrees
+            for a full circle (the paper's sensor), with a heading length scale for the
+            others, so the GP and SVR over poses ``(x, y, theta)`` run on any scanner without
+            a fit of one's own; farther than :data:`FOV_TOLERANCE_DEGREES` from every fit
+            with a :class:`DefaultHyperparametersWarning`.
+
+    Example:
+        >>> default_hyperparameters().gp.heading_lengthscale is None  # the 360-degree fit
+        True
+        >>> default_hyperparameters(math.pi).gp.heading_lengthscale > 0  # a 180-degree one
+        True
+    """
+    degrees = 360.0 if fov is None else math.degrees(float(fov))
+    nearest = min(PACKAGED_FIELDS_OF_VIEW, key=lambda d: (abs(d - degrees), -d))
+    if abs(nearest - degrees) > FOV_TOLERANCE_DEGREES:
+        warnings.warn(
+            f"no packaged hyperparameters are within {FOV_TOLERANCE_DEGREES:g} degrees of a "
+            f"{degrees:g}-degree field of view: using the {nearest}-degree fit (fit your own "
+            f"with `torch-explore fit --fov {degrees:.0f} --headings 8`)",
+            DefaultHyperparametersWarning,
+            stacklevel=2,
+        )
+    name = PACKAGED_FIELDS_OF_VIEW[nearest]
+    return _packaged(name)
+
+
+@functools.lru_cache(maxsize=8)
+def _packaged(name: str) -> Hyperparameters:
+    """A packaged file, read once (a frozen value)."""
+    with resources.as_file(resources.files("torch_explore") / "data" / name) as f:
         return load_hyperparameters(f)

@@ -55,7 +55,9 @@ class ExplorationConfig:
         action_radius: radius of ``C_action`` in metres (paper: 0.5 m).
         model: the beam model of the MI computation (``"deterministic"``: Algorithm 2).
         sensor: the range sensor (paper: 360 beams, 1 m).
-        hyperparameters: the surrogates' hyperparameters (default: the packaged file).
+        hyperparameters: the surrogates' hyperparameters (default: the packaged fit for the
+            sensor's field of view, :func:`~torch_explore.models.default_hyperparameters`:
+            360, 270, 240, 180 or 90 degrees).
         fallback: what a robot does when nothing is informative: ``"backtrack"`` (Algorithm
             1, default) or ``"frontier"`` (drive towards the best frontier, see
             :mod:`torch_explore.strategies.frontier`; exhausted when none is reachable).
@@ -134,8 +136,9 @@ class ExplorationConfig:
         return make_strategy(self.strategy)
 
     def resolved_hyperparameters(self) -> Hyperparameters:
-        """The hyperparameters to use (the packaged ones when none were given)."""
-        return self.hyperparameters or default_hyperparameters()
+        """The hyperparameters to use: the given ones, else the packaged fit for the sensor's
+        field of view (:func:`~torch_explore.models.default_hyperparameters`)."""
+        return self.hyperparameters or default_hyperparameters(self.sensor.fov)
 
 
 def step_seed(seed: int, step: int) -> int:
