@@ -371,7 +371,7 @@ def _cmd_team_experiment(args: argparse.Namespace) -> int:
     with tqdm(total=total_trials(config), unit="trial", desc="team experiment",
               disable=args.quiet, file=sys.stderr) as bar:  # fmt: skip
         bar.update(total_trials(config) - len(_pending_team_trials(config, args.out)))
-        ran = run_team_experiment(config, args.out, progress=bar.update)
+        ran = run_team_experiment(config, args.out, progress=bar.update, extend=args.extend)
     if not args.quiet:
         print(f"{ran} new team trials; wrote {args.out}/results.csv and steps.csv")
     return 0
@@ -419,7 +419,8 @@ def _cmd_experiment(args: argparse.Namespace) -> int:
         with tqdm(total=len(cases) * n, initial=done, unit="trial",
                   desc="experiment", disable=args.quiet, file=sys.stderr) as bar:  # fmt: skip
             info = run_experiment(config, args.out, cases=cases, trials=trials,
-                                  progress=bar.update, client=client)  # fmt: skip
+                                  progress=bar.update, client=client,
+                                  extend=args.extend)  # fmt: skip
     finally:
         if client is not None:
             client.close()
@@ -543,6 +544,9 @@ def build_parser() -> argparse.ArgumentParser:
     exp.add_argument("--trials", type=int, default=None, help="first N trials of each case")
     exp.add_argument("--cases", nargs="+", help="map/strategy/samples keys, e.g. maze/gp/10")
     exp.add_argument("--out", required=True, help="output folder (rerun it to resume)")
+    exp.add_argument("--extend", action="store_true",
+                     help="resume a folder with more maps, strategies, samples or trials than "
+                          "it was started with (the rest as recorded)")  # fmt: skip
     exp.add_argument("--no-figures", action="store_true", help="skip the decision-step figures")
     where = exp.add_mutually_exclusive_group()
     where.add_argument("--scheduler", help="run on a Dask cluster, e.g. tcp://host:8786")

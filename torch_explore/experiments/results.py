@@ -22,20 +22,79 @@ changed:
 
 The repaired files are written to temporary files and moved into place (``os.replace``), so a
 crash during the repair leaves either the old or the new file.
+
+One process writes a folder at a time: :meth:`ResultsFiles.open` takes an exclusive lock on
+the folder's ``.lock`` file (``filelock``: an OS lock, which the kernel releases when its
+holder exits or is killed, so a crash leaves no stale lock) until :meth:`ResultsFiles.close`;
+a second process is refused with a :class:`ResultsLockedError` naming the holder's process,
+host and start time (``.lock.holder``). The folder also records the configuration it was
+started with (``experiment.json``); a resume with another configuration is refused, naming the
+first differing field, unless ``extend`` adds cases or trials to the same protocol.
 """
 
 from __future__ import annotations
 
 import csv
+import dataclasses
 import io
+import json
 import os
+import socket
+import time
 import warnings
 from collections.abc import Sequence
 from pathlib import Path
 
+import filelock
+
 from torch_explore.exceptions import ConfigurationError
 
-__all__ = ["RepairedResultsWarning", "ResultsFiles", "TrialKey", "read_results"]
+__all__ = [
+    "EXTENDABLE_FIELDS",
+    "RECORD_FILE",
+    "RepairedResultsWarning",
+    "ResultsFiles",
+    "ResultsLockedError",
+    "TrialKey",
+    "config_record",
+    "read_results",
+]
+
+#: The file in which a results folder records the configuration it was started with.
+RECORD_FILE = "experiment.json"
+#: Fields a resume with ``extend`` may grow (lists: a superset; ``trials``: more).
+EXTENDABLE_FIELDS = ("maps", "strategies", "samples", "trials", "robots", "coordinations",
+                     "starts")  # fmt: skip
+
+
+class ResultsLockedError(ConfigurationError):
+    """Another process is writing the results folder (its holder is named)."""
+
+
+def config_record(config: object) -> dict:
+    """A configuration dataclass as JSON values, field by field (fields with
+    ``compare=False``, such as where it was read from, left out)."""
+    out = {}
+    for f in dataclasses.fields(config):
+        if f.compare:
+            out[f.name] = json.loads(json.dumps(getattr(config, f.name), default=str))
+    return out
+
+
+def _differences(recorded: dict, given: dict, extend: bool) -> str | None:
+    """The first field in which ``given`` differs from ``recorded`` that ``extend`` does not
+    allow, described; None when they agree."""
+    for name in sorted(set(recorded) | set(given)):
+        old, new = recorded.get(name, "(absent)"), given.get(name, "(absent)")
+        if old == new:
+            continue
+        if extend and name in EXTENDABLE_FIELDS:
+            if isinstance(old, list) and isinstance(new, list) and all(v in new for v in old):
+                continue
+            if isinstance(old, int) and isinstance(new, int) and new >= old:
+                continue
+        return f"{name}: recorded {old!r}, given {new!r}"
+    return None
 
 #: ``(map, strategy, samples, trial)``.
 TrialKey = tuple[str, str, int, int]
@@ -153,6 +212,85 @@ class ResultsFiles:
     ) -> None:
         self.out = Path(out)
         self.result_columns, self.step_columns = tuple(result_columns), tuple(step_columns)
+        self._lock: filelock.BaseFileLock | None = None
+
+    def __enter__(self) -> ResultsFiles:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+    def lock(self) -> None:
+        """Take the folder's lock (see the module docstring); nothing when held already.
+
+        Raises:
+            ResultsLockedError: another process holds it (named).
+        """
+        if self._lock is not None:
+            return
+        self.out.mkdir(parents=True, exist_ok=True)
+        lock = filelock.FileLock(str(self.out / ".lock"), timeout=0)
+        holder = self.out / ".lock.holder"
+        try:
+            lock.acquire()
+        except filelock.Timeout:
+            try:
+                who = json.loads(holder.read_text(encoding="utf-8"))
+                named = (f"process {who.get('pid')} on {who.get('host')}, since "
+                         f"{who.get('started')}")  # fmt: skip
+            except (OSError, ValueError, AttributeError):
+                named = "another process"
+            raise ResultsLockedError(
+                f"{self.out} is being written by {named}: one process writes a results folder "
+                "at a time (wait for it, or use another --out)"
+            ) from None
+        self._lock = lock
+        started = time.strftime("%Y-%m-%d %H:%M:%S")
+        holder.write_text(json.dumps({"pid": os.getpid(), "host": socket.gethostname(),
+                                      "started": started}), encoding="utf-8")  # fmt: skip
+
+    def close(self) -> None:
+        """Release the folder's lock (nothing when not held)."""
+        if self._lock is not None:
+            (self.out / ".lock.holder").unlink(missing_ok=True)
+            self._lock.release()
+            self._lock = None
+
+    def check_record(self, record: dict, extend: bool = False) -> bool:
+        """Compare the configuration ``record`` (:func:`config_record`) with the one the folder
+        was started with; whether the folder's record is to be written (it has none, or
+        ``extend`` grew it: :meth:`write_record`).
+
+        Raises:
+            ConfigurationError: they differ in a field (named, with both values), beyond what
+                ``extend`` allows (:data:`EXTENDABLE_FIELDS` grown); or the record is not
+                readable.
+        """
+        path = self.out / RECORD_FILE
+        if path.exists():
+            try:
+                recorded = json.loads(path.read_text(encoding="utf-8"))["config"]
+            except (OSError, ValueError, KeyError, TypeError) as err:
+                raise ConfigurationError(f"{path}: not a readable configuration record ({err})"
+                                         ) from None  # fmt: skip
+            diff = _differences(recorded, record, extend)
+            if diff is not None:
+                hint = "" if extend else "; to add cases or trials, resume with extend (--extend)"
+                raise ConfigurationError(
+                    f"{self.out} was started with another configuration ({diff}): resume it "
+                    f"with the configuration it records in {RECORD_FILE}, or use another "
+                    f"folder{hint}"
+                )
+            return recorded != record
+        return True
+
+    def write_record(self, record: dict) -> None:
+        """Record the configuration the folder holds results of (``experiment.json``)."""
+        path = self.out / RECORD_FILE
+        tmp = path.with_suffix(".json.tmp")
+        tmp.write_text(json.dumps({"format": "torch_explore.experiment", "config": record},
+                                  indent=1), encoding="utf-8")  # fmt: skip
+        os.replace(tmp, path)
 
     @property
     def results_path(self) -> Path:
@@ -162,14 +300,29 @@ class ResultsFiles:
     def steps_path(self) -> Path:
         return self.out / "steps.csv"
 
-    def open(self) -> set[TrialKey]:
-        """Check (and, where a crash explains it, repair) the files; the finished trials.
+    def open(self, record: dict | None = None, extend: bool = False) -> set[TrialKey]:
+        """Take the folder's lock, check the configuration ``record`` against the folder's
+        (:meth:`check_record`; None: not checked), check (and, where a crash explains it,
+        repair) the files; the finished trials. The lock is held until :meth:`close`.
 
         Raises:
-            ConfigurationError: the folder cannot be written, or a file holds what no crash
-                explains (see the module docstring); nothing is changed then.
+            ResultsLockedError: another process writes the folder.
+            ConfigurationError: the folder cannot be written, it was started with another
+                configuration, or a file holds what no crash explains (see the module
+                docstring); nothing is changed then (and the lock is released).
         """
-        self.out.mkdir(parents=True, exist_ok=True)
+        self.lock()
+        try:
+            write = record is not None and self.check_record(record, extend)
+            done = self._open()
+            if write:
+                self.write_record(record)
+            return done
+        except BaseException:
+            self.close()
+            raise
+
+    def _open(self) -> set[TrialKey]:
         results = _Table(self.results_path, self.result_columns)
         steps = _Table(self.steps_path, self.step_columns)
         done: dict[TrialKey, tuple[int, list[str]]] = {}

@@ -73,7 +73,7 @@ import yaml
 
 from torch_explore._checks import check_positive_int, check_real
 from torch_explore.exceptions import ConfigurationError
-from torch_explore.experiments.results import ResultsFiles
+from torch_explore.experiments.results import ResultsFiles, config_record
 from torch_explore.models.hyperparameters import load_hyperparameters
 from torch_explore.planning.config import ExplorationConfig
 from torch_explore.sensing.model import RangeSensor
@@ -468,6 +468,7 @@ def run_experiment(
     progress: Callable[[int], None] | None = None,
     stop_after: int | None = None,
     client=None,
+    extend: bool = False,
 ) -> dict:
     """Run (or resume) an experiment, writing each finished trial at once.
 
@@ -482,12 +483,17 @@ def run_experiment(
         client: a ``dask.distributed.Client``: batches of trials run on its workers and are
             written as they arrive (see :mod:`torch_explore.experiments.distributed`); None runs
             here.
+        extend: a folder started with this protocol may be resumed with more maps,
+            strategies, sample counts or trials (every other field as recorded).
 
     Returns:
         ``{"new_trials": ..., "wall_seconds": ...}``.
 
     Raises:
-        ConfigurationError: an unknown case key.
+        ConfigurationError: an unknown case key, or a folder started with another
+            configuration (the first differing field named; :data:`~torch_explore.
+            experiments.results.RECORD_FILE`).
+        ResultsLockedError: another process writes the folder (one at a time).
     """
     out = Path(out)
     all_cases = {c.key: c for c in config.cases()}
@@ -507,7 +513,26 @@ def run_experiment(
     dims = config.pose_dims
     cols = step_columns(dims)
     files = ResultsFiles(out, RESULT_COLUMNS, cols)
-    done = files.open()
+    done = files.open(config_record(config), extend)
+    try:
+        return _run_pending(config, files, done, chosen, n_trials, dims, progress, stop_after,
+                            client)  # fmt: skip
+    finally:
+        files.close()
+
+
+def _run_pending(
+    config: ExperimentConfig,
+    files: ResultsFiles,
+    done: set,
+    chosen: list,
+    n_trials: int,
+    dims: int,
+    progress: Callable[[int], None] | None,
+    stop_after: int | None,
+    client,
+) -> dict:
+    """:func:`run_experiment`'s trials that are not ``done``, appended to ``files``."""
     t0 = time.perf_counter()
     if client is not None:
         from torch_explore.experiments.distributed import run_on_client

@@ -36,7 +36,7 @@ import torch
 
 from torch_explore._checks import check_positive_int
 from torch_explore.exceptions import ConfigurationError
-from torch_explore.experiments.results import ResultsFiles
+from torch_explore.experiments.results import ResultsFiles, config_record
 from torch_explore.experiments.runner import read_config_mapping, trial_seed
 from torch_explore.planning.config import ExplorationConfig
 from torch_explore.planning.team import COORDINATIONS, TeamConfig
@@ -174,14 +174,28 @@ def run_team_experiment(
     config: TeamExperimentConfig,
     out: str | Path,
     progress: Callable[[int], None] | None = None,
+    extend: bool = False,
 ) -> int:
     """Run (or resume) every pending team trial; the number run now.
 
     Trials run in lockstep batches of ``batch_size`` per case; each finished batch's trials are
-    appended to ``results.csv`` and ``steps.csv`` (crash-safe, checked on resume).
+    appended to ``results.csv`` and ``steps.csv`` (crash-safe, checked on resume), one
+    process at a time, and a resume with another configuration is refused (``extend``: more
+    maps, strategies, team sizes, coordinations, start modes or trials allowed), as
+    :func:`~torch_explore.experiments.run_experiment`.
     """
-    files = ResultsFiles(out, TEAM_RESULT_COLUMNS, TEAM_STEP_COLUMNS)
-    done = files.open()
+    with ResultsFiles(out, TEAM_RESULT_COLUMNS, TEAM_STEP_COLUMNS) as files:
+        done = files.open(config_record(config), extend)
+        return _run_pending_teams(config, files, done, progress)
+
+
+def _run_pending_teams(
+    config: TeamExperimentConfig,
+    files: ResultsFiles,
+    done: set,
+    progress: Callable[[int], None] | None,
+) -> int:
+    """:func:`run_team_experiment`'s pending trials."""
     ran = 0
     worlds: dict[str, GridMap] = {}
     for case in config.cases():
