@@ -10,7 +10,12 @@
   ``distributed`` extra).
 """
 
-from torch_explore.experiments.results import RepairedResultsWarning, ResultsFiles, read_results
+from torch_explore.experiments.results import (
+    RepairedResultsWarning,
+    ResultsFiles,
+    ResultsLockedError,
+    read_results,
+)
 from torch_explore.experiments.runner import (
     FRONTIER_SUFFIX,
     NULL_MOVE_BITS,
@@ -35,6 +40,7 @@ __all__ = [
     "Case",
     "RepairedResultsWarning",
     "ResultsFiles",
+    "ResultsLockedError",
     "ExperimentConfig",
     "load_experiment_config",
     "read_results",
