@@ -30,6 +30,7 @@ __all__ = [
     "check_origin",
     "check_batch_shape",
     "check_poses",
+    "check_instance",
 ]
 
 
@@ -110,7 +111,10 @@ def check_finite(name: str, value: torch.Tensor) -> torch.Tensor:
 
 
 def check_positive(name: str, value: float) -> float:
-    """Return ``float(value)``; raise :class:`InvalidValueError` unless it is finite and > 0."""
+    """Return ``float(value)``; raise :class:`InvalidValueError` unless it is a finite number
+    > 0 (a bool or a string is not one, whatever ``float`` makes of it)."""
+    if isinstance(value, bool | str | bytes):
+        raise InvalidValueError(f"{name} must be a positive number, got {value!r}")
     try:
         v = float(value)
     except (TypeError, ValueError):
@@ -208,3 +212,13 @@ def check_poses(name: str, value: object, lead: str = "*B x N") -> torch.Tensor:
             f"{shape_str(value.shape)}"
         )
     return value
+
+
+def check_instance(
+    name: str, value: object, cls: type, error: type[Exception] = InvalidDtypeError
+) -> None:
+    """Raise ``error`` unless ``value`` is a ``cls`` (naming ``name``, the class expected and
+    what was given): a string where a sensor or a configuration belongs is refused at the
+    boundary, not met later as an ``AttributeError``."""
+    if not isinstance(value, cls):
+        raise error(f"{name} must be a {cls.__name__}, got {type(value).__name__} ({value!r:.80})")

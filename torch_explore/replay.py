@@ -36,7 +36,7 @@ from pathlib import Path
 
 import torch
 
-from torch_explore._checks import check_positive_int, check_real
+from torch_explore._checks import check_instance, check_positive_int, check_real
 from torch_explore.exceptions import ConfigurationError, InvalidShapeError, InvalidValueError
 from torch_explore.planning.config import ExplorationConfig
 from torch_explore.planning.planner import Planner
@@ -131,13 +131,28 @@ class TransformTree:
         self._tracks: dict[str, PoseTrack] = {}
 
     def add(self, parent: str, child: str, stamp: float, pose, static: bool = False) -> None:
-        """Record the transform ``parent -> child`` (``pose`` ``(x, y, yaw)``) at ``stamp``."""
+        """Record the transform ``parent -> child`` (``pose`` ``(x, y, yaw)``) at ``stamp``.
+
+        Raises:
+            InvalidValueError: ``child`` has another parent already, or the transform closes
+                a cycle (the frames on it named: a tf tree is a tree).
+        """
         parent, child = parent.lstrip("/"), child.lstrip("/")
         known = self.parent.get(child)
         if known is not None and known != parent:
             raise InvalidValueError(
                 f"frame {child!r} has two parents in the tf tree: {known!r} and {parent!r}"
             )
+        if known is None:  # a new edge: walking up from the parent must not reach the child
+            chain, at = [child, parent], parent
+            while at in self.parent and at != child:
+                at = self.parent[at]
+                chain.append(at)
+            if at == child:
+                raise InvalidValueError(
+                    f"the transform {parent!r} -> {child!r} closes a cycle in the tf tree: "
+                    f"{' -> '.join(reversed(chain))}"
+                )
         self.parent[child] = parent
         if static:
             self.static[child] = tuple(pose)
@@ -377,6 +392,7 @@ def replay(
         OutOfMapError: a pose lies outside ``grid``.
     """
     config = ExplorationConfig() if config is None else config
+    check_instance("config", config, ExplorationConfig, ConfigurationError)
     check_real("resolution", resolution, minimum=0.0, open_minimum=True, unit="metres")
     check_real("margin", margin, minimum=0.0, unit="metres")
     check_positive_int("every", every)
@@ -548,7 +564,8 @@ def write_bag(
     Raises:
         ConfigurationError: rosbags is not installed.
         InvalidValueError: lengths that differ, ``ros`` other than 1 or 2, an unknown ``pose``,
-            or a bag at ``path`` without ``overwrite``.
+            stamps that are not positive, finite and increasing, poses that are not finite, or
+            a bag at ``path`` without ``overwrite``.
     """
     rb = _rosbags()
     if ros not in (1, 2):
@@ -561,6 +578,17 @@ def write_bag(
             f"stamps ({len(stamps)}), poses ({tuple(poses.shape)}, N x 3) and scans "
             f"({len(scans)}) must describe the same N scans"
         )
+    times = [check_real("stamps", t, minimum=0.0, open_minimum=True, unit="seconds")
+             for t in stamps]  # fmt: skip
+    for i in range(1, len(times)):
+        if times[i] <= times[i - 1]:
+            raise InvalidValueError(
+                f"stamps must increase: stamp {i} ({times[i]:g} s) is not after stamp {i - 1} "
+                f"({times[i - 1]:g} s)"
+            )
+    if not bool(torch.isfinite(poses).all()):
+        bad = int(torch.nonzero(~torch.isfinite(poses).all(dim=-1))[0])
+        raise InvalidValueError(f"poses must be finite, got {poses[bad].tolist()} at scan {bad}")
     import numpy as np
 
     store = rb.typesys.get_typestore(

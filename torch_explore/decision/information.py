@@ -50,7 +50,7 @@ from typing import Literal
 import torch
 
 from torch_explore._caching import tensor_cache
-from torch_explore._checks import check_batch_shape, check_poses
+from torch_explore._checks import check_batch_shape, check_instance, check_poses
 from torch_explore._geometry import floor_coordinates, is_centred
 from torch_explore.exceptions import InvalidDtypeError, InvalidValueError
 from torch_explore.fused import sensor_constants
@@ -415,6 +415,7 @@ def predict_information(
         raise InvalidDtypeError(f"grid must be an OccupancyGrid, got {type(grid).__name__}")
     if model not in MODELS:
         raise InvalidValueError(f"model must be one of {', '.join(MODELS)}, got {model!r}")
+    check_instance("sensor", sensor, RangeSensor)
     check_poses("poses", poses)
     full = grid.logodds
     check_batch_shape("poses", poses, full.shape[:-2], 2, "*B x N x 2 (or 3)")

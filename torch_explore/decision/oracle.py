@@ -7,6 +7,7 @@ from typing import Literal
 
 import torch
 
+from torch_explore._checks import check_instance
 from torch_explore.decision.information import (
     MODELS,
     predict_information_unchecked,
@@ -40,5 +41,8 @@ def dense_information(
     """
     if model not in MODELS:
         raise InvalidValueError(f"model must be one of {', '.join(MODELS)}, got {model!r}")
+    check_instance("grid", grid, OccupancyGrid)
+    check_instance("space", space, ActionSpace)
+    check_instance("sensor", sensor, RangeSensor)
     mi = predict_information_unchecked(grid, space.positions.to(grid.logodds.dtype), sensor, model)
     return torch.where(space.mask, mi, torch.zeros_like(mi))

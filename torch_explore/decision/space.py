@@ -23,6 +23,7 @@ from torch_explore._caching import tensor_cache
 from torch_explore._checks import (
     check_batch_shape,
     check_finite,
+    check_instance,
     check_poses,
     check_positive_int,
     check_real,
@@ -187,6 +188,7 @@ def action_space(
     if not 0.0 < free_threshold <= 1.0:
         raise InvalidValueError(f"free_threshold must lie in (0, 1], got {free_threshold!r}")
     check_positive_int("headings", headings)
+    check_instance("sensor", sensor, RangeSensor)
     _check_robot(grid, robot)
     robot = robot.to(grid.logodds.dtype)
     check_real("robot_radius", robot_radius, minimum=0.0, unit="metres")

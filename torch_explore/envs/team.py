@@ -33,7 +33,7 @@ import torch
 from gymnasium import spaces
 from pettingzoo import ParallelEnv
 
-from torch_explore._checks import check_positive_int
+from torch_explore._checks import check_positive_int, check_real, check_seed
 from torch_explore.decision import action_space_unchecked
 from torch_explore.envs._core import egocentric_crops, nearest_legal
 from torch_explore.envs.exploration import CROP_CELLS, REWARD_SCALE, action_space, resolve_world
@@ -106,7 +106,8 @@ class TeamExplorationEnv(ParallelEnv):
             raise ConfigurationError("the team environment explores over positions (x, y)")
         self.world = resolve_world(world, map_seed)
         self.k, self.crop_cells = robots, crop_cells
-        self.reward_scale, self.reward, self.starts = float(reward_scale), reward, starts
+        self.reward_scale = check_real("reward_scale", reward_scale, ConfigurationError)
+        self.reward, self.starts = reward, starts
         self.max_steps = self.config.max_steps if max_steps is None else max_steps
         check_positive_int("max_steps", self.max_steps, ConfigurationError)
         self.render_mode = render_mode
@@ -137,6 +138,7 @@ class TeamExplorationEnv(ParallelEnv):
         starts drawn from ``seed`` (:func:`~torch_explore.simulation.teams.team_starts`)."""
         if seed is None:
             seed = int(np.random.default_rng().integers(0, 2**31))
+        check_seed("seed", seed)  # (1.5 or "abc" is no seed: refused, not truncated)
         options = options or {}
         if "starts" in options:
             starts = torch.as_tensor(np.asarray(options["starts"], dtype=np.float32))
@@ -144,7 +146,7 @@ class TeamExplorationEnv(ParallelEnv):
                 raise InvalidShapeError(f"options['starts'] must be k x 2 = {self.k} x 2, got "
                                         f"{tuple(starts.shape)}")  # fmt: skip
         else:
-            starts = team_starts(self.world, self.k, int(seed), self.starts)
+            starts = team_starts(self.world, self.k, seed, self.starts)
         res, org = self.world.resolution, self.world.origin
         cells = [tuple(c) for c in world_to_cell(starts, res, org).tolist()]
         if len(set(cells)) < self.k:

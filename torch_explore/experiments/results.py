@@ -96,6 +96,7 @@ def _differences(recorded: dict, given: dict, extend: bool) -> str | None:
         return f"{name}: recorded {old!r}, given {new!r}"
     return None
 
+
 #: ``(map, strategy, samples, trial)``.
 TrialKey = tuple[str, str, int, int]
 

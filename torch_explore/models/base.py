@@ -156,8 +156,8 @@ def check_positive_setting(name: str, value: object) -> None:
 
 
 def check_queries(fitted: tuple | None, Xs: object) -> None:
-    """Check a surrogate's ``predict`` call: fitted, and `*B x m x 2` queries with the batch of
-    the `*B x n x 2` inputs it was fitted to (``fitted[0]``)."""
+    """Check a surrogate's ``predict`` call: fitted, and `*B x m x 2` finite queries with the
+    batch of the `*B x n x 2` inputs it was fitted to (``fitted[0]``)."""
     if fitted is None:
         raise InvalidValueError("call fit before predict")
     X = fitted[0]
@@ -171,6 +171,8 @@ def check_queries(fitted: tuple | None, Xs: object) -> None:
         raise InvalidShapeError(
             f"Xs must be *B x m x {X.shape[-1]} with batch {tuple(X.shape[:-2])}, got {got}"
         )
+    if Xs.is_floating_point() and not bool(torch.isfinite(Xs).all()):
+        raise InvalidValueError("Xs must be finite queries, got NaN or inf")
 
 
 def check_heading_inputs(

@@ -46,7 +46,13 @@ from dataclasses import dataclass
 
 import torch
 
-from torch_explore._checks import check_batch_shape, check_finite, check_poses, shape_str
+from torch_explore._checks import (
+    check_batch_shape,
+    check_finite,
+    check_instance,
+    check_poses,
+    shape_str,
+)
 from torch_explore.decision import (
     ActionSample,
     ActionSpace,
@@ -56,7 +62,12 @@ from torch_explore.decision import (
     with_headings,
 )
 from torch_explore.decision.information import predict_information_unchecked
-from torch_explore.exceptions import InvalidDtypeError, InvalidShapeError, InvalidValueError
+from torch_explore.exceptions import (
+    ConfigurationError,
+    InvalidDtypeError,
+    InvalidShapeError,
+    InvalidValueError,
+)
 from torch_explore.fused.decision import choose_best
 from torch_explore.planning.config import FREE_THRESHOLD, ExplorationConfig, step_seed
 from torch_explore.planning.history import ActionHistory
@@ -179,6 +190,7 @@ class Planner:
         history_capacity: int = 64,
     ) -> None:
         self.config = config if config is not None else ExplorationConfig()
+        check_instance("config", self.config, ExplorationConfig, ConfigurationError)
         self.batch_shape = torch.Size(batch_shape)
         n = math.prod(self.batch_shape)
         if isinstance(seed, bool) or not isinstance(seed, int | Sequence | torch.Tensor):
@@ -222,7 +234,16 @@ class Planner:
     # ------------------------------------------------------------------ state
     def history(self, robot: int = 0) -> torch.Tensor:
         """`K x 2` the ActionHistory of robot ``robot`` (flattened index), oldest first (`K x 3`
-        poses over headings)."""
+        poses over headings).
+
+        Raises:
+            InvalidValueError: ``robot`` is not an index of the Planner's robots.
+        """
+        n = math.prod(self.batch_shape)
+        if isinstance(robot, bool) or not isinstance(robot, int) or not 0 <= robot < n:
+            raise InvalidValueError(
+                f"robot must be a robot index in [0, {n}) (flattened batch), got {robot!r}"
+            )
         return self.action_history.of(robot)
 
     @property

@@ -8,6 +8,7 @@ import torch
 
 from torch_explore._checks import (
     check_finite,
+    check_instance,
     check_origin,
     check_poses,
     check_positive,
@@ -122,6 +123,7 @@ def cast_rays(
         0.5
     """
     check_tensor("occupied", occupied, trailing=(None, None), expected="*B x H x W", kind="bool")
+    check_instance("sensor", sensor, RangeSensor)
     check_poses("poses", poses)
     check_finite("poses", poses)
     res = check_positive("resolution", resolution)

@@ -38,6 +38,7 @@ import torch
 from torch_explore._caching import tensor_cache
 from torch_explore._checks import (
     check_finite,
+    check_instance,
     check_origin,
     check_poses,
     check_positive,
@@ -180,6 +181,7 @@ class RayCaster:
         check_tensor(
             "occupied", occupied, trailing=(None, None), expected="*Bm x H x W", kind="bool"
         )
+        check_instance("sensor", sensor, RangeSensor)
         self.sensor = sensor
         self.resolution = check_positive("resolution", resolution)
         self.origin = check_origin("origin", origin)

@@ -17,6 +17,7 @@ from dataclasses import dataclass
 import numpy as np
 import torch
 
+from torch_explore._checks import check_positive_int, check_seed
 from torch_explore.exceptions import ConfigurationError, InvalidShapeError, InvalidValueError
 from torch_explore.planning.config import ExplorationConfig
 from torch_explore.planning.team import TeamConfig, TeamPlanner
@@ -208,6 +209,8 @@ def run_team_trials(
     count(0, rows, state.mark_scans(rows, poses[:, 0], marks(0, rows)))  # integrated above
     for j in range(1, k):
         scan(j, poses[:, j], rows)
+    for s in seeds:  # (not truncated: 1.5 is no seed)
+        check_seed("seeds", s)
     planner = TeamPlanner(config, team, (b,), [int(s) * k + j for s in seeds for j in range(k)])
     trajectories = [[[poses[t, j].clone()] for j in range(k)] for t in range(b)]
     path = torch.zeros(b, k, dtype=torch.float64)
@@ -290,8 +293,14 @@ def team_starts(world: GridMap, k: int, seed: int, mode: str) -> torch.Tensor:
     (``near``; a team leaving from one place).
 
     Raises:
-        ConfigurationError: too few free cells for ``k`` starts.
+        ConfigurationError: too few free cells for ``k`` starts, ``k < 1`` or an unknown
+            ``mode`` (:data:`START_MODES`).
+        InvalidValueError: ``seed`` is not an int seed.
     """
+    check_positive_int("k", k, ConfigurationError)
+    if mode not in START_MODES:
+        raise ConfigurationError(f"mode must be one of {', '.join(START_MODES)}, got {mode!r}")
+    check_seed("seed", seed)
     rng = np.random.default_rng(seed)
     first = world.random_free_position(seed=seed)
     labels = free_components(world)

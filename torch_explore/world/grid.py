@@ -20,6 +20,7 @@ from torch_explore._caching import tensor_cache
 from torch_explore._checks import (
     check_batch_shape,
     check_finite,
+    check_instance,
     check_origin,
     check_poses,
     check_positive,
@@ -578,6 +579,7 @@ class OccupancyGrid:
                 the beam and its value).
             OutOfMapError: a pose lies outside the grid.
         """
+        check_instance("sensor", sensor, RangeSensor)
         check_poses("poses", poses, lead="*B")
         check_batch_shape("poses", poses, self.batch_shape, 1, "*B x 2 (or 3)")
         check_tensor(

@@ -445,6 +445,8 @@ _MODES = ("trinary", "scale", "raw")
 
 def _check_thresholds(where: str, occupied_thresh: object, free_thresh: object) -> None:
     try:
+        if any(isinstance(v, bool | str) for v in (occupied_thresh, free_thresh)):
+            raise TypeError("a bool or a string is not a threshold")
         occ_t, free_t = float(occupied_thresh), float(free_thresh)  # type: ignore[arg-type]
     except (TypeError, ValueError):
         raise MapFileError(
@@ -672,10 +674,16 @@ def save_ros_map(
 
     Raises:
         InvalidShapeError: a batched grid.
-        InvalidValueError: an unknown mode or bad thresholds.
+        InvalidValueError: an unknown mode or bad thresholds, or a ``path`` ending in
+            ``.pgm`` (the YAML would be written over its own image).
     """
     if mode not in _MODES:
         raise InvalidValueError(f"mode must be one of {', '.join(_MODES)}, got {mode!r}")
+    if Path(path).suffix.lower() == ".pgm":
+        raise InvalidValueError(
+            f"path is the map's YAML file and its image takes its name with .pgm: got {path!r},"
+            " which would write the YAML over the image (give e.g. map.yaml)"
+        )
     _check_thresholds("save_ros_map", occupied_thresh, free_thresh)
     ros = grid.to_ros()
     pct = ros.data.to(torch.int64).reshape(ros.height, ros.width).numpy()

@@ -1,0 +1,166 @@
+"""Bad inputs over the public surfaces, table-driven: each is refused with the library's own
+error naming what was wrong (never a raw AttributeError, IndexError or a hang), and nothing it
+would have written is written."""
+
+from __future__ import annotations
+
+import math
+
+import pytest
+import torch
+
+import torch_explore as te
+from torch_explore.exceptions import (
+    ConfigurationError,
+    InvalidDtypeError,
+    InvalidValueError,
+    MapFileError,
+)
+
+WORLD = te.maze(seed=0)
+SENSOR = te.RangeSensor()
+GRID = WORLD.unknown_grid()
+POSE = WORLD.random_free_position(seed=0)
+
+
+def _space():
+    return te.action_space(GRID, POSE, SENSOR)
+
+
+def _gp_nan():
+    hp = te.default_hyperparameters()
+    X = torch.rand(1, 6, 2, dtype=torch.float64)
+    gp = te.GPSurrogate(hp.gp).fit(X, torch.ones(1, 6, dtype=torch.float64))
+    gp.predict(torch.full((1, 3, 2), math.nan, dtype=torch.float64))
+
+
+def _svr_nan():
+    hp = te.default_hyperparameters()
+    X = torch.rand(1, 6, 2, dtype=torch.float64)
+    svr = te.SVRSurrogate.from_hyperparameters(hp).fit(X, torch.ones(1, 6, dtype=torch.float64))
+    svr.predict(torch.tensor([[[0.1, math.inf]]], dtype=torch.float64))
+
+
+def _tf_cycle():
+    from torch_explore.replay import TransformTree
+
+    tree = TransformTree()
+    tree.add("map", "odom", 0.0, (0, 0, 0))
+    tree.add("odom", "base", 0.0, (0, 0, 0))
+    tree.add("base", "map", 0.0, (0, 0, 0))
+
+
+def _team_starts(k=2, mode="near", seed=0):
+    from torch_explore.simulation.teams import team_starts
+
+    team_starts(WORLD, k, seed, mode)
+
+
+def _team_trials_seed():
+    from torch_explore.simulation.teams import run_team_trials
+
+    starts = torch.stack([WORLD.random_free_positions(2, seed=3)])
+    run_team_trials([WORLD], starts, te.ExplorationConfig(max_steps=2), 2, [1.5])
+
+
+CASES = {
+    "cast_rays: a string sensor": (
+        lambda: te.cast_rays(WORLD.occupied, POSE.view(1, 2), "lidar", 0.05),
+        InvalidDtypeError, "sensor must be a RangeSensor, got str"),
+    "predict_information: a string sensor": (
+        lambda: te.predict_information(GRID, POSE.view(1, 2), "lidar"),
+        InvalidDtypeError, "sensor must be a RangeSensor"),
+    "RayCaster: a string sensor": (
+        lambda: te.RayCaster(WORLD.occupied, "lidar", 0.05), InvalidDtypeError, "sensor must"),
+    "action_space: a string sensor": (
+        lambda: te.action_space(GRID, POSE, "lidar"), InvalidDtypeError, "sensor must"),
+    "dense_information: a string space": (
+        lambda: te.dense_information(GRID, "space", SENSOR), InvalidDtypeError,
+        "space must be a ActionSpace"),
+    "dense_information: a string sensor": (
+        lambda: te.dense_information(GRID, _space(), "lidar"), InvalidDtypeError, "sensor must"),
+    "integrate_scan: a string sensor": (
+        lambda: GRID.integrate_scan(POSE, torch.ones(360), "lidar"), InvalidDtypeError,
+        "sensor must"),
+    "Planner: a strategy name for its config": (
+        lambda: te.Planner("gp"), ConfigurationError, "config must be a ExplorationConfig"),
+    "TeamPlanner: a string config": (
+        lambda: te.TeamPlanner("gp", 2), ConfigurationError, "config must be"),
+    "replay: a strategy name for its config": (
+        lambda: te.replay([], "gp"), ConfigurationError, "config must be"),
+    "Planner.history: a robot past the batch": (
+        lambda: te.Planner(te.ExplorationConfig(), (2,)).history(5), InvalidValueError,
+        r"robot must be a robot index in \[0, 2\)"),
+    "Planner.history: a bool robot": (
+        lambda: te.Planner().history(True), InvalidValueError, "robot must be"),
+    "GP predict at NaN": (_gp_nan, InvalidValueError, "Xs must be finite"),
+    "SVR predict at inf": (_svr_nan, InvalidValueError, "Xs must be finite"),
+    "tf: a cycle": (_tf_cycle, InvalidValueError, "closes a cycle in the tf tree: map -> odom"),
+    "team_starts: an unknown mode": (
+        lambda: _team_starts(mode="nowhere"), ConfigurationError, "mode must be one of near"),
+    "team_starts: no robot": (lambda: _team_starts(k=0), ConfigurationError, "k must be"),
+    "team_starts: a fractional seed": (
+        lambda: _team_starts(seed=1.5), InvalidValueError, "seed must be an int seed"),
+    "run_team_trials: a fractional seed": (
+        _team_trials_seed, InvalidValueError, r"seeds must be an int seed in \[0, 2\^63\), got "
+        r"1.5"),
+    "RangeSensor: max_reading below max_range": (
+        lambda: te.RangeSensor(max_range=2.0, max_reading=1.0), ConfigurationError,
+        "max_reading"),
+}  # fmt: skip
+
+
+@pytest.mark.parametrize("name", sorted(CASES))
+def test_bad_input_is_refused_by_name(name):
+    fn, error, match = CASES[name]
+    with pytest.raises(error, match=match):
+        fn()
+
+
+def test_save_ros_map_refuses_to_write_the_yaml_over_its_image(tmp_path):
+    with pytest.raises(InvalidValueError, match="would write the YAML over the image"):
+        te.save_ros_map(GRID, tmp_path / "map.pgm")
+    assert not list(tmp_path.iterdir())
+    assert te.save_ros_map(GRID, tmp_path / "map.yaml").exists()
+
+
+@pytest.mark.parametrize("field, value", [("resolution", "true"), ("resolution", "'0.05'"),
+                                          ("occupied_thresh", "yes")])  # fmt: skip
+def test_map_yaml_fields_are_typed(tmp_path, field, value):
+    path = te.save_ros_map(GRID, tmp_path / "map.yaml")
+    lines = [f"{field}: {value}" if line.startswith(f"{field}:") else line
+             for line in path.read_text().splitlines()]  # fmt: skip
+    path.write_text("\n".join(lines) + "\n")
+    with pytest.raises(MapFileError, match=field.split("_")[0]):
+        te.load_ros_map(path)
+
+
+@pytest.mark.parametrize(
+    "stamps, poses, match",
+    [
+        ([0.0, 1.0], None, "stamps must be a finite number in"),
+        ([1.0, 1.0], None, r"stamps must increase: stamp 1 \(1 s\)"),
+        ([1.0, math.nan], None, "stamps must be"),
+        ([1.0, 2.0], [[0.0, 0.0, 0.0], [math.nan, 0.0, 0.0]], "poses must be finite.*scan 1"),
+    ],
+)
+def test_write_bag_refuses_what_no_recording_holds(tmp_path, stamps, poses, match):
+    pytest.importorskip("rosbags")
+    scan = te.LaserScan(torch.ones(8), 0.0, 2 * math.pi / 8, 0.0, 2.0)
+    poses = torch.zeros(2, 3) if poses is None else torch.tensor(poses)
+    with pytest.raises(InvalidValueError, match=match):
+        te.write_bag(tmp_path / "bag", stamps, poses, [scan, scan], ros=2)
+    assert not (tmp_path / "bag").exists()
+
+
+def test_the_team_environment_refuses_what_is_no_seed_or_scale():
+    pytest.importorskip("pettingzoo")
+    from torch_explore.envs.team import TeamExplorationEnv
+
+    with pytest.raises(ConfigurationError, match="reward_scale"):
+        TeamExplorationEnv(robots=2, reward_scale=math.nan)
+    env = TeamExplorationEnv(robots=2)
+    for seed in (1.5, "abc", -1):
+        with pytest.raises(InvalidValueError, match="seed must be an int seed"):
+            env.reset(seed=seed)
+    env.reset(seed=3)
