@@ -4,6 +4,8 @@ config's fields checked, and ``--out`` checked before any computation."""
 
 from __future__ import annotations
 
+import json
+
 import pytest
 
 import torch_explore as te
@@ -27,6 +29,8 @@ BASE = "maps: [maze]\nstrategies: [da]\nsamples: [10]\ntrials: 1\nmax_steps: 2\n
         ("num_beams: 0\n", "num_beams must be a positive int"),
         ("oracle_trials: -2\n", "oracle_trials must be an int >= 0"),
         ("trails: 5\n", "unknown key\\(s\\) trails \\(did you mean trials\\?\\)"),
+        ("max_range: 0\n", "max_range must be a finite number in \\(0, inf\\) metres"),
+        ("action_radius: far\n", "action_radius must be a finite number"),
     ],
 )  # fmt: skip
 def test_bad_yaml_values_name_the_field_and_value(tmp_path, extra, match):
@@ -103,3 +107,19 @@ def test_a_folder_where_an_output_file_goes_is_refused(tmp_path, capsys):
     (tmp_path / "summary.json").mkdir()
     assert main(["run", "--map", "maze", "--max-steps", "2", "--out", str(tmp_path)]) != 0
     assert "summary.json would be written there, but is a folder" in capsys.readouterr().err
+
+
+def test_a_real_scale_sensor_and_action_radius_from_the_yaml_and_the_command_line(tmp_path):
+    """``max_range`` and ``action_radius`` (YAML) and ``--range`` / ``--action-radius``
+    (``run``) reach the exploration: a 2 m sensor and a 1 m radius."""
+    path = tmp_path / "exp.yaml"
+    path.write_text(BASE + "max_range: 2.0\naction_radius: 1.0\n")
+    config = load_experiment_config(path)
+    explore = config.exploration(config.cases()[0])
+    assert explore.sensor.max_range == 2.0 and explore.action_radius == 1.0
+    out = tmp_path / "run"
+    argv = ["run", "--map", "maze", "--strategy", "da", "--max-steps", "3", "--range", "2",
+            "--action-radius", "1.0", "--out", str(out), "--quiet"]  # fmt: skip
+    assert main(argv) == 0
+    summary = json.loads((out / "summary.json").read_text())["config"]
+    assert summary["action_radius"] == 1.0 and summary["max_range"] == 2.0

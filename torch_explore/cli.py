@@ -200,7 +200,7 @@ def _run_summary(args: argparse.Namespace, config, result) -> dict:
                    "entropy_fraction": config.entropy_fraction,
                    "max_steps": config.max_steps, "action_radius": config.action_radius,
                    "fov_degrees": args.fov, "num_beams": args.beams,
-                   "headings": config.num_headings},
+                   "max_range": config.sensor.max_range, "headings": config.num_headings},
     }  # fmt: skip
 
 
@@ -244,12 +244,14 @@ def _cmd_run(args: argparse.Namespace) -> int:
                      occupied_thresh=args.occupied_thresh, free_thresh=args.free_thresh,
                      start_color=tuple(args.start_color) if args.start_color else None)  # fmt: skip
     hp = load_hyperparameters(args.hyperparameters) if args.hyperparameters else None
-    sensor = RangeSensor(num_beams=args.beams, fov=math.radians(args.fov))
+    sensor = RangeSensor(num_beams=args.beams, fov=math.radians(args.fov),
+                         max_range=args.range)  # fmt: skip
     config = ExplorationConfig(strategy=args.strategy, samples=args.samples,
                                max_steps=args.max_steps, hyperparameters=hp,
                                info_threshold=args.info_threshold,
                                fallback=args.fallback, sensor=sensor,
-                               headings=args.headings)  # fmt: skip
+                               headings=args.headings,
+                               action_radius=args.action_radius)  # fmt: skip
     if args.robots > 1 or args.coordination is not None:
         return _run_team(args, world, config)
     if args.start is not None:
@@ -459,7 +461,8 @@ def _cmd_replay(args: argparse.Namespace) -> int:
     hp = load_hyperparameters(args.hyperparameters) if args.hyperparameters else None
     config = ExplorationConfig(strategy=args.strategy, samples=args.samples,
                                hyperparameters=hp, info_threshold=args.info_threshold,
-                               fallback=args.fallback, headings=args.headings)  # fmt: skip
+                               fallback=args.fallback, headings=args.headings,
+                               action_radius=args.action_radius)  # fmt: skip
     out = _out_folder(args.out, ("summary.json", "steps.csv", "map.yaml", "replay.png"))
     if is_carmen_log(args.bag):  # the laser's pose, or --pose odometry
         scans = read_carmen(args.bag, pose="laser" if args.pose == "/odom" else args.pose)
@@ -509,6 +512,10 @@ def build_parser() -> argparse.ArgumentParser:
     run.add_argument("--fov", type=float, default=360.0,
                      help="the sensor's field of view in degrees (default 360)")  # fmt: skip
     run.add_argument("--beams", type=int, default=360, help="the sensor's beams (default 360)")
+    run.add_argument("--range", type=float, default=1.0,
+                     help="the sensor's range in metres (default 1, the paper's)")  # fmt: skip
+    run.add_argument("--action-radius", type=float, default=0.5,
+                     help="the radius of C_action, metres (default 0.5, the paper's)")  # fmt: skip
     run.add_argument("--headings", type=int, default=None,
                      help="headings per cell (default 1 at 360 degrees, else 8)")  # fmt: skip
     run.add_argument("--seed", type=int, default=0, help="trial seed (start and Sobol samples)")
@@ -608,6 +615,9 @@ def build_parser() -> argparse.ArgumentParser:
     rep.add_argument("--headings", type=int, default=None,
                      help="headings per cell (default 1 for a full circle, else 8)")  # fmt: skip
     rep.add_argument("--info-threshold", type=float, default=1.0, help="bits (default 1)")
+    rep.add_argument("--action-radius", type=float, default=0.5,
+                     help="the radius of C_action in metres (default 0.5: the paper's, for its "
+                          "1 m sensor; metres suit a long-range scanner)")  # fmt: skip
     rep.add_argument("--hyperparameters", help="a hyperparameter JSON file (default: packaged)")
     rep.add_argument("--seed", type=int, default=0, help="the Planner's seed")
     rep.add_argument("--out", required=True, help="output folder")

@@ -41,6 +41,12 @@ footprint keeps its clearance from believed obstacles (``experiments/footprint.y
 
     robot_radius: 0.15             # metres (default 0, the paper's point robot)
 
+A sensor's range and the action radius (a real scanner's scale; the defaults are the
+paper's 1 m and 0.5 m)::
+
+    max_range: 4.0                 # metres
+    action_radius: 2.0             # metres: the radius of C_action
+
 The inverse sensor model is OctoMap's 0.7 / 0.4 unless set (a sharper one, issue 25's study:
 ``experiments/settings/``; the clamp stays OctoMap's 0.12 / 0.97)::
 
@@ -167,6 +173,8 @@ class ExperimentConfig:
     num_beams: int = 360
     headings: int | None = None
     robot_radius: float = 0.0
+    max_range: float = 1.0
+    action_radius: float = 0.5
     prob_hit: float = 0.7
     prob_miss: float = 0.4
     source: str = field(default="", compare=False)
@@ -226,6 +234,9 @@ class ExperimentConfig:
         check_real(f"{where}fov_degrees", self.fov_degrees, err, 0.0, 360.0, open_minimum=True,
                    unit="degrees")  # fmt: skip
         check_real(f"{where}robot_radius", self.robot_radius, err, 0.0, unit="metres")
+        for name in ("max_range", "action_radius"):
+            check_real(f"{where}{name}", getattr(self, name), err, 0.0, open_minimum=True,
+                       unit="metres")  # fmt: skip
         for name in ("prob_hit", "prob_miss"):
             check_real(f"{where}{name}", getattr(self, name), err, 0.0, 1.0)
         if not isinstance(self.marker_start, bool):
@@ -249,10 +260,11 @@ class ExperimentConfig:
         return ExplorationConfig(sensor=self.sensor(), headings=self.headings).pose_dims
 
     def sensor(self) -> RangeSensor:
-        """The experiment's sensor: the paper's, with ``num_beams`` over ``fov_degrees`` and
-        the inverse model ``prob_hit`` / ``prob_miss``."""
+        """The experiment's sensor: the paper's, with ``num_beams`` over ``fov_degrees``, the
+        range ``max_range`` and the inverse model ``prob_hit`` / ``prob_miss``."""
         return RangeSensor(num_beams=self.num_beams, fov=math.radians(self.fov_degrees),
-                           prob_hit=self.prob_hit, prob_miss=self.prob_miss)  # fmt: skip
+                           max_range=self.max_range, prob_hit=self.prob_hit,
+                           prob_miss=self.prob_miss)  # fmt: skip
 
     def world(self, name: str) -> GridMap:
         """The ground truth called ``name``: a built-in map (generator seed ``map_seed``) or
@@ -301,7 +313,7 @@ class ExperimentConfig:
             samples=case.samples, max_steps=self.max_steps,
             info_threshold=self.info_threshold, entropy_fraction=self.entropy_fraction,
             hyperparameters=hp, sensor=self.sensor(), headings=self.headings,
-            robot_radius=self.robot_radius,
+            robot_radius=self.robot_radius, action_radius=self.action_radius,
         )  # fmt: skip
 
 
