@@ -285,3 +285,40 @@ class TestRos:
     def test_to_ros_needs_one_grid(self):
         with pytest.raises(te.InvalidShapeError, match="unbatched"):
             te.OccupancyGrid.unknown((2, 3, 4)).to_ros()
+
+
+@pytest.mark.parametrize("dtype", [torch.float32, torch.float64])
+@pytest.mark.parametrize("heading", ["none", "each", "shared"])
+def test_a_scan_integrated_in_its_window_equals_the_whole_map(monkeypatch, dtype, heading):
+    """``integrate_scan`` in the window of the beams' reach alone (the path for maps much
+    larger than the reach) gives the whole-map update bit for bit: both dtypes, headings each
+    their own or shared, a batch and its items, a pose by the map's corner, REP 117 readings,
+    a limited field of view, min_range and a max_reading past the range."""
+    from torch_explore.world import grid as grid_module
+
+    g = torch.Generator().manual_seed(11)
+    h, w, res, origin = 60, 70, 0.05, (0.3, -0.2)
+    sensors = (te.RangeSensor(num_beams=64, max_range=0.8, min_range=0.05),
+               te.RangeSensor(num_beams=45, fov=math.pi / 2, max_range=0.6),
+               te.RangeSensor(num_beams=30, max_range=0.5, max_reading=2.0))  # fmt: skip
+    for sensor in sensors:
+        lo = (torch.rand(3, h, w, generator=g, dtype=torch.float64) * 4 - 2).to(dtype)
+        u = torch.rand(3, 2, generator=g, dtype=torch.float64)
+        xy = torch.stack([origin[0] + u[:, 0] * w * res, origin[1] + u[:, 1] * h * res], -1)
+        xy[0] = torch.tensor([origin[0] + 0.01, origin[1] + 0.02])  # by the corner
+        theta = torch.rand(3, 1, generator=g, dtype=torch.float64) * 6
+        shared = torch.cat([xy, theta[:1].expand(3, 1)], -1)
+        poses = {"none": xy, "each": torch.cat([xy, theta], -1), "shared": shared}[heading]
+        poses = poses.to(dtype)
+        r = torch.rand(3, sensor.num_beams, generator=g, dtype=torch.float64) * 1.2
+        r[0, 3], r[1, 4], r[2, 5] = math.inf, math.nan, -math.inf
+        r = r.to(dtype)
+        for grid, p, ranges in [(te.OccupancyGrid(lo, res, origin), poses, r)] + [
+            (te.OccupancyGrid(lo[i], res, origin), poses[i], r[i]) for i in range(3)
+        ]:
+            monkeypatch.setattr(grid_module, "SCAN_WINDOW_SHARE", 0.0)  # the whole map
+            whole = grid.integrate_scan(p, ranges, sensor).logodds
+            monkeypatch.setattr(grid_module, "SCAN_WINDOW_SHARE", 1e9)  # the window
+            window = grid.integrate_scan(p, ranges, sensor).logodds
+            assert torch.equal(whole, window)
+            assert not torch.equal(whole, grid.logodds)

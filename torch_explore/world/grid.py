@@ -41,8 +41,10 @@ from torch_explore.sensing.traversal import (
     snap_ranges,
     traverse_beams,
 )
+from torch_explore.world.windows import cell_windows
 
 __all__ = [
+    "SCAN_WINDOW_SHARE",
     "OccupancyGrid",
     "RosOccupancyGrid",
     "world_to_cell",
@@ -52,6 +54,11 @@ __all__ = [
     "CELL_FREE",
     "CELL_OCCUPIED",
 ]
+
+#: A scan is integrated in the window of its beams' reach alone when that window holds at
+#: most this share of the map's cells (:meth:`OccupancyGrid.integrate_scan_unchecked`):
+#: every other cell is unchanged, and the window costs its cells, not the map's.
+SCAN_WINDOW_SHARE = 0.25
 
 #: Observation code of a cell observed free in one scan (see :meth:`OccupancyGrid.observe`).
 CELL_FREE = 1
@@ -598,11 +605,63 @@ class OccupancyGrid:
     def integrate_scan_unchecked(
         self, poses: torch.Tensor, ranges: torch.Tensor, sensor: RangeSensor
     ) -> OccupancyGrid:
-        """:meth:`integrate_scan` without the argument checks (for validated callers)."""
+        """:meth:`integrate_scan` without the argument checks (for validated callers).
+
+        Where the beams' reach (``2 K + 1`` cells square, ``K`` their crossings per axis) is
+        well below the map (:data:`SCAN_WINDOW_SHARE`), each scan is observed and applied in
+        its window alone: the same codes of the same cells and the same updates, bit for bit
+        (tested), at the window's cost rather than the map's."""
+        k = sensor.max_crossings(self.resolution)
+        h, w = self.shape
+        if (2 * k + 1) ** 2 <= SCAN_WINDOW_SHARE * h * w:
+            return OccupancyGrid.unchecked(self._windowed_scan(poses, ranges, sensor, k),
+                                           self.resolution, self.origin)  # fmt: skip
         codes = self.observe(poses.unsqueeze(-2), ranges.unsqueeze(-2), sensor).squeeze(-3)
         return OccupancyGrid.unchecked(
             self.apply_codes(codes, sensor), self.resolution, self.origin
         )
+
+    def _windowed_scan(
+        self, poses: torch.Tensor, ranges: torch.Tensor, sensor: RangeSensor, k: int
+    ) -> torch.Tensor:
+        """The log-odds after one scan per belief (`*B x 2|3` poses, `*B x R` ranges), each
+        observed in the `(2K+1) x (2K+1)` window of cells around its pose's cell (codes as
+        :meth:`observe` makes them, in the window's layout) and applied there."""
+        res, origin = self.resolution, self.origin
+        ww = 2 * k + 1
+
+        def window_codes(p: torch.Tensor, s: RangeSensor, r: torch.Tensor) -> torch.Tensor:
+            # `*B x 1 x (ww^2 + 2)` int64: the window's codes, then the pose's row and column
+            offset = centred_offset(p, res, origin)
+            tr = traverse_beams(p, s, res, origin, shared_offset=offset)
+            start = torch.full_like(tr.start_row, k * ww + k)  # the pose's cell, centred
+            off_x, off_y = tr.offsets(ww)
+            base = start.unsqueeze(-1).unsqueeze(-1)
+            used, valid = prepare_ranges(r, s)  # REP 117 and sensor_msgs/LaserScan
+            snapped = snap_ranges(tr.tx, tr.ty, used.to(tr.tx.dtype), s,
+                                  RANGE_SNAP_CELLS * res)  # fmt: skip
+            codes = scan_codes(start, ((tr.tx, base + off_x), (tr.ty, base + off_y)), tr,
+                               snapped, ww, ww * ww + 1, s, dump=ww * ww, valid=valid)  # fmt: skip
+            cells = torch.stack((tr.start_row, tr.start_col), dim=-1).reshape(-1, 2)
+            out = torch.cat((codes[:, : ww * ww].to(torch.int64), cells), dim=1)
+            return out.reshape(*p.shape[:-1], ww * ww + 2)
+
+        got = by_heading(poses.unsqueeze(-2), sensor, window_codes, ranges.unsqueeze(-2))
+        got = got.reshape(-1, ww * ww + 2)
+        n, (h, w) = got.shape[0], self.shape
+        span = torch.arange(-k, k + 1, device=got.device)
+        win = cell_windows(got[:, -2:-1], got[:, -1:], span, span, (h, w))
+        codes = got[:, : ww * ww].to(torch.uint8)
+        lo = self.logodds.reshape(n, h * w)
+        before = win.gather(lo.view(n, h, w))
+        delta = _code_increments(sensor, lo.dtype, lo.device)[codes.long()]
+        updated = (before + delta).clamp_(sensor.logodds_min, sensor.logodds_max)
+        after = torch.where(codes > 0, updated, before)
+        inside = win.inside.view(n, -1)  # (clamped window cells alias the edge: not written)
+        out = lo.clone()
+        rows = torch.arange(n, device=lo.device).unsqueeze(1).expand(n, ww * ww)
+        out[rows[inside], win.index.view(n, -1)[inside]] = after[inside]
+        return out.reshape(self.logodds.shape)
 
 
 # beliefs load under torch.load's default (weights_only=True): their fields are tensors,
