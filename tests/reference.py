@@ -10,6 +10,9 @@ import math
 import numpy as np
 import torch
 
+from torch_explore.sensing.model import RangeSensor, turned
+from torch_explore.sensing.stencils import StencilTries, beam_order, stencil
+
 
 def ref_traverse(px, py, cos_a, sin_a, max_range, res, origin):
     """Amanatides-Woo: the cells (row, col) a beam enters, with entry distances, in order.
@@ -200,3 +203,92 @@ def enumerate_beam_expected(lo_cells: list[float], sensor) -> float:
             drop += gains[first][1]
         total += prob * drop
     return total
+
+
+def ref_stencil_tries(
+    sensor: RangeSensor, resolution: float, dtype: torch.dtype, headings: tuple[float, ...]
+) -> StencilTries:
+    """The StencilTries of all ``headings`` built in one pass: the construction before the
+    per-heading parts were cached and assembled (the reference they must equal)."""
+    rows, cols, parents, beams, node_start, halves = [], [], [], [], [0], []
+    cell_rows, cell_cols, cell_start = [], [], [0]
+    # per heading, per word of beams: the entries (cell, the word's bits through it)
+    entries: list[list[list[tuple[int, int]]]] = []
+    for h in headings:
+        st = stencil(turned(sensor, h), resolution, dtype, torch.device("cpu"))
+        halves.append(st.half)
+        ww = st.width
+        index: dict[tuple[tuple[int, int], ...], int] = {}  # prefix -> node, first seen
+        count: list[int] = []
+        paths = [tuple((int(v) // ww - st.half, int(v) % ww - st.half) for v in beam
+                       if v < ww * ww) for beam in st.beams.numpy()]  # fmt: skip
+        through: dict[tuple[int, int], int] = {}  # cell -> the beams through it, as bits
+        for r, path in enumerate(paths):
+            for cell in path:
+                through[cell] = through.get(cell, 0) | (1 << r)
+        per_word: list[list[tuple[int, int]]] = [[] for _ in range(-(-len(paths) // 64))]
+        for cell in beam_order(paths):
+            bits = through[cell]
+            for k, entry in enumerate(per_word):
+                if (bits >> (64 * k)) & (2**64 - 1):
+                    entry.append((len(cell_rows), (bits >> (64 * k)) & (2**64 - 1)))
+            cell_rows.append(cell[0])
+            cell_cols.append(cell[1])
+        cell_start.append(len(cell_rows))
+        entries.append(per_word)
+        for path in paths:
+            for d in range(1, len(path) + 1):
+                node = index.setdefault(path[:d], len(index))
+                if node == len(count):
+                    count.append(0)
+                count[node] += 1
+        order = sorted(index, key=len)  # by depth (stable: first seen first)
+        slot = {prefix: node_start[-1] + i for i, prefix in enumerate(order)}
+        for prefix in order:
+            rows.append(prefix[-1][0])
+            cols.append(prefix[-1][1])
+            parents.append(slot[prefix[:-1]] if len(prefix) > 1 else -1)
+            beams.append(count[index[prefix]])
+        node_start.append(len(rows))
+    flat: list[tuple[int, int]] = []
+    resets: list[int] = []
+    word_start, extra_start = [0], [0]
+    of_cell: list[list[int]] = [[] for _ in cell_rows]  # each cell's entries
+    extra: list[tuple[int, int]] = []
+    for per_word in entries:
+        first = len(flat)
+        for entry in per_word:
+            resets.extend([2**64 - 1] + [0] * (len(entry) - 1) if entry else [])
+            flat.extend(entry)
+        for e in range(first, len(flat)):
+            of_cell[flat[e][0]].append(e)
+        word_start.append(len(flat))
+    for g in range(len(headings)):
+        for c in range(cell_start[g], cell_start[g + 1]):
+            extra.extend((c, e) for e in of_cell[c][1:-1])
+        extra_start.append(len(extra))
+    half = max(halves)
+    ww = 2 * half + 1
+    window = [(cell_rows[c] + half) * ww + cell_cols[c] + half for c, _ in flat]
+    parent = np.array(parents, dtype=np.int64)
+    parent[parent < 0] = len(parent)
+    return StencilTries(
+        node_row=np.array(rows, dtype=np.int32),
+        node_col=np.array(cols, dtype=np.int32),
+        node_parent=parent,
+        node_beams=np.array(beams, dtype=np.float64),
+        node_start=np.array(node_start, dtype=np.int64),
+        half=half,
+        cell_row=np.array(cell_rows, dtype=np.int32),
+        cell_col=np.array(cell_cols, dtype=np.int32),
+        cell_start=np.array(cell_start, dtype=np.int64),
+        word_cell=np.array([c for c, _ in flat], dtype=np.int32),
+        word_mask=np.array([m for _, m in flat], dtype=np.uint64),
+        word_reset=np.array(resets, dtype=np.uint64),
+        word_start=np.array(word_start, dtype=np.int64),
+        cell_pair=np.array([(e[0], e[-1]) for e in of_cell], dtype=np.int32).reshape(-1, 2),
+        extra_cell=np.array([c for c, _ in extra], dtype=np.int32),
+        extra_entry=np.array([e for _, e in extra], dtype=np.int32),
+        extra_start=np.array(extra_start, dtype=np.int64),
+        word_window=np.array(window, dtype=np.int32),
+    )

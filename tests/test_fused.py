@@ -8,6 +8,7 @@ each pose on its own, so its batched calls equal its per-item calls stacked, bit
 from __future__ import annotations
 
 import contextlib
+import dataclasses
 import math
 import subprocess
 import sys
@@ -1561,3 +1562,24 @@ def test_every_operation_is_declared_with_its_reference_and_tested():
             target = getattr(target, part)
         assert callable(target), op.reference
         assert importlib.import_module(op.owner)
+
+
+@pytest.mark.parametrize("sensor", ["360", "90", "2rad"])
+def test_stencil_tries_assembled_per_heading_equal_the_one_pass_build(sensor):
+    """Each heading's part built once and assembled for any set of headings (the decision's
+    sampled headings vary from call to call): every array equal to the one-pass construction
+    (``reference.ref_stencil_tries``), for single headings, several, unsorted reuse of parts
+    and both dtypes."""
+    from reference import ref_stencil_tries
+
+    s = SENSORS[sensor]
+    for dtype in (torch.float64, torch.float32):
+        for headings in [(0.0,), (0.0, 0.785398, 2.5), (2.5,), (-1.2, 0.0, 0.785398, 3.0)]:
+            got = te.sensing.stencil_tries(s, RES, dtype, headings)
+            want = ref_stencil_tries(s, RES, dtype, headings)
+            for field in dataclasses.fields(want):
+                a, b = getattr(got, field.name), getattr(want, field.name)
+                if isinstance(b, np.ndarray):
+                    assert a.dtype == b.dtype and np.array_equal(a, b), field.name
+                else:
+                    assert a == b, field.name

@@ -251,92 +251,121 @@ def beam_order(paths: list[tuple[tuple[int, int], ...]]) -> list[tuple[int, int]
     return [cells[i] for i in order]
 
 
+@tensor_cache(maxsize=64)
+def _heading_tries(
+    sensor: RangeSensor, resolution: float, dtype: torch.dtype, heading: float
+) -> dict[str, np.ndarray | int]:
+    """One heading's part of :func:`stencil_tries`, with indices local to it (its nodes,
+    cells and word entries counted from 0; a root node's parent -1), built once per heading
+    (the Python walk over every beam cell: ~0.7 s at 10 m and 10 cm cells)."""
+    st = stencil(turned(sensor, heading), resolution, dtype, torch.device("cpu"))
+    ww = st.width
+    index: dict[tuple[tuple[int, int], ...], int] = {}  # prefix -> node, first seen
+    count: list[int] = []
+    paths = [tuple((int(v) // ww - st.half, int(v) % ww - st.half) for v in beam
+                   if v < ww * ww) for beam in st.beams.numpy()]  # fmt: skip
+    through: dict[tuple[int, int], int] = {}  # cell -> the beams through it, as bits
+    for r, path in enumerate(paths):
+        for cell in path:
+            through[cell] = through.get(cell, 0) | (1 << r)
+    # per word of beams: the entries (cell, the word's bits through it)
+    per_word: list[list[tuple[int, int]]] = [[] for _ in range(-(-len(paths) // 64))]
+    cell_rows, cell_cols = [], []
+    for cell in beam_order(paths):
+        bits = through[cell]
+        for k, entry in enumerate(per_word):
+            if (bits >> (64 * k)) & (2**64 - 1):
+                entry.append((len(cell_rows), (bits >> (64 * k)) & (2**64 - 1)))
+        cell_rows.append(cell[0])
+        cell_cols.append(cell[1])
+    for path in paths:
+        for d in range(1, len(path) + 1):
+            node = index.setdefault(path[:d], len(index))
+            if node == len(count):
+                count.append(0)
+            count[node] += 1
+    order = sorted(index, key=len)  # by depth (stable: first seen first)
+    slot = {prefix: i for i, prefix in enumerate(order)}
+    rows = [prefix[-1][0] for prefix in order]
+    cols = [prefix[-1][1] for prefix in order]
+    parents = [slot[prefix[:-1]] if len(prefix) > 1 else -1 for prefix in order]
+    beams = [count[index[prefix]] for prefix in order]
+    flat: list[tuple[int, int]] = []
+    resets: list[int] = []
+    for entry in per_word:
+        resets.extend([2**64 - 1] + [0] * (len(entry) - 1) if entry else [])
+        flat.extend(entry)
+    of_cell: list[list[int]] = [[] for _ in cell_rows]  # each cell's entries
+    for e, (c, _) in enumerate(flat):
+        of_cell[c].append(e)
+    extra = [(c, e) for c in range(len(cell_rows)) for e in of_cell[c][1:-1]]
+    return {
+        "node_row": np.array(rows, dtype=np.int32),
+        "node_col": np.array(cols, dtype=np.int32),
+        "node_parent": np.array(parents, dtype=np.int64),
+        "node_beams": np.array(beams, dtype=np.float64),
+        "half": st.half,
+        "cell_row": np.array(cell_rows, dtype=np.int32),
+        "cell_col": np.array(cell_cols, dtype=np.int32),
+        "word_cell": np.array([c for c, _ in flat], dtype=np.int32),
+        "word_mask": np.array([m for _, m in flat], dtype=np.uint64),
+        "word_reset": np.array(resets, dtype=np.uint64),
+        "cell_pair": np.array([(e[0], e[-1]) for e in of_cell], dtype=np.int32).reshape(-1, 2),
+        "extra_cell": np.array([c for c, _ in extra], dtype=np.int32),
+        "extra_entry": np.array([e for _, e in extra], dtype=np.int32),
+    }
+
+
 @tensor_cache(maxsize=32)
 def stencil_tries(
     sensor: RangeSensor, resolution: float, dtype: torch.dtype, headings: tuple[float, ...]
 ) -> StencilTries:
-    """The :class:`StencilTries` of the sensor turned to each of ``headings`` (cached)."""
-    rows, cols, parents, beams, node_start, halves = [], [], [], [], [0], []
-    cell_rows, cell_cols, cell_start = [], [], [0]
-    # per heading, per word of beams: the entries (cell, the word's bits through it)
-    entries: list[list[list[tuple[int, int]]]] = []
-    for h in headings:
-        st = stencil(turned(sensor, h), resolution, dtype, torch.device("cpu"))
-        halves.append(st.half)
-        ww = st.width
-        index: dict[tuple[tuple[int, int], ...], int] = {}  # prefix -> node, first seen
-        count: list[int] = []
-        paths = [tuple((int(v) // ww - st.half, int(v) % ww - st.half) for v in beam
-                       if v < ww * ww) for beam in st.beams.numpy()]  # fmt: skip
-        through: dict[tuple[int, int], int] = {}  # cell -> the beams through it, as bits
-        for r, path in enumerate(paths):
-            for cell in path:
-                through[cell] = through.get(cell, 0) | (1 << r)
-        per_word: list[list[tuple[int, int]]] = [[] for _ in range(-(-len(paths) // 64))]
-        for cell in beam_order(paths):
-            bits = through[cell]
-            for k, entry in enumerate(per_word):
-                if (bits >> (64 * k)) & (2**64 - 1):
-                    entry.append((len(cell_rows), (bits >> (64 * k)) & (2**64 - 1)))
-            cell_rows.append(cell[0])
-            cell_cols.append(cell[1])
-        cell_start.append(len(cell_rows))
-        entries.append(per_word)
-        for path in paths:
-            for d in range(1, len(path) + 1):
-                node = index.setdefault(path[:d], len(index))
-                if node == len(count):
-                    count.append(0)
-                count[node] += 1
-        order = sorted(index, key=len)  # by depth (stable: first seen first)
-        slot = {prefix: node_start[-1] + i for i, prefix in enumerate(order)}
-        for prefix in order:
-            rows.append(prefix[-1][0])
-            cols.append(prefix[-1][1])
-            parents.append(slot[prefix[:-1]] if len(prefix) > 1 else -1)
-            beams.append(count[index[prefix]])
-        node_start.append(len(rows))
-    flat: list[tuple[int, int]] = []
-    resets: list[int] = []
-    word_start, extra_start = [0], [0]
-    of_cell: list[list[int]] = [[] for _ in cell_rows]  # each cell's entries
-    extra: list[tuple[int, int]] = []
-    for per_word in entries:
-        first = len(flat)
-        for entry in per_word:
-            resets.extend([2**64 - 1] + [0] * (len(entry) - 1) if entry else [])
-            flat.extend(entry)
-        for e in range(first, len(flat)):
-            of_cell[flat[e][0]].append(e)
-        word_start.append(len(flat))
-    for g in range(len(headings)):
-        for c in range(cell_start[g], cell_start[g + 1]):
-            extra.extend((c, e) for e in of_cell[c][1:-1])
-        extra_start.append(len(extra))
-    half = max(halves)
-    ww = 2 * half + 1
-    window = [(cell_rows[c] + half) * ww + cell_cols[c] + half for c, _ in flat]
-    parent = np.array(parents, dtype=np.int64)
+    """The :class:`StencilTries` of the sensor turned to each of ``headings`` (cached): each
+    heading's part built once (:func:`_heading_tries`), the parts of any set of headings
+    assembled with their offsets (a decision's sampled headings vary from call to call)."""
+    parts = [_heading_tries(sensor, resolution, dtype, float(h)) for h in headings]
+
+    def starts(key: str) -> np.ndarray:
+        return np.cumsum([0] + [len(p[key]) for p in parts], dtype=np.int64)
+
+    node_start, cell_start = starts("node_row"), starts("cell_row")
+    word_start, extra_start = starts("word_cell"), starts("extra_cell")
+
+    def joined(key: str, shift: np.ndarray | None = None) -> np.ndarray:
+        arrays = [p[key] if shift is None else p[key] + np.asarray(shift[g], p[key].dtype)
+                  for g, p in enumerate(parts)]  # fmt: skip
+        return np.concatenate(arrays) if arrays else np.zeros(0, np.int32)
+
+    parent = np.concatenate([np.where(p["node_parent"] < 0, -1, p["node_parent"] + node_start[g])
+                             for g, p in enumerate(parts)])  # fmt: skip
     parent[parent < 0] = len(parent)
+    cell_row, cell_col = joined("cell_row"), joined("cell_col")
+    word_cell = joined("word_cell", cell_start)
+    half = max(p["half"] for p in parts)
+    ww = 2 * half + 1
+    window = ((cell_row[word_cell].astype(np.int64) + half) * ww + cell_col[word_cell]
+              + half).astype(np.int32)  # fmt: skip
+    pairs = np.concatenate([p["cell_pair"] + np.int32(word_start[g])
+                            for g, p in enumerate(parts)]).reshape(-1, 2)  # fmt: skip
     return StencilTries(
-        node_row=np.array(rows, dtype=np.int32),
-        node_col=np.array(cols, dtype=np.int32),
+        node_row=joined("node_row"),
+        node_col=joined("node_col"),
         node_parent=parent,
-        node_beams=np.array(beams, dtype=np.float64),
-        node_start=np.array(node_start, dtype=np.int64),
+        node_beams=joined("node_beams"),
+        node_start=node_start,
         half=half,
-        cell_row=np.array(cell_rows, dtype=np.int32),
-        cell_col=np.array(cell_cols, dtype=np.int32),
-        cell_start=np.array(cell_start, dtype=np.int64),
-        word_cell=np.array([c for c, _ in flat], dtype=np.int32),
-        word_mask=np.array([m for _, m in flat], dtype=np.uint64),
-        word_reset=np.array(resets, dtype=np.uint64),
-        word_start=np.array(word_start, dtype=np.int64),
-        cell_pair=np.array([(e[0], e[-1]) for e in of_cell], dtype=np.int32).reshape(-1, 2),
-        extra_cell=np.array([c for c, _ in extra], dtype=np.int32),
-        extra_entry=np.array([e for _, e in extra], dtype=np.int32),
-        extra_start=np.array(extra_start, dtype=np.int64),
-        word_window=np.array(window, dtype=np.int32),
+        cell_row=cell_row,
+        cell_col=cell_col,
+        cell_start=cell_start,
+        word_cell=word_cell,
+        word_mask=joined("word_mask"),
+        word_reset=joined("word_reset"),
+        word_start=word_start,
+        cell_pair=pairs,
+        extra_cell=joined("extra_cell", cell_start),
+        extra_entry=joined("extra_entry", word_start),
+        extra_start=extra_start,
+        word_window=window,
     )
 
 
