@@ -154,10 +154,11 @@ def _stencil_chunk(
         local = st.local.view(1, g, 1, r * s).expand(bf, g, n, r * s)
         eb = torch.gather(blocked_w, 3, local)  # uint8, along each beam
         # blocked cells before each entry (uint8 scans are several times faster than int32
-        # ones here; S < 255 keeps the count exact): the beam reaches the entry when 0
-        # (in place: each fresh temporary of this size costs page faults here)
-        reach = torch.cumsum(eb.view(bf, g, n, r, s), dim=-1, dtype=torch.uint8)
-        reach = reach.sub_(eb.view(bf, g, n, r, s)).eq_(0)
+        # ones here, and exact while S < 255; longer beams count in int32): the beam reaches
+        # the entry when 0 (in place: each fresh temporary of this size costs page faults)
+        count = torch.uint8 if s < 255 else torch.int32
+        reach = torch.cumsum(eb.view(bf, g, n, r, s), dim=-1, dtype=count)
+        reach = reach.sub_(eb.view(bf, g, n, r, s)).eq_(0).to(torch.uint8)
         # a cell is observed when some beam reaches it; what it is observed as (occupied if it
         # blocks, else free) is the cell's own, so its gain is g_seen (occupied wins for free)
         reached = torch.zeros_like(blocked_w)

@@ -11,6 +11,7 @@ from __future__ import annotations
 import functools
 import heapq
 import itertools
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -22,6 +23,7 @@ from torch_explore.sensing.model import RangeSensor, turned
 from torch_explore.sensing.traversal import traverse_beams
 
 __all__ = [
+    "STENCIL_WINDOW_CELLS",
     "Stencil",
     "StencilTries",
     "beam_order",
@@ -31,6 +33,12 @@ __all__ = [
     "stencil",
     "stencil_tries",
 ]
+
+
+#: The most cells of a cell-centred stencil's window (``(2 half + 1)^2``): a beam fan of
+#: 200 m at 5 cm. A pose's MI reads a window of this size per map it needs, so the limit
+#: bounds memory before anything is allocated.
+STENCIL_WINDOW_CELLS = 1 << 26
 
 
 @dataclass(frozen=True, eq=False)
@@ -76,14 +84,17 @@ def stencil(
     keep = torch.argsort((~visited).to(torch.int8), dim=-1, stable=True)  # visited first
     visited, drow, dcol = (torch.gather(v, -1, keep) for v in (visited, drow, dcol))
     s = int(visited.sum(dim=-1).max())
-    if s >= 254:
-        raise InvalidValueError(
-            f"max_range / resolution = {sensor.max_range / resolution:g} cells is too long for "
-            "the cell-centred stencil (beams of at most 253 cells)"
-        )
     visited, drow, dcol = visited[:, :s], drow[:, :s], dcol[:, :s]
     half = int(torch.maximum(drow.abs(), dcol.abs())[visited].max()) if s else 0
     ww = 2 * half + 1
+    if ww * ww > STENCIL_WINDOW_CELLS:
+        raise InvalidValueError(
+            f"max_range / resolution = {sensor.max_range / resolution:g} cells makes a "
+            f"cell-centred window of {ww} x {ww} cells, more than STENCIL_WINDOW_CELLS = "
+            f"{STENCIL_WINDOW_CELLS} (a usable range of at most "
+            f"{(math.isqrt(STENCIL_WINDOW_CELLS) - 1) / 2 * resolution:g} m at "
+            f"{resolution:g} m cells): lower max_range (the usable range) or coarsen the grid"
+        )
     local = torch.where(visited, (drow + half) * ww + (dcol + half), ww * ww)
     own = torch.full((local.shape[0], 1), half * ww + half, dtype=torch.int64, device=device)
     return Stencil(torch.cat((own, local), dim=1), half)

@@ -115,7 +115,8 @@ def centred_scans(
     blocked_w = torch.nn.functional.pad(truth.view(torch.uint8), (0, 1))  # + a slot past
     eb = torch.gather(blocked_w, 1, index).reshape(n, *beams)  # along each beam
     # reached (no occupied cell before it): free, or occupied if it is the stopping cell
-    code = torch.cumsum(eb, dim=-1, dtype=torch.uint8).sub_(eb).eq_(0).mul_(eb + 1)
+    count = torch.uint8 if eb.shape[-1] < 255 else torch.int32  # (uint8: exact while S < 255)
+    code = torch.cumsum(eb, dim=-1, dtype=count).sub_(eb).eq_(0).to(torch.uint8).mul_(eb + 1)
     codes = torch.zeros_like(blocked_w)
     codes.scatter_reduce_(1, index, code.reshape(n, -1), "amax")  # occupied wins
     codes = codes[:, :-1].mul_(inside)
