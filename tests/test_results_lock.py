@@ -16,7 +16,11 @@ from pathlib import Path
 import pytest
 
 from torch_explore.exceptions import ConfigurationError
-from torch_explore.experiments.results import ResultsFiles, ResultsLockedError
+from torch_explore.experiments.results import (
+    RepairedResultsWarning,
+    ResultsFiles,
+    ResultsLockedError,
+)
 from torch_explore.experiments.runner import (
     RESULT_COLUMNS,
     STEP_COLUMNS,
@@ -152,3 +156,49 @@ def test_team_experiments_are_locked_and_checked_too(tmp_path):
     changed = TeamExperimentConfig(**{**vars(config), "max_steps": 4})
     with pytest.raises(ConfigurationError, match="max_steps: recorded 3, given 4"):
         run_team_experiment(changed, out)
+
+
+def test_the_command_line_resumes_through_the_library_repair(tmp_path, capsys):
+    """Every cut the library repairs, the command line repairs (the progress bar starts from
+    the library's checked count); what it refuses is a clean error, exit 2."""
+    from torch_explore.cli import main
+
+    config = tmp_path / "exp.yaml"
+    config.write_text(YAML.format(trials=2, steps=3))
+    out = tmp_path / "run"
+    argv = ["experiment", "--config", str(config), "--out", str(out), "--no-figures"]
+    assert main(argv) == 0
+    whole = (out / "results.csv").read_bytes()
+    for cut in (b"maze,da,10,", b"maze,da"):  # a crash inside the last row's write
+        lines = whole.split(b"\r\n")
+        (out / "results.csv").write_bytes(b"\r\n".join(lines[:-2]) + b"\r\n" + cut)
+        with pytest.warns(RepairedResultsWarning):
+            assert main(argv) == 0
+        assert sorted(keys(out)) == [("maze", "da", "10", "0"), ("maze", "da", "10", "1")]
+    assert "1 new trials (1 already there)" in capsys.readouterr().out
+    (out / "results.csv").write_bytes(b"x,y\r\n" + whole.split(b"\r\n", 1)[1])
+    assert main(argv) == 2
+    assert "line 1 is not this version's header" in capsys.readouterr().err
+    (out / "results.csv").write_bytes(whole[:-3] + b"\xff\r\n")
+    assert main(argv) == 2
+    assert "not UTF-8 text" in capsys.readouterr().err
+
+
+def test_a_cut_inside_a_character_is_repaired_like_any_cut(tmp_path):
+    columns, steps = (
+        ["map", "strategy", "samples", "trial", "steps"],
+        ["map", "strategy", "samples", "trial"],
+    )
+    out = tmp_path / "run"
+    out.mkdir()
+    header = ",".join(columns).encode() + b"\r\n"
+    row = "küche,da,10,0,0\r\n".encode()
+    (out / "results.csv").write_bytes(header + row + "küche".encode()[:2])  # inside "ü"
+    (out / "steps.csv").write_bytes(",".join(steps).encode() + b"\r\n" +
+                                    "küche,da,10,0\r\n".encode())  # fmt: skip
+    files = ResultsFiles(out, columns, steps)
+    with pytest.warns(RepairedResultsWarning, match="last line was cut"):
+        done = files.open()
+    files.close()
+    assert done == {("küche", "da", 10, 0)}
+    assert (out / "results.csv").read_bytes() == header + row

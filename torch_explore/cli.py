@@ -363,40 +363,54 @@ def _run_team(args: argparse.Namespace, world, config) -> int:
     return 0
 
 
+class _ResumedBar:
+    """A tqdm progress bar that starts when a resumed run knows how much is done
+    (:meth:`opened`, the library's ``on_open``), so it never shows a count the run then
+    corrects; keyword arguments go to ``tqdm``."""
+
+    def __init__(self, **kwargs) -> None:
+        self.kwargs, self.bar, self.start = kwargs, None, 0
+
+    def opened(self, done: int) -> None:
+        from tqdm import tqdm
+
+        self.start = done
+        self.bar = tqdm(initial=done, **self.kwargs)
+
+    def update(self, n: int = 1) -> None:
+        if self.bar is not None:
+            self.bar.update(n)
+
+    def __enter__(self) -> _ResumedBar:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        if self.bar is not None:
+            self.bar.close()
+
+
 def _cmd_team_experiment(args: argparse.Namespace) -> int:
-    from tqdm import tqdm
 
     from torch_explore.experiments.teams import load_team_config, run_team_experiment, total_trials
 
     config = load_team_config(args.config)
     _out_folder(args.out, ("results.csv", "steps.csv"))
-    with tqdm(total=total_trials(config), unit="trial", desc="team experiment",
-              disable=args.quiet, file=sys.stderr) as bar:  # fmt: skip
-        bar.update(total_trials(config) - len(_pending_team_trials(config, args.out)))
-        ran = run_team_experiment(config, args.out, progress=bar.update, extend=args.extend)
+    with _ResumedBar(total=total_trials(config), unit="trial", desc="team experiment",
+                    disable=args.quiet, file=sys.stderr) as bar:  # fmt: skip
+        ran = run_team_experiment(config, args.out, progress=bar.update, extend=args.extend,
+                                  on_open=bar.opened)  # fmt: skip
     if not args.quiet:
         print(f"{ran} new team trials; wrote {args.out}/results.csv and steps.csv")
     return 0
 
 
-def _pending_team_trials(config, out: str) -> list:
-    from torch_explore.experiments import read_results
-
-    rows = read_results(out) if Path(out).exists() else []
-    done = {(r["map"], r["strategy"], int(r["trial"])) for r in rows}
-    return [(c.map, c.name, t) for c in config.cases() for t in range(config.trials)
-            if (c.map, c.name, t) not in done]  # fmt: skip
-
-
 def _cmd_experiment(args: argparse.Namespace) -> int:
-    from tqdm import tqdm
 
     if _is_team_config(args.config):
         return _cmd_team_experiment(args)
 
     from torch_explore.experiments import (
         load_experiment_config,
-        read_results,
         run_experiment,
     )
     from torch_explore.experiments.reports import write_decision_figure, write_reports
@@ -408,21 +422,21 @@ def _cmd_experiment(args: argparse.Namespace) -> int:
     if trials < 1:
         raise InvalidValueError(f"--trials must be at least 1, got {trials}")
     n = min(trials, config.trials)
-    wanted = {tuple(c.split("/")) for c in cases}
-    rows = read_results(args.out) if Path(args.out).exists() else []
-    done = sum((r["map"], r["strategy"], r["samples"]) in wanted and int(r["trial"]) < n
-               for r in rows)  # fmt: skip
+    resumed = []  # the finished trials the library found (checked, repaired)
     client = cluster = None
     if args.scheduler or args.workers:
         from torch_explore.experiments.distributed import connect
 
         client, cluster = connect(args.scheduler, args.workers)
     try:
-        with tqdm(total=len(cases) * n, initial=done, unit="trial",
-                  desc="experiment", disable=args.quiet, file=sys.stderr) as bar:  # fmt: skip
+        # (the bar starts at the finished trials once the library has checked and repaired
+        # the folder: every cut it repairs, the command line repairs)
+        with _ResumedBar(total=len(cases) * n, unit="trial", desc="experiment",
+                        disable=args.quiet, file=sys.stderr) as bar:  # fmt: skip
             info = run_experiment(config, args.out, cases=cases, trials=trials,
-                                  progress=bar.update, client=client,
-                                  extend=args.extend)  # fmt: skip
+                                  progress=bar.update, client=client, extend=args.extend,
+                                  on_open=bar.opened)  # fmt: skip
+        resumed.append(bar.start)
     finally:
         if client is not None:
             client.close()
@@ -434,7 +448,7 @@ def _cmd_experiment(args: argparse.Namespace) -> int:
             written.append(write_decision_figure(args.out, m, world=config.world(m)))
     if not args.quiet:
         names = ", ".join(p.name for p in written)
-        print(f"{info['new_trials']} new trials ({done} already there) in "
+        print(f"{info['new_trials']} new trials ({sum(resumed)} already there) in "
               f"{info['wall_seconds']:.1f} s; wrote {names} in {args.out}")  # fmt: skip
     return 0
 

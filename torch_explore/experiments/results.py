@@ -143,15 +143,22 @@ class _Table:
         self.changed = False
         raw = path.read_bytes() if path.exists() else b""
         header = ",".join(self.columns) + LINE_END
+        # the whole lines, decoded; what follows the last line ending is the write a crash
+        # cut (whatever byte it stopped at, inside a character too): dropped undecoded
+        end = raw.rfind(b"\n") + 1
         try:
-            text = raw.decode("utf-8")
+            text = raw[:end].decode("utf-8")
         except UnicodeDecodeError as err:
             raise ConfigurationError(f"{path}: not UTF-8 text (byte {err.start})") from None
-        if not text or (header.startswith(text) and text != header):  # empty, or a cut header
-            self.changed = True
-            if text:
-                self.notes.append(f"{path.name}: its header was cut; rewritten")
-            return
+        tail = raw[end:]
+        if not text:  # no whole line: empty, or a cut header
+            cut = tail.decode("utf-8", errors="replace")
+            if header.startswith(cut):
+                self.changed = True
+                if cut:
+                    self.notes.append(f"{path.name}: its header was cut; rewritten")
+                return
+            text = cut + "\n"  # (refused below: not a header)
         lines = [line.removesuffix("\r") for line in text.split("\n")]
         if lines[0] != header.removesuffix(LINE_END):
             raise ConfigurationError(
@@ -159,8 +166,7 @@ class _Table:
                 f"got {lines[0][:200]!r}; resume it with the version that wrote it, or choose "
                 "another --out"
             )
-        tail = text.split("\n")[-1]
-        lines.pop()  # after the last line ending: "" for a whole file (a lone "\r": cut)
+        lines.pop()  # after the last line ending: "" (a line cut after its "\r": the tail)
         if tail:
             self.changed = True
             self.notes.append(f"{path.name}: its last line was cut inside a write; dropped")

@@ -481,6 +481,7 @@ def run_experiment(
     stop_after: int | None = None,
     client=None,
     extend: bool = False,
+    on_open: Callable[[int], None] | None = None,
 ) -> dict:
     """Run (or resume) an experiment, writing each finished trial at once.
 
@@ -497,6 +498,8 @@ def run_experiment(
             here.
         extend: a folder started with this protocol may be resumed with more maps,
             strategies, sample counts or trials (every other field as recorded).
+        on_open: called, once the folder is checked and repaired, with the number of the
+            chosen trials already finished (a progress bar's start).
 
     Returns:
         ``{"new_trials": ..., "wall_seconds": ...}``.
@@ -527,6 +530,9 @@ def run_experiment(
     files = ResultsFiles(out, RESULT_COLUMNS, cols)
     done = files.open(config_record(config), extend)
     try:
+        if on_open is not None:
+            keys = {c.key for c in chosen}
+            on_open(sum(f"{m}/{s}/{n}" in keys and t < n_trials for m, s, n, t in done))
         return _run_pending(config, files, done, chosen, n_trials, dims, progress, stop_after,
                             client)  # fmt: skip
     finally:

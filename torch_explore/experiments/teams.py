@@ -175,10 +175,13 @@ def run_team_experiment(
     out: str | Path,
     progress: Callable[[int], None] | None = None,
     extend: bool = False,
+    on_open: Callable[[int], None] | None = None,
 ) -> int:
     """Run (or resume) every pending team trial; the number run now.
 
-    Trials run in lockstep batches of ``batch_size`` per case; each finished batch's trials are
+    ``on_open`` is called with the number of trials already finished once the folder is
+    checked and repaired. Trials run in lockstep batches of ``batch_size`` per case; each
+    finished batch's trials are
     appended to ``results.csv`` and ``steps.csv`` (crash-safe, checked on resume), one
     process at a time, and a resume with another configuration is refused (``extend``: more
     maps, strategies, team sizes, coordinations, start modes or trials allowed), as
@@ -186,6 +189,9 @@ def run_team_experiment(
     """
     with ResultsFiles(out, TEAM_RESULT_COLUMNS, TEAM_STEP_COLUMNS) as files:
         done = files.open(config_record(config), extend)
+        if on_open is not None:  # the finished trials of this config (checked, repaired)
+            names = {(c.map, c.name) for c in config.cases()}
+            on_open(sum((m, s) in names and t < config.trials for m, s, _, t in done))
         return _run_pending_teams(config, files, done, progress)
 
 
