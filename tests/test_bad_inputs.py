@@ -104,6 +104,19 @@ CASES = {
     "run_team_trials: a fractional seed": (
         _team_trials_seed, InvalidValueError, r"seeds must be an int seed in \[0, 2\^63\), got "
         r"1.5"),
+    "cast_rays: a range of 1e9 m": (
+        lambda: te.cast_rays(WORLD.occupied[:10, :10], POSE.view(1, 2) * 0 + 0.25,
+                             te.RangeSensor(max_range=1e9), 0.05),
+        InvalidValueError, r"more than MAX_BEAM_CROSSINGS = 8192 .*lower max_range"),
+    "integrate_scan: a range of 1e4 m": (
+        lambda: te.OccupancyGrid.unknown((10, 10), 0.05).integrate_scan(
+            torch.tensor([0.25, 0.25]), torch.ones(360), te.RangeSensor(max_range=1e4)),
+        InvalidValueError, "MAX_BEAM_CROSSINGS"),
+    "predict_information: a range of 1e4 m": (
+        lambda: te.predict_information(te.OccupancyGrid.unknown((10, 10), 0.05),
+                                       torch.tensor([[0.275, 0.275]]),
+                                       te.RangeSensor(max_range=1e4)),
+        InvalidValueError, "MAX_BEAM_CROSSINGS"),
     "RangeSensor: max_reading below max_range": (
         lambda: te.RangeSensor(max_range=2.0, max_reading=1.0), ConfigurationError,
         "max_reading"),

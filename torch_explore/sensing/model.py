@@ -17,13 +17,19 @@ import torch
 
 from torch_explore._caching import tensor_cache
 from torch_explore._checks import check_positive_int, check_real
-from torch_explore.exceptions import ConfigurationError
+from torch_explore.exceptions import ConfigurationError, InvalidValueError
 
 __all__ = [
+    "MAX_BEAM_CROSSINGS",
     "RangeSensor",
     "turned",
     "by_heading",
 ]
+
+#: The most boundary crossings per axis a beam may make at a grid's cells (410 m at 5 cm):
+#: a traversal holds `R x K` crossings a pose, so a range of kilometres at fine cells is
+#: refused with the setting to change rather than met as an allocation of gigabytes.
+MAX_BEAM_CROSSINGS = 1 << 13
 
 
 def _logit(p: float) -> float:
@@ -191,8 +197,21 @@ class RangeSensor:
         return _beam_directions(self.num_beams, dtype, dev)
 
     def max_crossings(self, resolution: float) -> int:
-        """How many boundary crossings per axis a beam of ``max_range`` can make (``K``)."""
-        return math.ceil(self.max_range / resolution) + 1
+        """How many boundary crossings per axis a beam of ``max_range`` can make (``K``).
+
+        Raises:
+            InvalidValueError: more than :data:`MAX_BEAM_CROSSINGS` (the traversals hold `R x
+                K` crossings a pose: the budget bounds them before anything is allocated).
+        """
+        k = math.ceil(self.max_range / resolution) + 1
+        if k > MAX_BEAM_CROSSINGS:
+            raise InvalidValueError(
+                f"max_range / resolution = {self.max_range:g} m / {resolution:g} m makes {k} "
+                f"boundary crossings a beam, more than MAX_BEAM_CROSSINGS = "
+                f"{MAX_BEAM_CROSSINGS} ({(MAX_BEAM_CROSSINGS - 1) * resolution:g} m at these "
+                "cells): lower max_range (the usable range) or coarsen the grid"
+            )
+        return k
 
 
 def _partial_angles(n: int, fov: float) -> list[float]:
