@@ -177,3 +177,20 @@ def test_the_team_environment_refuses_what_is_no_seed_or_scale():
         with pytest.raises(InvalidValueError, match="seed must be an int seed"):
             env.reset(seed=seed)
     env.reset(seed=3)
+
+
+@pytest.mark.parametrize("size", [(9000, 8000), (30000, 30000)])
+def test_an_image_too_large_is_refused_from_its_header(tmp_path, size):
+    """A small file that decodes to (or whose header claims) hundreds of millions of pixels
+    is refused before decoding, as a MapFileError naming its size."""
+    w, h = size
+    path = tmp_path / "big.pgm"
+    path.write_bytes(f"P5\n{w} {h}\n255\n".encode() + b"\x00" * 64)  # the header claims it
+    with pytest.raises(MapFileError, match="more than MAX_MAP_PIXELS") as err:
+        te.load_image_map(path, 0.05)
+    assert f"{w} x {h}" in str(err.value) or f"{w * h}" in str(err.value)
+    yaml_path = tmp_path / "big.yaml"
+    yaml_path.write_text("image: big.pgm\nresolution: 0.05\norigin: [0, 0, 0]\n"
+                         "occupied_thresh: 0.65\nfree_thresh: 0.196\nnegate: 0\n")  # fmt: skip
+    with pytest.raises(MapFileError, match="MAX_MAP_PIXELS"):
+        te.load_ros_belief(yaml_path)

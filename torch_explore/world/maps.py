@@ -37,6 +37,7 @@ from torch_explore.exceptions import InvalidValueError, MapFileError, OutOfMapEr
 from torch_explore.world.grid import OccupancyGrid, cell_to_world, world_to_cell
 
 __all__ = [
+    "MAX_MAP_PIXELS",
     "GridMap",
     "maze",
     "unstructured",
@@ -465,15 +466,32 @@ def _check_thresholds(where: str, occupied_thresh: object, free_thresh: object) 
         )
 
 
+#: The most pixels a map image may have (8192 x 8192: 410 m square at 5 cm): checked from its
+#: header before it is decoded (a small file can claim, or decode to, gigabytes).
+MAX_MAP_PIXELS = 1 << 26
+
+
 def _read_image(path: Path) -> np.ndarray:
     """`H x W` float pixel intensities in [0, 255] (colour channels averaged, alpha dropped)."""
     if not path.is_file():
         raise MapFileError(f"{path}: map image not found")
     try:
-        with Image.open(path) as img:
+        with Image.open(path) as img:  # (reads the header only)
+            w, h = img.size
+            if w * h > MAX_MAP_PIXELS:
+                raise MapFileError(
+                    f"{path}: the image is {w} x {h} pixels, more than MAX_MAP_PIXELS = "
+                    f"{MAX_MAP_PIXELS} (8192 x 8192): crop or downsample it (a coarser "
+                    "resolution)"
+                )
             img.load()
             bands = img.getbands()
             arr = np.asarray(img.convert("RGBA" if "A" in bands else "RGB"), dtype=np.float64)
+    except Image.DecompressionBombError as err:  # (PIL's own check, at twice its limit)
+        raise MapFileError(
+            f"{path}: the image is larger, more than MAX_MAP_PIXELS = {MAX_MAP_PIXELS} "
+            f"(8192 x 8192; {err}): crop or downsample it (a coarser resolution)"
+        ) from None
     except (UnidentifiedImageError, OSError, ValueError) as err:
         raise MapFileError(f"{path}: cannot read the map image ({err})") from None
     channels = 3 if arr.shape[-1] == 4 else arr.shape[-1]
