@@ -194,3 +194,13 @@ def test_an_image_too_large_is_refused_from_its_header(tmp_path, size):
                          "occupied_thresh: 0.65\nfree_thresh: 0.196\nnegate: 0\n")  # fmt: skip
     with pytest.raises(MapFileError, match="MAX_MAP_PIXELS"):
         te.load_ros_belief(yaml_path)
+
+
+def test_a_replay_refuses_a_grid_an_outlier_pose_would_make():
+    scan = te.LaserScan(torch.ones(8), 0.0, 2 * math.pi / 8, 0.0, 2.0)
+    from torch_explore.replay import BagScan
+
+    scans = [BagScan(0.0, scan, (0.0, 0.0, 0.0)), BagScan(1.0, scan, (0.5, 0.0, 0.0)),
+             BagScan(2.0, scan, (1e5, 3.0, 0.0))]  # fmt: skip
+    with pytest.raises(InvalidValueError, match=r"MAX_REPLAY_CELLS.*scan 2 at \(100000.0"):
+        te.replay(scans, te.ExplorationConfig(strategy="da"))

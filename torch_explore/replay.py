@@ -45,6 +45,7 @@ from torch_explore.world.grid import OccupancyGrid
 from torch_explore.world.maps import save_ros_map
 
 __all__ = [
+    "MAX_REPLAY_CELLS",
     "POSE_TYPES",
     "BagScan",
     "PoseTrack",
@@ -330,6 +331,12 @@ class ReplayResult:
         return int(self.stamps.numel())
 
 
+#: The most cells of the grid a replay sizes to its scans (2^27, 512 MB of float32 log-odds:
+#: 580 m square at 5 cm), checked before it is allocated (one outlier pose far away would
+#: otherwise take gigabytes).
+MAX_REPLAY_CELLS = 1 << 27
+
+
 def _bounds(scans: Sequence[BagScan], resolution: float, margin: float, usable: float):
     """``(shape, origin)`` of a grid holding every pose and every finite reading it integrates
     (those in ``[range_min, range_max]``, each reaching at most the ``usable`` range; the free
@@ -415,6 +422,15 @@ def replay(
     config = replace(config, sensor=sensor)
     if grid is None:
         shape, origin = _bounds(posed, resolution, margin, sensor.max_range)
+        if shape[0] * shape[1] > MAX_REPLAY_CELLS:
+            xy = torch.tensor([s.pose[:2] for s in posed], dtype=torch.float64)
+            far = int((xy - xy.median(dim=0).values).norm(dim=1).argmax())
+            raise InvalidValueError(
+                f"the scans' poses and readings span a grid of {shape[0]} x {shape[1]} cells at "
+                f"{resolution:g} m, more than MAX_REPLAY_CELLS = {MAX_REPLAY_CELLS}; the pose "
+                f"farthest from the others is scan {far} at {tuple(posed[far].pose[:2])}: drop "
+                "outlier poses, give grid=, a coarser resolution or a shorter usable range"
+            )
         belief = OccupancyGrid.unknown(shape, resolution, origin, dtype=torch.float32)
     elif not isinstance(grid, OccupancyGrid) or grid.logodds.ndim != 2:
         raise InvalidShapeError(
