@@ -204,3 +204,39 @@ def test_a_replay_refuses_a_grid_an_outlier_pose_would_make():
              BagScan(2.0, scan, (1e5, 3.0, 0.0))]  # fmt: skip
     with pytest.raises(InvalidValueError, match=r"MAX_REPLAY_CELLS.*scan 2 at \(100000.0"):
         te.replay(scans, te.ExplorationConfig(strategy="da"))
+
+
+@pytest.mark.parametrize(
+    "argv, match",
+    [
+        (["run", "--robots", "0"], "argument --robots: must be an int >= 1, got 0"),
+        (["run", "--robots", "-2"], "argument --robots: must be an int >= 1, got -2"),
+        (["run", "--robots", "2", "--seed", "-1"], "argument --seed: must be an int seed"),
+        (["run", "--seed", "1.5"], "argument --seed: must be an int seed in [0, 2^63)"),
+        (["experiment", "--config", "x.yaml", "--workers", "0"], "argument --workers"),
+    ],
+)
+def test_the_command_line_refuses_bad_counts_and_seeds_as_usage_errors(argv, match, capsys):
+    from torch_explore.cli import main
+
+    with pytest.raises(SystemExit) as done:
+        main([*argv, "--out", "unused"])
+    assert done.value.code == 2
+    err = capsys.readouterr().err
+    assert match in err, err
+
+
+def test_team_experiments_refuse_options_they_do_not_honour(tmp_path, capsys):
+    from torch_explore.cli import main
+    from torch_explore.experiments.teams import TeamExperimentConfig
+
+    config = tmp_path / "teams.yaml"
+    config.write_text("maps: [maze]\nstrategies: [da]\nrobots: [2]\ncoordinations: [sequential]"
+                      "\nstarts: [near]\ntrials: 1\nmax_steps: 2\n")  # fmt: skip
+    for extra in (["--trials", "1"], ["--cases", "nonsense"], ["--workers", "2"]):
+        assert main(["experiment", "--config", str(config), "--out", str(tmp_path / "o"),
+                     *extra]) == 2  # fmt: skip
+        assert f"{extra[0]}: a team experiment runs every case" in capsys.readouterr().err
+    assert not (tmp_path / "o" / "results.csv").exists()
+    with pytest.raises(ConfigurationError, match="robots lists a team size more than once"):
+        TeamExperimentConfig(robots=(2, 2))

@@ -35,7 +35,12 @@ from typing import NoReturn
 import torch
 
 from torch_explore import __version__
-from torch_explore.exceptions import FitConvergenceWarning, InvalidValueError, TorchExploreError
+from torch_explore.exceptions import (
+    ConfigurationError,
+    FitConvergenceWarning,
+    InvalidValueError,
+    TorchExploreError,
+)
 from torch_explore.planning.team import COORDINATIONS
 from torch_explore.sensing.casting import cast_rays
 from torch_explore.sensing.model import RangeSensor
@@ -390,9 +395,17 @@ class _ResumedBar:
 
 
 def _cmd_team_experiment(args: argparse.Namespace) -> int:
-
     from torch_explore.experiments.teams import load_team_config, run_team_experiment, total_trials
 
+    given = [name for name, value in (("--trials", args.trials), ("--cases", args.cases),
+                                      ("--workers", args.workers),
+                                      ("--scheduler", args.scheduler)) if value]  # fmt: skip
+    if given:  # a team experiment runs every case and trial of its config, here
+        raise ConfigurationError(
+            f"{', '.join(given)}: a team experiment runs every case and trial of its config in "
+            "this process; set trials, maps, strategies, robots, coordinations and starts in "
+            f"{args.config} instead"
+        )
     config = load_team_config(args.config)
     _out_folder(args.out, ("results.csv", "steps.csv"))
     with _ResumedBar(total=total_trials(config), unit="trial", desc="team experiment",
@@ -499,6 +512,30 @@ def _cmd_replay(args: argparse.Namespace) -> int:
     return 0
 
 
+def _positive_int(text: str) -> int:
+    """An argparse type: an int >= 1 (``--robots 0`` or ``--workers -1`` is a usage error)."""
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"must be an int >= 1, got {text!r}") from None
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"must be an int >= 1, got {value}")
+    return value
+
+
+def _seed(text: str) -> int:
+    """An argparse type: an int seed in ``[0, 2^63)`` (a fraction or a negative is refused)."""
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(
+            f"must be an int seed in [0, 2^63), got {text!r}"
+        ) from None
+    if not 0 <= value < 2**63:
+        raise argparse.ArgumentTypeError(f"must be an int seed in [0, 2^63), got {value}")
+    return value
+
+
 def build_parser() -> argparse.ArgumentParser:
     """The argument parser of ``torch-explore``."""
     parser = _Parser(
@@ -509,7 +546,7 @@ def build_parser() -> argparse.ArgumentParser:
     sub = parser.add_subparsers(dest="command", required=True)
     demo = sub.add_parser("demo", help="render the built-in maps with one simulated scan")
     demo.add_argument("--out", required=True, help="output folder")
-    demo.add_argument("--seed", type=int, default=0, help="map and start seed (default 0)")
+    demo.add_argument("--seed", type=_seed, default=0, help="map and start seed (default 0)")
     demo.add_argument("--resolution", type=float, default=0.05, help="cell size in metres")
     demo.add_argument("--maps", nargs="*", choices=sorted(BUILTIN_MAPS), help="maps to draw")
     demo.add_argument("--quiet", action="store_true", help="print nothing on success")
@@ -532,8 +569,8 @@ def build_parser() -> argparse.ArgumentParser:
                      help="the radius of C_action, metres (default 0.5, the paper's)")  # fmt: skip
     run.add_argument("--headings", type=int, default=None,
                      help="headings per cell (default 1 at 360 degrees, else 8)")  # fmt: skip
-    run.add_argument("--seed", type=int, default=0, help="trial seed (start and Sobol samples)")
-    run.add_argument("--map-seed", type=int, default=0, help="generator seed of a built-in map")
+    run.add_argument("--seed", type=_seed, default=0, help="trial seed (start and Sobol samples)")
+    run.add_argument("--map-seed", type=_seed, default=0, help="generator seed of a built-in map")
     run.add_argument("--start", type=float, nargs=2, metavar=("X", "Y"), help="start in metres")
     run.add_argument("--max-steps", type=int, default=1000, help="iteration limit")
     run.add_argument("--info-threshold", type=float, default=1.0, help="bits (default 1)")
@@ -551,7 +588,7 @@ def build_parser() -> argparse.ArgumentParser:
         metavar=("R", "G", "B"),
         help="an image map's start-marker colour (the start unless --start)",
     )
-    run.add_argument("--robots", type=int, default=1,
+    run.add_argument("--robots", type=_positive_int, default=1,
                      help="robots sharing one map (default 1; > 1: a team)")  # fmt: skip
     run.add_argument("--coordination", default=None, choices=list(COORDINATIONS),
                      help="how a team decides (default sequential)")  # fmt: skip
@@ -571,7 +608,8 @@ def build_parser() -> argparse.ArgumentParser:
     exp.add_argument("--no-figures", action="store_true", help="skip the decision-step figures")
     where = exp.add_mutually_exclusive_group()
     where.add_argument("--scheduler", help="run on a Dask cluster, e.g. tcp://host:8786")
-    where.add_argument("--workers", type=int, help="run on a local Dask cluster of N processes")
+    where.add_argument("--workers", type=_positive_int,
+                       help="run on a local Dask cluster of N processes")  # fmt: skip
     exp.add_argument("--quiet", action="store_true", help="no progress bar or summary line")
     exp.set_defaults(func=_cmd_experiment)
     fit = sub.add_parser("fit", help="fit the GP and SVR hyperparameters on training maps")
@@ -579,7 +617,7 @@ def build_parser() -> argparse.ArgumentParser:
     fit.add_argument("--maps", nargs="+", default=["maze", "unstructured"],
                      choices=sorted(BUILTIN_MAPS), help="training map kinds")  # fmt: skip
     fit.add_argument("--states", type=int, default=240, help="exploration states to record")
-    fit.add_argument("--seed", type=int, default=0, help="collection and split seed")
+    fit.add_argument("--seed", type=_seed, default=0, help="collection and split seed")
     fit.add_argument("--samples", type=int, default=20, help="Sobol samples per state")
     fit.add_argument("--prior-mean", choices=["zero", "constant"], default="zero",
                      help="the GP's prior mean: zero (eq. 4 of the paper, default) or a "
@@ -633,7 +671,7 @@ def build_parser() -> argparse.ArgumentParser:
                      help="the radius of C_action in metres (default 0.5: the paper's, for its "
                           "1 m sensor; metres suit a long-range scanner)")  # fmt: skip
     rep.add_argument("--hyperparameters", help="a hyperparameter JSON file (default: packaged)")
-    rep.add_argument("--seed", type=int, default=0, help="the Planner's seed")
+    rep.add_argument("--seed", type=_seed, default=0, help="the Planner's seed")
     rep.add_argument("--out", required=True, help="output folder")
     rep.add_argument("--quiet", action="store_true", help="no progress bar or summary line")
     rep.set_defaults(func=_cmd_replay)

@@ -109,6 +109,8 @@ class TeamExperimentConfig:
                 raise err(f"{name}: {bad[0]!r} is not one of {', '.join(map(str, valid))}")
         if not isinstance(self.robots, tuple) or not self.robots:
             raise err(f"robots must be a non-empty list, got {self.robots!r}")
+        if len(set(self.robots)) != len(self.robots):  # (each trial would run twice)
+            raise err(f"robots lists a team size more than once, got {self.robots!r}")
         for k in self.robots:
             check_positive_int("robots", k, err)
         for name in ("samples", "trials", "max_steps", "batch_size"):
