@@ -1416,7 +1416,7 @@ def test_history_kernels_equal_the_eager_history(dims, monkeypatch):
 @covers("decision.history_decide")
 @pytest.mark.parametrize("dims,team", [(2, False), (3, False), (2, True), (3, True)])
 def test_history_decide_is_previous_then_commit(dims, team, monkeypatch):
-    """``ActionHistory.decide`` (the planner's move and its record, one kernel on CPU) gives
+    """``ActionHistory.move`` (the planner's move and its record, one kernel on CPU) gives
     the moves, backtracks and stuck flags of the composition it replaces (``previous``, the
     choice between target, previous pose and staying, with a team's blocked cells the waits
     for a target or previous pose in a teammate's cell, then ``commit``) and leaves the same
@@ -1469,7 +1469,7 @@ def test_history_decide_is_previous_then_commit(dims, team, monkeypatch):
                 h.clear(rows[:1])
             with fused.use_fused(i != 1):
                 if i < 2:
-                    out.append(h.decide(rows, poses, targets, go, backtracks, blocked, grid))
+                    out.append(h.move(rows, poses, targets, go, backtracks, blocked, grid))
                 else:
                     out.append(composed(h, rows, poses, targets, go, backtracks, blocked))
         for got in out[:2]:
@@ -1484,7 +1484,7 @@ def test_history_decide_is_previous_then_commit(dims, team, monkeypatch):
     assert hists[0].poses.shape[1] > 2 and calls  # the slots grew; the kernel ran
     assert bool((seen[:2] > 0).all()) and bool(seen[2] > 0) == team
     with pytest.raises(te.InvalidValueError, match="grid"):
-        hists[0].decide(rows, poses, targets, go, True, torch.zeros(k, 20, 20, dtype=torch.bool))
+        hists[0].move(rows, poses, targets, go, True, torch.zeros(k, 20, 20, dtype=torch.bool))
 
 
 @covers("decision.sample_target_mi")

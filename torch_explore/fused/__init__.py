@@ -31,7 +31,7 @@ kernels here compute the same quantities in one compiled loop per call, reading 
 * ``centred_action_space``: the action space of cell-centred robots in one pass (bit for bit);
 * ``history_previous`` / ``history_commit``: the ActionHistory's look-up and record;
   ``history_decide`` the planner's move (target, previous pose or staying) and its record in
-  one pass (``ActionHistory.decide``);
+  one pass (``ActionHistory.move``);
 * ``sample_target_mi``: the simulation's computed MI at targets that are samples of their
   decision (looked up, bit for bit);
 * ``svr_dual``: the SVR's interior-point dual, item by item (to the method's tolerance; its

@@ -184,7 +184,7 @@ def history_commit(
 
 
 @fused_operation("history_decide",
-                 reference="torch_explore.planning.history:ActionHistory.decide",
+                 reference="torch_explore.planning.history:ActionHistory.move",
                  owner="torch_explore.planning.history", exact=True)  # fmt: skip
 def history_decide(
     history: torch.Tensor,

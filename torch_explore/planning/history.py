@@ -127,7 +127,7 @@ class ActionHistory:
         self.begin(rows, poses)
         self.update(rows, targets, push, back)
 
-    def decide(
+    def move(
         self,
         rows: torch.Tensor,
         poses: torch.Tensor,

@@ -542,7 +542,7 @@ class Planner:
             t_mi, t_strategy = t_mi + t_strategy, 0.0
         # --- backtracking on the history, the move and its record (a team's blocked cells:
         # a target or a step back onto a teammate's cell is not taken, the robot waits)
-        new, moved, back, stuck = history.decide(act, p, target, ok, self._backtracks,
+        new, moved, back, stuck = history.move(act, p, target, ok, self._backtracks,
                                                  blocked, g)  # fmt: skip
         if blocked is not None:
             frontier = frontier & moved  # (a frontier waypoint is a target: ok)

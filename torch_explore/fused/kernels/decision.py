@@ -246,7 +246,7 @@ def sample_target_mi(positions, mask, target, go, sample_mi, computed, missed):
 @njit(cache=True)
 def history_decide(poses, length, rows, starts, targets, go, backtracks, blocked, geo, new,
                    moved, back, stuck):  # fmt: skip
-    """``ActionHistory.decide``: for ``rows`` (distinct) at ``starts``, the move to
+    """``ActionHistory.move``: for ``rows`` (distinct) at ``starts``, the move to
     ``targets[k]`` where ``go[k]`` (``moved[k]``), else back to the pose before the last where
     the history has one and ``backtracks`` (``back[k]``), else staying (``stuck[k]``), into
     ``new``; with a team's ``blocked`` cells (`k x H x W` bool; `0 x 1 x 1`: none; ``geo`` as
