@@ -98,12 +98,13 @@ def test_steps_run_in_inference_mode_but_leave_no_inference_tensors():
     from torch_explore.decision.sampling import _sobol_tables
     from torch_explore.decision.space import _centred_space_constants, _sight_arrays, _sight_stencil
     from torch_explore.planning.config import ExplorationConfig
-    from torch_explore.sensing.stencils import stencil, stencil_tries
+    from torch_explore.sensing.stencils import _heading_tries, stencil, stencil_tries
     from torch_explore.simulation.lockstep import run_trial
     from torch_explore.world.scans import scan_constants
 
-    caches = (stencil, stencil_tries, _sight_stencil, _sight_arrays, _sobol_tables,
-              stencil_mi_constants, scan_constants, _centred_space_constants)  # fmt: skip
+    caches = (stencil, stencil_tries, _heading_tries, _sight_stencil, _sight_arrays,
+              _sobol_tables, stencil_mi_constants, scan_constants,
+              _centred_space_constants)  # fmt: skip
     for cache in caches:
         cache.cache_clear()  # built afresh inside the run's inference-mode steps
     world = te.maze(seed=1)
