@@ -240,3 +240,28 @@ def test_team_experiments_refuse_options_they_do_not_honour(tmp_path, capsys):
     assert not (tmp_path / "o" / "results.csv").exists()
     with pytest.raises(ConfigurationError, match="robots lists a team size more than once"):
         TeamExperimentConfig(robots=(2, 2))
+
+
+@pytest.mark.parametrize("weights_only", [True, False])
+def test_a_crafted_file_is_refused_when_loaded(tmp_path, weights_only):
+    """Beliefs and maps load under ``torch.load`` through their constructors' checks: NaN
+    log-odds, a negative resolution or a batched map are refused at load, not met later (a
+    NaN belief once gave a Planner target)."""
+    good = te.OccupancyGrid.unknown((4, 5), 0.05)
+    torch.save(good, tmp_path / "good.pt")
+    back = torch.load(tmp_path / "good.pt", weights_only=weights_only)
+    assert torch.equal(back.logodds, good.logodds) and back.resolution == 0.05
+    for name, field, value, match in [
+        ("nan", "logodds", torch.full((4, 5), math.nan), "must not contain NaN"),
+        ("res", "resolution", -1.0, "resolution must be a positive"),
+    ]:
+        bad = te.OccupancyGrid.unknown((4, 5), 0.05)
+        object.__setattr__(bad, field, value)  # what a crafted file holds
+        torch.save(bad, tmp_path / f"{name}.pt")
+        with pytest.raises(InvalidValueError, match=match):
+            torch.load(tmp_path / f"{name}.pt", weights_only=weights_only)
+    world = te.maze(seed=0)
+    object.__setattr__(world, "occupied", torch.zeros(2, 4, 5, dtype=torch.bool))
+    torch.save(world, tmp_path / "map.pt")
+    with pytest.raises(InvalidValueError, match="must be H x W"):
+        torch.load(tmp_path / "map.pt", weights_only=weights_only)

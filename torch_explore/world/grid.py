@@ -263,6 +263,14 @@ class OccupancyGrid:
         object.__setattr__(self, "resolution", check_positive("resolution", self.resolution))
         object.__setattr__(self, "origin", check_origin("origin", self.origin))
 
+    def __setstate__(self, state: dict) -> None:
+        """Unpickling (``torch.load``, ``weights_only`` or not) runs the constructor's checks
+        (a floating `*B x H x W` tensor without NaN, a positive resolution, a finite origin):
+        a crafted file is refused when it is loaded, not met later."""
+        for name, value in state.items():
+            object.__setattr__(self, name, value)
+        self.__post_init__()
+
     # ------------------------------------------------------------------ construction
     @classmethod
     def unknown(

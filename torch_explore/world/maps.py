@@ -100,6 +100,13 @@ class GridMap:
         if self.start is not None:
             object.__setattr__(self, "start", check_origin("start", self.start))
 
+    def __setstate__(self, state: dict) -> None:
+        """Unpickling (``torch.load``, ``weights_only`` or not) runs the constructor's checks:
+        a crafted file is refused when it is loaded, not met later."""
+        for name, value in state.items():
+            object.__setattr__(self, name, value)
+        self.__post_init__()
+
     def __repr__(self) -> str:
         """A summary, not the tensor: name, size in cells and metres, geometry, obstacles."""
         h, w = self.occupied.shape
