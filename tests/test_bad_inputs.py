@@ -265,3 +265,28 @@ def test_a_crafted_file_is_refused_when_loaded(tmp_path, weights_only):
     torch.save(world, tmp_path / "map.pt")
     with pytest.raises(InvalidValueError, match="must be H x W"):
         torch.load(tmp_path / "map.pt", weights_only=weights_only)
+
+
+def test_corrupt_bags_are_recording_file_errors_with_the_reader_as_cause(tmp_path):
+    pytest.importorskip("rosbags")
+    scan = te.LaserScan(torch.ones(8), 0.0, 2 * math.pi / 8, 0.0, 2.0)
+    poses = torch.zeros(3, 3)
+    bag1 = te.write_bag(tmp_path / "run.bag", [1.0, 2.0, 3.0], poses, [scan] * 3, ros=1)
+    cut = tmp_path / "cut.bag"
+    cut.write_bytes(bag1.read_bytes()[: bag1.stat().st_size // 2])
+    empty = tmp_path / "empty.bag"
+    empty.write_bytes(b"")
+    text = tmp_path / "notes.bag"
+    text.write_text("not a bag\n")
+    folder = tmp_path / "nometa"
+    folder.mkdir()
+    (folder / "x.db3").write_bytes(b"\x00" * 100)
+    gz = tmp_path / "run.gz"
+    gz.write_bytes(b"\x1f\x8b" + b"\x00" * 40)
+    for path in (cut, empty, text, folder, tmp_path / "emptydir", gz):
+        if path.name == "emptydir":
+            path.mkdir()
+        with pytest.raises(te.RecordingFileError, match="cannot read the bag") as err:
+            list(te.read_bag(path))
+        assert err.value.__cause__ is not None, path
+    assert len(list(te.read_bag(bag1))) == 3  # the whole bag reads

@@ -47,6 +47,7 @@ from torch_explore.exceptions import (
     InvalidValueError,
     MapFileError,
     OutOfMapError,
+    RecordingFileError,
     TorchExploreError,
 )
 from torch_explore.models import (
@@ -208,6 +209,7 @@ __all__ = [
     "InvalidValueError",
     "OutOfMapError",
     "MapFileError",
+    "RecordingFileError",
     "ConfigurationError",
     "HyperparameterFileError",
     "FitConvergenceWarning",

@@ -37,7 +37,7 @@ from pathlib import Path
 
 import torch
 
-from torch_explore.exceptions import InvalidValueError, MapFileError
+from torch_explore.exceptions import InvalidValueError, MapFileError, RecordingFileError
 from torch_explore.replay import BagScan
 from torch_explore.sensing.laserscan import LaserScan
 
@@ -63,9 +63,9 @@ def _lines(path: Path) -> list[str]:
         raw = gzip.decompress(path.read_bytes()) if gz else path.read_bytes()
         return raw.decode("utf-8", errors="replace").splitlines()
     except FileNotFoundError:
-        raise MapFileError(f"no CARMEN log at {path}") from None
+        raise RecordingFileError(f"no CARMEN log at {path}") from None
     except (OSError, EOFError, gzip.BadGzipFile) as err:
-        raise MapFileError(f"cannot read the CARMEN log {path}: {err}") from None
+        raise RecordingFileError(f"cannot read the CARMEN log {path}: {err}") from None
 
 
 def is_carmen_log(path: str | Path) -> bool:
@@ -153,7 +153,8 @@ def read_carmen(path: str | Path, pose: str = "laser", message: str = "auto") ->
         ``range_max`` the scanner's maximum), ``pose`` ``(x, y, theta)``.
 
     Raises:
-        MapFileError: no file at ``path``, or one that cannot be read (a broken gzip stream).
+        RecordingFileError: no file at ``path``, or one that cannot be read (a broken gzip
+            stream; a :class:`~torch_explore.exceptions.MapFileError`).
         InvalidValueError: an unknown ``pose`` or ``message``; a laser message that cannot be
             read (the line number and what is wrong are named); no laser message of the kind
             asked for (the message types the log holds are named).

@@ -18,6 +18,7 @@ __all__ = [
     "OutOfMapError",
     "MapFileError",
     "ConfigurationError",
+    "RecordingFileError",
     "HyperparameterFileError",
     "FitConvergenceWarning",
 ]
@@ -45,6 +46,11 @@ class OutOfMapError(InvalidValueError):
 
 class MapFileError(TorchExploreError, OSError):
     """A map file (ROS YAML or image) is missing, unreadable or malformed."""
+
+
+class RecordingFileError(MapFileError):
+    """A recording (a ROS bag, a CARMEN log) is missing, unreadable or malformed (the reading
+    library's own error, where there is one, is its cause)."""
 
 
 class ConfigurationError(TorchExploreError, ValueError):

@@ -37,7 +37,13 @@ from pathlib import Path
 import torch
 
 from torch_explore._checks import check_instance, check_positive_int, check_real
-from torch_explore.exceptions import ConfigurationError, InvalidShapeError, InvalidValueError
+from torch_explore.exceptions import (
+    ConfigurationError,
+    InvalidShapeError,
+    InvalidValueError,
+    RecordingFileError,
+    TorchExploreError,
+)
 from torch_explore.planning.config import ExplorationConfig
 from torch_explore.planning.planner import Planner
 from torch_explore.sensing.laserscan import LaserScan
@@ -231,29 +237,8 @@ def _open(path: Path):
     return AnyReader([path], default_typestore=get_typestore(store))
 
 
-def read_bag(
-    path: str | Path,
-    scan_topic: str = "/scan",
-    pose: str = "/odom",
-    fixed_frame: str = "map",
-) -> Iterator[BagScan]:
-    """The scans of a ROS 1 (``.bag`` file) or ROS 2 (folder) bag with the scanner's poses.
-
-    Args:
-        path: the bag.
-        scan_topic: the ``sensor_msgs/LaserScan`` topic.
-        pose: a pose topic (:data:`POSE_TYPES`) or ``"tf"`` (``/tf`` and ``/tf_static``).
-        fixed_frame: with ``pose="tf"``, the frame the map is built in.
-
-    Yields:
-        :class:`BagScan`, in the order of the scans' stamps.
-
-    Raises:
-        ConfigurationError: rosbags is not installed, or there is no bag at ``path``.
-        InvalidValueError: a topic is missing or carries another message type (the message
-            lists the bag's topics and types), or a scan's readings are malformed.
-    """
-    path = Path(path)
+def _messages(path: Path, scan_topic: str, pose: str) -> tuple:
+    """``(tf tree, pose track samples, (stamp, frame, scan) list)`` of a bag's messages."""
     with _open(path) as reader:
         topics = {c.topic: c.msgtype for c in reader.connections}
         listing = ", ".join(f"{t} ({m})" for t, m in sorted(topics.items())) or "none"
@@ -287,6 +272,42 @@ def read_bag(
                 p = msg.pose.pose if hasattr(msg.pose, "pose") else msg.pose
                 track[0].append(_stamp(msg.header))
                 track[1].append((p.position.x, p.position.y, _yaw(p.orientation)))
+    return tree, track, raw
+
+
+def read_bag(
+    path: str | Path,
+    scan_topic: str = "/scan",
+    pose: str = "/odom",
+    fixed_frame: str = "map",
+) -> Iterator[BagScan]:
+    """The scans of a ROS 1 (``.bag`` file) or ROS 2 (folder) bag with the scanner's poses.
+
+    Args:
+        path: the bag.
+        scan_topic: the ``sensor_msgs/LaserScan`` topic.
+        pose: a pose topic (:data:`POSE_TYPES`) or ``"tf"`` (``/tf`` and ``/tf_static``).
+        fixed_frame: with ``pose="tf"``, the frame the map is built in.
+
+    Yields:
+        :class:`BagScan`, in the order of the scans' stamps.
+
+    Raises:
+        ConfigurationError: rosbags is not installed, or there is no bag at ``path``.
+        RecordingFileError: the bag cannot be read (cut, empty, a folder without its
+            metadata, a foreign file: the reader's error is the cause).
+        InvalidValueError: a topic is missing or carries another message type (the message
+            lists the bag's topics and types), or a scan's readings are malformed.
+    """
+    path = Path(path)
+    try:
+        tree, track, raw = _messages(path, scan_topic, pose)
+    except TorchExploreError:  # (the library's own verdicts: a missing topic, a bad scan)
+        raise
+    except Exception as err:  # a cut, empty or foreign file: the reader's error as the cause
+        raise RecordingFileError(
+            f"{path}: cannot read the bag ({type(err).__name__}: {' '.join(str(err).split())})"
+        ) from err
     poses = PoseTrack(*track)
     for stamp, frame, scan in sorted(raw, key=lambda r: r[0]):
         at = tree.lookup(fixed_frame, frame, stamp) if pose == "tf" else poses.at(stamp)
