@@ -18,6 +18,7 @@ import bench_heading  # noqa: E402
 import bench_information  # noqa: E402
 import bench_mechanisms  # noqa: E402
 import bench_models  # noqa: E402
+import bench_range  # noqa: E402
 import bench_raycast  # noqa: E402
 import bench_scale  # noqa: E402
 import bench_scaling  # noqa: E402
@@ -27,7 +28,8 @@ from common import machine  # noqa: E402
 
 MODULES = [bench_raycast, bench_information, bench_scaling, bench_scale, bench_heading,
            bench_models, bench_explorer, bench_strategies, bench_teams, bench_envs,
-           bench_contention, bench_fused, bench_mechanisms, bench_experiment]  # fmt: skip
+           bench_contention, bench_fused, bench_mechanisms, bench_experiment,
+           bench_range]  # fmt: skip
 
 
 def table_line(r) -> str:
