@@ -132,7 +132,8 @@ def _count(fields: list[str], i: int, where: str, least: int = 1) -> int:
         got = fields[i] if i < len(fields) else "nothing"
         raise InvalidValueError(f"{where}: expected a number of readings, got {got!r}") from None
     if n < least:
-        raise InvalidValueError(f"{where}: a scan needs at least one reading, got {n}")
+        need = "a scan needs at least one reading" if least else "a count cannot be negative"
+        raise InvalidValueError(f"{where}: {need}, got {n}")
     return n
 
 

@@ -435,7 +435,6 @@ def _cmd_experiment(args: argparse.Namespace) -> int:
     if trials < 1:
         raise InvalidValueError(f"--trials must be at least 1, got {trials}")
     n = min(trials, config.trials)
-    resumed = []  # the finished trials the library found (checked, repaired)
     client = cluster = None
     if args.scheduler or args.workers:
         from torch_explore.experiments.distributed import connect
@@ -449,7 +448,6 @@ def _cmd_experiment(args: argparse.Namespace) -> int:
             info = run_experiment(config, args.out, cases=cases, trials=trials,
                                   progress=bar.update, client=client, extend=args.extend,
                                   on_open=bar.opened)  # fmt: skip
-        resumed.append(bar.start)
     finally:
         if client is not None:
             client.close()
@@ -461,7 +459,7 @@ def _cmd_experiment(args: argparse.Namespace) -> int:
             written.append(write_decision_figure(args.out, m, world=config.world(m)))
     if not args.quiet:
         names = ", ".join(p.name for p in written)
-        print(f"{info['new_trials']} new trials ({sum(resumed)} already there) in "
+        print(f"{info['new_trials']} new trials ({bar.start} already there) in "
               f"{info['wall_seconds']:.1f} s; wrote {names} in {args.out}")  # fmt: skip
     return 0
 

@@ -44,6 +44,7 @@ from __future__ import annotations
 
 import functools
 import math
+from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Literal
 
@@ -373,10 +374,12 @@ def stencil_mi_constants(
 
 def _constants(
     sensor: RangeSensor, resolution: float, dtype: torch.dtype, model: str
-) -> functools.partial:
+) -> Callable[[tuple[float, ...]], tuple]:
     """:func:`stencil_mi_constants` of these arguments as a function of the headings (what
-    the fused wrapper asks for once it has found them)."""
-    return functools.partial(stencil_mi_constants, sensor, float(resolution), dtype, model=model)
+    the fused wrapper asks for once it has found them), called positionally as the other
+    callers call it, so that both share its cache entries."""
+    res = float(resolution)
+    return lambda headings: stencil_mi_constants(sensor, res, dtype, headings, model)
 
 
 def predict_information(

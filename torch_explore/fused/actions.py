@@ -110,6 +110,8 @@ def line_of_sight(
     """The line-of-sight test of the sight stencil (``target``, ``path``, ``on_seg``) in the
     `Bf x Ww^2` window of believed-free cells ``free``, anded into the `Bf x A0` bool ``ok``
     (contiguous) in place; False where the kernel cannot run (``ok`` unchanged)."""
+    if not runs_fused(free, ok):
+        return False
     args = (array(free.contiguous()), array(target), array(path), array(on_seg), array(ok))
     return launch("line_of_sight", args, batch=free.shape[0])[0]
 

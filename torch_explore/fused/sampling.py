@@ -31,8 +31,7 @@ def _draws(gray_bits: torch.Tensor, dtype: torch.dtype, like_torch: Callable[[],
     """Whether the Sobol points of ``dtype`` are drawn by one kernel: float dtypes (the
     default one too), the fused path on, and ``like_torch()`` (the kernel's MT19937 checked
     against torch's generator, asked for last)."""
-    floats = _FLOATS
-    return (dtype in floats and torch.get_default_dtype() in floats and runs_fused(gray_bits)
+    return (dtype in _FLOATS and torch.get_default_dtype() in _FLOATS and runs_fused(gray_bits)
             and like_torch())  # fmt: skip
 
 

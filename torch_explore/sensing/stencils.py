@@ -345,7 +345,7 @@ def stencil_tries(
     def joined(key: str, shift: np.ndarray | None = None) -> np.ndarray:
         arrays = [p[key] if shift is None else p[key] + np.asarray(shift[g], p[key].dtype)
                   for g, p in enumerate(parts)]  # fmt: skip
-        return np.concatenate(arrays) if arrays else np.zeros(0, np.int32)
+        return np.concatenate(arrays)
 
     parent = np.concatenate([np.where(p["node_parent"] < 0, -1, p["node_parent"] + node_start[g])
                              for g, p in enumerate(parts)])  # fmt: skip

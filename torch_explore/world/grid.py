@@ -534,14 +534,31 @@ class OccupancyGrid:
         k = tr.num_crossings
         h, w = self.shape
         hp, wp = h + 2 * k, w + 2 * k
-        start, idx_x, idx_y = tr.flat_index(wp)
-        ranges, valid = prepare_ranges(ranges, sensor)  # REP 117: +inf, NaN, range_min
-        r = snap_ranges(tr.tx, tr.ty, ranges.to(tr.tx.dtype), sensor,
-                        RANGE_SNAP_CELLS * self.resolution)  # fmt: skip
+        start = (tr.start_row + k) * wp + (tr.start_col + k)  # in the grid padded by K
+        codes = self._traversal_codes(tr, ranges, sensor, start, wp, hp * wp, 0)
         lead = poses.shape[:-1]  # *B x N
-        codes = scan_codes(start, ((tr.tx, idx_x), (tr.ty, idx_y)), tr, r, wp, hp * wp, sensor,
-                           valid=valid)  # fmt: skip
         return codes.reshape(*lead, hp, wp)[..., k : k + h, k : k + w]
+
+    def _traversal_codes(
+        self,
+        tr: BeamTraversal,
+        ranges: torch.Tensor,
+        sensor: RangeSensor,
+        start: torch.Tensor,
+        width: int,
+        size: int,
+        dump: int,
+    ) -> torch.Tensor:
+        """:func:`scan_codes` of the traversed beams at ``ranges`` (REP 117's and the
+        message's rules, then snapped to the crossings) in a row-major layout of ``width``
+        columns and ``size`` slots, each pose's cell at its flat ``start``."""
+        used, valid = prepare_ranges(ranges, sensor)
+        r = snap_ranges(tr.tx, tr.ty, used.to(tr.tx.dtype), sensor,
+                        RANGE_SNAP_CELLS * self.resolution)  # fmt: skip
+        off_x, off_y = tr.offsets(width)
+        base = start.unsqueeze(-1).unsqueeze(-1)
+        return scan_codes(start, ((tr.tx, base + off_x), (tr.ty, base + off_y)), tr, r, width,
+                          size, sensor, dump=dump, valid=valid)  # fmt: skip
 
     def apply_codes(self, codes: torch.Tensor, sensor: RangeSensor) -> torch.Tensor:
         """Log-odds after applying per-cell observation codes once (no checks).
@@ -643,13 +660,7 @@ class OccupancyGrid:
             offset = centred_offset(p, res, origin)
             tr = traverse_beams(p, s, res, origin, shared_offset=offset)
             start = torch.full_like(tr.start_row, k * ww + k)  # the pose's cell, centred
-            off_x, off_y = tr.offsets(ww)
-            base = start.unsqueeze(-1).unsqueeze(-1)
-            used, valid = prepare_ranges(r, s)  # REP 117 and sensor_msgs/LaserScan
-            snapped = snap_ranges(tr.tx, tr.ty, used.to(tr.tx.dtype), s,
-                                  RANGE_SNAP_CELLS * res)  # fmt: skip
-            codes = scan_codes(start, ((tr.tx, base + off_x), (tr.ty, base + off_y)), tr,
-                               snapped, ww, ww * ww + 1, s, dump=ww * ww, valid=valid)  # fmt: skip
+            codes = self._traversal_codes(tr, r, s, start, ww, ww * ww + 1, ww * ww)
             cells = torch.stack((tr.start_row, tr.start_col), dim=-1).reshape(-1, 2)
             out = torch.cat((codes[:, : ww * ww].to(torch.int64), cells), dim=1)
             return out.reshape(*p.shape[:-1], ww * ww + 2)
@@ -661,10 +672,9 @@ class OccupancyGrid:
         win = cell_windows(got[:, -2:-1], got[:, -1:], span, span, (h, w))
         codes = got[:, : ww * ww].to(torch.uint8)
         lo = self.logodds.reshape(n, h * w)
-        before = win.gather(lo.view(n, h, w))
-        delta = _code_increments(sensor, lo.dtype, lo.device)[codes.long()]
-        updated = (before + delta).clamp_(sensor.logodds_min, sensor.logodds_max)
-        after = torch.where(codes > 0, updated, before)
+        before = OccupancyGrid.unchecked(win.gather(lo.view(n, h, w)).view(n, ww, ww), res,
+                                         origin)  # fmt: skip
+        after = before.apply_codes(codes.view(n, ww, ww), sensor).view(n, -1)
         inside = win.inside.view(n, -1)  # (clamped window cells alias the edge: not written)
         out = lo.clone()
         rows = torch.arange(n, device=lo.device).unsqueeze(1).expand(n, ww * ww)
